@@ -1,0 +1,1 @@
+"""ROS 2 nodes of l2f_sim (the only modules importing rclpy)."""
