@@ -1,0 +1,112 @@
+"""Conflict-resolution service (CR-S): ``ResolveConflict`` -> one separation face per step.
+
+The node converts the request into a :class:`~l2f_deconflict.case.ConflictCase`, asks the
+configured policy for decisions and answers. A policy that fails or raises is replaced by
+the fallback policy within the same call, and the answer names the policy that actually
+answered. A malformed request is answered with ``success = false`` and a message naming the
+offending field; the node logs it and keeps serving.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from l2f_interfaces.srv import ResolveConflict
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from l2f_deconflict.geometry import NUM_FACES
+from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.nodes.conversions import case_from_lookaheads
+from l2f_deconflict.policies import make_policy
+
+
+class ConflictResolutionServer(Node):
+    """Serves ``resolve_conflict`` (relative name; the fleet runs it in namespace ``/l2f``)."""
+
+    def __init__(self) -> None:
+        super().__init__("conflict_resolution_server")
+        self._policy_name = self.declare_parameter(
+            "policy", "greedy", ParameterDescriptor(description="default policy")
+        ).value
+        self._fallback_name = self.declare_parameter(
+            "fallback_policy", "greedy", ParameterDescriptor(description="used when it fails")
+        ).value
+        u_max = self.declare_parameter("u_max", 5.9, ParameterDescriptor(description="m/s^2"))
+        v_max = self.declare_parameter("v_max", 2.0, ParameterDescriptor(description="m/s"))
+        seed = self.declare_parameter("seed", 0, ParameterDescriptor(description="random"))
+        self._model_bounds = (float(u_max.value), float(v_max.value))
+        self._seed = int(seed.value)
+        self._policies: dict[tuple[str, float], object] = {}
+        # Build the default policies now so a bad name fails at start-up, not mid-flight.
+        self._policy(self._policy_name, 0.1)
+        self._policy(self._fallback_name, 0.1)
+        self._service = self.create_service(
+            ResolveConflict, "resolve_conflict", self._on_request
+        )
+        self.get_logger().info(
+            f"serving {self._service.srv_name} with policy {self._policy_name!r} "
+            f"(fallback {self._fallback_name!r})"
+        )
+
+    def _policy(self, name: str, dt: float):
+        key = (name, dt)
+        if key not in self._policies:
+            model = DoubleIntegrator(dt=dt, u_max=self._model_bounds[0],
+                                     v_max=self._model_bounds[1])
+            self._policies[key] = make_policy(name, model, seed=self._seed)
+        return self._policies[key]
+
+    def _on_request(self, request, response):
+        start = time.perf_counter()
+        try:
+            case = case_from_lookaheads(request.low, request.high, request.delta)
+        except ValueError as exc:
+            response.success = False
+            response.message = f"invalid request: {exc}"
+            self.get_logger().warning(response.message)
+            return response
+        wanted = request.policy or self._policy_name
+        decisions, answered = None, wanted
+        try:
+            decisions = np.asarray(self._policy(wanted, case.dt).decide(case))
+        except Exception as exc:  # noqa: BLE001 - any policy failure must fall back, not crash
+            self.get_logger().warning(f"policy {wanted!r} failed ({exc}); using fallback")
+        if decisions is None or not _valid(decisions, case.n_steps):
+            answered = self._fallback_name
+            decisions = np.asarray(self._policy(answered, case.dt).decide(case))
+        response.success = True
+        response.decisions = [int(d) for d in decisions]
+        response.policy = answered
+        response.compute_time_s = time.perf_counter() - start
+        return response
+
+
+def _valid(decisions: np.ndarray, n_steps: int) -> bool:
+    return (
+        decisions.shape == (n_steps + 1,)
+        and np.all(decisions >= 0)
+        and np.all(decisions < NUM_FACES)
+    )
+
+
+def main(args=None) -> None:
+    """Run the node until shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ConflictResolutionServer()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,132 @@
+"""Conversions between l2f_interfaces messages and the core's numpy types, written once."""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Vector3
+from l2f_interfaces.msg import LookAhead, MissionPlan
+
+from l2f_deconflict.case import ConflictCase
+
+NANOSECONDS = 1_000_000_000
+
+
+def time_to_seconds(stamp: Time) -> float:
+    """ROS time -> seconds (float)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_time(seconds: float) -> Time:
+    """Seconds (float, >= 0) -> ROS time."""
+    total = int(round(seconds * NANOSECONDS))
+    return Time(sec=total // NANOSECONDS, nanosec=total % NANOSECONDS)
+
+
+def points_to_array(points, field: str) -> np.ndarray:
+    """Sequence of Point/Vector3 -> (K, 3) array; non-finite values raise naming ``field``."""
+    arr = np.array([[p.x, p.y, p.z] for p in points], dtype=float).reshape(-1, 3)
+    if not np.all(np.isfinite(arr)):
+        k = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise ValueError(f"{field}[{k}] is not finite: {arr[k].tolist()}")
+    return arr
+
+
+def array_to_points(arr: np.ndarray) -> list[Point]:
+    """(K, 3) array -> list of Point."""
+    return [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in np.asarray(arr)]
+
+
+def array_to_vectors(arr: np.ndarray) -> list[Vector3]:
+    """(K, 3) array -> list of Vector3."""
+    return [Vector3(x=float(a), y=float(b), z=float(c)) for a, b, c in np.asarray(arr)]
+
+
+def lookahead_states(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
+    """(N+1, 6) intended states of a look-ahead; shape problems raise naming the field."""
+    p = points_to_array(msg.positions, f"{name}.positions")
+    v = points_to_array(msg.velocities, f"{name}.velocities")
+    if p.shape[0] < 2:
+        raise ValueError(f"{name}.positions has {p.shape[0]} steps, need at least 2")
+    if v.shape != p.shape:
+        raise ValueError(
+            f"{name}.velocities has {v.shape[0]} steps but positions has {p.shape[0]}"
+        )
+    return np.hstack([p, v])
+
+
+def lookahead_tube_centers(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
+    """(N+1, 3) mission-plan positions the tube is built on (positions when empty)."""
+    if len(msg.tube_centers) == 0:
+        return points_to_array(msg.positions, f"{name}.positions")
+    centers = points_to_array(msg.tube_centers, f"{name}.tube_centers")
+    if centers.shape[0] != len(msg.positions):
+        raise ValueError(
+            f"{name}.tube_centers has {centers.shape[0]} steps, positions {len(msg.positions)}"
+        )
+    return centers
+
+
+def make_lookahead(
+    *,
+    uas_id: int,
+    priority: int,
+    sequence: int,
+    source: int,
+    t0: float,
+    dt: float,
+    rho: float,
+    validity: float,
+    states: np.ndarray,
+    tube_centers: np.ndarray | None,
+    frame_id: str,
+    stamp: Time,
+) -> LookAhead:
+    """Build a LookAhead from (N+1, 6) states [m, m/s] and optional (N+1, 3) tube centres."""
+    msg = LookAhead()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.uas_id = int(uas_id)
+    msg.priority = int(priority)
+    msg.sequence = int(sequence) & 0xFFFFFFFF
+    msg.source = int(source)
+    msg.t0 = seconds_to_time(t0)
+    msg.dt = float(dt)
+    msg.rho = float(rho)
+    msg.validity = float(validity)
+    msg.positions = array_to_points(states[:, 0:3])
+    msg.velocities = array_to_vectors(states[:, 3:6])
+    msg.tube_centers = [] if tube_centers is None else array_to_points(tube_centers)
+    return msg
+
+
+def case_from_lookaheads(low: LookAhead, high: LookAhead, delta: float) -> ConflictCase:
+    """ConflictCase (UAS 1 = ``low``, the lower-priority UAS) from two aligned look-aheads.
+
+    The case's planned states are the look-aheads' intended trajectories; both must share
+    dt, t0 and length (the sender aligns them), otherwise ValueError names the mismatch.
+    """
+    x_low = lookahead_states(low, "low")
+    x_high = lookahead_states(high, "high")
+    if x_low.shape != x_high.shape:
+        raise ValueError(f"low has {x_low.shape[0]} steps but high has {x_high.shape[0]}")
+    if abs(low.dt - high.dt) > 1e-9:
+        raise ValueError(f"low.dt {low.dt} differs from high.dt {high.dt}")
+    if abs(time_to_seconds(low.t0) - time_to_seconds(high.t0)) > 1e-6:
+        raise ValueError(
+            f"low.t0 {time_to_seconds(low.t0)} differs from high.t0 {time_to_seconds(high.t0)}"
+        )
+    return ConflictCase(
+        x1=x_low, x2=x_high, rho1=low.rho, rho2=high.rho, delta=delta, dt=low.dt
+    )
+
+
+def plan_arrays(msg: MissionPlan) -> tuple[float, float, np.ndarray]:
+    """(t0 [s], dt [s], (K, 6) states) of a MissionPlan; bad content raises ValueError."""
+    p = points_to_array(msg.positions, "plan.positions")
+    v = points_to_array(msg.velocities, "plan.velocities")
+    if p.shape[0] < 2 or v.shape != p.shape:
+        raise ValueError(f"plan has {p.shape[0]} positions and {v.shape[0]} velocities")
+    if not np.isfinite(msg.dt) or msg.dt <= 0.0:
+        raise ValueError(f"plan.dt must be > 0, got {msg.dt}")
+    return time_to_seconds(msg.t0), float(msg.dt), np.hstack([p, v])

@@ -1,0 +1,192 @@
+"""Trajectory-broadcast node: publishes this UAS' look-ahead, hears its peers, finds conflicts.
+
+Every cycle (10 Hz) it cuts the next N steps of the UAS' intended trajectory (the mission
+plan until collision avoidance revises it), publishes them on the shared look-ahead topic,
+drops peers whose look-ahead expired, and checks every peer in communication range for a
+conflict (Definition 1). For a conflict with a peer it yields to (the priority rule of
+:func:`l2f_deconflict.lookahead.yields_to`) it asks the conflict-resolution service for
+decisions and reports them on the events topic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from l2f_interfaces.msg import Event, LookAhead, MissionPlan
+from l2f_interfaces.srv import ResolveConflict
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from l2f_deconflict.geometry import separation_inf
+from l2f_deconflict.lookahead import PeerRecord, PeerTable, Window, cut_window, resample
+from l2f_deconflict.lookahead import yields_to as lower_priority
+from l2f_deconflict.nodes.conversions import (
+    lookahead_states,
+    make_lookahead,
+    plan_arrays,
+    seconds_to_time,
+    time_to_seconds,
+)
+from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS
+
+
+def _param(node: Node, name: str, default, text: str):
+    return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+
+
+class TrajectoryBroadcastNode(Node):
+    """Per-UAS look-ahead broadcaster and conflict detector (run in namespace ``/uas_<id>``)."""
+
+    def __init__(self) -> None:
+        super().__init__("trajectory_broadcast")
+        self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
+        if self._uas_id <= 0:
+            raise ValueError(f"parameter uas_id must be > 0, got {self._uas_id}")
+        self._priority = int(_param(self, "priority", self._uas_id, "Algorithm 1 priority"))
+        self._horizon = int(_param(self, "horizon_steps", 40, "look-ahead steps N"))
+        rate = float(_param(self, "rate_hz", 10.0, "broadcast rate [Hz]"))
+        self._validity = float(_param(self, "validity_s", 0.5, "look-ahead validity [s]"))
+        self._delta = float(_param(self, "delta", 0.1, "minimum separation [m]"))
+        self._range = float(_param(self, "comm_range", 10.0, "communication range [m]"))
+        self._frame = str(_param(self, "frame_id", "map", "world frame"))
+        lookahead_topic = _param(self, "lookahead_topic", "/l2f/lookahead", "shared topic")
+        events_topic = _param(self, "events_topic", "/l2f/events", "events topic")
+        service = _param(self, "resolve_service", "/l2f/resolve_conflict", "CR-S service")
+
+        self._plan: tuple[float, float, np.ndarray, float] | None = None
+        self._sequence = 0
+        self._peers = PeerTable()
+        self._pending: set[int] = set()
+        self._last: Window | None = None
+
+        self._pub = self.create_publisher(LookAhead, lookahead_topic, LOOKAHEAD_QOS)
+        self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
+        self.create_subscription(LookAhead, lookahead_topic, self._on_lookahead, LOOKAHEAD_QOS)
+        self._client = self.create_client(ResolveConflict, service)
+        self.create_timer(1.0 / rate, self._on_cycle)
+
+    # --- inputs -------------------------------------------------------------------------
+    def _on_plan(self, msg: MissionPlan) -> None:
+        try:
+            t0, dt, states = plan_arrays(msg)
+        except ValueError as exc:
+            self._event(Event.LEVEL_WARN, "bad_input", f"plan rejected: {exc}")
+            return
+        self._plan = (t0, dt, states, float(msg.rho))
+        self.get_logger().info(f"plan received: {states.shape[0]} states, rho {msg.rho:.3f} m")
+
+    def _on_lookahead(self, msg: LookAhead) -> None:
+        if msg.uas_id == self._uas_id:
+            return
+        try:
+            states = lookahead_states(msg, f"lookahead[uas {msg.uas_id}]")
+        except ValueError as exc:
+            self._event(Event.LEVEL_WARN, "bad_input", str(exc), peer=msg.uas_id)
+            return
+        t0 = time_to_seconds(msg.t0)
+        self._peers.update(
+            msg.uas_id,
+            PeerRecord(
+                window=Window(t0=t0, dt=msg.dt, states=states, first_step=0),
+                priority=msg.priority,
+                rho=msg.rho,
+                sequence=msg.sequence,
+                expires_at=t0 + msg.validity,
+            ),
+        )
+
+    # --- cycle --------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_cycle(self) -> None:
+        if self._plan is None:
+            return
+        now = self._now()
+        t0, dt, states, rho = self._plan
+        window = cut_window(states, t0, dt, now, self._horizon)
+        self._last = window
+        self._sequence += 1
+        self._pub.publish(
+            make_lookahead(
+                uas_id=self._uas_id, priority=self._priority, sequence=self._sequence,
+                source=LookAhead.SOURCE_PLAN, t0=window.t0, dt=dt, rho=rho,
+                validity=self._validity, states=window.states, tube_centers=None,
+                frame_id=self._frame, stamp=self.get_clock().now().to_msg(),
+            )
+        )
+        for peer in self._peers.expire(now):
+            self._event(Event.LEVEL_WARN, "peer_expired", "look-ahead expired", peer=peer)
+        for peer_id, record in self._peers.items():
+            self._check_peer(window, rho, peer_id, record)
+
+    def _check_peer(self, mine: Window, rho: float, peer_id: int, record: PeerRecord) -> None:
+        theirs = resample(record.window, mine.t0, mine.dt, self._horizon)
+        gap = separation_inf(mine.states[:, 0:3], theirs[:, 0:3])
+        if gap[0] > self._range or np.min(gap) >= self._delta:
+            return
+        if not lower_priority(self._priority, self._uas_id, record.priority, peer_id):
+            return  # the peer yields: it starts the exchange
+        if peer_id in self._pending or not self._client.service_is_ready():
+            return
+        request = ResolveConflict.Request()
+        stamp = self.get_clock().now().to_msg()
+        common = dict(t0=mine.t0, dt=mine.dt, validity=self._validity, frame_id=self._frame,
+                      stamp=stamp, tube_centers=None, source=LookAhead.SOURCE_PLAN)
+        request.low = make_lookahead(uas_id=self._uas_id, priority=self._priority,
+                                     sequence=self._sequence, rho=rho, states=mine.states,
+                                     **common)
+        request.high = make_lookahead(uas_id=peer_id, priority=record.priority,
+                                      sequence=record.sequence, rho=record.rho,
+                                      states=theirs, **common)
+        request.delta = self._delta
+        self._pending.add(peer_id)
+        future = self._client.call_async(request)
+        min_gap = float(np.min(gap))
+        future.add_done_callback(lambda f: self._on_decisions(f, peer_id, min_gap))
+        self._event(Event.LEVEL_INFO, "conflict_detected",
+                    f"first conflict step {int(np.argmax(gap < self._delta))}",
+                    peer=peer_id, value=min_gap)
+
+    def _on_decisions(self, future, peer_id: int, min_gap: float) -> None:
+        self._pending.discard(peer_id)
+        response = future.result()
+        if response is None or not response.success:
+            why = "no response" if response is None else response.message
+            self._event(Event.LEVEL_WARN, "resolution_failed", why, peer=peer_id)
+            return
+        decisions = ",".join(str(d) for d in response.decisions)
+        self._event(Event.LEVEL_INFO, "decisions",
+                    f"policy={response.policy} decisions={decisions}",
+                    peer=peer_id, value=response.compute_time_s)
+
+    def _event(self, level: int, code: str, detail: str, peer: int = 0,
+               value: float = 0.0) -> None:
+        msg = Event(uas_id=self._uas_id, peer_id=peer, level=level, code=code,
+                    detail=detail, value=float(value))
+        msg.header.stamp = seconds_to_time(self._now())
+        msg.header.frame_id = self._frame
+        self._events.publish(msg)
+        log = self.get_logger().warning if level >= Event.LEVEL_WARN else self.get_logger().info
+        log(f"{code} (peer {peer}): {detail}")
+
+
+def main(args=None) -> None:
+    """Run the node until shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrajectoryBroadcastNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

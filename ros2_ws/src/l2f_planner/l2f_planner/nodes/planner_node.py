@@ -1,0 +1,103 @@
+"""Planner node: publishes one UAS' mission plan and its tube radius rho (latched).
+
+The plan comes from a plan file (``./l2f plan MISSION.yaml --out PLAN.npz``, format in the
+README); the row of this node's ``uas_id`` is published on ``plan`` with TRANSIENT_LOCAL
+durability, so nodes that start later still receive it. Step 0 of the plan is flown at
+node start + ``start_delay_s``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Vector3
+from l2f_interfaces.msg import MissionPlan
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+PLAN_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+"""Latched, as every subscriber of ``plan`` expects."""
+
+
+def load_plan_row(path: str, uas_id: int) -> dict:
+    """The plan of ``uas_id`` from a plan file: dt, positions, velocities, rho, plan time."""
+    with np.load(path, allow_pickle=False) as data:
+        missing = [k for k in ("dt", "uas_ids", "positions", "velocities", "rho")
+                   if k not in data]
+        if missing:
+            raise ValueError(f"plan file {path} lacks key(s) {missing}")
+        ids = [int(i) for i in data["uas_ids"]]
+        if uas_id not in ids:
+            raise ValueError(f"plan file {path} has no uas_id {uas_id} (has {ids})")
+        row = ids.index(uas_id)
+        times = data["plan_time_s"] if "plan_time_s" in data else np.zeros(len(ids))
+        plan = {
+            "dt": float(data["dt"]),
+            "positions": np.asarray(data["positions"][row], dtype=float),
+            "velocities": np.asarray(data["velocities"][row], dtype=float),
+            "rho": float(data["rho"][row]),
+            "plan_time_s": float(times[row]),
+        }
+    for key in ("positions", "velocities"):
+        if plan[key].ndim != 2 or plan[key].shape[1] != 3 or not np.all(np.isfinite(plan[key])):
+            raise ValueError(f"plan file {path}: {key}[{row}] must be finite (K, 3)")
+    return plan
+
+
+class PlannerNode(Node):
+    """Publishes ``plan`` (l2f_interfaces/MissionPlan) for one UAS."""
+
+    def __init__(self) -> None:
+        super().__init__("planner")
+        desc = ParameterDescriptor
+        self._uas_id = int(self.declare_parameter("uas_id", 1, desc(description="id")).value)
+        plan_file = self.declare_parameter("plan_file", "", desc(description="plan .npz")).value
+        delay = float(self.declare_parameter(
+            "start_delay_s", 2.0, desc(description="step 0 at start + delay [s]")).value)
+        frame = self.declare_parameter("frame_id", "map", desc(description="world frame")).value
+        if not plan_file:
+            raise ValueError("parameter plan_file is empty: give the plan .npz to publish")
+        plan = load_plan_row(plan_file, self._uas_id)
+        t0 = self.get_clock().now().nanoseconds + int(delay * 1e9)
+        msg = MissionPlan()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = frame
+        msg.uas_id = self._uas_id
+        msg.t0 = Time(sec=t0 // 1_000_000_000, nanosec=t0 % 1_000_000_000)
+        msg.dt = plan["dt"]
+        msg.rho = plan["rho"]
+        msg.satisfied = plan["rho"] > 0.0
+        msg.plan_time_s = plan["plan_time_s"]
+        msg.planner_status = "from_file"
+        msg.positions = [Point(x=a, y=b, z=c) for a, b, c in plan["positions"].tolist()]
+        msg.velocities = [Vector3(x=a, y=b, z=c) for a, b, c in plan["velocities"].tolist()]
+        self._pub = self.create_publisher(MissionPlan, "plan", PLAN_QOS)
+        self._pub.publish(msg)
+        self.get_logger().info(
+            f"published plan of uas {self._uas_id}: {len(msg.positions)} states, "
+            f"rho {msg.rho:.3f} m"
+        )
+
+
+def main(args=None) -> None:
+    """Run the node until shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,42 @@
+"""Shared fixtures: an isolated ROS domain per test, and a private rclpy context."""
+
+from __future__ import annotations
+
+import itertools
+import os
+
+import pytest
+
+_DOMAINS = itertools.count()
+
+
+@pytest.fixture
+def ros_domain_id() -> int:
+    """A ROS_DOMAIN_ID no other test of this run (or a parallel run) uses at the same time."""
+    # 101..200, spread by pid so two concurrent pytest runs rarely collide.
+    return 101 + (os.getpid() * 7 + next(_DOMAINS)) % 100
+
+
+@pytest.fixture
+def ros_env(ros_domain_id: int) -> dict:
+    """Environment for node processes: this test's domain, DDS kept on this host."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@pytest.fixture
+def rclpy_context(ros_domain_id: int):
+    """A private rclpy context on this test's domain, shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()

@@ -1,0 +1,45 @@
+"""./l2f as a user meets it: help, bad use, a broken environment."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _l2f(*args, env=None, cwd=ROOT):
+    return subprocess.run([str(cwd / "l2f"), *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_help_lists_the_commands():
+    out = _l2f("--help")
+    assert out.returncode == 0
+    for command in ("test", "demo", "eval", "plan"):
+        assert command in out.stdout
+
+
+def test_unknown_command_is_an_error_naming_it():
+    out = _l2f("fly-to-the-moon")
+    assert out.returncode != 0
+    assert "unknown command 'fly-to-the-moon'" in out.stderr
+
+
+def test_broken_environment_names_the_step(tmp_path):
+    """A copy of the front end whose requirements cannot install fails at that step."""
+    repo = tmp_path / "repo"
+    (repo / "requirements").mkdir(parents=True)
+    shutil.copy(ROOT / "l2f", repo / "l2f")
+    shutil.copytree(ROOT / "tools", repo / "tools")
+    for name in ("python.txt", "dev.txt", "ros-jazzy-pypi.txt"):
+        (repo / "requirements" / name).write_text("")
+    (repo / "requirements" / "constraints.txt").write_text("")
+    (repo / "requirements" / "python.txt").write_text("l2f-no-such-package-anywhere==0.0.1\n")
+    env = dict(os.environ, PIP_NO_INDEX="1", PIP_FIND_LINKS=str(tmp_path))
+    out = _l2f("env", env=env, cwd=repo)
+    assert out.returncode != 0
+    assert "step 'install dependencies' failed" in out.stderr
+    assert "l2f-no-such-package-anywhere" in out.stderr

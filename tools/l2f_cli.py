@@ -1,0 +1,116 @@
+"""Subcommands of ``./l2f`` (the bash front end sets up the venv, the build and the environment).
+
+Each subcommand's implementation lives in the package that owns it and is imported only when
+that subcommand runs, so ``./l2f --help`` stays fast and needs no ROS environment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# name -> (module, one-line help). The module's main(argv) -> int does the work.
+DELEGATED = {
+    "eval": ("l2f_deconflict.eval_cli", "run a conflict-resolution pipeline over a scenario file"),
+    "scenarios": ("l2f_deconflict.scenarios_cli", "generate a conflict scenario set (.npz)"),
+    "plan": ("l2f_planner.plan_cli", "plan every UAS of a mission file into a plan file (.npz)"),
+    "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
+}
+
+PYTEST_NO_TESTS = 5
+
+
+def _run_test(argv: list[str]) -> int:
+    """Ruff, then pytest over tests/ and the packages' tests; 'no tests collected' fails."""
+    ruff = [sys.executable, "-m", "ruff", "check", str(ROOT)]
+    print("[l2f test] " + " ".join(ruff[2:]), flush=True)
+    if subprocess.call(ruff, cwd=ROOT) != 0:
+        print("[l2f test] ruff found problems (above); fix them or run 'ruff check --fix'.")
+        return 1
+    pytest = [sys.executable, "-m", "pytest", *argv]
+    print("[l2f test] " + " ".join(pytest[2:]) if argv else "[l2f test] pytest", flush=True)
+    code = subprocess.call(pytest, cwd=ROOT)
+    if code == PYTEST_NO_TESTS:
+        print("[l2f test] error: pytest collected no tests; that counts as a failure.")
+        return 1
+    return code
+
+
+def _run_env(_argv: list[str]) -> int:
+    """Print the environment as shell exports, for ``eval "$(./l2f env)"``."""
+    keys = [
+        "VIRTUAL_ENV", "PATH", "PYTHONPATH", "LD_LIBRARY_PATH", "AMENT_PREFIX_PATH",
+        "CMAKE_PREFIX_PATH", "COLCON_PREFIX_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+        "RMW_IMPLEMENTATION", "L2F_ROOT",
+    ]
+    for key in keys:
+        if key in os.environ:
+            value = os.environ[key].replace("'", "'\\''")
+            print(f"export {key}='{value}'")
+    return 0
+
+
+def _run_bench(argv: list[str]) -> int:
+    """Run benchmarks/bench_NAME.py with the remaining arguments."""
+    names = sorted(p.stem[len("bench_"):] for p in (ROOT / "benchmarks").glob("bench_*.py"))
+    if not argv or argv[0] not in names:
+        print(f"usage: ./l2f bench NAME [args]; NAME is one of: {', '.join(names) or '(none)'}")
+        return 2
+    script = ROOT / "benchmarks" / f"bench_{argv[0]}.py"
+    return subprocess.call([sys.executable, str(script), *argv[1:]], cwd=ROOT)
+
+
+LOCAL = {
+    "test": (_run_test, "ruff + the whole pytest suite (arguments go to pytest)"),
+    "env": (_run_env, "print the environment as shell exports: eval \"$(./l2f env)\""),
+    "bench": (_run_bench, "run a benchmark: ./l2f bench NAME [args]"),
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="./l2f",
+        description="Learning-to-Fly: onboard UAS deconfliction on ROS 2 Jazzy.",
+        epilog="Run './l2f COMMAND --help' for a command's own options.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, text) in {**LOCAL, **DELEGATED}.items():
+        sub.add_parser(name, help=text, add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Dispatch ``./l2f COMMAND [args]``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser()
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        parser.print_help()
+        return 0
+    command, rest = argv[0], argv[1:]
+    if command in LOCAL:
+        return LOCAL[command][0](rest)
+    if command not in DELEGATED:
+        known = ", ".join(sorted({*LOCAL, *DELEGATED}))
+        print(f"./l2f: unknown command {command!r}; commands: {known}", file=sys.stderr)
+        return 2
+    module_name = DELEGATED[command][0]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        print(
+            f"./l2f {command}: cannot import {module_name} ({exc}); the environment looks "
+            "broken: remove .venv/ and ros2_ws/{build,install}/ and run ./l2f again.",
+            file=sys.stderr,
+        )
+        return 3
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
