@@ -1,0 +1,102 @@
+"""rosbag2 directories (MCAP storage + metadata.yaml) written and read without ros2cli.
+
+The layout is the one ``ros2 bag info/play`` reads on a native install; here the
+``rosbags`` library writes it. Messages arrive already CDR-serialised (an rclpy subscription
+with ``raw=True``), so recording copies bytes and never deserialises. The project's own
+message definitions are registered from the ``.msg`` files l2f_interfaces installs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+L2F_INTERFACES = "l2f_interfaces"
+
+
+def l2f_typestore(interfaces_share: Path | str | None = None):
+    """Jazzy's standard types plus every ``l2f_interfaces/msg/*.msg`` definition.
+
+    Parameters
+    ----------
+    interfaces_share : path, optional
+        ``share/l2f_interfaces`` of the built workspace; found through the ament index
+        when omitted.
+    """
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if interfaces_share is None:
+        from ament_index_python.packages import get_package_share_directory
+
+        interfaces_share = get_package_share_directory(L2F_INTERFACES)
+    types = {}
+    for msg_file in sorted(Path(interfaces_share, "msg").glob("*.msg")):
+        types.update(
+            get_types_from_msg(msg_file.read_text(), f"{L2F_INTERFACES}/msg/{msg_file.stem}")
+        )
+    if not types:
+        raise ValueError(f"no .msg files under {interfaces_share}/msg")
+    store.register(types)
+    return store
+
+
+class BagWriter:
+    """Append raw CDR messages to a new rosbag2 directory (MCAP)."""
+
+    def __init__(self, path: Path | str, typestore) -> None:
+        self.path = Path(path)
+        if self.path.exists():
+            raise ValueError(f"bag path {self.path} already exists")
+        self._store = typestore
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        """Declare ``topic`` of ``msgtype`` (e.g. ``nav_msgs/msg/Odometry``)."""
+        if topic in self._connections:
+            return
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self._store
+        )
+        self.counts[topic] = 0
+
+    def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
+        """Write one serialised message received at ``stamp_ns`` [ns]."""
+        self._writer.write(self._connections[topic], int(stamp_ns), bytes(data))
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        """Finish the file and write metadata.yaml."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One message read back: topic, type, receive time [ns] and the decoded message."""
+
+    topic: str
+    msgtype: str
+    stamp_ns: int
+    msg: object
+
+
+def read_bag(path: Path | str, typestore, topics: list[str] | None = None) -> Iterator[BagMessage]:
+    """Messages of a rosbag2 directory in time order, decoded with ``typestore``."""
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, stamp, raw in reader.messages(connections=conns):
+            yield BagMessage(conn.topic, conn.msgtype, stamp,
+                             typestore.deserialize_cdr(raw, conn.msgtype))

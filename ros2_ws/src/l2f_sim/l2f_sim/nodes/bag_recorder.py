@@ -1,0 +1,114 @@
+"""Bag recorder node: writes every L2F topic, as raw CDR, into a rosbag2 (MCAP) directory.
+
+Topics are discovered from the graph once a second: every topic whose name starts with one
+of ``prefixes`` (default ``/l2f``, ``/uas_``, ``/clock``) is recorded with a QoS adapted to
+its publishers, as ``ros2 bag record`` does (reliable only if every publisher is reliable,
+transient-local only if every publisher is), so latched plans are caught even when the
+recorder starts late.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from l2f_sim.bag import BagWriter, l2f_typestore
+
+
+def adapted_qos(publisher_infos) -> QoSProfile:
+    """Subscription QoS compatible with every publisher of a topic."""
+    profiles = [info.qos_profile for info in publisher_infos]
+    reliable = bool(profiles) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in profiles
+    )
+    latched = bool(profiles) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class BagRecorder(Node):
+    """Records discovered topics into ``bag_path`` until destroyed."""
+
+    def __init__(self, bag_path: str | None = None, context=None) -> None:
+        super().__init__("bag_recorder", context=context)
+        desc = ParameterDescriptor
+        path = self.declare_parameter("bag_path", bag_path or "", desc(description="new dir"))
+        prefixes = self.declare_parameter(
+            "prefixes", ["/l2f", "/uas_", "/clock"], desc(description="topic name prefixes")
+        )
+        if not path.value:
+            raise ValueError("parameter bag_path is empty")
+        self._prefixes = tuple(prefixes.value)
+        self._store = l2f_typestore()
+        self._bag = BagWriter(path.value, self._store)
+        self._subs = {}
+        self._discover()
+        self.create_timer(1.0, self._discover)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return dict(self._bag.counts)
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or not topic.startswith(self._prefixes):
+                continue
+            msgtype = types[0]
+            if msgtype not in self._store.fielddefs:
+                self.get_logger().warning(f"not recording {topic}: unknown type {msgtype}")
+                self._subs[topic] = None
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            self._bag.add_topic(topic, msgtype)
+            cls = _message_class(msgtype)
+            self._subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self._write(t, data), adapted_qos(infos),
+                raw=True,
+            )
+
+    def _write(self, topic: str, data: bytes) -> None:
+        self._bag.write(topic, self.get_clock().now().nanoseconds, data)
+
+    def destroy_node(self) -> None:
+        """Close the bag (metadata.yaml) before the node goes."""
+        self._bag.close()
+        super().destroy_node()
+
+
+def _message_class(msgtype: str):
+    """``pkg/msg/Name`` -> the generated Python class (rosidl_runtime_py is not on PyPI)."""
+    package, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def main(args=None) -> None:
+    """Run the recorder until shutdown; the bag is closed on the way out."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BagRecorder()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
