@@ -29,7 +29,8 @@ from l2f_deconflict.nodes.conversions import (
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS, PROTOCOL_QOS
 from l2f_deconflict.policies import make_policy
 from l2f_planner.min_jerk import rest_to_rest
-from l2f_sim.launcher import NodeSpec, ProcessGroup
+from l2f_sim.fleet import FleetConfig, fleet_node_specs
+from l2f_sim.launcher import ProcessGroup
 
 pytestmark = pytest.mark.system
 
@@ -61,15 +62,10 @@ def _spin_until(executor, predicate, timeout_s: float) -> bool:
 
 def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_context):
     plan = _headon_plan(tmp_path / "plan.npz")
-    specs = [NodeSpec("l2f_deconflict", "conflict_resolution_server", "/l2f",
-                      {"policy": "greedy"})]
-    for uas in (1, 2):
-        ns = f"/uas_{uas}"
-        specs.append(NodeSpec("l2f_planner", "planner_node", ns,
-                              {"uas_id": uas, "plan_file": str(tmp_path / "plan.npz"),
-                               "start_delay_s": 3.0}))
-        specs.append(NodeSpec("l2f_deconflict", "trajectory_broadcast_node", ns,
-                              {"uas_id": uas, "delta": DELTA}))
+    specs = fleet_node_specs(str(tmp_path / "plan.npz"), [1, 2],
+                             FleetConfig(policy="greedy", delta=DELTA, start_delay_s=3.0))
+    assert {s.executable for s in specs} == {
+        "conflict_resolution_server", "planner_node", "trajectory_broadcast_node"}
 
     node = Node("system_test_probe", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
