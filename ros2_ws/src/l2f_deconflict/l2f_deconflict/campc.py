@@ -1,0 +1,826 @@
+"""Collision-avoidance MPC (eq. campc of the paper) as a persistent linear program.
+
+One UAS ``j`` with planned states ``x_j`` re-plans its inputs to stay in its robustness
+tube while keeping, at every step ``k``, the face ``d_k`` chosen by conflict resolution
+between itself and a trajectory ``x_avoid`` it must avoid::
+
+    min  sum_k lambda_k
+    s.t. x'_0 = x_j,0,  x'_{k+1} = A x'_k + B u'_k             k = 0..N-1
+         |C x'_k - C x_j,k|_inf <= rho                           k = 0..N
+         prty * H^{d_k} C (x_avoid,k - x'_k) <= g^{d_k} + lambda_k,  lambda_k >= 0
+         |u'_k| <= u_max, |v'_k| <= v_max                        (per axis)
+
+Formulation (measured): states are kept as variables (sparse, banded dynamics rows)
+rather than condensed into affine functions of u. On 180 generated conflicts with greedy
+decisions, HiGHS warm solves took 1.22 ms p50 sparse vs 1.84 ms condensed (the
+condensed rows are dense: 10 K non-zeros for 161 columns), and OSQP converged no better
+condensed (8 of 12 hard LPs still at the iteration limit).
+
+Each step owns one separation row per face, with fixed coefficients ``-prty H^i``;
+choosing ``d_k`` only switches which row of step ``k`` gets a finite upper bound. The
+sparsity pattern and every matrix value are therefore built once per
+``(N, model, faces, prty)``; a solve updates bounds only (OSQP ``update(l=, u=)`` with
+warm start, P = 0; HiGHS ``changeColsBounds`` / ``changeRowsBounds`` on a persistent
+model, presolve off, whose last basis is the warm start).
+
+Backends. HiGHS (dual simplex) is the default: exact vertices, 1.2 ms p50 warm. OSQP
+(ADMM, polish on) converges in ~100 iterations where the decisions are good, but on LPs
+whose decisions demand large slacks (random decisions, flips of greedy's) it often
+reaches its iteration limit, at any eps, rho, sigma, scaling or with a small proximal
+term (tried); its polish step fails on these degenerate LPs. Where OSQP returns no
+solution, or one that fails the re-simulation check, the solve falls back to HiGHS
+(``CampcConfig.osqp_fallback``) and the result's ``backend`` says so.
+
+Exactness. The separation rows are tightened by ``sep_margin`` (10 um) and the tube and
+velocity bounds by ``feas_margin`` (1 um), so that a zero-slack LP solution still meets
+``>= delta`` and the tube after round-off (ADMM residuals integrate over the horizon).
+The solver's inputs are clipped to ``u_max`` and re-simulated through
+:meth:`DoubleIntegrator.simulate`; the reported slacks ``lambdas`` are recomputed
+exactly from that re-simulated trajectory against the true ``g`` (no margin), so "zero
+slack" is a statement about the trajectory the UAS would fly, not about a solver iterate.
+
+The joint LP (:class:`JointLpSolver`, an improvement beside the paper) is the MILP with
+its binaries fixed to ``d``: both UAS move at once, ``H^{d_k} C (x'_1,k - x'_2,k) <= g +
+lambda_k``. Given decisions for which the MILP is feasible, it has a zero-slack solution
+by construction.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from enum import Enum
+
+import highspy
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from l2f_deconflict.geometry import SeparationFaces
+from l2f_deconflict.model import DoubleIntegrator
+
+_INF = np.inf
+
+
+class LpBackend(Enum):
+    """LP solver behind the CA-MPC."""
+
+    OSQP = "osqp"
+    HIGHS = "highs"
+
+
+class CampcStatus(Enum):
+    """Outcome of one CA-MPC (or joint LP) solve.
+
+    ``OPTIMAL``: the solver reports optimality and the re-simulated trajectory meets the
+    tube, input and velocity bounds within ``feas_tol``. ``INACCURATE``: a solution came
+    back but the solver flagged it inaccurate or the re-simulated trajectory breaks a
+    bound by more than ``feas_tol``; its inputs are still returned. ``INFEASIBLE``: the
+    tube / velocity constraints admit no trajectory (the slacks can always absorb
+    separation). ``FAILED``: no usable solution (iteration limit, solver error).
+    """
+
+    OPTIMAL = "optimal"
+    INACCURATE = "inaccurate"
+    INFEASIBLE = "infeasible"
+    FAILED = "failed"
+
+    @property
+    def has_solution(self) -> bool:
+        """Whether inputs and a trajectory were returned."""
+        return self in (CampcStatus.OPTIMAL, CampcStatus.INACCURATE)
+
+
+@dataclass(frozen=True)
+class CampcConfig:
+    """Settings of the CA-MPC LP.
+
+    Attributes
+    ----------
+    backend : LpBackend
+        HiGHS (default: dual simplex on a persistent model, exact vertices, measured
+        faster) or OSQP (ADMM; converges quickly where the decisions are good, but often
+        reaches its iteration limit where they demand large slacks, see
+        ``benchmarks/bench_campc.py``; ``osqp_fallback`` then re-solves with HiGHS).
+    sep_margin : float
+        Tightening [m] of the separation rows, so that zero slack survives round-off
+        (ADMM residuals integrate over the horizon: 10 um covers OSQP at 1e-7).
+    feas_margin : float
+        Tightening [m, m/s] of the tube and velocity bounds for the same reason.
+    slack_tol : float
+        A CA-MPC has "zero slack" (Algorithm 1's test ``sum_k lambda_k = 0``) when the
+        exact slack sum of the re-simulated trajectory is ``<= slack_tol`` [m].
+    feas_tol : float
+        Tolerance [m, m/s] on the re-simulated tube and velocity bounds.
+    osqp_eps_abs, osqp_eps_rel : float
+        OSQP termination tolerances (the polish step then recovers a vertex).
+    osqp_max_iter : int
+        OSQP iteration limit.
+    osqp_gap_tol : float
+        Optimality check of an OSQP answer: a "solved" status with a duality gap above
+        this [m] is treated as inaccurate (and falls back to HiGHS).
+    osqp_polish : bool
+        OSQP solution polishing (on; on these degenerate LPs it rarely succeeds, the
+        returned point is then the ADMM iterate, checked by re-simulation).
+    osqp_fallback : bool
+        Re-solve with HiGHS when OSQP returns no solution (ADMM converges slowly on LPs
+        whose decisions demand large slacks, e.g. random decisions; measured in
+        ``benchmarks/bench_campc.py``). The result's ``backend`` says who solved it.
+    highs_time_limit : float
+        HiGHS time limit per LP [s].
+    """
+
+    backend: LpBackend = LpBackend.HIGHS
+    sep_margin: float = 1e-5
+    feas_margin: float = 1e-6
+    slack_tol: float = 1e-9
+    feas_tol: float = 1e-6
+    osqp_eps_abs: float = 1e-7
+    osqp_eps_rel: float = 1e-7
+    osqp_max_iter: int = 4000
+    osqp_gap_tol: float = 1e-5
+    osqp_polish: bool = True
+    osqp_fallback: bool = True
+    highs_time_limit: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.backend, LpBackend):
+            object.__setattr__(self, "backend", LpBackend(self.backend))
+        for name in ("sep_margin", "feas_margin", "slack_tol", "feas_tol"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v < 0.0:
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        for name in ("osqp_eps_abs", "osqp_eps_rel", "osqp_gap_tol", "highs_time_limit"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0.0:
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        if int(self.osqp_max_iter) < 1:
+            raise ValueError(f"osqp_max_iter must be >= 1, got {self.osqp_max_iter!r}")
+
+
+@dataclass(frozen=True)
+class CampcResult:
+    """Solution of one CA-MPC.
+
+    Attributes
+    ----------
+    status : CampcStatus
+        See :class:`CampcStatus`.
+    slack : float
+        Exact slack sum ``sum_k lambda_k`` of the re-simulated trajectory [m]
+        (``inf`` without a solution).
+    lambdas : (N+1,) array
+        Exact per-step slacks ``max(0, prty H^{d_k}(p_avoid,k - p'_k) - g^{d_k})`` [m].
+    lp_objective : float
+        The solver's own objective value (tightened rows) [m].
+    states : (N+1, 6) array
+        Trajectory re-simulated from ``x_plan[0]`` with ``inputs`` [m, m/s].
+    inputs : (N, 3) array
+        Accelerations, clipped to ``u_max`` [m/s^2].
+    tube_violation : float
+        Largest excess of the re-simulated positions over the tube [m].
+    velocity_violation : float
+        Largest excess of the re-simulated velocities over ``v_max`` [m/s].
+    iterations : int
+        Solver iterations (ADMM or simplex).
+    solve_time_s : float
+        Wall clock of the call: bound updates, solve and re-simulation [s].
+    slack_tol : float
+        Tolerance of :attr:`zero_slack` [m].
+    backend : LpBackend or None
+        The solver that produced the solution (HiGHS after an OSQP fallback).
+    """
+
+    status: CampcStatus
+    slack: float
+    lambdas: np.ndarray
+    lp_objective: float
+    states: np.ndarray
+    inputs: np.ndarray
+    tube_violation: float
+    velocity_violation: float
+    iterations: int
+    solve_time_s: float
+    slack_tol: float = 1e-9
+    backend: LpBackend | None = None
+
+    @property
+    def zero_slack(self) -> bool:
+        """Algorithm 1's ``sum_k lambda_k = 0``, on exact slacks within ``slack_tol``."""
+        return self.status.has_solution and self.slack <= self.slack_tol
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _check_states(value, name: str, n_steps: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n_steps + 1, 6):
+        raise ValueError(f"{name} must have shape ({n_steps + 1}, 6), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+        raise ValueError(f"{name} holds a non-finite value at index {bad}")
+    return arr
+
+
+def _check_radius(rho, name: str = "rho") -> float:
+    try:
+        r = float(rho)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number >= 0, got {rho!r}") from None
+    if not np.isfinite(r) or r < 0.0:
+        raise ValueError(f"{name} must be finite and >= 0, got {rho!r}")
+    return r
+
+
+def check_decisions(decisions, n_steps: int, n_faces: int = 6) -> np.ndarray:
+    """Validate a decision sequence: (N+1,) integers in ``0..n_faces-1``.
+
+    Raises
+    ------
+    ValueError
+        Naming ``decisions`` and what is wrong with it.
+    """
+    arr = np.asarray(decisions)
+    if arr.shape != (n_steps + 1,):
+        raise ValueError(f"decisions must have shape ({n_steps + 1},), got {arr.shape}")
+    if arr.dtype.kind == "f":
+        if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
+            raise ValueError(f"decisions must be integers, got {arr!r}")
+    elif arr.dtype.kind not in "iu":
+        raise ValueError(f"decisions must be integers, got dtype {arr.dtype}")
+    d = arr.astype(np.int64)
+    if np.any(d < 0) or np.any(d >= n_faces):
+        bad = int(d[(d < 0) | (d >= n_faces)][0])
+        raise ValueError(f"decisions must lie in 0..{n_faces - 1}, got {bad}")
+    return d
+
+
+def _check_prty(prty) -> int:
+    if prty not in (-1, 1):
+        raise ValueError(f"prty must be -1 or +1, got {prty!r}")
+    return int(prty)
+
+
+def dynamics_block(model: DoubleIntegrator, n_steps: int) -> sp.csc_matrix:
+    """(6N, 6(N+1) + 3N) rows ``x_{k+1} - A x_k - B u_k = 0`` over ``[X, U]`` columns."""
+    a, b = model.A, model.B
+    n = n_steps
+    e = sp.eye(n + 1, k=1, format="csr")[:n]  # picks x_{k+1}
+    s = sp.eye(n + 1, format="csr")[:n]  # picks x_k
+    ax = sp.kron(e, sp.eye(6)) - sp.kron(s, sp.csr_matrix(a))
+    bu = -sp.kron(sp.eye(n), sp.csr_matrix(b))
+    return sp.hstack([ax, bu], format="csc")
+
+
+def position_selector(n_steps: int, normals: np.ndarray) -> sp.csr_matrix:
+    """((N+1) m, 6(N+1)) rows ``H^i C x_k`` ordered step-major, face-minor."""
+    m = normals.shape[0]
+    hc = np.hstack([normals, np.zeros((m, 3))])
+    return sp.kron(sp.eye(n_steps + 1), sp.csr_matrix(hc), format="csr")
+
+
+def state_bounds(
+    model: DoubleIntegrator, x_plan: np.ndarray, rho: float, margin: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the state columns: ``x_0`` fixed, tube on positions, ``v_max`` after k=0.
+
+    ``margin`` [m, m/s] shrinks the tube and the velocity box (never below zero width).
+
+    Returns
+    -------
+    (lo, hi) : (6(N+1),) arrays, step-major.
+    """
+    n1 = x_plan.shape[0]
+    r = max(rho - margin, 0.0)
+    vm = np.maximum(model.v_max - margin, 0.0)
+    lo = np.empty((n1, 6))
+    hi = np.empty((n1, 6))
+    lo[:, 0:3] = x_plan[:, 0:3] - r
+    hi[:, 0:3] = x_plan[:, 0:3] + r
+    lo[:, 3:6] = -vm
+    hi[:, 3:6] = vm
+    lo[0] = x_plan[0]
+    hi[0] = x_plan[0]
+    return lo.ravel(), hi.ravel()
+
+
+def _cube_offsets(delta) -> np.ndarray:
+    """(6,) cube offsets ``-delta`` without building a SeparationFaces per solve."""
+    d = float(delta)
+    if not np.isfinite(d) or d <= 0.0:
+        raise ValueError(f"delta must be finite and > 0, got {delta!r}")
+    return np.full(6, -d)
+
+
+def _clip_and_simulate(
+    model: DoubleIntegrator, x0: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    u = np.clip(u, -model.u_max, model.u_max)
+    return u, model.simulate(x0, u)
+
+
+# ---------------------------------------------------------------------------- backends
+
+
+class _LpSolver:
+    """Persistent LP ``min c'x  s.t.  row_lo <= A x <= row_hi, col_lo <= x <= col_hi``.
+
+    ``A`` and ``c`` are fixed; each :meth:`solve` changes bounds only, and HiGHS is told
+    about the columns / rows in ``changing_cols`` / ``changing_rows`` only (the others'
+    bounds never change). The HiGHS model is built on first use (as the backend, or as
+    the fallback of OSQP).
+    """
+
+    def __init__(
+        self,
+        a: sp.csc_matrix,
+        c: np.ndarray,
+        config: CampcConfig,
+        changing_cols: np.ndarray | None = None,
+        changing_rows: np.ndarray | None = None,
+    ) -> None:
+        self.n = a.shape[1]
+        self.m = a.shape[0]
+        self.backend = config.backend
+        self._config = config
+        self._a = a.tocsc()
+        self._a.sort_indices()
+        self._c = np.asarray(c, dtype=float)
+        self._h = None
+        self._osqp = None
+        cols = np.arange(self.n) if changing_cols is None else changing_cols
+        rows = np.arange(self.m) if changing_rows is None else changing_rows
+        self._cols = np.asarray(cols, dtype=np.int32)
+        self._rows = np.asarray(rows, dtype=np.int32)
+        if self.backend is LpBackend.OSQP:
+            # Variable bounds become identity rows below A; P = 0 (a pure LP).
+            self._a_osqp = sp.vstack([self._a, sp.eye(self.n, format="csc")], format="csc")
+            self._p = sp.csc_matrix((self.n, self.n))
+
+    def _setup_highs(self, col_lo, col_hi, row_lo, row_hi) -> None:
+        cfg = self._config
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("presolve", "off")  # presolve would discard the warm basis
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("time_limit", float(cfg.highs_time_limit))
+        lp = highspy.HighsLp()
+        lp.num_col_ = self.n
+        lp.num_row_ = self.m
+        lp.col_cost_ = self._c
+        lp.col_lower_ = col_lo
+        lp.col_upper_ = col_hi
+        lp.row_lower_ = row_lo
+        lp.row_upper_ = row_hi
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = self._a.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = self._a.indices.astype(np.int32)
+        lp.a_matrix_.value_ = self._a.data.astype(float)
+        h.passModel(lp)
+        self._h = h
+
+    def _setup_osqp(self, lo, hi) -> None:
+        cfg = self._config
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(
+            self._p,
+            self._c,
+            self._a_osqp,
+            lo,
+            hi,
+            verbose=False,
+            eps_abs=cfg.osqp_eps_abs,
+            eps_rel=cfg.osqp_eps_rel,
+            eps_prim_inf=1e-6,
+            eps_dual_inf=1e-6,
+            max_iter=int(cfg.osqp_max_iter),
+            polishing=cfg.osqp_polish,
+            polish_refine_iter=5,
+            warm_starting=True,
+        )
+
+    def solve(self, col_lo, col_hi, row_lo, row_hi):
+        """Solve with new bounds.
+
+        Returns
+        -------
+        (status, x or empty, objective, iterations, backend that answered)
+        """
+        if self.backend is LpBackend.HIGHS:
+            return (*self._solve_highs(col_lo, col_hi, row_lo, row_hi), LpBackend.HIGHS)
+        out = self._solve_osqp(col_lo, col_hi, row_lo, row_hi)
+        if out[0] is CampcStatus.OPTIMAL or not self._config.osqp_fallback:
+            return (*out, LpBackend.OSQP)
+        st, x, obj, it = self._solve_highs(col_lo, col_hi, row_lo, row_hi)
+        return st, x, obj, it + out[3], LpBackend.HIGHS
+
+    def solve_highs(self, col_lo, col_hi, row_lo, row_hi):
+        """Solve with HiGHS whatever the configured backend (status, x, objective, iters)."""
+        return self._solve_highs(col_lo, col_hi, row_lo, row_hi)
+
+    def _solve_highs(self, col_lo, col_hi, row_lo, row_hi):
+        if self._h is None:
+            self._setup_highs(col_lo, col_hi, row_lo, row_hi)
+        else:
+            c, r = self._cols, self._rows
+            self._h.changeColsBounds(c.size, c, col_lo[c], col_hi[c])
+            self._h.changeRowsBounds(r.size, r, row_lo[r], row_hi[r])
+        h = self._h
+        # HiGHS's time limit counts the instance's cumulative run time: re-arm it per solve.
+        h.setOptionValue("time_limit", h.getRunTime() + self._config.highs_time_limit)
+        h.run()
+        # getInfoValue: one field, ~1 us (getInfo copies the whole struct, ~25 us)
+        iters = int(h.getInfoValue("simplex_iteration_count")[1])
+        if h.getModelStatus() not in (
+            highspy.HighsModelStatus.kOptimal,
+            highspy.HighsModelStatus.kInfeasible,
+        ):
+            # A stale basis can derail the simplex after large bound changes: retry cold.
+            h.clearSolver()
+            h.setOptionValue("time_limit", h.getRunTime() + self._config.highs_time_limit)
+            h.run()
+            iters += int(h.getInfoValue("simplex_iteration_count")[1])
+        ms = h.getModelStatus()
+        if ms == highspy.HighsModelStatus.kOptimal:
+            x = np.fromiter(h.getSolution().col_value, dtype=float, count=self.n)
+            return CampcStatus.OPTIMAL, x, float(h.getObjectiveValue()), iters
+        if ms == highspy.HighsModelStatus.kInfeasible:
+            return CampcStatus.INFEASIBLE, np.empty(0), _INF, iters
+        return CampcStatus.FAILED, np.empty(0), _INF, iters
+
+    def _solve_osqp(self, col_lo, col_hi, row_lo, row_hi):
+        lo = np.concatenate([row_lo, col_lo])
+        hi = np.concatenate([row_hi, col_hi])
+        if self._osqp is None:
+            self._setup_osqp(lo, hi)
+        else:
+            self._osqp.update(l=lo, u=hi)
+        res = self._osqp.solve(raise_error=False)
+        st = osqp.SolverStatus
+        val = res.info.status_val
+        iters = int(res.info.iter)
+        if val == st.OSQP_SOLVED and abs(res.info.duality_gap) <= self._config.osqp_gap_tol:
+            status = CampcStatus.OPTIMAL
+        elif val == st.OSQP_SOLVED:
+            status = CampcStatus.INACCURATE  # feasible but optimality not certified
+        elif val == st.OSQP_SOLVED_INACCURATE:
+            status = CampcStatus.INACCURATE
+        elif val in (st.OSQP_PRIMAL_INFEASIBLE, st.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
+            return CampcStatus.INFEASIBLE, np.empty(0), _INF, iters
+        else:
+            return CampcStatus.FAILED, np.empty(0), _INF, iters
+        x = np.asarray(res.x, dtype=float)
+        # An ADMM iterate may sit a hair outside the variable bounds: project onto them.
+        x = np.clip(x, col_lo, col_hi)
+        return status, x, float(self._c @ x), iters
+
+
+# --------------------------------------------------------------------------- CA-MPC
+
+
+class CampcSolver:
+    """CA-MPC_j of eq. campc for one UAS, built once per ``(N, model, faces, prty)``.
+
+    Parameters
+    ----------
+    model : DoubleIntegrator
+        Dynamics and bounds.
+    n_steps : int
+        Horizon N (N+1 states).
+    prty : {-1, +1}
+        Priority of the UAS: -1 for UAS 1 (lower priority), +1 for UAS 2.
+    faces : SeparationFaces, optional
+        Faces ``H, g``; default the cube of half-width ``delta`` given per solve.
+    config : CampcConfig, optional
+        Backend and tolerances.
+
+    Notes
+    -----
+    With ``faces=None`` the cube offsets ``g = -delta`` are taken from each solve's
+    ``delta``; with explicit faces their offsets are used and ``delta`` is ignored.
+    """
+
+    def __init__(
+        self,
+        model: DoubleIntegrator,
+        n_steps: int,
+        prty: int,
+        *,
+        faces: SeparationFaces | None = None,
+        config: CampcConfig | None = None,
+    ) -> None:
+        if int(n_steps) < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        self.model = model
+        self.n_steps = int(n_steps)
+        self.prty = _check_prty(prty)
+        self.config = config or CampcConfig()
+        self._faces = faces
+        normals = faces.normals if faces is not None else SeparationFaces.cube(1.0).normals
+        self._normals = normals
+        self.n_faces = normals.shape[0]
+        n = self.n_steps
+        self._nx = 6 * (n + 1)
+        self._nu = 3 * n
+        self._nl = n + 1
+        dyn = dynamics_block(model, n)
+        dyn = sp.hstack([dyn, sp.csc_matrix((6 * n, self._nl))], format="csc")
+        # Separation rows: -prty H^i C x_k - lambda_k <= g^i - margin - prty H^i p_avoid,k.
+        sel = position_selector(n, normals)
+        lam = sp.kron(sp.eye(n + 1), np.ones((self.n_faces, 1)), format="csr")
+        sep = sp.hstack(
+            [-self.prty * sel, sp.csr_matrix((sel.shape[0], self._nu)), -lam], format="csc"
+        )
+        a = sp.vstack([dyn, sep], format="csc")
+        c = np.concatenate([np.zeros(self._nx + self._nu), np.ones(self._nl)])
+        # Only the state bounds (tube, x_0) and the separation rows change per solve.
+        self._lp = _LpSolver(a, c, self.config, np.arange(self._nx), np.arange(6 * n, a.shape[0]))
+        self._n_dyn = 6 * n
+        self._row_lo = np.concatenate([np.zeros(6 * n), np.full(sel.shape[0], -_INF)])
+        self._u_lo = np.tile(-model.u_max, n)
+        self._u_hi = np.tile(model.u_max, n)
+        self._steps = np.arange(n + 1)
+
+    def offsets(self, delta: float) -> np.ndarray:
+        """(m,) offsets ``g`` used for a solve with this ``delta`` [m]."""
+        if self._faces is not None:
+            return self._faces.offsets
+        return _cube_offsets(delta)
+
+    def solve(
+        self,
+        x_plan: np.ndarray,
+        x_avoid: np.ndarray,
+        rho: float,
+        decisions: np.ndarray,
+        delta: float = 0.1,
+    ) -> CampcResult:
+        """Solve CA-MPC_j(x_plan, x_avoid, P_j, d, prty).
+
+        Parameters
+        ----------
+        x_plan : (N+1, 6) array
+            Planned states of this UAS [m, m/s]; the tube is around its positions and
+            the initial state is ``x_plan[0]``.
+        x_avoid : (N+1, 6) or (N+1, 3) array
+            Trajectory to avoid (the other UAS's re-simulated plan or revision) [m].
+        rho : float
+            Tube radius [m], >= 0.
+        decisions : (N+1,) int array
+            Face index per step (:class:`Face` values for the cube).
+        delta : float
+            Minimum separation [m] (cube faces only).
+
+        Returns
+        -------
+        CampcResult
+        """
+        t0 = time.perf_counter()
+        n = self.n_steps
+        x_plan = _check_states(x_plan, "x_plan", n)
+        xa = np.asarray(x_avoid, dtype=float)
+        if xa.ndim != 2 or xa.shape[0] != n + 1 or xa.shape[1] not in (3, 6):
+            raise ValueError(
+                f"x_avoid must have shape ({n + 1}, 6) or ({n + 1}, 3), got {xa.shape}"
+            )
+        if not np.all(np.isfinite(xa)):
+            raise ValueError("x_avoid holds a non-finite value")
+        p_avoid = xa[:, 0:3]
+        rho = _check_radius(rho)
+        d = check_decisions(decisions, n, self.n_faces)
+        g = self.offsets(delta)
+
+        x_lo, x_hi = state_bounds(self.model, x_plan, rho, self.config.feas_margin)
+        col_lo = np.concatenate([x_lo, self._u_lo, np.zeros(self._nl)])
+        col_hi = np.concatenate([x_hi, self._u_hi, np.full(self._nl, _INF)])
+        hd = self._normals[d]  # (N+1, 3) rows H^{d_k}
+        rhs = g[d] - self.config.sep_margin - self.prty * np.einsum("ki,ki->k", hd, p_avoid)
+        sep_hi = np.full((n + 1, self.n_faces), _INF)
+        sep_hi[self._steps, d] = rhs
+        row_hi = np.concatenate([np.zeros(self._n_dyn), sep_hi.ravel()])
+        status, x, obj, iters, used = self._lp.solve(col_lo, col_hi, self._row_lo, row_hi)
+        res = self._finish(status, x, obj, iters, used, x_plan, p_avoid, rho, d, g, t0)
+        if (
+            res.status is CampcStatus.INACCURATE
+            and used is LpBackend.OSQP
+            and (self.config.osqp_fallback)
+        ):
+            # The ADMM point failed the re-simulation check: let the simplex answer.
+            status, x, obj, it2 = self._lp.solve_highs(col_lo, col_hi, self._row_lo, row_hi)
+            res = self._finish(
+                status, x, obj, iters + it2, LpBackend.HIGHS, x_plan, p_avoid, rho, d, g, t0
+            )
+        return res
+
+    def _finish(self, status, x, obj, iters, used, x_plan, p_avoid, rho, d, g, t0) -> CampcResult:
+        n = self.n_steps
+        model = self.model
+        if not status.has_solution:
+            nan_states = np.full((n + 1, 6), np.nan)
+            return CampcResult(
+                status=status,
+                slack=_INF,
+                lambdas=np.full(n + 1, _INF),
+                lp_objective=obj,
+                states=nan_states,
+                inputs=np.full((n, 3), np.nan),
+                tube_violation=_INF,
+                velocity_violation=_INF,
+                iterations=iters,
+                solve_time_s=time.perf_counter() - t0,
+                slack_tol=self.config.slack_tol,
+                backend=used,
+            )
+        u = x[self._nx : self._nx + self._nu].reshape(n, 3)
+        u, states = _clip_and_simulate(model, x_plan[0], u)
+        p = states[:, 0:3]
+        hd = self._normals[d]
+        lam = np.maximum(0.0, self.prty * np.einsum("ki,ki->k", hd, p_avoid - p) - g[d])
+        tube_v = float(np.max(np.abs(p - x_plan[:, 0:3])) - rho)
+        vel_v = float(np.max(np.abs(states[1:, 3:6]) - model.v_max))
+        if max(tube_v, vel_v) > self.config.feas_tol:
+            status = CampcStatus.INACCURATE
+        return CampcResult(
+            status=status,
+            slack=float(lam.sum()),
+            lambdas=lam,
+            lp_objective=obj,
+            states=states,
+            inputs=u,
+            tube_violation=max(0.0, tube_v),
+            velocity_violation=max(0.0, vel_v),
+            iterations=iters,
+            solve_time_s=time.perf_counter() - t0,
+            slack_tol=self.config.slack_tol,
+            backend=used,
+        )
+
+
+@dataclass(frozen=True)
+class JointLpResult:
+    """Solution of the joint LP (both UAS, decisions fixed).
+
+    Attributes
+    ----------
+    status : CampcStatus
+        As for the CA-MPC.
+    slack : float
+        Exact slack sum of the re-simulated pair [m].
+    lambdas : (N+1,) array
+        Exact per-step slacks ``max(0, H^{d_k}(p1_k - p2_k) - g^{d_k})`` [m].
+    states1, states2 : (N+1, 6) arrays
+        Re-simulated trajectories [m, m/s].
+    inputs1, inputs2 : (N, 3) arrays
+        Accelerations [m/s^2].
+    iterations : int
+        Solver iterations.
+    solve_time_s : float
+        Wall clock of the call [s].
+    slack_tol : float
+        Tolerance of :attr:`zero_slack` [m].
+    backend : LpBackend or None
+        The solver that produced the solution.
+    """
+
+    status: CampcStatus
+    slack: float
+    lambdas: np.ndarray
+    states1: np.ndarray
+    states2: np.ndarray
+    inputs1: np.ndarray
+    inputs2: np.ndarray
+    iterations: int
+    solve_time_s: float
+    slack_tol: float = 1e-9
+    backend: LpBackend | None = None
+
+    @property
+    def zero_slack(self) -> bool:
+        """Exact slack sum within ``slack_tol``."""
+        return self.status.has_solution and self.slack <= self.slack_tol
+
+
+class JointLpSolver:
+    """Both UAS re-plan together for fixed decisions ``d`` (the MILP with fixed binaries).
+
+    ``min sum_k lambda_k`` s.t. both tubes, dynamics, bounds and
+    ``H^{d_k} C (x'_1,k - x'_2,k) <= g^{d_k} - margin + lambda_k``. An improvement beside
+    the paper's sequential CA-MPCs: it is still an LP, and it finds zero slack whenever
+    any pair of trajectories in the tubes keeps the faces ``d``.
+    """
+
+    def __init__(
+        self,
+        model: DoubleIntegrator,
+        n_steps: int,
+        *,
+        faces: SeparationFaces | None = None,
+        config: CampcConfig | None = None,
+    ) -> None:
+        if int(n_steps) < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        self.model = model
+        self.n_steps = n = int(n_steps)
+        self.config = config or CampcConfig()
+        self._faces = faces
+        normals = faces.normals if faces is not None else SeparationFaces.cube(1.0).normals
+        self._normals = normals
+        self.n_faces = m = normals.shape[0]
+        self._nx = 6 * (n + 1)
+        self._nu = 3 * n
+        self._nxu = self._nx + self._nu
+        nl = n + 1
+        dyn = dynamics_block(model, n)
+        z = sp.csc_matrix(dyn.shape)
+        zl = sp.csc_matrix((6 * n, nl))
+        dyn2 = sp.vstack([sp.hstack([dyn, z, zl]), sp.hstack([z, dyn, zl])], format="csc")
+        sel = position_selector(n, normals)
+        zu = sp.csr_matrix((sel.shape[0], self._nu))
+        lam = sp.kron(sp.eye(nl), np.ones((m, 1)), format="csr")
+        sep = sp.hstack([sel, zu, -sel, zu, -lam], format="csc")
+        a = sp.vstack([dyn2, sep], format="csc")
+        c = np.concatenate([np.zeros(2 * self._nxu), np.ones(nl)])
+        cols = np.concatenate([np.arange(self._nx), self._nxu + np.arange(self._nx)])
+        self._lp = _LpSolver(a, c, self.config, cols, np.arange(12 * n, a.shape[0]))
+        self._n_dyn = 12 * n
+        self._row_lo = np.concatenate([np.zeros(12 * n), np.full(sel.shape[0], -_INF)])
+        self._u_lo = np.tile(-model.u_max, n)
+        self._u_hi = np.tile(model.u_max, n)
+        self._steps = np.arange(nl)
+
+    def solve(self, case, decisions: np.ndarray) -> JointLpResult:
+        """Solve for a :class:`~l2f_deconflict.case.ConflictCase` and decisions (N+1,)."""
+        t0 = time.perf_counter()
+        n = self.n_steps
+        if not hasattr(case, "x1") or not hasattr(case, "n_steps"):
+            raise ValueError(f"case must be a ConflictCase, got {type(case).__name__}")
+        if case.n_steps != n:
+            raise ValueError(f"case.n_steps must be {n}, got {case.n_steps}")
+        d = check_decisions(decisions, n, self.n_faces)
+        g = self._faces.offsets if self._faces is not None else _cube_offsets(case.delta)
+        lo1, hi1 = state_bounds(self.model, case.x1, case.rho1, self.config.feas_margin)
+        lo2, hi2 = state_bounds(self.model, case.x2, case.rho2, self.config.feas_margin)
+        nl = n + 1
+        col_lo = np.concatenate([lo1, self._u_lo, lo2, self._u_lo, np.zeros(nl)])
+        col_hi = np.concatenate([hi1, self._u_hi, hi2, self._u_hi, np.full(nl, _INF)])
+        sep_hi = np.full((nl, self.n_faces), _INF)
+        sep_hi[self._steps, d] = g[d] - self.config.sep_margin
+        row_hi = np.concatenate([np.zeros(self._n_dyn), sep_hi.ravel()])
+        status, x, _, iters, used = self._lp.solve(col_lo, col_hi, self._row_lo, row_hi)
+        res = self._finish(status, x, iters, used, case, d, g, t0)
+        if (
+            res.status is CampcStatus.INACCURATE
+            and used is LpBackend.OSQP
+            and (self.config.osqp_fallback)
+        ):
+            status, x, _, it2 = self._lp.solve_highs(col_lo, col_hi, self._row_lo, row_hi)
+            res = self._finish(status, x, iters + it2, LpBackend.HIGHS, case, d, g, t0)
+        return res
+
+    def _finish(self, status, x, iters, used, case, d, g, t0) -> JointLpResult:
+        n = self.n_steps
+        nl = n + 1
+        nan6 = np.full((nl, 6), np.nan)
+        nan3 = np.full((n, 3), np.nan)
+        if not status.has_solution:
+            return JointLpResult(
+                status,
+                _INF,
+                np.full(nl, _INF),
+                nan6,
+                nan6,
+                nan3,
+                nan3,
+                iters,
+                time.perf_counter() - t0,
+                self.config.slack_tol,
+                used,
+            )
+        u1 = x[self._nx : self._nxu].reshape(n, 3)
+        u2 = x[self._nxu + self._nx : 2 * self._nxu].reshape(n, 3)
+        u1, s1 = _clip_and_simulate(self.model, case.x1[0], u1)
+        u2, s2 = _clip_and_simulate(self.model, case.x2[0], u2)
+        hd = self._normals[d]
+        lam = np.maximum(0.0, np.einsum("ki,ki->k", hd, s1[:, 0:3] - s2[:, 0:3]) - g[d])
+        viol = max(
+            float(np.max(np.abs(s1[:, 0:3] - case.x1[:, 0:3])) - case.rho1),
+            float(np.max(np.abs(s2[:, 0:3] - case.x2[:, 0:3])) - case.rho2),
+            float(np.max(np.abs(s1[1:, 3:6]) - self.model.v_max)),
+            float(np.max(np.abs(s2[1:, 3:6]) - self.model.v_max)),
+        )
+        if viol > self.config.feas_tol:
+            status = CampcStatus.INACCURATE
+        return JointLpResult(
+            status,
+            float(lam.sum()),
+            lam,
+            s1,
+            s2,
+            u1,
+            u2,
+            iters,
+            time.perf_counter() - t0,
+            self.config.slack_tol,
+            used,
+        )
