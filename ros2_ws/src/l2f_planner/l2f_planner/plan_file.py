@@ -1,0 +1,122 @@
+"""Plan files (``.npz``), as specified in ``spec/plan-and-run-files.md``.
+
+Required keys: ``dt`` (float, ()), ``uas_ids`` (int64, (U,)), ``positions`` and
+``velocities`` (float64, (U, N+1, 3)) [m, m/s, ENU], ``rho`` (float64, (U,)) exact
+robustness = tube radius [m], ``plan_time_s`` (float64, (U,)) [s]. Extra keys written
+here: ``accelerations`` (U, N+1, 3) [m/s^2], ``plan_cpu_s`` (U,) [s], ``status`` (U,)
+str, ``mode`` () str, ``delta`` () [m], ``rho_mission`` () [m], ``mission_name`` () str,
+``seed`` () int, ``build_time_s`` () [s], ``iterations`` (U,) int. Files are written
+atomically (temporary file in the same folder, then ``os.replace``), so a reader never
+sees half a plan.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from l2f_planner.fleet import FleetPlan
+
+REQUIRED_KEYS = ("dt", "uas_ids", "positions", "velocities", "rho", "plan_time_s")
+
+
+@dataclass(frozen=True, eq=False)
+class PlanFile:
+    """Contents of a plan file (required keys; ``extra`` holds every other key).
+
+    Attributes
+    ----------
+    dt : float
+        Sampling time [s].
+    uas_ids : (U,) int64 array
+    positions, velocities : (U, N+1, 3) float64 arrays [m, m/s, ENU]
+    rho : (U,) float64 array
+        Tube radii [m].
+    plan_time_s : (U,) float64 array [s]
+    extra : dict of str to array
+    """
+
+    dt: float
+    uas_ids: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    rho: np.ndarray
+    plan_time_s: np.ndarray
+    extra: dict
+
+
+def plan_arrays(plan: FleetPlan, mission_name: str = "", seed: int = 0) -> dict[str, np.ndarray]:
+    """The arrays a plan file holds for ``plan``."""
+    return {
+        "dt": np.float64(plan.dt),
+        "uas_ids": np.asarray(plan.uas_ids, dtype=np.int64),
+        "positions": np.asarray(plan.positions, dtype=np.float64),
+        "velocities": np.asarray(plan.velocities, dtype=np.float64),
+        "rho": np.asarray(plan.rho, dtype=np.float64),
+        "plan_time_s": np.asarray(plan.plan_time_s, dtype=np.float64),
+        "plan_cpu_s": np.asarray(plan.plan_cpu_s, dtype=np.float64),
+        "accelerations": np.asarray(plan.accelerations, dtype=np.float64),
+        "status": np.array([s.value for s in plan.statuses]),
+        "mode": np.array(plan.mode.value),
+        "delta": np.float64(plan.delta),
+        "rho_mission": np.float64(plan.rho_mission),
+        "mission_name": np.array(mission_name),
+        "seed": np.int64(seed),
+        "build_time_s": np.float64(plan.build_time_s),
+        "iterations": np.asarray(plan.iterations, dtype=np.int64),
+    }
+
+
+def _validate(arrays: dict) -> None:
+    for key in REQUIRED_KEYS:
+        if key not in arrays:
+            raise ValueError(f"plan file is missing key {key!r}")
+    u = np.asarray(arrays["uas_ids"]).shape
+    p = np.asarray(arrays["positions"]).shape
+    if len(u) != 1 or len(p) != 3 or p[0] != u[0] or p[2] != 3:
+        raise ValueError(f"positions must be (U, N+1, 3) with U = len(uas_ids), got {p}, {u}")
+    for key in ("velocities",):
+        if np.asarray(arrays[key]).shape != p:
+            raise ValueError(
+                f"{key} must have the shape of positions {p}, got {np.asarray(arrays[key]).shape}"
+            )
+    for key in ("rho", "plan_time_s"):
+        if np.asarray(arrays[key]).shape != u:
+            raise ValueError(f"{key} must be (U,) = {u}, got {np.asarray(arrays[key]).shape}")
+
+
+def write_plan(path, arrays: dict) -> Path:
+    """Write plan arrays (see :func:`plan_arrays`) to ``path`` atomically; returns the path."""
+    _validate(arrays)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_plan(path) -> PlanFile:
+    """Read and check a plan file."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    _validate(arrays)
+    extra = {k: v for k, v in arrays.items() if k not in REQUIRED_KEYS}
+    return PlanFile(
+        float(arrays["dt"]),
+        arrays["uas_ids"].astype(np.int64),
+        arrays["positions"].astype(np.float64),
+        arrays["velocities"].astype(np.float64),
+        arrays["rho"].astype(np.float64),
+        arrays["plan_time_s"].astype(np.float64),
+        extra,
+    )

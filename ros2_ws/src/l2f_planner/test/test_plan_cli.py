@@ -1,0 +1,125 @@
+"""Plan files round-trip per spec/plan-and-run-files.md; ``l2f plan`` exit codes and outputs."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from l2f_planner.mission import load_mission
+from l2f_planner.plan_cli import main
+from l2f_planner.plan_file import REQUIRED_KEYS, read_plan, write_plan
+from l2f_planner.robustness import robustness
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+
+
+def test_cli_writes_a_plan_file_that_round_trips(tmp_path, capsys):
+    out = tmp_path / "sub" / "plan.npz"
+    png = tmp_path / "plan.png"
+    rc = main(
+        [
+            str(MISSIONS / "headon_2uas.yaml"),
+            "--out",
+            str(out),
+            "--seed",
+            "3",
+            "--plot",
+            str(png),
+            "--workers",
+            "1",
+        ]
+    )
+    assert rc == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == str(out)
+    assert png.stat().st_size > 10_000
+    assert [p.name for p in out.parent.iterdir()] == ["plan.npz"]  # no temporary left over
+
+    with np.load(out) as raw:  # the contract, read without project code
+        assert set(REQUIRED_KEYS) <= set(raw.files)
+        assert raw["dt"].shape == () and raw["dt"] == pytest.approx(0.1)
+        assert raw["uas_ids"].dtype == np.int64 and raw["uas_ids"].tolist() == [1, 2]
+        for key in ("positions", "velocities"):
+            assert raw[key].dtype == np.float64 and raw[key].shape == (2, 41, 3)
+        for key in ("rho", "plan_time_s"):
+            assert raw[key].dtype == np.float64 and raw[key].shape == (2,)
+        assert raw["mode"] == "independent" and raw["seed"] == 3
+
+    plan = read_plan(out)
+    mission = load_mission(MISSIONS / "headon_2uas.yaml")
+    for j, u in enumerate(mission.uas):
+        assert plan.rho[j] == pytest.approx(robustness(u.formula, plan.positions[j]))
+        np.testing.assert_allclose(plan.positions[j, 0], u.position0)
+    assert np.all(plan.plan_time_s > 0)
+    # write -> read -> write -> read is the identity
+    again = tmp_path / "again.npz"
+    arrays = {k: getattr(plan, k) for k in REQUIRED_KEYS} | plan.extra
+    write_plan(again, arrays)
+    back = read_plan(again)
+    for key in REQUIRED_KEYS:
+        np.testing.assert_array_equal(getattr(back, key), getattr(plan, key))
+    assert back.extra.keys() == plan.extra.keys()
+
+
+def test_cli_centralised_unsatisfiable_and_invalid(tmp_path, capsys):
+    doc = (MISSIONS / "headon_2uas.yaml").read_text()
+    far = tmp_path / "far.yaml"
+    # the east goal moved 30 m away: UAS 1 cannot make it in 4 s
+    far.write_text(
+        doc.replace(
+            "goal_east: {lo: [1.3, -0.2, 0.8], hi: [1.7, 0.2, 1.2]",
+            "goal_east: {lo: [31.3, -0.2, 0.8], hi: [31.7, 0.2, 1.2]",
+        ).replace("hi: [2.5, 1.5, 2.5]", "hi: [40.0, 1.5, 2.5]")
+    )
+    out = tmp_path / "far.npz"
+    assert main([str(far), "--out", str(out), "--centralised"]) == 1
+    assert "not_satisfied" in capsys.readouterr().out
+    plan = read_plan(out)
+    # centralised max-min: the impossible mission dominates the joint robustness
+    assert plan.rho[0] < 0 and plan.extra["rho_mission"] < 0
+    assert plan.extra["status"][0] == "not_satisfied"
+    # planned independently, the other UAS still meets its own mission
+    assert main([str(far), "--out", str(out), "--workers", "1"]) == 1
+    capsys.readouterr()
+    plan = read_plan(out)
+    assert plan.rho[0] < 0 < plan.rho[1]
+    assert plan.extra["status"].tolist() == ["not_satisfied", "satisfied"]
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        doc.replace(
+            "interval: [0, 4], formula: {in: goal_west}",
+            "interval: [0, 5], formula: {in: goal_west}",
+        )
+    )
+    assert main([str(bad), "--out", str(tmp_path / "bad.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "uas[1].mission.eventually.interval: reaches 5 s" in err
+    assert not (tmp_path / "bad.npz").exists()
+
+
+def test_python_dash_m_entry_point(tmp_path):
+    out = tmp_path / "p.npz"
+    src = Path(__file__).resolve().parents[2]
+    env_path = f"{src / 'l2f_planner'}:{src / 'l2f_deconflict'}"
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "l2f_planner.plan_cli",
+            str(MISSIONS / "crossing_2uas.yaml"),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": env_path},
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "conflicts (delta=0.1 m): 1-2" in res.stdout
+    assert read_plan(out).positions.shape == (2, 41, 3)
