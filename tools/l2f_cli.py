@@ -20,6 +20,8 @@ DELEGATED = {
     "eval": ("l2f_deconflict.eval_cli", "run a conflict-resolution pipeline over a scenario file"),
     "scenarios": ("l2f_deconflict.scenarios_cli", "generate a conflict scenario set (.npz)"),
     "plan": ("l2f_planner.plan_cli", "plan every UAS of a mission file into a plan file (.npz)"),
+    "sim": ("l2f_sim.sim_cli", "fly a scenario closed loop in PyBullet over DDS, with a bag"),
+    "bag": ("l2f_sim.bag_cli", "analyze or replay a recorded bag: ./l2f bag {analyze,replay} BAG"),
     "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
 }
 
