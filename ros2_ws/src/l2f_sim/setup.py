@@ -24,5 +24,11 @@ setup(
     maintainer_email="maintainers@l2f-project.org",
     description="PyBullet Crazyflie simulator, fleet launch and bag recording for L2F.",
     license="BSD-3-Clause",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "simulator_node = l2f_sim.nodes.simulator_node:main",
+            "plan_follower_node = l2f_sim.nodes.plan_follower_node:main",
+            "bag_recorder = l2f_sim.nodes.bag_recorder:main",
+        ]
+    },
 )

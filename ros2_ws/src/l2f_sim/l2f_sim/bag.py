@@ -12,10 +12,34 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 L2F_INTERFACES = "l2f_interfaces"
+
+
+def qos_record(reliable: bool, transient_local: bool, depth: int = 1) -> Qos:
+    """A rosbag2 ``offered_qos_profiles`` entry (KEEP_LAST ``depth``, default durations)."""
+    zero = QosTime(sec=0, nsec=0)
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=max(1, int(depth)),
+        reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        deadline=zero,
+        lifespan=zero,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=zero,
+        avoid_ros_namespace_conventions=False,
+    )
 
 
 def l2f_typestore(interfaces_share: Path | str | None = None):
@@ -56,12 +80,16 @@ class BagWriter:
         self._connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
 
-    def add_topic(self, topic: str, msgtype: str) -> None:
-        """Declare ``topic`` of ``msgtype`` (e.g. ``nav_msgs/msg/Odometry``)."""
+    def add_topic(self, topic: str, msgtype: str, offered_qos=()) -> None:
+        """Declare ``topic`` of ``msgtype`` (e.g. ``nav_msgs/msg/Odometry``).
+
+        ``offered_qos``: the publishers' QoS (:func:`qos_record` values), written into
+        metadata.yaml as rosbag2 does, so that a player can offer the same (latched plans).
+        """
         if topic in self._connections:
             return
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self._store
+            topic, msgtype, typestore=self._store, offered_qos_profiles=list(offered_qos)
         )
         self.counts[topic] = 0
 
@@ -97,6 +125,43 @@ def read_bag(path: Path | str, typestore, topics: list[str] | None = None) -> It
     """Messages of a rosbag2 directory in time order, decoded with ``typestore``."""
     with Reader(Path(path)) as reader:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:  # rosbags reads every connection when given none
+            return
         for conn, stamp, raw in reader.messages(connections=conns):
             yield BagMessage(conn.topic, conn.msgtype, stamp,
                              typestore.deserialize_cdr(raw, conn.msgtype))
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """One message as stored: topic, type, receive time [ns] and its CDR bytes."""
+
+    topic: str
+    msgtype: str
+    stamp_ns: int
+    data: bytes
+
+
+def bag_topics(path: Path | str) -> dict[str, str]:
+    """Topic -> message type of every connection of a rosbag2 directory."""
+    with Reader(Path(path)) as reader:
+        return {c.topic: c.msgtype for c in reader.connections}
+
+
+def bag_offered_qos(path: Path | str) -> dict[str, list]:
+    """Topic -> the offered QoS profiles recorded in metadata.yaml (may be empty)."""
+    with Reader(Path(path)) as reader:
+        return {
+            c.topic: list(getattr(c.ext, "offered_qos_profiles", []) or [])
+            for c in reader.connections
+        }
+
+
+def read_bag_raw(path: Path | str, topics: list[str] | None = None) -> Iterator[RawMessage]:
+    """Messages of a rosbag2 directory in time order, still CDR-serialised (for replay)."""
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:
+            return
+        for conn, stamp, raw in reader.messages(connections=conns):
+            yield RawMessage(conn.topic, conn.msgtype, stamp, bytes(raw))

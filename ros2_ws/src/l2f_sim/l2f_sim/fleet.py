@@ -2,7 +2,10 @@
 
 :func:`fleet_node_specs` lists, for a plan file and its UAS, the shared conflict-resolution
 service and per UAS (namespace ``/uas_<id>``) a planner node and a trajectory-broadcast
-node. :mod:`l2f_sim.launcher` starts these specs as processes here; ``launch/fleet.launch.py``
+node; with ``deconfliction`` a CA-MPC node (``l2f_deconflict``'s ``ca_mpc_node``, when it
+is installed), and with ``follow_plans`` a plan follower for every UAS without one (it flies
+the plan unmodified). :func:`simulator_node_spec` is the simulator that closes the loop.
+:mod:`l2f_sim.launcher` starts these specs as processes here; ``launch/fleet.launch.py``
 turns the same specs into ``launch_ros`` actions on a native install.
 """
 
@@ -11,7 +14,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from l2f_sim.launcher import NodeSpec
+from l2f_sim.launcher import NodeSpec, resolve_executable
+
+CA_MPC = ("l2f_deconflict", "ca_mpc_node")
+"""Package and executable of the CA-MPC node (Algorithm 1's per-UAS side)."""
+PLAN_FOLLOWER = ("l2f_sim", "plan_follower_node")
+SIMULATOR = ("l2f_sim", "simulator_node")
 
 
 @dataclass(frozen=True)
@@ -28,12 +36,24 @@ class FleetConfig:
         Step 0 of every plan is flown this long after its planner node starts [s].
     horizon_steps : int
         Look-ahead length N.
+    deconfliction : bool
+        Add a ``ca_mpc_node`` per UAS (only if that executable is installed).
+    follow_plans : bool
+        Add a ``plan_follower_node`` per UAS that has no CA-MPC node (setpoints = plan).
+    use_sim_time : bool
+        Every node runs on ``/clock`` (set when a simulator node publishes it).
+    conflict_detection : bool
+        Include the conflict-resolution service and the trajectory-broadcast nodes.
     """
 
     policy: str = "greedy"
     delta: float = 0.1
     start_delay_s: float = 3.0
     horizon_steps: int = 40
+    deconfliction: bool = False
+    follow_plans: bool = False
+    use_sim_time: bool = False
+    conflict_detection: bool = True
 
     def __post_init__(self) -> None:
         if not self.delta > 0.0:
@@ -49,6 +69,15 @@ def uas_namespace(uas_id: int) -> str:
     return f"/uas_{int(uas_id)}"
 
 
+def executable_installed(package: str, executable: str) -> bool:
+    """Whether ``ros2 run package executable`` would find something (ament index)."""
+    try:
+        resolve_executable(package, executable)
+    except ValueError:
+        return False
+    return True
+
+
 def fleet_node_specs(
     plan_file: str, uas_ids: Sequence[int], config: FleetConfig = FleetConfig()
 ) -> list[NodeSpec]:
@@ -56,9 +85,18 @@ def fleet_node_specs(
     ids = [int(i) for i in uas_ids]
     if not ids or len(set(ids)) != len(ids) or min(ids) <= 0:
         raise ValueError(f"uas_ids must be distinct positive ids, got {list(uas_ids)}")
-    specs = [
-        NodeSpec("l2f_deconflict", "conflict_resolution_server", "/l2f", {"policy": config.policy})
-    ]
+    sim = {"use_sim_time": True} if config.use_sim_time else {}
+    ca_mpc = config.deconfliction and executable_installed(*CA_MPC)
+    specs = []
+    if config.conflict_detection:
+        specs.append(
+            NodeSpec(
+                "l2f_deconflict",
+                "conflict_resolution_server",
+                "/l2f",
+                {"policy": config.policy, **sim},
+            )
+        )
     for uas in ids:
         ns = uas_namespace(uas)
         specs.append(
@@ -66,15 +104,47 @@ def fleet_node_specs(
                 "l2f_planner",
                 "planner_node",
                 ns,
-                {"uas_id": uas, "plan_file": plan_file, "start_delay_s": config.start_delay_s},
+                {
+                    "uas_id": uas,
+                    "plan_file": plan_file,
+                    "start_delay_s": config.start_delay_s,
+                    **sim,
+                },
             )
         )
-        specs.append(
-            NodeSpec(
-                "l2f_deconflict",
-                "trajectory_broadcast_node",
-                ns,
-                {"uas_id": uas, "delta": config.delta, "horizon_steps": config.horizon_steps},
+        if config.conflict_detection:
+            specs.append(
+                NodeSpec(
+                    "l2f_deconflict",
+                    "trajectory_broadcast_node",
+                    ns,
+                    {
+                        "uas_id": uas,
+                        "delta": config.delta,
+                        "horizon_steps": config.horizon_steps,
+                        **sim,
+                    },
+                )
             )
-        )
+        if ca_mpc:
+            specs.append(
+                NodeSpec(
+                    *CA_MPC,
+                    ns,
+                    {"uas_id": uas, "delta": config.delta, "policy": config.policy, **sim},
+                )
+            )
+        elif config.follow_plans:
+            specs.append(NodeSpec(*PLAN_FOLLOWER, ns, {"uas_id": uas, **sim}))
     return specs
+
+
+def simulator_node_spec(params_file: str, parameters: dict | None = None) -> NodeSpec:
+    """The simulator node (root namespace), configured by a ``--params-file``.
+
+    Its parameters (vehicle ids, initial positions, rates, ...) are listed in
+    :mod:`l2f_sim.nodes.simulator_node`; ``parameters`` adds ``-p`` overrides.
+    """
+    return NodeSpec(
+        *SIMULATOR, "", dict(parameters or {}), params_file=params_file, name="simulator"
+    )

@@ -4,7 +4,8 @@ Topics are discovered from the graph once a second: every topic whose name start
 of ``prefixes`` (default ``/l2f``, ``/uas_``, ``/clock``) is recorded with a QoS adapted to
 its publishers, as ``ros2 bag record`` does (reliable only if every publisher is reliable,
 transient-local only if every publisher is), so latched plans are caught even when the
-recorder starts late.
+recorder starts late. The publishers' QoS go into metadata.yaml (``offered_qos_profiles``)
+for players.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from l2f_sim.bag import BagWriter, l2f_typestore
+from l2f_sim.bag import BagWriter, l2f_typestore, qos_record
 
 
 def adapted_qos(publisher_infos) -> QoSProfile:
@@ -40,21 +41,30 @@ def adapted_qos(publisher_infos) -> QoSProfile:
 class BagRecorder(Node):
     """Records discovered topics into ``bag_path`` until destroyed."""
 
-    def __init__(self, bag_path: str | None = None, context=None) -> None:
+    def __init__(
+        self, bag_path: str | None = None, context=None, discovery_period_s: float = 1.0
+    ) -> None:
         super().__init__("bag_recorder", context=context)
         desc = ParameterDescriptor
         path = self.declare_parameter("bag_path", bag_path or "", desc(description="new dir"))
         prefixes = self.declare_parameter(
             "prefixes", ["/l2f", "/uas_", "/clock"], desc(description="topic name prefixes")
         )
+        period = self.declare_parameter(
+            "discovery_period_s",
+            float(discovery_period_s),
+            desc(description="how often the graph is searched for new topics [s]"),
+        ).value
         if not path.value:
             raise ValueError("parameter bag_path is empty")
+        if not period > 0.0:
+            raise ValueError(f"parameter discovery_period_s must be > 0, got {period}")
         self._prefixes = tuple(prefixes.value)
         self._store = l2f_typestore()
         self._bag = BagWriter(path.value, self._store)
         self._subs = {}
         self._discover()
-        self.create_timer(1.0, self._discover)
+        self.create_timer(float(period), self._discover)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -73,10 +83,21 @@ class BagRecorder(Node):
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
                 continue
-            self._bag.add_topic(topic, msgtype)
+            offered = [
+                qos_record(
+                    i.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
+                    i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                    i.qos_profile.depth,
+                )
+                for i in infos
+            ]
+            self._bag.add_topic(topic, msgtype, offered)
             cls = _message_class(msgtype)
             self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._write(t, data), adapted_qos(infos),
+                cls,
+                topic,
+                lambda data, t=topic: self._write(t, data),
+                adapted_qos(infos),
                 raw=True,
             )
 

@@ -1,0 +1,124 @@
+"""Benchmark of ``l2f sim``: the whole closed loop over DDS, as fast as it keeps up.
+
+For each fleet size ``n`` it flies the ``circle_swap`` scenario (``--set n=N``, without
+deconfliction by default: plan followers, so the figure is the simulator + DDS + nodes'
+cost, not the CA-MPC's) with ``--real-time-factor 0`` (lockstep, as fast as possible) and
+reports: wall time of the whole command (planning, process start, flight, analysis), the
+time until the simulated clock started (node start-up), the flight's wall time and its
+real-time factor (simulated s / wall s, from the simulator's ``sim_finished`` event),
+steps that waited out the lockstep timeout, and the number of node processes.
+
+Usage::
+
+    python benchmarks/bench_sim_closed_loop.py [--n 2 4] [--repeats 1] [--deconfliction]
+        [--out runs/bench/sim_closed_loop.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _one(n: int, deconfliction: bool, work: Path) -> dict:
+    out = work / f"n{n}-{time.monotonic_ns()}"
+    argv = [
+        sys.executable,
+        "-m",
+        "l2f_sim.sim_cli",
+        "circle_swap",
+        "--set",
+        f"n={n}",
+        "--real-time-factor",
+        "0",
+        "--out",
+        str(out),
+    ]
+    if not deconfliction:
+        argv.append("--no-deconfliction")
+    t0 = time.perf_counter()
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=900)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"n={n}: exit {done.returncode}\n{done.stdout}\n{done.stderr}")
+    report = json.loads((out / "report.json").read_text())
+    sim = report["metrics"]["timing"]["simulator"]
+    log = (out / "logs" / "simulator.log").read_text(errors="replace")
+    started = re.search(r"clock started after ([0-9.]+) s", log)
+    return {
+        "n": n,
+        "nodes": len(report["nodes"]),
+        "command_wall_s": wall,
+        "plan_wall_s": report["plan"].get("wall_time_s"),
+        "clock_start_wait_s": float(started.group(1)) if started else None,
+        "flight_wall_s": sim.get("wall_time_s"),
+        "sim_time_s": sim.get("sim_time_s"),
+        "real_time_factor": sim.get("real_time_factor"),
+        "late_steps": sim.get("late_steps"),
+        "collisions": len(report["metrics"]["collisions"]),
+        "min_separation_m": report["metrics"]["min_separation_m"],
+    }
+
+
+def main(argv=None) -> int:
+    """Run the benchmark; prints a table and writes JSON."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--n", type=int, nargs="+", default=[2, 4], help="fleet sizes")
+    p.add_argument("--repeats", type=int, default=1)
+    p.add_argument("--deconfliction", action="store_true", help="with the CA-MPC nodes")
+    p.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sim_closed_loop.json")
+    args = p.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="l2f-bench-sim-") as tmp:
+        for n in args.n:
+            for _ in range(args.repeats):
+                rows.append(_one(n, args.deconfliction, Path(tmp)))
+    summary = {}
+    for n in args.n:
+        mine = [r for r in rows if r["n"] == n]
+        summary[str(n)] = {
+            k: float(np.median([r[k] for r in mine]))
+            for k in ("command_wall_s", "clock_start_wait_s", "flight_wall_s", "real_time_factor")
+            if all(r[k] is not None for r in mine)
+        }
+    result = {
+        "benchmark": "sim_closed_loop",
+        "deconfliction": args.deconfliction,
+        "host": platform.node(),
+        "python": platform.python_version(),
+        "runs": rows,
+        "median": summary,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2))
+    print(
+        f"{'n':>3} {'nodes':>5} {'command [s]':>11} {'start [s]':>9} {'flight [s]':>10} "
+        f"{'RTF':>6} {'late':>4}  (medians of {args.repeats})"
+    )
+    for n in args.n:
+        mine = [r for r in rows if r["n"] == n]
+        s = summary[str(n)]
+        print(
+            f"{n:>3} {mine[0]['nodes']:>5} {s.get('command_wall_s', float('nan')):>11.1f} "
+            f"{s.get('clock_start_wait_s', float('nan')):>9.1f} "
+            f"{s.get('flight_wall_s', float('nan')):>10.2f} "
+            f"{s.get('real_time_factor', float('nan')):>6.2f} "
+            f"{max(r['late_steps'] or 0 for r in mine):>4}"
+        )
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

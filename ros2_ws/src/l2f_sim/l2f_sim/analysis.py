@@ -1,0 +1,279 @@
+"""Metrics of a flown run, from its rosbag2 directory alone.
+
+From the odometry (``/uas_<id>/odom``, header stamps in simulated time) the flown minimum
+pairwise separation (inf-norm, the paper's distance) per pair and overall, and how many
+samples fell below ``delta``; from ``/l2f/events`` the collisions and the count of every
+event code; from the latched plans (``/uas_<id>/plan``) each UAS' planned robustness and,
+with the mission (its STL formulas), the robustness of the flown trajectory sampled at the
+plan's steps and the largest deviation from the plan (Corollary 1: a flown trajectory that
+stays within ``rho`` of its plan at every step satisfies the mission); counts of
+look-aheads per UAS and of messages per topic.
+
+Everything is computed from message contents and simulated-time stamps, never from the
+recorder's receive times, so a bag replayed over DDS and recorded again gives the same
+metrics (``timing`` holds the only wall-clock figures).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import re
+from collections import Counter, defaultdict
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from l2f_sim.bag import l2f_typestore, read_bag
+
+_ODOM = re.compile(r"^/uas_(\d+)/odom$")
+_PLAN = re.compile(r"^/uas_(\d+)/plan$")
+
+
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+@dataclass(frozen=True)
+class PairSeparation:
+    """Flown separation of one pair, over the odometry samples both have."""
+
+    uas_a: int
+    uas_b: int
+    min_separation_m: float
+    """Smallest inf-norm distance of the centres [m]."""
+    time_s: float
+    """When it happened [s, simulated]."""
+    samples: int
+    samples_below_delta: int
+
+
+@dataclass(frozen=True)
+class VehicleMetrics:
+    """One vehicle's flight against its plan."""
+
+    uas_id: int
+    odom_samples: int
+    first_s: float
+    last_s: float
+    rho_plan: float | None
+    """Robustness of the plan as published (tube radius) [m]."""
+    rho_flown: float | None
+    """Robustness of the flown trajectory at the plan's steps [m] (None: no mission or the
+    odometry does not cover the plan)."""
+    max_deviation_m: float | None
+    """Largest inf-norm distance flown - plan at the plan's steps [m]."""
+    within_tube: bool | None
+    """``max_deviation_m <= rho_plan``."""
+    min_altitude_m: float
+    """Lowest flown altitude [m] (about 0.013 m: on the ground, e.g. after a crash)."""
+
+
+@dataclass(frozen=True)
+class BagMetrics:
+    """Everything :func:`analyze_bag` measures (see the module docstring)."""
+
+    delta: float
+    vehicles: tuple[VehicleMetrics, ...]
+    pairs: tuple[PairSeparation, ...]
+    min_separation_m: float | None
+    separation_below_delta: bool | None
+    collisions: tuple[dict, ...]
+    event_counts: dict
+    lookahead_counts: dict
+    topic_counts: dict
+    sim_time_s: float | None
+    run_info: dict
+    timing: dict
+
+    def to_dict(self) -> dict:
+        """JSON-ready mapping."""
+        return asdict(self)
+
+    def comparable(self) -> dict:
+        """The metrics without wall-clock figures (equal for a bag and its replay)."""
+        d = self.to_dict()
+        d.pop("timing")
+        return d
+
+
+def _flown_at(times: np.ndarray, pos: np.ndarray, t: np.ndarray) -> np.ndarray | None:
+    """(K, 3) positions linearly interpolated at ``t`` [s]; None outside the samples."""
+    if times.size < 2 or t[0] < times[0] - 1e-9 or t[-1] > times[-1] + 1e-9:
+        return None
+    return np.column_stack([np.interp(t, times, pos[:, i]) for i in range(3)])
+
+
+def _load_mission(mission):
+    if mission is None or hasattr(mission, "uas"):
+        return mission
+    from l2f_planner.mission import load_mission
+
+    return load_mission(mission)
+
+
+def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=None) -> BagMetrics:
+    """Metrics of a run's bag.
+
+    Parameters
+    ----------
+    path : path
+        rosbag2 directory.
+    delta : float, optional
+        Separation [m]; default: the ``delta`` of the run info the simulator recorded
+        (``sim_started`` event), else 0.1.
+    mission : Mission or path, optional
+        Mission whose formulas give the flown robustness; default: the mission document
+        the simulator recorded in its run info (``sim_started`` event), if any.
+    typestore : optional
+        From :func:`l2f_sim.bag.l2f_typestore` (built when omitted).
+    """
+    store = typestore if typestore is not None else l2f_typestore()
+    odom: dict[int, dict[int, tuple]] = defaultdict(dict)
+    plans: dict[int, object] = {}
+    events: list = []
+    lookaheads: Counter = Counter()
+    topics: Counter = Counter()
+    first_rx = last_rx = None
+    for m in read_bag(path, store):
+        topics[m.topic] += 1
+        first_rx = m.stamp_ns if first_rx is None else first_rx
+        last_rx = m.stamp_ns
+        if (hit := _ODOM.match(m.topic)) is not None:
+            p = m.msg.pose.pose.position
+            odom[int(hit.group(1))].setdefault(_stamp_ns(m.msg.header.stamp), (p.x, p.y, p.z))
+        elif (hit := _PLAN.match(m.topic)) is not None:
+            plans[int(hit.group(1))] = m.msg
+        elif m.topic == "/l2f/events":
+            events.append(m.msg)
+        elif m.topic == "/l2f/lookahead":
+            lookaheads[str(m.msg.uas_id)] += 1
+
+    run_info: dict = {}
+    sim_summary: dict = {}
+    for e in events:
+        if e.code in ("sim_started", "sim_finished"):
+            try:
+                parsed = json.loads(e.detail) if e.detail else {}
+            except json.JSONDecodeError:
+                parsed = {"detail": e.detail}
+            if e.code == "sim_started":
+                run_info = parsed
+            else:
+                sim_summary = parsed
+    if delta is None:
+        delta = float(run_info.get("delta", 0.1))
+    if mission is None and isinstance(run_info.get("mission"), dict):
+        from l2f_planner.mission import parse_mission
+
+        mission = parse_mission(run_info["mission"])
+    mission = _load_mission(mission)
+    formulas = {u.uas_id: u.formula for u in mission.uas} if mission is not None else {}
+
+    series = {}
+    for uas, samples in sorted(odom.items()):
+        stamps = np.array(sorted(samples), dtype=np.int64)
+        series[uas] = (stamps, np.array([samples[s] for s in stamps], dtype=float))
+
+    pairs = []
+    for a, b in itertools.combinations(sorted(series), 2):
+        common, ia, ib = np.intersect1d(series[a][0], series[b][0], return_indices=True)
+        if common.size == 0:
+            continue
+        sep = np.abs(series[a][1][ia] - series[b][1][ib]).max(axis=1)
+        k = int(np.argmin(sep))
+        pairs.append(
+            PairSeparation(
+                a,
+                b,
+                float(sep[k]),
+                float(common[k] * 1e-9),
+                int(common.size),
+                int(np.sum(sep < delta)),
+            )
+        )
+
+    vehicles = []
+    for uas, (stamps, pos) in series.items():
+        plan = plans.get(uas)
+        rho_plan = rho_flown = dev = inside = None
+        if plan is not None and len(plan.positions) >= 2:
+            rho_plan = float(plan.rho)
+            planned = np.array([[q.x, q.y, q.z] for q in plan.positions])
+            t = _stamp_ns(plan.t0) * 1e-9 + plan.dt * np.arange(planned.shape[0])
+            flown = _flown_at(stamps * 1e-9, pos, t)
+            if flown is not None:
+                dev = float(np.abs(flown - planned).max())
+                inside = bool(dev <= rho_plan)
+                if uas in formulas:
+                    from l2f_planner.robustness import robustness
+
+                    rho_flown = float(robustness(formulas[uas], flown))
+        vehicles.append(
+            VehicleMetrics(
+                uas,
+                int(stamps.size),
+                float(stamps[0] * 1e-9),
+                float(stamps[-1] * 1e-9),
+                rho_plan,
+                rho_flown,
+                dev,
+                inside,
+                float(pos[:, 2].min()),
+            )
+        )
+
+    collisions = tuple(
+        {
+            "time_s": _stamp_ns(e.header.stamp) * 1e-9,
+            "uas_a": int(e.uas_id),
+            "uas_b": int(e.peer_id),
+            "penetration_m": float(e.value),
+        }
+        for e in events
+        if e.code == "collision"
+    )
+    min_sep = min((p.min_separation_m for p in pairs), default=None)
+    sim_end = max((v.last_s for v in vehicles), default=None)
+    wall = (last_rx - first_rx) * 1e-9 if first_rx is not None else None
+    return BagMetrics(
+        delta=float(delta),
+        vehicles=tuple(vehicles),
+        pairs=tuple(pairs),
+        min_separation_m=min_sep,
+        separation_below_delta=None if min_sep is None else bool(min_sep < delta),
+        collisions=collisions,
+        event_counts=dict(sorted(Counter(e.code for e in events).items())),
+        lookahead_counts=dict(sorted(lookaheads.items())),
+        topic_counts=dict(sorted(topics.items())),
+        sim_time_s=sim_end,
+        run_info=run_info,
+        timing={
+            "simulator": sim_summary,
+            "recorded_wall_span_s": wall,
+            "real_time_factor": (sim_end / wall) if wall and sim_end else None,
+        },
+    )
+
+
+def format_metrics(m: BagMetrics) -> str:
+    """A few human-readable lines."""
+    lines = [f"delta {m.delta:g} m; simulated time {m.sim_time_s} s"]
+    for p in m.pairs:
+        lines.append(
+            f"  pair {p.uas_a}-{p.uas_b}: min separation {p.min_separation_m:.3f} m "
+            f"at t={p.time_s:.2f} s ({p.samples_below_delta}/{p.samples} samples "
+            f"below delta)"
+        )
+    for v in m.vehicles:
+        rho = "n/a" if v.rho_flown is None else f"{v.rho_flown:.3f}"
+        dev = "n/a" if v.max_deviation_m is None else f"{v.max_deviation_m:.3f}"
+        plan = "n/a" if v.rho_plan is None else f"{v.rho_plan:.3f}"
+        lines.append(
+            f"  uas {v.uas_id}: {v.odom_samples} odom samples, rho plan {plan} m, rho flown "
+            f"{rho} m, max deviation from the plan {dev} m, lowest altitude "
+            f"{v.min_altitude_m:.3f} m"
+        )
+    lines.append(f"collisions: {len(m.collisions)}; events: {m.event_counts}")
+    lines.append(f"look-aheads per uas: {m.lookahead_counts}")
+    return "\n".join(lines)

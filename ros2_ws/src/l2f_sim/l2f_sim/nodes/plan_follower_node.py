@@ -1,0 +1,93 @@
+"""Plan-follower node: flies one UAS' mission plan unmodified (no deconfliction).
+
+Subscribes the latched ``plan`` (l2f_interfaces/MissionPlan, TRANSIENT_LOCAL) of its
+namespace and publishes ``setpoint`` (l2f_interfaces/FullStateSetpoint, world frame) at
+``rate_hz`` on the node clock (simulated time under ``use_sim_time``): the plan sampled at
+that time (:class:`l2f_sim.trajectory.PlanTrajectory`), the first position before ``t0``,
+the last one after the end. The first setpoint goes out as soon as the plan arrives, which
+tells the simulator this stream is ready. This is what a UAS does when collision
+avoidance (``ca_mpc_node``) is off.
+"""
+
+from __future__ import annotations
+
+import rclpy
+from l2f_interfaces.msg import FullStateSetpoint, MissionPlan
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from l2f_deconflict.nodes.conversions import plan_arrays
+from l2f_deconflict.nodes.qos import LATCHED_QOS, STATE_QOS
+from l2f_sim.trajectory import PlanTrajectory
+
+
+def _param(node: Node, name: str, default, text: str):
+    return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+
+
+class PlanFollowerNode(Node):
+    """Turns the latched plan into a setpoint stream (run in namespace ``/uas_<id>``)."""
+
+    def __init__(self, context=None, parameter_overrides=None) -> None:
+        super().__init__("plan_follower", context=context, parameter_overrides=parameter_overrides)
+        self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
+        rate = float(_param(self, "rate_hz", 10.0, "setpoint rate [Hz]"))
+        self._yaw = float(_param(self, "yaw", 0.0, "yaw setpoint [rad]"))
+        self._frame = str(_param(self, "frame_id", "map", "world frame (ENU)"))
+        if self._uas_id <= 0:
+            raise ValueError(f"parameter uas_id must be > 0, got {self._uas_id}")
+        if not rate > 0.0:
+            raise ValueError(f"parameter rate_hz must be > 0, got {rate}")
+        self._plan: PlanTrajectory | None = None
+        self.sent = 0
+        self._pub = self.create_publisher(FullStateSetpoint, "setpoint", STATE_QOS)
+        self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
+        self.create_timer(1.0 / rate, self._on_timer)
+
+    def _on_plan(self, msg: MissionPlan) -> None:
+        try:
+            t0, dt, states = plan_arrays(msg)
+            self._plan = PlanTrajectory(t0, dt, states[:, 0:3], states[:, 3:6])
+        except ValueError as exc:
+            self.get_logger().error(f"plan rejected: {exc}")
+            return
+        self.get_logger().info(
+            f"plan of uas {msg.uas_id}: {states.shape[0]} states from t0={t0:.3f} s, "
+            f"rho {msg.rho:.3f} m"
+        )
+        self._on_timer()
+
+    def _on_timer(self) -> None:
+        if self._plan is None:
+            return
+        now = self.get_clock().now()
+        p, v, a = self._plan.sample(now.nanoseconds * 1e-9)
+        msg = FullStateSetpoint()
+        msg.header.stamp = now.to_msg()
+        msg.header.frame_id = self._frame
+        msg.position.x, msg.position.y, msg.position.z = (float(c) for c in p)
+        msg.velocity.x, msg.velocity.y, msg.velocity.z = (float(c) for c in v)
+        msg.acceleration.x, msg.acceleration.y, msg.acceleration.z = (float(c) for c in a)
+        msg.yaw = self._yaw
+        self._pub.publish(msg)
+        self.sent += 1
+
+
+def main(args=None) -> None:
+    """Run the node until shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlanFollowerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

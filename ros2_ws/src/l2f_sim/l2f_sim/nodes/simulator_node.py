@@ -1,0 +1,444 @@
+"""Simulator node: every vehicle of a scenario in one PyBullet world, the only /clock source.
+
+Subscribes each vehicle's ``/uas_<id>/setpoint`` (l2f_interfaces/FullStateSetpoint; a
+setpoint holding a NaN or an infinity is logged, counted, reported on the events topic and
+ignored: the vehicle keeps its previous setpoint) and steps a
+:class:`l2f_sim.world.FleetWorld`. Every ``1 / odom_rate_hz`` of simulated time it publishes
+``/clock`` and each vehicle's ``/uas_<id>/odom`` (nav_msgs/Odometry, REP-103/105:
+``header.frame_id`` the ENU world frame ``map``, ``child_frame_id`` ``uas_<id>/base_link``,
+pose in the world frame, twist in the child (body, FLU) frame). Vehicle-vehicle contacts go
+to ``/l2f/events`` (code ``collision``) and to the log.
+
+Pacing: ``real_time_factor`` simulated seconds per wall second, or 0 for as fast as the rest
+of the graph keeps up. With ``lockstep`` the simulator does not advance past a point where a
+vehicle's setpoint stream (one message per ``setpoint_period_s`` of simulated time, the
+nodes being on ``use_sim_time``) is due and has not arrived, waiting at most
+``lockstep_timeout_s`` of wall time; so a run faster than real time sees the same setpoints
+as a real-time one. The clock stays at 0 until every vehicle has sent a first setpoint (or
+``start_timeout_s`` passes), so that nodes starting at different wall times share t = 0.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from l2f_interfaces.msg import Event, FullStateSetpoint
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
+from l2f_sim.config import ForceModel, SetpointHold, SimConfig
+from l2f_sim.rotations import quat_to_matrix
+from l2f_sim.world import FleetWorld
+
+NS = 1_000_000_000
+
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+)
+"""/clock as rclcpp's ClockQoS: newest sample only (what rclpy's time source subscribes)."""
+
+
+def ns_to_time(ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time."""
+    return Time(sec=int(ns // NS), nanosec=int(ns % NS))
+
+
+def setpoint_arrays(msg: FullStateSetpoint) -> np.ndarray:
+    """(10,) ``[p (3) m, v (3) m/s, a (3) m/s^2, yaw rad]`` of a setpoint (may hold NaN)."""
+    p, v, a = msg.position, msg.velocity, msg.acceleration
+    return np.array([p.x, p.y, p.z, v.x, v.y, v.z, a.x, a.y, a.z, msg.yaw], dtype=float)
+
+
+def _param(node: Node, name: str, default, text: str):
+    # Read once at start: read-only, so a later `ros2 param set` fails instead of being
+    # silently ignored (start-up overrides and parameter files still apply).
+    desc = ParameterDescriptor(description=text, read_only=True)
+    return node.declare_parameter(name, default, desc).value
+
+
+class SimulatorNode(Node):
+    """All vehicles of a scenario; publishes /clock, odometry and collision events."""
+
+    def __init__(self, context=None, parameter_overrides=None) -> None:
+        super().__init__("simulator", context=context, parameter_overrides=parameter_overrides)
+        ids = [int(i) for i in _param(self, "vehicle_ids", [1], "vehicle ids (> 0)")]
+        flat = np.asarray(
+            _param(
+                self,
+                "initial_positions",
+                [0.0, 0.0, 1.0],
+                "spawn positions, x y z per vehicle [m, ENU]",
+            ),
+            dtype=float,
+        )
+        yaws = list(_param(self, "initial_yaws", [0.0], "spawn yaws [rad]; one per vehicle"))
+        physics_hz = int(_param(self, "physics_hz", 240, "PyBullet step rate [Hz]"))
+        control_hz = int(_param(self, "control_hz", 48, "low-level control rate [Hz]"))
+        odom_hz = int(_param(self, "odom_rate_hz", 40, "odometry and /clock rate [Hz]"))
+        self._rtf = float(
+            _param(self, "real_time_factor", 1.0, "simulated s per wall s; 0: as fast as possible")
+        )
+        self._lockstep = bool(
+            _param(self, "lockstep", True, "wait for each vehicle's setpoint stream")
+        )
+        period = float(
+            _param(self, "setpoint_period_s", 0.1, "setpoint stream period [s, simulated]")
+        )
+        self._lock_timeout = float(
+            _param(self, "lockstep_timeout_s", 0.5, "longest wait for a due setpoint [s, wall]")
+        )
+        self._start_timeout = float(
+            _param(self, "start_timeout_s", 20.0, "longest wait at t=0 for every stream [s, wall]")
+        )
+        self._duration_ns = int(
+            round(
+                NS
+                * float(
+                    _param(self, "duration_s", 0.0, "stop at this simulated time [s]; 0: never")
+                )
+            )
+        )
+        self._frame = str(_param(self, "frame_id", "map", "world frame (ENU)"))
+        events_topic = str(_param(self, "events_topic", "/l2f/events", "events topic"))
+        hold = str(_param(self, "setpoint_hold", "zero_order", "zero_order | extrapolate"))
+        force = str(_param(self, "force_model", "per_rotor", "per_rotor | net_wrench"))
+        jerk = bool(
+            _param(
+                self,
+                "estimate_jerk",
+                False,
+                "jerk feed-forward from consecutive setpoint accelerations (for "
+                "smooth streams; wrong for piecewise-constant accelerations)",
+            )
+        )
+        self._run_info = str(_param(self, "run_info", "", "JSON recorded in sim_started"))
+        self._wait_subs = bool(
+            _param(
+                self,
+                "wait_for_recorder",
+                False,
+                "also wait at t=0 for a subscriber of the events topic",
+            )
+        )
+        self._grace = float(
+            _param(
+                self,
+                "start_grace_s",
+                2.0,
+                "a vehicle whose setpoint and plan topics have publishers this long [s, wall] "
+                "counts as ready at t=0 without a first setpoint",
+            )
+        )
+
+        if not ids or min(ids) <= 0 or len(set(ids)) != len(ids):
+            raise ValueError(f"parameter vehicle_ids must be distinct ids > 0, got {ids}")
+        if flat.size != 3 * len(ids):
+            raise ValueError(
+                f"parameter initial_positions must hold {3 * len(ids)} numbers "
+                f"(x y z of {len(ids)} vehicles), got {flat.size}"
+            )
+        if len(yaws) == 1 and len(ids) > 1:
+            yaws = yaws * len(ids)
+        if len(yaws) != len(ids):
+            raise ValueError(f"parameter initial_yaws must hold 1 or {len(ids)} values")
+        if not np.isfinite(self._rtf) or self._rtf < 0.0:
+            raise ValueError(f"parameter real_time_factor must be >= 0, got {self._rtf}")
+        if not period > 0.0:
+            raise ValueError(f"parameter setpoint_period_s must be > 0, got {period}")
+        if physics_hz % odom_hz:
+            raise ValueError(
+                f"parameter odom_rate_hz {odom_hz} must divide physics_hz {physics_hz}"
+            )
+        try:
+            config = SimConfig(
+                physics_hz=physics_hz,
+                control_hz=control_hz,
+                force_model=ForceModel(force),
+                setpoint_hold=SetpointHold(hold),
+                estimate_jerk=jerk,
+            )
+        except ValueError as exc:
+            raise ValueError(f"simulator parameters: {exc}") from None
+        self.world = FleetWorld(
+            flat.reshape(-1, 3),
+            vehicle_ids=ids,
+            initial_yaws=np.asarray(yaws, dtype=float),
+            config=config,
+        )
+        self.vehicle_ids = tuple(ids)
+        self._tick_ns = NS // odom_hz
+        self._tick_s = 1.0 / odom_hz
+        self._period_ns = int(round(period * NS))
+        self._t_ns = 0
+        n = len(ids)
+        self._heard = np.zeros(n, dtype=bool)  # a vehicle's stream has started
+        self._stalled = np.zeros(n, dtype=bool)  # it missed a due setpoint: not waited for
+        self._arrival_ns = np.full(n, -(2**62), dtype=np.int64)  # sim time of last arrival
+        self.rejected = np.zeros(n, dtype=np.int64)
+        self.received = np.zeros(n, dtype=np.int64)
+        self.late_steps = 0
+        self.collisions: list = []
+        self.finished = False
+        self.started = False
+
+        self._clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self._odom = [self.create_publisher(Odometry, f"/uas_{i}/odom", STATE_QOS) for i in ids]
+        self._subs = [
+            self.create_subscription(
+                FullStateSetpoint,
+                f"/uas_{i}/setpoint",
+                lambda m, k=k: self._on_setpoint(k, m),
+                STATE_QOS,
+            )
+            for k, i in enumerate(ids)
+        ]
+        self.get_logger().info(
+            f"{n} vehicles {list(ids)}, physics {physics_hz} Hz, control {control_hz} Hz, "
+            f"odom/clock {odom_hz} Hz, real-time factor {self._rtf or 'max'}, "
+            f"lockstep {self._lockstep}, setpoint hold {hold}"
+        )
+
+    # --- inputs -------------------------------------------------------------------------
+    def _on_setpoint(self, k: int, msg: FullStateSetpoint) -> None:
+        self._heard[k] = True
+        self._stalled[k] = False
+        self._arrival_ns[k] = self._t_ns
+        self.received[k] += 1
+        row = setpoint_arrays(msg)
+        if not np.all(np.isfinite(row)):
+            self.rejected[k] += 1
+            uas = self.vehicle_ids[k]
+            text = (
+                f"uas {uas}: non-finite setpoint ignored (#{self.rejected[k]}), "
+                f"holding the previous one: {row.tolist()}"
+            )
+            if self.rejected[k] <= 3 or self.rejected[k] % 50 == 0:
+                self.get_logger().warning(text)
+            self._event(Event.LEVEL_WARN, "bad_input", text, uas=uas, value=self.rejected[k])
+            return
+        self.world.set_setpoints(
+            row[None, 0:3], row[None, 3:6], row[None, 6:9], row[None, 9], vehicles=[k]
+        )
+
+    # --- outputs ------------------------------------------------------------------------
+    def _event(
+        self,
+        level: int,
+        code: str,
+        detail: str,
+        uas: int = 0,
+        peer: int = 0,
+        value: float = 0.0,
+        stamp_ns: int | None = None,
+    ) -> None:
+        msg = Event(
+            uas_id=int(uas),
+            peer_id=int(peer),
+            level=level,
+            code=code,
+            detail=detail,
+            value=float(value),
+        )
+        msg.header.stamp = ns_to_time(self._t_ns if stamp_ns is None else stamp_ns)
+        msg.header.frame_id = self._frame
+        self._events.publish(msg)
+
+    def publish_state(self) -> None:
+        """/clock and every vehicle's odometry at the current simulated time."""
+        stamp = ns_to_time(self._t_ns)
+        self._clock_pub.publish(Clock(clock=stamp))
+        st = self.world.state()
+        rot = quat_to_matrix(st.quaternions_xyzw)
+        v_body = np.einsum("nji,nj->ni", rot, st.velocities)  # R^T v: REP-105 child frame
+        for k, uas in enumerate(self.vehicle_ids):
+            msg = Odometry()
+            msg.header.stamp = stamp
+            msg.header.frame_id = self._frame
+            msg.child_frame_id = f"uas_{uas}/base_link"
+            p, q = st.positions[k], st.quaternions_xyzw[k]
+            pose = msg.pose.pose
+            pose.position.x, pose.position.y, pose.position.z = (float(c) for c in p)
+            (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w) = (
+                float(c) for c in q
+            )
+            tw = msg.twist.twist
+            tw.linear.x, tw.linear.y, tw.linear.z = (float(c) for c in v_body[k])
+            tw.angular.x, tw.angular.y, tw.angular.z = (float(c) for c in st.body_rates[k])
+            self._odom[k].publish(msg)
+
+    # --- stepping -----------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulated time [s]."""
+        return self._t_ns / NS
+
+    def waiting_for(self) -> list[int]:
+        """Ids of the vehicles whose setpoint is due now and has not arrived (lockstep)."""
+        if not self._lockstep:
+            return []
+        due = self._heard & ~self._stalled & (self._arrival_ns <= self._t_ns - self._period_ns)
+        return [self.vehicle_ids[k] for k in np.flatnonzero(due)]
+
+    def step(self) -> None:
+        """Advance one odometry period, then publish state and new collisions."""
+        result = self.world.step(self._tick_s)
+        self._t_ns += self._tick_ns
+        self.publish_state()
+        for c in result.collisions:
+            self.collisions.append(c)
+            text = (
+                f"collision: uas {c.vehicle_a} at {np.round(c.position_a, 3).tolist()} and "
+                f"uas {c.vehicle_b} at {np.round(c.position_b, 3).tolist()}, penetration "
+                f"{1e3 * c.penetration:.1f} mm, t={c.time_s:.3f} s"
+            )
+            self.get_logger().error(text)
+            self._event(
+                Event.LEVEL_ERROR,
+                "collision",
+                text,
+                uas=c.vehicle_a,
+                peer=c.vehicle_b,
+                value=c.penetration,
+                stamp_ns=int(round(c.time_s * NS)),
+            )
+        if self._duration_ns and self._t_ns >= self._duration_ns:
+            self._finish()
+
+    def _finish(self) -> None:
+        self.finished = True
+        wall = time.monotonic() - self._wall0 if self.started else 0.0
+        summary = {
+            "sim_time_s": self.time_s,
+            "wall_time_s": wall,
+            "real_time_factor": self.time_s / wall if wall > 0 else None,
+            "collisions": len(self.collisions),
+            "late_steps": self.late_steps,
+            "rejected_setpoints": dict(zip(map(str, self.vehicle_ids), self.rejected.tolist())),
+            "received_setpoints": dict(zip(map(str, self.vehicle_ids), self.received.tolist())),
+        }
+        self._event(Event.LEVEL_INFO, "sim_finished", json.dumps(summary), value=self.time_s)
+        self.get_logger().info(f"finished: {json.dumps(summary)}")
+
+    def _streams_ready(self, published_since: dict[int, float]) -> bool:
+        """Every vehicle sent a setpoint, or has setpoint and plan publishers for a while.
+
+        The second case covers setpoint sources (a CA-MPC node) that publish only on their
+        timer, which cannot fire while the clock is held at 0.
+        """
+        now = time.monotonic()
+        ready = True
+        for k, uas in enumerate(self.vehicle_ids):
+            if self._heard[k]:
+                continue
+            if (
+                self.count_publishers(f"/uas_{uas}/setpoint") > 0
+                and self.count_publishers(f"/uas_{uas}/plan") > 0
+            ):
+                published_since.setdefault(k, now)
+                if now - published_since[k] >= self._grace:
+                    continue
+            else:
+                published_since.pop(k, None)
+            ready = False
+        return ready
+
+    def _recorder_ready(self) -> bool:
+        return not self._wait_subs or self._events.get_subscription_count() > 0
+
+    def _spin_for(self, executor, seconds: float) -> None:
+        executor.spin_once(timeout_sec=max(0.0, seconds))
+
+    def run(self, executor) -> None:
+        """Wait for the setpoint streams, then step until ``duration_s`` (or shutdown)."""
+        ok = self.context.ok
+        t_wait = time.monotonic()
+        last_pub = 0.0
+        published_since: dict[int, float] = {}
+        while ok() and not (self._streams_ready(published_since) and self._recorder_ready()):
+            if time.monotonic() - last_pub > 0.1:  # keep t = 0 visible to late joiners
+                self.publish_state()
+                last_pub = time.monotonic()
+            if self._start_timeout > 0 and time.monotonic() - t_wait > self._start_timeout:
+                missing = [i for i, h in zip(self.vehicle_ids, self._heard) if not h]
+                self.get_logger().warning(
+                    f"starting without setpoints from uas {missing} "
+                    f"(recorder ready: {self._recorder_ready()})"
+                )
+                break
+            if self._start_timeout <= 0:
+                break
+            self._spin_for(executor, 0.05)
+        self.started = True
+        streaming = [i for i, h in zip(self.vehicle_ids, self._heard) if h]
+        # From now on every stream is due one period after t = 0 (a late one is skipped
+        # once it misses a period, until it sends).
+        self._arrival_ns[~self._heard] = 0
+        self._heard[:] = True
+        self._wall0 = time.monotonic()
+        self._event(Event.LEVEL_INFO, "sim_started", self._run_info or "{}")
+        self.get_logger().info(
+            f"clock started after {time.monotonic() - t_wait:.2f} s; first setpoints from "
+            f"uas {streaming}"
+        )
+        while ok() and not self.finished:
+            waiting = self.waiting_for()
+            if waiting:
+                deadline = time.monotonic() + self._lock_timeout
+                while waiting and ok() and time.monotonic() < deadline:
+                    self._spin_for(executor, deadline - time.monotonic())
+                    waiting = self.waiting_for()
+                if waiting:
+                    self.late_steps += 1
+                    idx = [self.vehicle_ids.index(i) for i in waiting]
+                    self._stalled[idx] = True
+                    self.get_logger().warning(
+                        f"t={self.time_s:.3f} s: no setpoint from uas {waiting} within "
+                        f"{self._lock_timeout} s; stepping on (they hold their setpoints)"
+                    )
+            if self._rtf > 0.0:
+                target = self._wall0 + (self._t_ns + self._tick_ns) / NS / self._rtf
+                while ok() and time.monotonic() < target:
+                    self._spin_for(executor, target - time.monotonic())
+            else:
+                self._spin_for(executor, 0.0)
+            self.step()
+
+    def destroy_node(self) -> None:
+        """Release the PyBullet world with the node."""
+        self.world.close()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Run the simulator until ``duration_s`` or shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.run(executor)
+        if node.finished:  # give subscribers the last messages before the node goes
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

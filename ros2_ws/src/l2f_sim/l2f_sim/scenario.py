@@ -1,0 +1,594 @@
+"""Scenario files: which vehicles fly which missions, with or without deconfliction.
+
+A scenario (YAML, documented in ``scenarios/README.md``) names the mission (the planner's
+mission format, a plan file, or a mission generator), the vehicles' ids and initial states,
+the separation ``delta``, the deconfliction settings and the simulator's rates and timing.
+:func:`load_scenario` parses and validates it; every invalid entry raises ``ValueError``
+naming its path (``vehicles[1].initial.position``, ``deconfliction.policy``, ...).
+Parameters (``parameters: {n: 4}``) are substituted wherever a value is the string
+``${name}``, and can be overridden from the command line (``--set n=8``).
+
+No rclpy here: ``./l2f sim`` and the tests use it before any node runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from l2f_sim.params import CrazyflieParams
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+"""Shipped scenarios in the source tree (the installed copy is under share/l2f_sim)."""
+
+POLICIES = ("greedy", "random", "milp", "lstm")
+"""Conflict-resolution policies a scenario may name."""
+
+HOLDS = ("zero_order", "extrapolate")
+"""What the controller tracks between setpoints (:class:`l2f_sim.config.SetpointHold`)."""
+
+GENERATORS = ("circle_swap",)
+"""Mission generators of :mod:`l2f_planner.generators` a scenario may name."""
+
+_TOP_KEYS = {
+    "name",
+    "description",
+    "parameters",
+    "mission",
+    "plan",
+    "generator",
+    "delta",
+    "vehicles",
+    "deconfliction",
+    "timing",
+    "sim",
+}
+_PARAM_RE = re.compile(r"^\$\{([A-Za-z_][A-Za-z0-9_]*)\}$")
+
+
+def _err(path: str, msg: str) -> ValueError:
+    return ValueError(f"{path}: {msg}")
+
+
+def _mapping(value, path: str, allowed: set[str]) -> dict:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise _err(path, f"must be a mapping, got {value!r}")
+    unknown = sorted(set(map(str, value)) - allowed)
+    if unknown:
+        raise _err(path, f"unknown key {unknown[0]!r} (known: {', '.join(sorted(allowed))})")
+    return dict(value)
+
+
+def _number(value, path: str, *, positive=False, nonneg=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _err(path, f"must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise _err(path, f"must be finite, got {value!r}")
+    if positive and v <= 0.0:
+        raise _err(path, f"must be > 0, got {value!r}")
+    if nonneg and v < 0.0:
+        raise _err(path, f"must be >= 0, got {value!r}")
+    return v
+
+
+def _integer(value, path: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise _err(path, f"must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _triple(value, path: str) -> tuple[float, float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 3:
+        raise _err(path, f"must be a list of 3 numbers, got {value!r}")
+    return tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(value))
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle: id and initial state.
+
+    Attributes
+    ----------
+    uas_id : int
+        Vehicle id (> 0), the ``<id>`` of ``/uas_<id>``.
+    position : tuple of 3 floats
+        Spawn position of the centre of mass [m, ENU].
+    velocity : tuple of 3 floats
+        Initial velocity [m/s] (the planner's initial state; the vehicle spawns at rest).
+    yaw : float
+        Spawn yaw [rad].
+    """
+
+    uas_id: int
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class Deconfliction:
+    """Deconfliction settings: on/off and the conflict-resolution policy."""
+
+    enabled: bool = True
+    policy: str = "greedy"
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Run timing [s of simulated time], and the simulator's pace.
+
+    Attributes
+    ----------
+    start_delay_s : float
+        Step 0 of every plan is flown this long after the simulated clock starts.
+    settle_s : float
+        The run ends this long after the last plan step.
+    real_time_factor : float
+        Simulated seconds per wall second; 0 runs as fast as the nodes keep up.
+    """
+
+    start_delay_s: float = 1.0
+    settle_s: float = 1.0
+    real_time_factor: float = 1.0
+
+
+@dataclass(frozen=True)
+class SimRates:
+    """Simulator rates [Hz]: PyBullet step, low-level control, odometry and /clock.
+
+    ``setpoint_hold`` is :class:`l2f_sim.config.SetpointHold`'s value: ``zero_order``
+    (faithful, the default) or ``extrapolate`` (the improvement); ``estimate_jerk`` adds a
+    jerk feed-forward differenced from consecutive setpoints (smooth streams only).
+    """
+
+    physics_hz: int = 240
+    control_hz: int = 48
+    odom_rate_hz: int = 40
+    setpoint_hold: str = "zero_order"
+    estimate_jerk: bool = False
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed, validated scenario.
+
+    Exactly one of ``mission_path``, ``mission_document`` (a generated mission) and
+    ``plan_path`` is set.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    source : Path or None
+        The scenario file.
+    mission_path : Path or None
+        Mission YAML (the planner's format).
+    mission_document : dict or None
+        A generated mission document (same format, already a mapping).
+    plan_path : Path or None
+        A plan file (``.npz``, the plan-file contract) flown as it is.
+    delta : float
+        Pairwise separation [m], inf-norm.
+    vehicles : tuple of VehicleSpec
+        In the mission's (or plan's) order.
+    deconfliction : Deconfliction
+    timing : Timing
+    rates : SimRates
+    parameters : dict
+        The parameter values substituted into the file.
+    """
+
+    name: str
+    description: str
+    source: Path | None
+    mission_path: Path | None
+    mission_document: dict | None
+    plan_path: Path | None
+    delta: float
+    vehicles: tuple[VehicleSpec, ...]
+    deconfliction: Deconfliction = field(default_factory=Deconfliction)
+    timing: Timing = field(default_factory=Timing)
+    rates: SimRates = field(default_factory=SimRates)
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def uas_ids(self) -> list[int]:
+        """Vehicle ids, in order."""
+        return [v.uas_id for v in self.vehicles]
+
+    @property
+    def initial_positions(self) -> np.ndarray:
+        """(U, 3) spawn positions [m, ENU]."""
+        return np.array([v.position for v in self.vehicles], dtype=float)
+
+    def mission(self):
+        """The :class:`l2f_planner.mission.Mission` with the vehicles' initial positions.
+
+        ``None`` when the scenario flies a plan file.
+        """
+        from l2f_planner.mission import load_mission, parse_mission
+
+        if self.plan_path is not None:
+            return None
+        if self.mission_path is not None:
+            mission = load_mission(self.mission_path)
+        else:
+            mission = parse_mission(copy.deepcopy(self.mission_document), name=self.name)
+        ids = [int(i) for i in mission.uas_ids]
+        order = [ids.index(v.uas_id) for v in self.vehicles]
+        if order != list(range(len(ids))):
+            raise ValueError(f"vehicles: ids {self.uas_ids} must list the mission's {ids}")
+        return mission.with_initial_positions(self.initial_positions)
+
+    def mission_document_or_file(self) -> dict:
+        """The mission as a mapping (read from the file when the scenario names one)."""
+        if self.mission_document is not None:
+            return copy.deepcopy(self.mission_document)
+        if self.mission_path is None:
+            raise ValueError(f"scenario {self.name}: flies a plan file, it has no mission")
+        return yaml.safe_load(self.mission_path.read_text())
+
+
+def _substitute(node, values: dict, path: str):
+    """Replace every ``${name}`` string by ``values[name]`` (recursively)."""
+    if isinstance(node, str):
+        m = _PARAM_RE.match(node)
+        if m is None:
+            return node
+        if m.group(1) not in values:
+            raise _err(path, f"unknown parameter {m.group(1)!r} (known: {sorted(values)})")
+        return values[m.group(1)]
+    if isinstance(node, Mapping):
+        return {
+            k: _substitute(v, values, f"{path}.{k}" if path else str(k)) for k, v in node.items()
+        }
+    if isinstance(node, list):
+        return [_substitute(v, values, f"{path}[{i}]") for i, v in enumerate(node)]
+    return node
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``name=value`` of ``--set`` -> (name, value parsed as YAML scalar)."""
+    if "=" not in text:
+        raise ValueError(f"--set {text!r}: expected name=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise ValueError(f"--set {text!r}: empty name")
+    return key, yaml.safe_load(raw) if raw.strip() else ""
+
+
+def _resolve_file(value, path: str, base: Path, kind: str) -> Path:
+    """A mission/plan reference: a path (relative to the scenario) or a shipped name."""
+    if not isinstance(value, str) or not value:
+        raise _err(path, f"must be a file path or a shipped {kind} name, got {value!r}")
+    candidates = [base / value, Path(value)]
+    if kind == "mission" and "/" not in value:
+        candidates += [d / f"{value}.yaml" for d in _mission_dirs()]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise _err(path, f"{kind} file {value!r} not found (looked in {base} and the shipped ones)")
+
+
+def _mission_dirs() -> list[Path]:
+    """Where the planner's shipped missions live (source tree, then the install)."""
+    dirs = [Path(__file__).resolve().parents[2] / "l2f_planner" / "missions"]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        dirs.append(Path(get_package_share_directory("l2f_planner")) / "missions")
+    except Exception:  # noqa: BLE001 -- no ament index (plain PYTHONPATH): source tree only
+        pass
+    return dirs
+
+
+def _generated_document(spec, path: str) -> dict:
+    from l2f_planner.generators import circle_swap_document
+
+    spec = _mapping(
+        spec,
+        path,
+        {
+            "name",
+            "n",
+            "radius",
+            "altitude",
+            "duration",
+            "dt",
+            "goal_half_width",
+            "pillar_half_width",
+            "delta",
+        },
+    )
+    name = spec.pop("name", None)
+    if name not in GENERATORS:
+        raise _err(f"{path}.name", f"unknown generator {name!r} (known: {', '.join(GENERATORS)})")
+    n = _integer(spec.pop("n", 4), f"{path}.n", minimum=1)
+    kwargs = {k: _number(v, f"{path}.{k}", positive=True) for k, v in spec.items()}
+    try:
+        return circle_swap_document(n, **kwargs)
+    except ValueError as exc:
+        raise _err(path, str(exc)) from None
+
+
+def _vehicles(raw, path: str, defaults: list[VehicleSpec]) -> list[VehicleSpec]:
+    """Vehicles of the file, completed from the mission's (or plan's) ``defaults``."""
+    if raw is None:
+        return defaults
+    if not isinstance(raw, list) or not raw:
+        raise _err(path, f"must be a non-empty list, got {raw!r}")
+    known = {v.uas_id: v for v in defaults}
+    out: list[VehicleSpec] = []
+    seen: dict[int, int] = {}
+    for j, spec in enumerate(raw):
+        vpath = f"{path}[{j}]"
+        spec = _mapping(spec, vpath, {"id", "initial"})
+        if "id" not in spec:
+            raise _err(vpath, "missing key 'id'")
+        uid = _integer(spec["id"], f"{vpath}.id")
+        if uid in seen:
+            raise _err(f"{vpath}.id", f"duplicate id {uid} (also {path}[{seen[uid]}])")
+        seen[uid] = j
+        if known and uid not in known:
+            raise _err(f"{vpath}.id", f"id {uid} is not in the mission (has {sorted(known)})")
+        base = known.get(uid, VehicleSpec(uid, (0.0, 0.0, 0.0)))
+        init = _mapping(spec.get("initial"), f"{vpath}.initial", {"position", "velocity", "yaw"})
+        pos = (
+            _triple(init["position"], f"{vpath}.initial.position")
+            if "position" in init
+            else base.position
+        )
+        vel = (
+            _triple(init["velocity"], f"{vpath}.initial.velocity")
+            if "velocity" in init
+            else base.velocity
+        )
+        yaw = _number(init.get("yaw", base.yaw), f"{vpath}.initial.yaw")
+        out.append(VehicleSpec(uid, pos, vel, yaw))
+    if known and sorted(seen) != sorted(known):
+        missing = sorted(set(known) - set(seen))
+        raise _err(path, f"the mission's vehicle(s) {missing} are missing")
+    order = [v.uas_id for v in defaults]
+    return sorted(out, key=lambda v: order.index(v.uas_id)) if order else out
+
+
+def check_spawn(vehicles, path: str = "vehicles", params: CrazyflieParams | None = None) -> None:
+    """Raise ``ValueError`` naming the entry when a vehicle spawns inside another or the ground.
+
+    Collision bodies are upright cylinders (radius, height of ``params``), as in
+    :class:`l2f_sim.world.FleetWorld`.
+    """
+    prm = params if params is not None else CrazyflieParams()
+    pos = np.array([v.position for v in vehicles], dtype=float).reshape(-1, 3)
+    for j in range(pos.shape[0]):
+        if pos[j, 2] < 0.5 * prm.collision_height:
+            raise _err(
+                f"{path}[{j}].initial.position",
+                f"uas {vehicles[j].uas_id} at {pos[j].tolist()} is below the ground "
+                f"(z >= {0.5 * prm.collision_height} m)",
+            )
+        for i in range(j):
+            dxy = math.hypot(*(pos[j, :2] - pos[i, :2]))
+            dz = abs(pos[j, 2] - pos[i, 2])
+            if dxy < 2.0 * prm.collision_radius and dz < prm.collision_height:
+                raise _err(
+                    f"{path}[{j}].initial.position",
+                    f"uas {vehicles[j].uas_id} at {pos[j].tolist()} spawns inside "
+                    f"{path}[{i}] (uas {vehicles[i].uas_id} at {pos[i].tolist()})",
+                )
+
+
+def parse_scenario(
+    data, *, name: str = "scenario", base_dir: Path | str = ".", overrides: dict | None = None
+) -> Scenario:
+    """Validate a scenario mapping (the YAML document).
+
+    Parameters
+    ----------
+    data : dict
+        The document, see ``scenarios/README.md``.
+    name : str
+        Default name when the document has none.
+    base_dir : path
+        Folder that relative mission / plan paths are resolved against.
+    overrides : dict, optional
+        Parameter values replacing the file's ``parameters`` defaults (``--set``).
+
+    Raises
+    ------
+    ValueError
+        Naming the offending entry's path.
+    """
+    base = Path(base_dir)
+    top = _mapping(data, "scenario", _TOP_KEYS)
+    raw_params = top.pop("parameters", None) or {}
+    if not isinstance(raw_params, Mapping):
+        raise _err("parameters", f"must be a mapping of name: value, got {raw_params!r}")
+    params = {}
+    for key, value in raw_params.items():
+        if not isinstance(value, bool | int | float | str):
+            raise _err(f"parameters.{key}", f"must be a scalar, got {value!r}")
+        params[str(key)] = value
+    for key, value in (overrides or {}).items():
+        if key not in params:
+            raise _err(f"--set {key}", f"unknown parameter (scenario has: {sorted(params)})")
+        params[key] = value
+    top = _substitute(top, params, "")
+
+    sources = [k for k in ("mission", "plan", "generator") if k in top]
+    if len(sources) != 1:
+        raise _err("scenario", f"needs exactly one of mission, plan, generator; got {sources}")
+    mission_path = plan_path = document = None
+    defaults: list[VehicleSpec] = []
+    mission_delta = None
+    if "plan" in top:
+        from l2f_planner.plan_file import read_plan
+
+        plan_path = _resolve_file(top["plan"], "plan", base, "plan")
+        try:
+            plan = read_plan(plan_path)
+        except (OSError, ValueError) as exc:
+            raise _err("plan", f"{plan_path}: {exc}") from None
+        defaults = [
+            VehicleSpec(
+                int(i),
+                tuple(map(float, plan.positions[j, 0])),
+                tuple(map(float, plan.velocities[j, 0])),
+            )
+            for j, i in enumerate(plan.uas_ids)
+        ]
+        if "delta" in plan.extra:
+            mission_delta = float(plan.extra["delta"])
+    else:
+        from l2f_planner.mission import load_mission, parse_mission
+
+        if "mission" in top:
+            mission_path = _resolve_file(top["mission"], "mission", base, "mission")
+            try:
+                mission = load_mission(mission_path)
+            except ValueError as exc:
+                raise _err("mission", f"{mission_path}: {exc}") from None
+        else:
+            document = _generated_document(top["generator"], "generator")
+            mission = parse_mission(copy.deepcopy(document), name=document["name"])
+        defaults = [VehicleSpec(u.uas_id, u.position0, u.velocity0) for u in mission.uas]
+        mission_delta = mission.delta
+
+    vehicles = _vehicles(top.get("vehicles"), "vehicles", defaults)
+    if plan_path is not None:
+        for j, (v, d) in enumerate(zip(vehicles, defaults)):
+            gap = max(abs(a - b) for a, b in zip(v.position, d.position))
+            if gap > 0.05:
+                raise _err(
+                    f"vehicles[{j}].initial.position",
+                    f"{list(v.position)} is {gap:.3f} m from the plan's first position "
+                    f"{list(d.position)} (> 0.05 m)",
+                )
+    check_spawn(vehicles)
+
+    delta = _number(
+        top.get("delta", mission_delta if mission_delta else 0.1), "delta", positive=True
+    )
+    dec = _mapping(top.get("deconfliction"), "deconfliction", {"enabled", "policy"})
+    enabled = dec.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise _err("deconfliction.enabled", f"must be true or false, got {enabled!r}")
+    policy = dec.get("policy", "greedy")
+    if policy not in POLICIES:
+        raise _err(
+            "deconfliction.policy", f"unknown policy {policy!r} (known: {', '.join(POLICIES)})"
+        )
+    tim = _mapping(top.get("timing"), "timing", {"start_delay_s", "settle_s", "real_time_factor"})
+    d = Timing()
+    timing = Timing(
+        _number(tim.get("start_delay_s", d.start_delay_s), "timing.start_delay_s", nonneg=True),
+        _number(tim.get("settle_s", d.settle_s), "timing.settle_s", nonneg=True),
+        _number(
+            tim.get("real_time_factor", d.real_time_factor), "timing.real_time_factor", nonneg=True
+        ),
+    )
+    sim = _mapping(
+        top.get("sim"),
+        "sim",
+        {"physics_hz", "control_hz", "odom_rate_hz", "setpoint_hold", "estimate_jerk"},
+    )
+    r = SimRates()
+    hold = sim.get("setpoint_hold", r.setpoint_hold)
+    if hold not in HOLDS:
+        raise _err("sim.setpoint_hold", f"unknown hold {hold!r} (known: {', '.join(HOLDS)})")
+    jerk = sim.get("estimate_jerk", r.estimate_jerk)
+    if not isinstance(jerk, bool):
+        raise _err("sim.estimate_jerk", f"must be true or false, got {jerk!r}")
+    rates = SimRates(
+        *(
+            _integer(sim.get(k, getattr(r, k)), f"sim.{k}")
+            for k in ("physics_hz", "control_hz", "odom_rate_hz")
+        ),
+        hold,
+        jerk,
+    )
+    if rates.physics_hz < 240:
+        raise _err("sim.physics_hz", f"must be >= 240, got {rates.physics_hz}")
+    for k in ("control_hz", "odom_rate_hz"):
+        if rates.physics_hz % getattr(rates, k):
+            raise _err(
+                f"sim.{k}", f"{getattr(rates, k)} must divide physics_hz {rates.physics_hz}"
+            )
+    if rates.odom_rate_hz < 10:
+        raise _err("sim.odom_rate_hz", f"must be >= 10, got {rates.odom_rate_hz}")
+
+    sname = top.get("name", name)
+    if not isinstance(sname, str) or not sname:
+        raise _err("name", f"must be a non-empty string, got {sname!r}")
+    desc = top.get("description", "")
+    if not isinstance(desc, str):
+        raise _err("description", f"must be a string, got {desc!r}")
+    return Scenario(
+        name=sname,
+        description=desc.strip(),
+        source=None,
+        mission_path=mission_path,
+        mission_document=document,
+        plan_path=plan_path,
+        delta=delta,
+        vehicles=tuple(vehicles),
+        deconfliction=Deconfliction(enabled, policy),
+        timing=timing,
+        rates=rates,
+        parameters=params,
+    )
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """Name -> file of every shipped scenario (source tree, else the installed share)."""
+    dirs = [SCENARIO_DIR]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        dirs.append(Path(get_package_share_directory("l2f_sim")) / "scenarios")
+    except Exception:  # noqa: BLE001 -- no ament index: the source tree only
+        pass
+    found: dict[str, Path] = {}
+    for d in dirs:
+        for f in sorted(d.glob("*.yaml")):
+            found.setdefault(f.stem, f)
+    return found
+
+
+def resolve_scenario(name_or_path: str) -> Path:
+    """A shipped scenario's name (``headon_2uas``) or a path -> the file."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p.resolve()
+    shipped = shipped_scenarios()
+    if name_or_path in shipped:
+        return shipped[name_or_path]
+    raise ValueError(
+        f"scenario {name_or_path!r}: no such file and no shipped scenario of that name "
+        f"(shipped: {', '.join(sorted(shipped))})"
+    )
+
+
+def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Scenario:
+    """Read and validate a scenario file (a path or a shipped name)."""
+    path = resolve_scenario(str(name_or_path))
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML: {exc}") from None
+    try:
+        sc = parse_scenario(data, name=path.stem, base_dir=path.parent, overrides=overrides)
+    except ValueError as exc:
+        raise ValueError(f"{path.name}: {exc}") from None
+    return Scenario(**{**sc.__dict__, "source": path})

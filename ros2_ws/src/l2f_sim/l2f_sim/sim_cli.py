@@ -1,0 +1,366 @@
+"""``l2f sim SCENARIO [--out DIR] [--no-deconfliction]``: fly a scenario closed loop.
+
+1. Plan every UAS of the scenario's mission independently (the planner core, in this
+   process) into ``DIR/plan.npz`` (the plan-file contract), or take the scenario's plan file.
+2. Start, as separate processes with their namespaces (:class:`l2f_sim.launcher.ProcessGroup`),
+   the simulator node (``DIR/params/simulator.yaml``) and the fleet of
+   :func:`l2f_sim.fleet.fleet_node_specs`: the conflict-resolution service, and per UAS a
+   planner, a trajectory-broadcast node and the CA-MPC node (deconfliction on, when
+   installed) or a plan follower (off). Every node runs on the simulator's ``/clock``.
+3. Record every ``/l2f``, ``/uas_`` and ``/clock`` topic into ``DIR/bag/`` (MCAP +
+   metadata.yaml) while watching the processes: the run completes when the simulator
+   reaches the end of the plans; a node that exits before stops the run, naming it; Ctrl-C
+   stops it too. Every process is stopped (no orphans) and the bag closed in all cases.
+4. Write ``DIR/report.json`` (:mod:`l2f_sim.analysis` on the bag, plus the run's facts) and
+   print ``DIR`` on the last line.
+
+Exit status: 0 completed; 1 stopped early (a node exited, timeout, Ctrl-C) with the bag and
+report still written; 2 invalid input (the message names the entry). Run as
+``python -m l2f_sim.sim_cli``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from l2f_sim.scenario import Scenario, load_scenario, parse_override
+
+EXIT_OK, EXIT_STOPPED, EXIT_INPUT = 0, 1, 2
+
+
+class _TerminatedError(Exception):
+    """SIGTERM turned into an exception, so the clean-up of a Ctrl-C also runs for it."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="l2f sim", description=__doc__.splitlines()[0])
+    p.add_argument("scenario", help="a shipped scenario name (headon_2uas, ...) or a path")
+    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
+    p.add_argument(
+        "--no-deconfliction",
+        action="store_true",
+        help="fly the plans unmodified (no CA-MPC nodes)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="K=V",
+        help="scenario parameter, e.g. --set n=8 (repeatable)",
+    )
+    p.add_argument("--policy", default=None, help="conflict-resolution policy override")
+    p.add_argument(
+        "--real-time-factor",
+        type=float,
+        default=None,
+        help="simulated s per wall s (0: as fast as possible); default: scenario",
+    )
+    p.add_argument("--seed", type=int, default=0, help="planner seed")
+    p.add_argument("--starts", type=int, default=None, help="planner starts per UAS")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        help="wall-clock limit of the flight [s] (default from the scenario)",
+    )
+    p.add_argument(
+        "--no-conflict-detection",
+        action="store_true",
+        help="leave out the look-ahead broadcast and the resolution service",
+    )
+    return p
+
+
+def _default_out(name: str) -> Path:
+    root = Path(os.environ.get("L2F_ROOT", Path.cwd()))
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+    return root / "runs" / f"sim-{name}-{stamp}"
+
+
+def plan_scenario(sc: Scenario, out: Path, seed: int = 0, starts: int | None = None) -> dict:
+    """Plan file ``out/plan.npz`` and mission copy ``out/mission.yaml``; a summary."""
+    from l2f_planner.plan_file import read_plan
+
+    plan_path = out / "plan.npz"
+    if sc.plan_path is not None:
+        shutil.copyfile(sc.plan_path, plan_path)
+        summary = {"source": str(sc.plan_path)}
+    else:
+        from l2f_planner.fleet import plan_independent
+        from l2f_planner.fly_by_logic import PlannerConfig
+        from l2f_planner.plan_file import plan_arrays, write_plan
+
+        mission = sc.mission()
+        doc = sc.mission_document_or_file()
+        for u, v in zip(doc["uas"], sc.vehicles):  # the scenario's spawn states
+            u["initial"] = {"position": list(v.position), "velocity": list(v.velocity)}
+        (out / "mission.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+        config = PlannerConfig() if starts is None else PlannerConfig(n_starts=starts)
+        plan = plan_independent(mission, config, seed=seed, workers=min(2, len(mission.uas)))
+        write_plan(plan_path, plan_arrays(plan, mission.name, seed))
+        summary = {
+            "source": "planned",
+            "mission": mission.name,
+            "statuses": [s.value for s in plan.statuses],
+            "conflicts": [list(c) for c in plan.conflicts],
+            "planned_min_separation_m": plan.min_separation_m,
+            "wall_time_s": plan.wall_time_s,
+        }
+    pf = read_plan(plan_path)
+    summary.update(
+        uas_ids=pf.uas_ids.tolist(),
+        rho_m=pf.rho.tolist(),
+        dt=pf.dt,
+        n_steps=int(pf.positions.shape[1] - 1),
+    )
+    return summary
+
+
+def simulator_params(sc: Scenario, duration_s: float, rtf: float, run_info: dict) -> dict:
+    """The simulator node's parameters for a scenario (a ``--params-file`` mapping)."""
+    return {
+        "/**": {
+            "ros__parameters": {
+                "vehicle_ids": [int(i) for i in sc.uas_ids],
+                "initial_positions": [float(c) for v in sc.vehicles for c in v.position],
+                "initial_yaws": [float(v.yaw) for v in sc.vehicles],
+                "physics_hz": sc.rates.physics_hz,
+                "control_hz": sc.rates.control_hz,
+                "odom_rate_hz": sc.rates.odom_rate_hz,
+                "setpoint_hold": sc.rates.setpoint_hold,
+                "estimate_jerk": sc.rates.estimate_jerk,
+                "real_time_factor": float(rtf),
+                "duration_s": float(duration_s),
+                "wait_for_recorder": True,
+                "run_info": json.dumps(run_info),
+            }
+        }
+    }
+
+
+def run(args) -> int:
+    """The whole command (parsed arguments); returns the exit status."""
+    try:
+        overrides = dict(parse_override(s) for s in args.overrides)
+        sc = load_scenario(args.scenario, overrides)
+    except (OSError, ValueError) as exc:
+        print(f"l2f sim: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    out: Path = args.out if args.out is not None else _default_out(sc.name)
+    if out.exists() and any(out.iterdir()):
+        print(f"l2f sim: error: --out {out} exists and is not empty", file=sys.stderr)
+        return EXIT_INPUT
+    out.mkdir(parents=True, exist_ok=True)
+    deconflict = sc.deconfliction.enabled and not args.no_deconfliction
+    policy = args.policy or sc.deconfliction.policy
+    rtf = sc.timing.real_time_factor if args.real_time_factor is None else args.real_time_factor
+    if not np.isfinite(rtf) or rtf < 0:
+        print(f"l2f sim: error: --real-time-factor must be >= 0, got {rtf}", file=sys.stderr)
+        return EXIT_INPUT
+    t_start = time.perf_counter()
+    print(
+        f"[l2f sim] scenario {sc.name}: {len(sc.vehicles)} UAS, deconfliction "
+        f"{'on (' + policy + ')' if deconflict else 'off'}; planning ...",
+        flush=True,
+    )
+    try:
+        plan = plan_scenario(sc, out, seed=args.seed, starts=args.starts)
+    except KeyboardInterrupt:
+        print("l2f sim: interrupted while planning (no node was started)", file=sys.stderr)
+        return EXIT_STOPPED
+    except ValueError as exc:
+        print(f"l2f sim: error: planning {sc.name}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    flight_s = plan["n_steps"] * plan["dt"]
+    duration = sc.timing.start_delay_s + flight_s + sc.timing.settle_s
+    report: dict = {
+        "scenario": sc.name,
+        "scenario_file": str(sc.source),
+        "parameters": sc.parameters,
+        "delta_m": sc.delta,
+        "deconfliction": {"requested": deconflict, "policy": policy},
+        "real_time_factor_requested": rtf,
+        "sim_duration_s": duration,
+        "plan": plan,
+    }
+    mission_file = out / "mission.yaml"
+    run_info = {
+        "scenario": sc.name,
+        "delta": sc.delta,
+        "deconfliction": deconflict,
+        "policy": policy,
+        "uas_ids": sc.uas_ids,
+        # the mission travels in the bag, so that the bag alone gives the metrics
+        "mission": yaml.safe_load(mission_file.read_text()) if mission_file.exists() else None,
+    }
+    flight = fly(sc, out, duration, rtf, deconflict, policy, run_info, args)
+    report.update(flight)
+    metrics = None
+    try:
+        from l2f_sim.analysis import analyze_bag, format_metrics
+
+        metrics = analyze_bag(
+            out / "bag", delta=sc.delta, mission=mission_file if mission_file.exists() else None
+        )
+        report["metrics"] = metrics.to_dict()
+    except Exception as exc:  # noqa: BLE001 -- a broken bag is reported, not raised
+        report["metrics_error"] = f"{type(exc).__name__}: {exc}"
+    report["wall_time_s"] = time.perf_counter() - t_start
+    (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
+    print(f"[l2f sim] {flight['outcome']}: {flight['message']}")
+    if metrics is not None:
+        print(format_metrics(metrics))
+    else:
+        print(f"[l2f sim] no metrics: {report['metrics_error']}")
+    print(out)
+    return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
+
+
+def fly(
+    sc: Scenario,
+    out: Path,
+    duration: float,
+    rtf: float,
+    deconflict: bool,
+    policy: str,
+    run_info: dict,
+    args,
+) -> dict:
+    """Start the processes, record the bag, watch, stop; facts of the flight."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from l2f_sim.fleet import (
+        CA_MPC,
+        FleetConfig,
+        executable_installed,
+        fleet_node_specs,
+        simulator_node_spec,
+    )
+    from l2f_sim.launcher import ProcessGroup
+    from l2f_sim.nodes.bag_recorder import BagRecorder
+
+    params_dir = out / "params"
+    params_dir.mkdir(exist_ok=True)
+    sim_params = params_dir / "simulator.yaml"
+    sim_params.write_text(yaml.safe_dump(simulator_params(sc, duration, rtf, run_info)))
+    config = FleetConfig(
+        policy=policy,
+        delta=sc.delta,
+        start_delay_s=sc.timing.start_delay_s,
+        deconfliction=deconflict,
+        follow_plans=True,
+        use_sim_time=True,
+        conflict_detection=not args.no_conflict_detection,
+    )
+    specs = [simulator_node_spec(str(sim_params))]
+    specs += fleet_node_specs(str(out / "plan.npz"), sc.uas_ids, config)
+    ca_mpc_active = deconflict and executable_installed(*CA_MPC)
+    if deconflict and not ca_mpc_active:
+        print(
+            "[l2f sim] warning: ca_mpc_node is not installed: the vehicles fly their plans",
+            flush=True,
+        )
+    timeout = args.timeout
+    if timeout is None:
+        timeout = 60.0 + (duration / rtf if rtf > 0 else 10.0 * duration)
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+
+    facts = {
+        "nodes": [s.label for s in specs],
+        "ca_mpc_active": ca_mpc_active,
+        "node_exits": [],
+        "pids": [],
+    }
+    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    recorder = None
+    group = ProcessGroup(env=env, log_dir=out / "logs")
+    outcome, message = "stopped", ""
+    try:
+        recorder = BagRecorder(str(out / "bag"), context=context, discovery_period_s=0.2)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(recorder)
+        for spec in specs:
+            group.start(spec)
+        facts["pids"] = group.pids
+        print(
+            f"[l2f sim] {len(specs)} node processes started; flying {duration:.1f} s of "
+            f"simulated time (real-time factor {rtf or 'max'}); logs in {out / 'logs'}",
+            flush=True,
+        )
+        deadline = time.monotonic() + timeout
+        while True:
+            executor.spin_once(timeout_sec=0.05)
+            exits = group.check()
+            if exits:
+                label, code = exits[0]
+                if label == "simulator" and code == 0 and len(exits) == 1:
+                    outcome, message = "completed", f"flew {duration:.1f} s of simulated time"
+                    end = time.monotonic() + 0.5  # the last messages in flight
+                    while time.monotonic() < end:
+                        executor.spin_once(timeout_sec=0.05)
+                else:
+                    outcome = "node_exited"
+                    message = (
+                        f"node {label} exited with code {code} before the end; "
+                        f"run stopped (see {out / 'logs' / (label.replace('/', '_'))}"
+                        ".log)"
+                    )
+                facts["node_exits"] = [list(e) for e in exits]
+                break
+            if time.monotonic() > deadline:
+                outcome, message = "timeout", f"not finished after {timeout:.0f} s wall time"
+                break
+    except (KeyboardInterrupt, _TerminatedError):
+        outcome, message = "interrupted", "stopped by a signal (Ctrl-C / SIGTERM)"
+    finally:
+        group.stop()
+        if recorder is not None:
+            facts["topic_counts_recorded"] = recorder.counts
+            recorder.destroy_node()
+        context.try_shutdown()
+        signal.signal(signal.SIGTERM, previous)
+    facts["outcome"], facts["message"] = outcome, message
+    facts["orphans"] = [pid for pid in facts["pids"] if _alive(pid)]
+    return facts
+
+
+def _raise_stop(signum, frame) -> None:
+    raise _TerminatedError()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``l2f sim``; returns the exit status (see the module docstring)."""
+    return run(_parser().parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+# The paper's 4-UAS case study: reach the goal boxes east of a wall within 4 s with the
+# north-south order reversed, 0.1 m separation (inf-norm). Spawn states as in the mission.
+name: case_study_4uas
+description: The paper's case study, 4 UAS crossing behind a wall (ITSC 2020, Sec. VI).
+mission: case_study_4uas
+delta: 0.1
+deconfliction: {enabled: true, policy: greedy}
+timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
+vehicles:
+  - {id: 1, initial: {position: [-1.5, -0.9, 1.0], yaw: 0.0}}
+  - {id: 2, initial: {position: [-1.5, -0.3, 1.0], yaw: 0.0}}
+  - {id: 3, initial: {position: [-1.5, 0.3, 1.0], yaw: 0.0}}
+  - {id: 4, initial: {position: [-1.5, 0.9, 1.0], yaw: 0.0}}
+# The controller extrapolates each 10 Hz setpoint with its velocity and acceleration
+# (SetpointHold.EXTRAPOLATE, the improvement) instead of holding it as sent (zero_order,
+# the faithful default). Measured on headon_2uas with the UAS offset 0.6 m in y, plans
+# flown unmodified (peak 1.4 m/s): max deviation from the plan 0.113 m (zero_order),
+# 0.073 m (extrapolate), 0.022 m (extrapolate + estimate_jerk). Jerk estimation stays off:
+# it differences consecutive accelerations, wrong for the CA-MPC's piecewise-constant
+# inputs (with it, a UAS of headon_2uas with deconfliction crashed).
+sim: {setpoint_hold: extrapolate, estimate_jerk: false}

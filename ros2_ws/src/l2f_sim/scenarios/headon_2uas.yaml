@@ -1,0 +1,17 @@
+# Two UAS swap ends of a 3 m corridor in 4 s (the planner's headon_2uas mission): their
+# independent plans meet head-on at the middle at the same time, a conflict by Definition 1.
+# Without deconfliction the vehicles collide.
+name: headon_2uas
+description: Two UAS swap ends of a 3 m corridor; independent plans meet head-on.
+mission: headon_2uas          # the planner's shipped mission (l2f_planner/missions)
+delta: 0.1
+deconfliction: {enabled: true, policy: greedy}
+timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
+# The controller extrapolates each 10 Hz setpoint with its velocity and acceleration
+# (SetpointHold.EXTRAPOLATE, the improvement) instead of holding it as sent (zero_order,
+# the faithful default). Measured on headon_2uas with the UAS offset 0.6 m in y, plans
+# flown unmodified (peak 1.4 m/s): max deviation from the plan 0.113 m (zero_order),
+# 0.073 m (extrapolate), 0.022 m (extrapolate + estimate_jerk). Jerk estimation stays off:
+# it differences consecutive accelerations, wrong for the CA-MPC's piecewise-constant
+# inputs (with it, a UAS of headon_2uas with deconfliction crashed).
+sim: {setpoint_hold: extrapolate, estimate_jerk: false}

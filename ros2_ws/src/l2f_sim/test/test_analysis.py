@@ -1,0 +1,148 @@
+"""Bag metrics against analytic flights written into a real rosbag2 (MCAP) directory."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from l2f_sim.analysis import analyze_bag
+from l2f_sim.bag import BagWriter, l2f_typestore
+from l2f_sim.scenario import SCENARIO_DIR
+
+MISSION = SCENARIO_DIR.parent.parent / "l2f_planner" / "missions" / "headon_2uas.yaml"
+NS = 1_000_000_000
+
+
+@pytest.fixture(scope="module")
+def store():
+    return l2f_typestore()
+
+
+def _time(store, ns):
+    return store.types["builtin_interfaces/msg/Time"](sec=ns // NS, nanosec=ns % NS)
+
+
+def _odom(store, ns, uas, p):
+    T = store.types
+    header = T["std_msgs/msg/Header"](stamp=_time(store, ns), frame_id="map")
+    point = T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2])
+    quat = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    pose = T["geometry_msgs/msg/PoseWithCovariance"](
+        pose=T["geometry_msgs/msg/Pose"](position=point, orientation=quat), covariance=np.zeros(36)
+    )
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    twist = T["geometry_msgs/msg/TwistWithCovariance"](
+        twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)
+    )
+    return T["nav_msgs/msg/Odometry"](
+        header=header, child_frame_id=f"uas_{uas}/base_link", pose=pose, twist=twist
+    )
+
+
+def _event(store, ns, code, uas=0, peer=0, value=0.0, detail=""):
+    T = store.types
+    header = T["std_msgs/msg/Header"](stamp=_time(store, ns), frame_id="map")
+    return T["l2f_interfaces/msg/Event"](
+        header=header, uas_id=uas, peer_id=peer, level=0, code=code, detail=detail, value=value
+    )
+
+
+def _plan(store, uas, t0_ns, positions, rho):
+    T = store.types
+    header = T["std_msgs/msg/Header"](stamp=_time(store, 0), frame_id="map")
+    pts = [T["geometry_msgs/msg/Point"](x=a, y=b, z=c) for a, b, c in positions]
+    vel = [T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0) for _ in positions]
+    return T["l2f_interfaces/msg/MissionPlan"](
+        header=header,
+        uas_id=uas,
+        t0=_time(store, t0_ns),
+        dt=0.1,
+        rho=rho,
+        satisfied=True,
+        plan_time_s=0.0,
+        planner_status="x",
+        positions=pts,
+        velocities=vel,
+    )
+
+
+def _x1(t):
+    """UAS 1 flies x from -1.5 to 1.5 between t = 1 and 5 s (uniformly)."""
+    return -1.5 + 0.75 * np.clip(t - 1.0, 0.0, 4.0)
+
+
+def _write(store, path, rx_offset_ns=0, with_info=True):
+    mission_doc = yaml.safe_load(MISSION.read_text())
+    with BagWriter(path, store) as bag:
+        for topic, kind in (
+            ("/uas_1/odom", "nav_msgs/msg/Odometry"),
+            ("/uas_2/odom", "nav_msgs/msg/Odometry"),
+            ("/uas_1/plan", "l2f_interfaces/msg/MissionPlan"),
+            ("/l2f/events", "l2f_interfaces/msg/Event"),
+        ):
+            bag.add_topic(topic, kind)
+
+        def put(topic, ns, msg):
+            data = store.serialize_cdr(msg, msg.__msgtype__)
+            bag.write(topic, ns + rx_offset_ns, data)
+
+        if with_info:
+            info = {"delta": 0.1, "mission": mission_doc}
+            put("/l2f/events", 0, _event(store, 0, "sim_started", detail=json.dumps(info)))
+        k_plan = np.arange(41)
+        plan_pos = np.column_stack([_x1(1.0 + 0.1 * k_plan), 0 * k_plan, 1.0 + 0 * k_plan])
+        put("/uas_1/plan", 1, _plan(store, 1, NS, plan_pos, 0.2))
+        for k in range(241):  # 40 Hz for 6 s
+            ns = k * 25_000_000
+            t = ns / NS
+            x = _x1(t)
+            put("/uas_1/odom", ns, _odom(store, ns, 1, (x, 0.0, 1.0)))
+            if k != 100:  # one sample of UAS 2 lost: that instant has no pair
+                put("/uas_2/odom", ns, _odom(store, ns, 2, (-x, 0.05, 1.0)))
+        put("/l2f/events", 3 * NS, _event(store, 3 * NS, "collision", 1, 2, 0.002))
+        put("/l2f/events", 3 * NS, _event(store, 3 * NS, "conflict_detected", 1, 2))
+
+
+def test_metrics_of_an_analytic_head_on(tmp_path, store):
+    _write(store, tmp_path / "bag")
+    m = analyze_bag(tmp_path / "bag", typestore=store)
+    assert m.delta == 0.1  # from the recorded run info
+    (pair,) = m.pairs
+    # |x1 - x2| = 1.5 |t - 3| and the y offset 0.05: min 0.05 at t = 3 s.
+    assert pair.min_separation_m == pytest.approx(0.05, abs=1e-12)
+    assert abs(pair.time_s - 3.0) <= 0.05 / 1.5  # where |x1 - x2| <= 0.05 (a tie)
+    assert pair.samples == 240
+    # 1.5 |t - 3| < 0.1 for t in (2.933, 3.067): 2.95 ... 3.05 s are 5 samples.
+    assert pair.samples_below_delta == 5
+    assert m.separation_below_delta is True
+    assert m.collisions == ({"time_s": 3.0, "uas_a": 1, "uas_b": 2, "penetration_m": 0.002},)
+    assert m.event_counts == {"collision": 1, "conflict_detected": 1, "sim_started": 1}
+    v1, v2 = m.vehicles
+    # Flown = plan: no deviation; reach goal_east (centre x = 1.5): rho = goal half width 0.2
+    # (the arena is farther away than that all along).
+    assert v1.max_deviation_m == pytest.approx(0.0, abs=1e-12) and v1.within_tube
+    assert v1.rho_plan == 0.2 and v1.rho_flown == pytest.approx(0.2, abs=1e-12)
+    assert v2.rho_plan is None and v2.odom_samples == 240
+    assert v1.min_altitude_m == v2.min_altitude_m == 1.0
+    assert m.topic_counts["/uas_1/odom"] == 241 and m.sim_time_s == pytest.approx(6.0)
+
+
+def test_receive_times_do_not_change_the_metrics(tmp_path, store):
+    """A replayed bag (same messages, other receive times) has the same metrics."""
+    _write(store, tmp_path / "a")
+    _write(store, tmp_path / "b", rx_offset_ns=123_456_789_000)
+    a, b = (
+        analyze_bag(tmp_path / "a", typestore=store),
+        analyze_bag(tmp_path / "b", typestore=store),
+    )
+    assert a.comparable() == b.comparable()
+
+
+def test_delta_and_mission_arguments(tmp_path, store):
+    _write(store, tmp_path / "bag", with_info=False)
+    m = analyze_bag(tmp_path / "bag", typestore=store)
+    assert m.vehicles[0].rho_flown is None and m.delta == 0.1  # no mission, default delta
+    m = analyze_bag(tmp_path / "bag", typestore=store, delta=0.04, mission=MISSION)
+    assert m.separation_below_delta is False and m.pairs[0].samples_below_delta == 0
+    assert m.vehicles[0].rho_flown == pytest.approx(0.2, abs=1e-12)

@@ -1,0 +1,71 @@
+"""Fleet node lists: today's specs unchanged, CA-MPC only when installed, plan followers."""
+
+import pytest
+
+from l2f_sim import fleet
+from l2f_sim.fleet import FleetConfig, fleet_node_specs, simulator_node_spec
+
+
+def _names(specs):
+    return [(s.namespace, s.executable) for s in specs]
+
+
+def test_default_specs_are_the_service_planners_and_broadcasters():
+    specs = fleet_node_specs("p.npz", [1, 2])
+    assert _names(specs) == [
+        ("/l2f", "conflict_resolution_server"),
+        ("/uas_1", "planner_node"),
+        ("/uas_1", "trajectory_broadcast_node"),
+        ("/uas_2", "planner_node"),
+        ("/uas_2", "trajectory_broadcast_node"),
+    ]
+    assert all("use_sim_time" not in s.parameters for s in specs)
+    assert specs[1].parameters == {"uas_id": 1, "plan_file": "p.npz", "start_delay_s": 3.0}
+
+
+@pytest.mark.parametrize("installed", [True, False])
+def test_deconfliction_adds_ca_mpc_only_when_installed(monkeypatch, installed):
+    # Stand-in for the ament index lookup only: the node lists are the real function's.
+    real = fleet.executable_installed
+    monkeypatch.setattr(
+        fleet,
+        "executable_installed",
+        lambda pkg, exe: installed if (pkg, exe) == fleet.CA_MPC else real(pkg, exe),
+    )
+    config = FleetConfig(
+        deconfliction=True, follow_plans=True, use_sim_time=True, delta=0.2, policy="milp"
+    )
+    specs = fleet_node_specs("p.npz", [3, 7], config)
+    per_uas = [e for ns, e in _names(specs) if ns == "/uas_7"]
+    expected = "ca_mpc_node" if installed else "plan_follower_node"
+    assert per_uas == ["planner_node", "trajectory_broadcast_node", expected]
+    assert all(s.parameters.get("use_sim_time") is True for s in specs)
+    last = specs[-1]
+    if installed:
+        assert last.parameters == {
+            "uas_id": 7,
+            "delta": 0.2,
+            "policy": "milp",
+            "use_sim_time": True,
+        }
+    else:
+        assert last.parameters == {"uas_id": 7, "use_sim_time": True}
+
+
+def test_no_conflict_detection_and_the_simulator_spec(tmp_path):
+    specs = fleet_node_specs(
+        "p.npz", [1], FleetConfig(conflict_detection=False, follow_plans=True)
+    )
+    assert _names(specs) == [("/uas_1", "planner_node"), ("/uas_1", "plan_follower_node")]
+    sim = simulator_node_spec(str(tmp_path / "sim.yaml"), {"real_time_factor": 0.0})
+    argv = sim.command()
+    assert argv[0].endswith("lib/l2f_sim/simulator_node")
+    assert argv[1:] == [
+        "--ros-args",
+        "--params-file",
+        str(tmp_path / "sim.yaml"),
+        "-p",
+        "real_time_factor:=0.0",
+    ]
+    with pytest.raises(ValueError, match="uas_ids must be distinct positive ids"):
+        fleet_node_specs("p.npz", [1, 1])

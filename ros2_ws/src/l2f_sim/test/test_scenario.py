@@ -1,0 +1,158 @@
+"""Scenario files: the shipped ones, parameters, and validation errors naming the entry."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from l2f_sim.scenario import (
+    check_spawn,
+    load_scenario,
+    parse_override,
+    parse_scenario,
+    shipped_scenarios,
+)
+from l2f_sim.world import FleetWorld
+
+MISSIONS = "headon_2uas"
+
+
+def _doc(**extra) -> dict:
+    doc = {"name": "t", "mission": MISSIONS, "deconfliction": {"enabled": False}}
+    doc.update(extra)
+    return doc
+
+
+def test_shipped_scenarios_load_with_their_missions():
+    names = set(shipped_scenarios())
+    assert {"headon_2uas", "crossing_2uas", "case_study_4uas", "circle_swap"} <= names
+    head = load_scenario("headon_2uas")
+    assert head.uas_ids == [1, 2] and head.delta == 0.1
+    # Spawn states are the mission's initial states.
+    np.testing.assert_allclose(head.initial_positions, [[-1.5, 0.0, 1.0], [1.5, 0.0, 1.0]])
+    case = load_scenario("case_study_4uas")
+    assert case.uas_ids == [1, 2, 3, 4]
+    assert case.mission().n_steps == 40
+
+
+def test_circle_swap_scales_from_the_command_line():
+    sc = load_scenario("circle_swap", dict([parse_override("n=8")]))
+    assert sc.uas_ids == list(range(1, 9)) and sc.parameters["n"] == 8
+    r = np.hypot(sc.initial_positions[:, 0], sc.initial_positions[:, 1])
+    np.testing.assert_allclose(r, 1.5)
+    angles = np.unwrap(np.arctan2(sc.initial_positions[:, 1], sc.initial_positions[:, 0]))
+    np.testing.assert_allclose(np.diff(angles), 2 * math.pi / 8)
+    mission = sc.mission()
+    # Each goal is the antipode of the start.
+    goals = {r.name: r.box.centre for r in mission.regions}
+    np.testing.assert_allclose(goals["goal_3"][:2], -sc.initial_positions[2, :2], atol=1e-12)
+    with pytest.raises(ValueError, match=r"--set m: unknown parameter .*'n'"):
+        load_scenario("circle_swap", {"m": 3})
+    with pytest.raises(ValueError, match=r"generator.n: must be an integer >= 1"):
+        load_scenario("circle_swap", {"n": 0})
+
+
+@pytest.mark.parametrize(
+    ("doc", "match"),
+    [
+        (_doc(colour="red"), r"scenario: unknown key 'colour'"),
+        (
+            _doc(deconfliction={"enabled": True, "polcy": "x"}),
+            r"deconfliction: unknown key 'polcy'",
+        ),
+        (_doc(deconfliction={"policy": "best"}), r"deconfliction.policy: unknown policy 'best'"),
+        (
+            _doc(mission="no_such_mission.yaml"),
+            r"mission: mission file 'no_such_mission.yaml' "
+            r"not found",
+        ),
+        (_doc(delta=float("nan")), r"delta: must be finite"),
+        (_doc(delta=-0.1), r"delta: must be > 0"),
+        (
+            _doc(
+                vehicles=[{"id": 1, "initial": {"position": [0.0, float("nan"), 1.0]}}, {"id": 2}]
+            ),
+            r"vehicles\[0\].initial.position\[1\]: must be finite",
+        ),
+        (
+            _doc(
+                vehicles=[
+                    {"id": 1, "initial": {"position": [0.0, 0.0, 1.0]}},
+                    {"id": 2, "initial": {"position": [0.05, 0.02, 1.01]}},
+                ]
+            ),
+            r"vehicles\[1\].initial.position: uas 2 .* spawns inside vehicles\[0\] \(uas 1",
+        ),
+        (_doc(vehicles=[{"id": 1}, {"id": 3}]), r"vehicles\[1\].id: id 3 is not in the mission"),
+        (_doc(vehicles=[{"id": 1}]), r"vehicles: the mission's vehicle\(s\) \[2\] are missing"),
+        (
+            _doc(vehicles=[{"id": 1, "initial": {"heading": 1}}, {"id": 2}]),
+            r"vehicles\[0\].initial: unknown key 'heading'",
+        ),
+        (_doc(sim={"odom_rate_hz": 7}), r"sim.odom_rate_hz: 7 must divide physics_hz 240"),
+        (_doc(sim={"setpoint_hold": "spline"}), r"sim.setpoint_hold: unknown hold 'spline'"),
+        (_doc(timing={"real_time_factor": -1}), r"timing.real_time_factor: must be >= 0"),
+        (_doc(plan="x.npz"), r"scenario: needs exactly one of mission, plan, generator"),
+        (_doc(mission="${nope}"), r"mission: unknown parameter 'nope'"),
+    ],
+)
+def test_invalid_entries_are_named(doc, match):
+    with pytest.raises(ValueError, match=match):
+        parse_scenario(doc)
+
+
+def test_load_scenario_prefixes_the_file_name(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(_doc(delta=".nan")).replace("'.nan'", ".nan"))
+    with pytest.raises(ValueError, match=r"^bad.yaml: delta: must be finite"):
+        load_scenario(path)
+    with pytest.raises(ValueError, match=r"no shipped scenario of that name"):
+        load_scenario("nonexistent_scenario")
+
+
+def test_plan_file_scenario_spawns_at_the_plan_start(tmp_path):
+    plan = {
+        "dt": np.float64(0.1),
+        "uas_ids": np.array([4, 9], dtype=np.int64),
+        "positions": np.array([[[0, 0, 1.0]] * 3, [[1, 0, 1.0]] * 3]),
+        "velocities": np.zeros((2, 3, 3)),
+        "rho": np.array([0.1, 0.2]),
+        "plan_time_s": np.zeros(2),
+    }
+    np.savez(tmp_path / "p.npz", **plan)
+    sc = parse_scenario({"plan": "p.npz"}, base_dir=tmp_path)
+    assert sc.uas_ids == [4, 9] and sc.mission() is None
+    np.testing.assert_allclose(sc.initial_positions, [[0, 0, 1.0], [1, 0, 1.0]])
+    with pytest.raises(ValueError, match=r"vehicles\[1\].initial.position: .* from the plan's"):
+        parse_scenario(
+            {
+                "plan": "p.npz",
+                "vehicles": [{"id": 4}, {"id": 9, "initial": {"position": [1.0, 0.5, 1.0]}}],
+            },
+            base_dir=tmp_path,
+        )
+
+
+def test_spawn_check_agrees_with_the_world():
+    """check_spawn and FleetWorld (independent code) accept and reject the same spawns."""
+    from l2f_sim.scenario import VehicleSpec
+
+    rng = np.random.default_rng(3)
+    verdicts = []
+    for _ in range(24):
+        gap = rng.uniform([-0.15, -0.15, -0.04], [0.15, 0.15, 0.04])
+        pos = [(0.0, 0.0, 1.0), tuple(np.array([0.0, 0.0, 1.0]) + gap)]
+        try:
+            check_spawn([VehicleSpec(1, pos[0]), VehicleSpec(2, pos[1])])
+            ours = True
+        except ValueError:
+            ours = False
+        try:
+            FleetWorld(np.array(pos)).close()
+            world = True
+        except ValueError:
+            world = False
+        assert ours == world, pos
+        verdicts.append(ours)
+    assert any(verdicts) and not all(verdicts)  # both outcomes were exercised

@@ -1,0 +1,106 @@
+"""The simulator node over real DDS (in this process, a private context): setpoints in,
+odometry / clock / events out; a NaN setpoint is logged, counted, reported and ignored.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from l2f_interfaces.msg import Event, FullStateSetpoint
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
+from l2f_sim.nodes.simulator_node import CLOCK_QOS, SimulatorNode
+
+pytestmark = pytest.mark.system
+
+
+def _spin_until(executor, predicate, timeout_s=10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+        if predicate():
+            return True
+    return False
+
+
+def _setpoint(p, yaw=0.0, a=(0.0, 0.0, 0.0)) -> FullStateSetpoint:
+    msg = FullStateSetpoint()
+    msg.header.frame_id = "map"
+    msg.position.x, msg.position.y, msg.position.z = (float(c) for c in p)
+    msg.acceleration.x, msg.acceleration.y, msg.acceleration.z = (float(c) for c in a)
+    msg.yaw = float(yaw)
+    return msg
+
+
+def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(rclpy_context, capfd):
+    yaw = math.pi / 2  # body x points north: the twist (child frame) differs from world
+    sim = SimulatorNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("vehicle_ids", value=[1]),
+            Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
+            Parameter("initial_yaws", value=[yaw]),
+            Parameter("lockstep", value=False),
+            Parameter("real_time_factor", value=0.0),
+        ],
+    )
+    peer = Node("peer", context=rclpy_context)
+    pub = peer.create_publisher(FullStateSetpoint, "/uas_1/setpoint", STATE_QOS)
+    odoms, events, clocks = [], [], []
+    deep = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+    peer.create_subscription(Odometry, "/uas_1/odom", odoms.append, deep)
+    peer.create_subscription(Event, "/l2f/events", events.append, PROTOCOL_QOS)
+    peer.create_subscription(Clock, "/clock", clocks.append, CLOCK_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim)
+    executor.add_node(peer)
+    try:
+        assert _spin_until(
+            executor,
+            lambda: pub.get_subscription_count() > 0 and sim.count_subscribers("/l2f/events") > 0,
+        )
+        target = (0.4, 0.0, 1.2)
+        pub.publish(_setpoint(target, yaw))
+        assert _spin_until(executor, lambda: sim.received[0] == 1)
+        for _ in range(20):  # 0.5 s: flying east, mid-manoeuvre
+            sim.step()
+        _spin_until(executor, lambda: len(odoms) >= 10, 5.0)
+        moving = odoms[-1]
+        assert moving.header.frame_id == "map"
+        assert moving.child_frame_id == "uas_1/base_link"
+        # REP-105: twist in the child frame. Flying east with the nose north, the body-frame
+        # velocity points to the vehicle's right (-y body).
+        assert moving.twist.twist.linear.y < -0.2
+        assert abs(moving.twist.twist.linear.x) < 0.3 * abs(moving.twist.twist.linear.y)
+        for _ in range(60):
+            sim.step()
+
+        pub.publish(_setpoint((math.nan, 0.0, 1.2), yaw))  # depth 1: one at a time
+        assert _spin_until(executor, lambda: sim.received[0] == 2)
+        pub.publish(_setpoint(target, yaw, a=(0.0, math.inf, 0.0)))
+        assert _spin_until(executor, lambda: sim.received[0] == 3)
+        assert sim.rejected.tolist() == [2]
+        for _ in range(80):  # 2 s more on the held setpoint
+            sim.step()
+        held = sim.world.setpoints[0][0]
+        np.testing.assert_allclose(held, target)
+        np.testing.assert_allclose(sim.world.positions[0], target, atol=0.02)
+        assert _spin_until(executor, lambda: sum(e.code == "bad_input" for e in events) == 2)
+        bad = [e for e in events if e.code == "bad_input"]
+        assert all(e.uas_id == 1 and e.level == Event.LEVEL_WARN for e in bad)
+        assert sim.time_s == pytest.approx(4.0)
+        assert _spin_until(executor, lambda: clocks and clocks[-1].clock.sec == 4)
+    finally:
+        sim.destroy_node()
+        peer.destroy_node()
+    logged = capfd.readouterr()
+    assert "uas 1: non-finite setpoint ignored (#1)" in logged.err + logged.out
