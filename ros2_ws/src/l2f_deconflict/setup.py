@@ -26,6 +26,7 @@ setup(
         "console_scripts": [
             "conflict_resolution_server = l2f_deconflict.nodes.conflict_resolution_server:main",
             "trajectory_broadcast_node = l2f_deconflict.nodes.trajectory_broadcast_node:main",
+            "ca_mpc_node = l2f_deconflict.nodes.ca_mpc_node:main",
         ],
     },
 )

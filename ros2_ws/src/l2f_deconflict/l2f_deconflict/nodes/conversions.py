@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
-from l2f_interfaces.msg import LookAhead, MissionPlan
+from l2f_interfaces.msg import LookAhead, MissionPlan, ResolutionOutcome, ResolutionProposal
 
 from l2f_deconflict.case import ConflictCase
+from l2f_deconflict.protocol import LookAheadData, Outcome, OutcomeCode, Proposal, Source
 
 NANOSECONDS = 1_000_000_000
 
@@ -116,9 +117,7 @@ def case_from_lookaheads(low: LookAhead, high: LookAhead, delta: float) -> Confl
         raise ValueError(
             f"low.t0 {time_to_seconds(low.t0)} differs from high.t0 {time_to_seconds(high.t0)}"
         )
-    return ConflictCase(
-        x1=x_low, x2=x_high, rho1=low.rho, rho2=high.rho, delta=delta, dt=low.dt
-    )
+    return ConflictCase(x1=x_low, x2=x_high, rho1=low.rho, rho2=high.rho, delta=delta, dt=low.dt)
 
 
 def plan_arrays(msg: MissionPlan) -> tuple[float, float, np.ndarray]:
@@ -130,3 +129,120 @@ def plan_arrays(msg: MissionPlan) -> tuple[float, float, np.ndarray]:
     if not np.isfinite(msg.dt) or msg.dt <= 0.0:
         raise ValueError(f"plan.dt must be > 0, got {msg.dt}")
     return time_to_seconds(msg.t0), float(msg.dt), np.hstack([p, v])
+
+
+# --- the pairwise protocol (l2f_deconflict.protocol) ------------------------------------
+
+
+def lookahead_to_data(msg: LookAhead, name: str = "lookahead") -> LookAheadData:
+    """LookAhead -> :class:`LookAheadData`; shape or value problems raise naming the field."""
+    states = lookahead_states(msg, name)
+    centers = lookahead_tube_centers(msg, name)
+    for field_name in ("dt", "rho", "validity"):
+        v = getattr(msg, field_name)
+        if not np.isfinite(v) or (field_name != "rho" and v <= 0.0):
+            raise ValueError(f"{name}.{field_name} must be finite (and > 0), got {v!r}")
+    return LookAheadData(
+        uas_id=int(msg.uas_id),
+        priority=int(msg.priority),
+        sequence=int(msg.sequence),
+        source=Source(int(msg.source)) if msg.source in (0, 1) else Source.REVISED,
+        t0=time_to_seconds(msg.t0),
+        dt=float(msg.dt),
+        rho=float(msg.rho),
+        validity=float(msg.validity),
+        states=states,
+        tube_centers=centers,
+    )
+
+
+def data_to_lookahead(data: LookAheadData, frame_id: str, stamp: Time) -> LookAhead:
+    """:class:`LookAheadData` -> LookAhead (tube centres always filled)."""
+    return make_lookahead(
+        uas_id=data.uas_id,
+        priority=data.priority,
+        sequence=data.sequence,
+        source=int(data.source),
+        t0=data.t0,
+        dt=data.dt,
+        rho=data.rho,
+        validity=data.validity,
+        states=data.states,
+        tube_centers=data.tube_centers,
+        frame_id=frame_id,
+        stamp=stamp,
+    )
+
+
+def proposal_to_msg(p: Proposal, frame_id: str, stamp: Time) -> ResolutionProposal:
+    """:class:`Proposal` -> ResolutionProposal."""
+    msg = ResolutionProposal()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.from_uas = int(p.from_uas)
+    msg.to_uas = int(p.to_uas)
+    msg.exchange_id = int(p.exchange_id)
+    msg.from_lookahead_sequence = int(p.from_lookahead_sequence) & 0xFFFFFFFF
+    msg.to_lookahead_sequence = int(p.to_lookahead_sequence) & 0xFFFFFFFF
+    msg.apply_at = seconds_to_time(p.apply_at)
+    msg.decisions = [int(d) for d in p.decisions]
+    msg.policy = str(p.policy)
+    msg.slack = float(p.slack)
+    msg.needs_peer = bool(p.needs_peer)
+    msg.revised = data_to_lookahead(p.revised, frame_id, stamp)
+    return msg
+
+
+def msg_to_proposal(msg: ResolutionProposal) -> Proposal:
+    """ResolutionProposal -> :class:`Proposal`; bad content raises ValueError."""
+    if not np.isfinite(msg.slack) and not np.isinf(msg.slack):
+        raise ValueError(f"proposal.slack is not a number: {msg.slack!r}")
+    return Proposal(
+        from_uas=int(msg.from_uas),
+        to_uas=int(msg.to_uas),
+        exchange_id=int(msg.exchange_id),
+        from_lookahead_sequence=int(msg.from_lookahead_sequence),
+        to_lookahead_sequence=int(msg.to_lookahead_sequence),
+        apply_at=time_to_seconds(msg.apply_at),
+        decisions=np.array(list(msg.decisions), dtype=np.int64),
+        policy=str(msg.policy),
+        slack=float(msg.slack),
+        needs_peer=bool(msg.needs_peer),
+        revised=lookahead_to_data(msg.revised, "proposal.revised"),
+    )
+
+
+def outcome_to_msg(o: Outcome, frame_id: str, stamp: Time) -> ResolutionOutcome:
+    """:class:`Outcome` -> ResolutionOutcome (``revised`` empty when there is none)."""
+    msg = ResolutionOutcome()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.from_uas = int(o.from_uas)
+    msg.to_uas = int(o.to_uas)
+    msg.exchange_id = int(o.exchange_id)
+    msg.apply_at = seconds_to_time(o.apply_at)
+    msg.outcome = int(o.outcome)
+    msg.slack = float(o.slack)
+    msg.min_separation = float(o.min_separation)
+    if o.revised is not None:
+        msg.revised = data_to_lookahead(o.revised, frame_id, stamp)
+    return msg
+
+
+def msg_to_outcome(msg: ResolutionOutcome) -> Outcome:
+    """ResolutionOutcome -> :class:`Outcome`; bad content raises ValueError."""
+    if msg.outcome > OutcomeCode.REJECTED:
+        raise ValueError(f"outcome.outcome must be 0..4, got {msg.outcome}")
+    revised = None
+    if len(msg.revised.positions) > 0:
+        revised = lookahead_to_data(msg.revised, "outcome.revised")
+    return Outcome(
+        from_uas=int(msg.from_uas),
+        to_uas=int(msg.to_uas),
+        exchange_id=int(msg.exchange_id),
+        apply_at=time_to_seconds(msg.apply_at),
+        outcome=OutcomeCode(int(msg.outcome)),
+        slack=float(msg.slack),
+        min_separation=float(msg.min_separation),
+        revised=revised,
+    )

@@ -1,11 +1,20 @@
 """Trajectory-broadcast node: publishes this UAS' look-ahead, hears its peers, finds conflicts.
 
-Every cycle (10 Hz) it cuts the next N steps of the UAS' intended trajectory (the mission
-plan until collision avoidance revises it), publishes them on the shared look-ahead topic,
-drops peers whose look-ahead expired, and checks every peer in communication range for a
-conflict (Definition 1). For a conflict with a peer it yields to (the priority rule of
-:func:`l2f_deconflict.lookahead.yields_to`) it asks the conflict-resolution service for
-decisions and reports them on the events topic.
+Two modes, chosen every cycle (10 Hz):
+
+* Relay (a ``ca_mpc_node`` runs in the same namespace): the CA-MPC node hands over its
+  intended look-ahead on ``intended`` (``/uas_<id>/intended``, BEST_EFFORT, newest only;
+  see :mod:`l2f_deconflict.nodes.ca_mpc_node`). While one arrived within
+  ``intended_timeout_s``, the newest is forwarded unchanged (its sequence, priority,
+  validity, source and tube centres are the CA-MPC node's) to the shared look-ahead
+  topic as soon as it arrives, and conflict handling is left to the CA-MPC node, which
+  runs the protocol.
+* Monitor (no CA-MPC node, or it went silent): it cuts the next N steps of the mission
+  plan, publishes them on the shared look-ahead topic, drops peers whose look-ahead
+  expired, and checks every peer in communication range for a conflict (Definition 1).
+  For a conflict with a peer it yields to (the priority rule of
+  :func:`l2f_deconflict.lookahead.yields_to`) it asks the conflict-resolution service for
+  decisions and reports them on the events topic (nothing is flown differently).
 """
 
 from __future__ import annotations
@@ -28,7 +37,10 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
-from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS
+from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
+
+INTENDED_TOPIC = "intended"
+"""Relative topic of the CA-MPC node's hand-over (same name in ca_mpc_node)."""
 
 
 def _param(node: Node, name: str, default, text: str):
@@ -53,6 +65,15 @@ class TrajectoryBroadcastNode(Node):
         lookahead_topic = _param(self, "lookahead_topic", "/l2f/lookahead", "shared topic")
         events_topic = _param(self, "events_topic", "/l2f/events", "events topic")
         service = _param(self, "resolve_service", "/l2f/resolve_conflict", "CR-S service")
+        self._intended_timeout = float(
+            _param(
+                self,
+                "intended_timeout_s",
+                0.5,
+                "relay the CA-MPC node's look-ahead while it is at most this old [s]",
+            )
+        )
+        self._intended: tuple[float, LookAhead] | None = None
 
         self._plan: tuple[float, float, np.ndarray, float] | None = None
         self._sequence = 0
@@ -63,6 +84,7 @@ class TrajectoryBroadcastNode(Node):
         self._pub = self.create_publisher(LookAhead, lookahead_topic, LOOKAHEAD_QOS)
         self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
+        self.create_subscription(LookAhead, INTENDED_TOPIC, self._on_intended, STATE_QOS)
         self.create_subscription(LookAhead, lookahead_topic, self._on_lookahead, LOOKAHEAD_QOS)
         self._client = self.create_client(ResolveConflict, service)
         self.create_timer(1.0 / rate, self._on_cycle)
@@ -76,6 +98,17 @@ class TrajectoryBroadcastNode(Node):
             return
         self._plan = (t0, dt, states, float(msg.rho))
         self.get_logger().info(f"plan received: {states.shape[0]} states, rho {msg.rho:.3f} m")
+
+    def _on_intended(self, msg: LookAhead) -> None:
+        if msg.uas_id != self._uas_id:
+            self._event(
+                Event.LEVEL_WARN,
+                "bad_input",
+                f"intended look-ahead of uas {msg.uas_id} in the namespace of uas {self._uas_id}",
+            )
+            return
+        self._intended = (self._now(), msg)
+        self._pub.publish(msg)  # forwarded at once: no extra cycle of delay
 
     def _on_lookahead(self, msg: LookAhead) -> None:
         if msg.uas_id == self._uas_id:
@@ -102,19 +135,29 @@ class TrajectoryBroadcastNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_cycle(self) -> None:
+        now = self._now()
+        if self._intended is not None and now - self._intended[0] <= self._intended_timeout:
+            return  # relay mode: forwarded on arrival, the CA-MPC node runs the protocol
         if self._plan is None:
             return
-        now = self._now()
         t0, dt, states, rho = self._plan
         window = cut_window(states, t0, dt, now, self._horizon)
         self._last = window
         self._sequence += 1
         self._pub.publish(
             make_lookahead(
-                uas_id=self._uas_id, priority=self._priority, sequence=self._sequence,
-                source=LookAhead.SOURCE_PLAN, t0=window.t0, dt=dt, rho=rho,
-                validity=self._validity, states=window.states, tube_centers=None,
-                frame_id=self._frame, stamp=self.get_clock().now().to_msg(),
+                uas_id=self._uas_id,
+                priority=self._priority,
+                sequence=self._sequence,
+                source=LookAhead.SOURCE_PLAN,
+                t0=window.t0,
+                dt=dt,
+                rho=rho,
+                validity=self._validity,
+                states=window.states,
+                tube_centers=None,
+                frame_id=self._frame,
+                stamp=self.get_clock().now().to_msg(),
             )
         )
         for peer in self._peers.expire(now):
@@ -133,22 +176,43 @@ class TrajectoryBroadcastNode(Node):
             return
         request = ResolveConflict.Request()
         stamp = self.get_clock().now().to_msg()
-        common = dict(t0=mine.t0, dt=mine.dt, validity=self._validity, frame_id=self._frame,
-                      stamp=stamp, tube_centers=None, source=LookAhead.SOURCE_PLAN)
-        request.low = make_lookahead(uas_id=self._uas_id, priority=self._priority,
-                                     sequence=self._sequence, rho=rho, states=mine.states,
-                                     **common)
-        request.high = make_lookahead(uas_id=peer_id, priority=record.priority,
-                                      sequence=record.sequence, rho=record.rho,
-                                      states=theirs, **common)
+        common = dict(
+            t0=mine.t0,
+            dt=mine.dt,
+            validity=self._validity,
+            frame_id=self._frame,
+            stamp=stamp,
+            tube_centers=None,
+            source=LookAhead.SOURCE_PLAN,
+        )
+        request.low = make_lookahead(
+            uas_id=self._uas_id,
+            priority=self._priority,
+            sequence=self._sequence,
+            rho=rho,
+            states=mine.states,
+            **common,
+        )
+        request.high = make_lookahead(
+            uas_id=peer_id,
+            priority=record.priority,
+            sequence=record.sequence,
+            rho=record.rho,
+            states=theirs,
+            **common,
+        )
         request.delta = self._delta
         self._pending.add(peer_id)
         future = self._client.call_async(request)
         min_gap = float(np.min(gap))
         future.add_done_callback(lambda f: self._on_decisions(f, peer_id, min_gap))
-        self._event(Event.LEVEL_INFO, "conflict_detected",
-                    f"first conflict step {int(np.argmax(gap < self._delta))}",
-                    peer=peer_id, value=min_gap)
+        self._event(
+            Event.LEVEL_INFO,
+            "conflict_detected",
+            f"first conflict step {int(np.argmax(gap < self._delta))}",
+            peer=peer_id,
+            value=min_gap,
+        )
 
     def _on_decisions(self, future, peer_id: int, min_gap: float) -> None:
         self._pending.discard(peer_id)
@@ -158,19 +222,33 @@ class TrajectoryBroadcastNode(Node):
             self._event(Event.LEVEL_WARN, "resolution_failed", why, peer=peer_id)
             return
         decisions = ",".join(str(d) for d in response.decisions)
-        self._event(Event.LEVEL_INFO, "decisions",
-                    f"policy={response.policy} decisions={decisions}",
-                    peer=peer_id, value=response.compute_time_s)
+        self._event(
+            Event.LEVEL_INFO,
+            "decisions",
+            f"policy={response.policy} decisions={decisions}",
+            peer=peer_id,
+            value=response.compute_time_s,
+        )
 
-    def _event(self, level: int, code: str, detail: str, peer: int = 0,
-               value: float = 0.0) -> None:
-        msg = Event(uas_id=self._uas_id, peer_id=peer, level=level, code=code,
-                    detail=detail, value=float(value))
+    def _event(
+        self, level: int, code: str, detail: str, peer: int = 0, value: float = 0.0
+    ) -> None:
+        msg = Event(
+            uas_id=self._uas_id,
+            peer_id=peer,
+            level=level,
+            code=code,
+            detail=detail,
+            value=float(value),
+        )
         msg.header.stamp = seconds_to_time(self._now())
         msg.header.frame_id = self._frame
         self._events.publish(msg)
-        log = self.get_logger().warning if level >= Event.LEVEL_WARN else self.get_logger().info
-        log(f"{code} (peer {peer}): {detail}")
+        # rclpy ties a severity to each call site: one call per severity.
+        if level >= Event.LEVEL_WARN:
+            self.get_logger().warning(f"{code} (peer {peer}): {detail}")
+        else:
+            self.get_logger().info(f"{code} (peer {peer}): {detail}")
 
 
 def main(args=None) -> None:

@@ -1,0 +1,316 @@
+"""Benchmark of the pairwise protocol (Algorithm 1 over messages): latency and multi-UAS.
+
+Measures
+
+* ``core``: in-process, zero-latency fleets of two :class:`ProtocolAgent` s on head-on /
+  crossing pairs with random geometry: wall time of the low UAS' cycle that starts an
+  exchange, from its start (the peer's look-ahead already received) through the
+  decisions (greedy, in process), CA-MPC_1, the high's checks and CA-MPC_2, the
+  adoption and the revised setpoint; plus the separation rate of what was flown.
+* ``multi``: n UAS crossing one point at once (n = 2..5), greedy decisions (and MILP
+  decisions with ``--milp-multi``): rate of runs whose every pair stayed >= delta apart,
+  exchanges, rejections (busy / stale) and runtime.
+* ``dds`` (with ``--dds``, needs the built workspace: ``source <(./l2f env)``): the real
+  node processes (planner, broadcast, ca_mpc per UAS, the conflict-resolution service)
+  on two UAS shuttling head-on; per exchange, the low's time from the reception of the
+  peer look-ahead that showed the conflict, and from its cycle start, to the adoption
+  of the revised trajectory (the revised setpoint is then ready), read from the
+  ``resolved`` events.
+
+Target (issue "The onboard deconfliction node graph over DDS"): look-ahead received ->
+revised setpoint p99 < 50 ms.
+
+Usage::
+
+    python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
+    sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
+
+from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
+from l2f_deconflict.protocol import EventCode, ProtocolConfig  # noqa: E402
+from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, run_fleet  # noqa: E402
+
+TARGETS = {"lookahead_to_setpoint_p99_ms": 50.0}
+DT = 0.1
+DELTA = 0.1
+
+
+def _stats(values_s) -> dict:
+    v = np.asarray(values_s, dtype=float) * 1e3
+    if v.size == 0:
+        return {"n": 0}
+    return {
+        "n": int(v.size),
+        "p50_ms": float(np.percentile(v, 50)),
+        "p99_ms": float(np.percentile(v, 99)),
+        "max_ms": float(v.max()),
+        "mean_ms": float(v.mean()),
+    }
+
+
+def random_pair(rng) -> dict[int, PlanSpec]:
+    """Two UAS crossing at a random angle, random offsets, tubes and start times.
+
+    The angle between the two paths is 0-120 deg from head-on (wider angles are
+    near-parallel flights that start already in conflict, where no exchange can help).
+    """
+    angle = rng.uniform(0.0, 2.0 * np.pi / 3.0)
+    length = rng.uniform(1.5, 3.0)
+    dur = float(np.round(rng.uniform(4.0, 7.0), 1))
+    c = np.array([0.0, 0.0, 1.0])
+    d1 = np.array([1.0, 0.0, 0.0])
+    d2 = np.array([-np.cos(angle), np.sin(angle), 0.0])
+    off = np.r_[rng.uniform(-0.04, 0.04, 2), rng.uniform(-0.03, 0.03)]
+    plans = {}
+    for uid, d, o in ((1, d1, np.zeros(3)), (2, d2, off)):
+        p, v = rest_to_rest(c - d * length / 2 + o, c + d * length / 2 + o, dur, DT)
+        rho = rng.uniform(0.05, 0.1)
+        plans[uid] = PlanSpec(2.0 + rng.uniform(0, 0.1), DT, np.hstack([p, v]), rho, uid)
+    return plans
+
+
+def converge(n: int, seed: int) -> dict[int, PlanSpec]:
+    """Fleet of n UAS on a circle of radius 1.5 m crossing its centre at once (as the tests)."""
+    rng = np.random.default_rng(seed)
+    plans = {}
+    for i in range(n):
+        a = 2 * np.pi * i / n + rng.uniform(-0.05, 0.05)
+        s = np.array([1.5 * np.cos(a), 1.5 * np.sin(a), 1.0])
+        e = np.array([-s[0], -s[1], 1.0]) + np.r_[rng.uniform(-0.02, 0.02, 2), 0.0]
+        p, v = rest_to_rest(s, e, 6.0, DT)
+        plans[i + 1] = PlanSpec(
+            2.0 + rng.uniform(0, 0.1), DT, np.hstack([p, v]), 0.06 + 0.01 * i, i + 1
+        )
+    return plans
+
+
+def _min_pair(run, ids) -> float:
+    return min(run.pair_min_separation(a, b) for a in ids for b in ids if a < b)
+
+
+def bench_core(pairs: int, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    base = ProtocolConfig(uas_id=1, priority=1, delta=DELTA)
+    wall, cycles, seps, counts = [], [], [], Counter()
+    for _ in range(pairs):
+        plans = random_pair(rng)
+        dur = max(s.states.shape[0] for s in plans.values()) * DT + 3.0
+        run = run_fleet(plans, base, FleetSimConfig(duration_s=dur))
+        wall += run.exchange_wall_s
+        cycles += run.cycle_wall_s
+        seps.append(_min_pair(run, (1, 2)))
+        counts.update(e.code.value for _, _, e in run.events)
+    seps = np.array(seps)
+    return {
+        "pairs": pairs,
+        "exchange_cycle": _stats(wall),
+        "any_cycle": _stats(cycles),
+        "separated_rate": float(np.mean(seps >= DELTA)),
+        "min_separation_p5_m": float(np.percentile(seps, 5)),
+        "events": dict(sorted(counts.items())),
+    }
+
+
+def bench_multi(ns, seeds: int, policy: str) -> dict:
+    base = ProtocolConfig(uas_id=1, priority=1, delta=DELTA)
+    out = {}
+    for n in ns:
+        ok, seps, runtimes, counts = [], [], [], Counter()
+        for seed in range(seeds):
+            t = time.perf_counter()
+            run = run_fleet(
+                converge(n, seed), base, FleetSimConfig(duration_s=10.0, policy=policy)
+            )
+            runtimes.append(time.perf_counter() - t)
+            m = _min_pair(run, range(1, n + 1))
+            seps.append(m)
+            ok.append(m >= DELTA)
+            counts.update(e.code.value for _, _, e in run.events)
+        out[str(n)] = {
+            "runs": seeds,
+            "all_pairs_separated_rate": float(np.mean(ok)),
+            "min_separation_m": [round(float(s), 5) for s in seps],
+            "exchanges_per_run": counts[EventCode.PROPOSAL_SENT.value] / seeds,
+            "busy_or_stale_rejections_per_run": (
+                counts[EventCode.STALE.value] + counts["exchange_rejected"]
+            )
+            / seeds,
+            "resolution_failed_per_run": counts[EventCode.RESOLUTION_FAILED.value] / seeds,
+            "runtime_s_p50": float(np.median(runtimes)),
+        }
+    return out
+
+
+def _shuttle_plan(path: Path, legs: int, leg_s: float) -> None:
+    """Two UAS shuttling head-on between x = 0 and x = 2 m: a conflict every leg."""
+    rows = []
+    for uid, (a, b) in ((1, (0.0, 2.0)), (2, (2.0, 0.0))):
+        ps, vs = [], []
+        for leg in range(legs):
+            s, e = (a, b) if leg % 2 == 0 else (b, a)
+            y = 0.01 if uid == 1 else -0.01  # 2 cm apart laterally: a conflict every leg
+            p, v = rest_to_rest([s, y, 1.0], [e, y, 1.0], leg_s, DT)
+            ps.append(p if leg == 0 else p[1:])
+            vs.append(v if leg == 0 else v[1:])
+        rows.append((np.vstack(ps), np.vstack(vs)))
+    np.savez(
+        path,
+        dt=np.float64(DT),
+        uas_ids=np.array([1, 2], dtype=np.int64),
+        positions=np.stack([r[0] for r in rows]),
+        velocities=np.stack([r[1] for r in rows]),
+        rho=np.array([0.06, 0.07]),
+        plan_time_s=np.zeros(2),
+    )
+
+
+def bench_dds(legs: int, leg_s: float, workdir: Path) -> dict:
+    import rclpy
+    from l2f_interfaces.msg import Event
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from l2f_deconflict.nodes.qos import PROTOCOL_QOS
+    from l2f_sim.fleet import FleetConfig, fleet_node_specs
+    from l2f_sim.launcher import NodeSpec, ProcessGroup
+
+    workdir.mkdir(parents=True, exist_ok=True)
+    plan = workdir / "shuttle.npz"
+    _shuttle_plan(plan, legs, leg_s)
+    domain = 201 + os.getpid() % 30
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(domain),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONUNBUFFERED="1",
+    )
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    specs = [
+        s
+        for s in fleet_node_specs(
+            str(plan), [1, 2], FleetConfig(policy="greedy", delta=DELTA, start_delay_s=6.0)
+        )
+        if s.executable != "ca_mpc_node"
+    ]
+    for uas in (1, 2):
+        specs.append(
+            NodeSpec(
+                "l2f_deconflict", "ca_mpc_node", f"/uas_{uas}", {"uas_id": uas, "delta": DELTA}
+            )
+        )
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    events = []
+    node = Node("bench_protocol_probe", context=context)
+    node.create_subscription(Event, "/l2f/events", events.append, PROTOCOL_QOS)
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    total = 6.0 + legs * leg_s + 1.0
+    try:
+        with ProcessGroup(env=env, log_dir=workdir / "logs") as group:
+            for s in specs:
+                group.start(s)
+            deadline = time.monotonic() + total + 8.0
+            while time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+            exited = group.check()
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+    pat = re.compile(r"latency_s=([0-9.]+) from_lookahead_s=([0-9.]+)")
+    from_cycle, from_la = [], []
+    for e in events:
+        m = pat.search(e.detail) if e.code == "resolved" else None
+        if m:
+            from_cycle.append(float(m.group(1)))
+            from_la.append(float(m.group(2)))
+    counts = Counter(e.code for e in events)
+    return {
+        "legs": legs,
+        "leg_s": leg_s,
+        "exited": exited,
+        "lookahead_to_setpoint": _stats(from_la),
+        "cycle_to_setpoint": _stats(from_cycle),
+        "events": dict(sorted(counts.items())),
+    }
+
+
+def main(argv=None) -> int:
+    """Run the benchmark, print a table, write JSON."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, default=100, help="random pairs of the core bench")
+    ap.add_argument("--seeds", type=int, default=10, help="runs per fleet size (multi)")
+    ap.add_argument("--sizes", default="2,3,4,5", help="fleet sizes of the multi bench")
+    ap.add_argument("--milp-multi", action="store_true", help="also MILP decisions (slow)")
+    ap.add_argument("--dds", action="store_true", help="also the node processes over DDS")
+    ap.add_argument("--legs", type=int, default=8, help="head-on legs of the DDS run")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="runs/bench/bench_protocol.json")
+    args = ap.parse_args(argv)
+
+    result = {
+        "machine": platform.platform(),
+        "python": platform.python_version(),
+        "targets": TARGETS,
+        "argv": sys.argv[1:] if argv is None else argv,
+    }
+    t = time.perf_counter()
+    result["core"] = bench_core(args.pairs, args.seed)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    result["multi_greedy"] = bench_multi(sizes, args.seeds, "greedy")
+    if args.milp_multi:
+        result["multi_milp"] = bench_multi(sizes, min(args.seeds, 4), "milp")
+    if args.dds:
+        result["dds"] = bench_dds(args.legs, 3.0, ROOT / "runs" / "bench" / "protocol_dds")
+    result["wall_s"] = time.perf_counter() - t
+
+    core = result["core"]
+    print(
+        f"core ({core['pairs']} pairs, in process): exchange cycle "
+        f"p50 {core['exchange_cycle'].get('p50_ms', float('nan')):.2f} ms, "
+        f"p99 {core['exchange_cycle'].get('p99_ms', float('nan')):.2f} ms "
+        f"(n {core['exchange_cycle']['n']}); separated {core['separated_rate']:.3f}"
+    )
+    print(f"{'fleet':>12} {'n':>3} {'all sep':>8} {'exch/run':>9} {'rej/run':>8} {'runtime':>8}")
+    for key in ("multi_greedy", "multi_milp"):
+        for n, r in result.get(key, {}).items():
+            print(
+                f"{key:>12} {n:>3} {r['all_pairs_separated_rate']:>8.2f} "
+                f"{r['exchanges_per_run']:>9.1f} {r['busy_or_stale_rejections_per_run']:>8.1f}"
+                f" {r['runtime_s_p50']:>7.2f}s"
+            )
+    if "dds" in result:
+        d = result["dds"]
+        for k in ("lookahead_to_setpoint", "cycle_to_setpoint"):
+            s = d[k]
+            print(
+                f"dds {k}: n {s['n']} p50 {s.get('p50_ms', float('nan')):.1f} ms "
+                f"p99 {s.get('p99_ms', float('nan')):.1f} ms"
+            )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,382 @@
+"""CA-MPC node: one UAS' side of Algorithm 1 over DDS, and its setpoints (namespace /uas_<id>).
+
+The protocol itself is :class:`l2f_deconflict.protocol.ProtocolAgent` (no ROS); this node
+converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
+``/clock``) and runs one cycle at ``rate_hz`` (10 Hz):
+
+1. ``tick``: peers silent past their look-ahead validity expire; an exchange whose
+   ``apply_at`` has come without an outcome is resolved alone.
+2. As the lower-priority UAS of a conflict (checked in the cycle and also as soon as a
+   look-ahead of a peer it may yield to arrives, so that a conflict costs no wait for the
+   next cycle), ask the conflict-resolution service for the
+   decisions d and wait at most ``service_timeout_s`` (wall clock); a missing, failed or
+   late service is replaced by the local fallback policy in the same cycle (event
+   ``fallback_policy``), and after a late or failed answer the next ``service_retry_s``
+   use the fallback without waiting. Then CA-MPC_1 and the ``ResolutionProposal``.
+3. Publish ``setpoint`` (FullStateSetpoint: position, velocity and acceleration
+   feed-forward of the intended trajectory now) and ``intended`` (LookAhead).
+
+Proposals and outcomes of every UAS share two RELIABLE topics; each node answers only
+what is addressed to it (high side: CA-MPC_2 and the ``ResolutionOutcome``).
+
+Hand-over to the trajectory-broadcast node: ``intended`` (relative, so
+``/uas_<id>/intended``; BEST_EFFORT, newest only) carries this UAS' complete look-ahead:
+sequence number, priority, validity, source (plan or revised) and the mission plan's
+tube centres. The broadcast node forwards it unchanged to the shared look-ahead topic;
+while this node is silent it falls back to broadcasting the mission plan itself.
+Sequence numbers are therefore this node's, which lets a higher-priority UAS tell
+whether a proposal was built on its current trajectory.
+
+Odometry (``odom``, nav_msgs/Odometry, optional): when fresh (``odom_timeout_s``), the
+CA-MPC starts from the intended state corrected by the measured tracking error; the
+tube is always the mission plan's.
+
+Inputs: ``plan`` (MissionPlan, latched), ``odom``, the look-ahead topic, the proposal and
+outcome topics. Outputs: ``setpoint``, ``intended``, proposals, outcomes, ``/l2f/events``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import rclpy
+from l2f_interfaces.msg import (
+    Event,
+    FullStateSetpoint,
+    LookAhead,
+    MissionPlan,
+    ResolutionOutcome,
+    ResolutionProposal,
+)
+from l2f_interfaces.srv import ResolveConflict
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+
+from l2f_deconflict.campc import LpBackend
+from l2f_deconflict.nodes.conversions import (
+    data_to_lookahead,
+    lookahead_to_data,
+    msg_to_outcome,
+    msg_to_proposal,
+    outcome_to_msg,
+    plan_arrays,
+    proposal_to_msg,
+    seconds_to_time,
+    time_to_seconds,
+)
+from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.protocol import (
+    Actions,
+    DecisionRequest,
+    EventCode,
+    Level,
+    ProtocolAgent,
+    ProtocolConfig,
+    ProtocolEvent,
+)
+
+INTENDED_TOPIC = "intended"
+"""Relative topic of the hand-over to the trajectory-broadcast node."""
+
+
+def _param(node: Node, name: str, default, text: str):
+    return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+
+
+def _quat_rotate(q: tuple[float, float, float, float], v: np.ndarray) -> np.ndarray:
+    """Rotate ``v`` (3,) by the unit quaternion ``q = (x, y, z, w)``."""
+    x, y, z, w = q
+    u = np.array([x, y, z])
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def odometry_state(msg: Odometry) -> np.ndarray:
+    """(6,) ``[p, v]`` in the world frame from Odometry (twist rotated from the child frame)."""
+    p = msg.pose.pose.position
+    o = msg.pose.pose.orientation
+    t = msg.twist.twist.linear
+    v = np.array([t.x, t.y, t.z], dtype=float)
+    if msg.child_frame_id and msg.child_frame_id != msg.header.frame_id:
+        v = _quat_rotate((o.x, o.y, o.z, o.w), v)  # REP-105: twist is in the child frame
+    return np.array([p.x, p.y, p.z, *v], dtype=float)
+
+
+class CaMpcNode(Node):
+    """Per-UAS CA-MPC and protocol node (run in namespace ``/uas_<id>``)."""
+
+    def __init__(self, **node_options) -> None:
+        super().__init__("ca_mpc", **node_options)
+        uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
+        cfg = ProtocolConfig(
+            uas_id=uas_id,
+            priority=int(
+                _param(
+                    self,
+                    "priority",
+                    uas_id,
+                    "Algorithm 1 priority: the lower (priority, uas_id) yields",
+                )
+            ),
+            horizon=int(_param(self, "horizon_steps", 40, "look-ahead / CA-MPC steps N")),
+            dt=float(_param(self, "dt", 0.1, "step of the common time grid [s]")),
+            delta=float(_param(self, "delta", 0.1, "minimum separation, inf-norm [m]")),
+            lead_steps=int(
+                _param(
+                    self, "lead_steps", 2, "apply_at = this many step boundaries after the cycle's"
+                )
+            ),
+            validity_s=float(
+                _param(
+                    self, "validity_s", 0.5, "our look-ahead expires this long after its t0 [s]"
+                )
+            ),
+            comm_range=float(_param(self, "comm_range", 10.0, "peers beyond are ignored [m]")),
+            odom_timeout_s=float(
+                _param(self, "odom_timeout_s", 0.3, "odometry older than this is not used [s]")
+            ),
+            u_max=float(_param(self, "u_max", 5.9, "input bound per axis [m/s^2]")),
+            v_max=float(_param(self, "v_max", 2.0, "velocity bound per axis [m/s]")),
+            backend=LpBackend(_param(self, "backend", "highs", "CA-MPC LP solver: highs|osqp")),
+            fallback_policy=str(
+                _param(
+                    self,
+                    "fallback_policy",
+                    "greedy",
+                    "policy computed locally when the service fails",
+                )
+            ),
+        )
+        rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
+        self._service_timeout = float(
+            _param(self, "service_timeout_s", 0.05, "wall-clock wait for the decisions [s]")
+        )
+        self._service_retry = float(
+            _param(
+                self,
+                "service_retry_s",
+                1.0,
+                "after a late or failed answer, use the fallback without waiting this long [s]",
+            )
+        )
+        self._service_down_until = -np.inf  # wall clock (time.monotonic)
+        self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
+        self._frame = str(_param(self, "frame_id", "map", "world frame"))
+        lookahead_topic = _param(self, "lookahead_topic", "/l2f/lookahead", "shared look-aheads")
+        proposal_topic = _param(
+            self, "proposal_topic", "/l2f/resolution/proposal", "shared ResolutionProposal topic"
+        )
+        outcome_topic = _param(
+            self, "outcome_topic", "/l2f/resolution/outcome", "shared ResolutionOutcome topic"
+        )
+        events_topic = _param(self, "events_topic", "/l2f/events", "events topic")
+        service = _param(self, "resolve_service", "/l2f/resolve_conflict", "CR-S service")
+        if rate <= 0.0 or self._service_timeout <= 0.0:
+            raise ValueError(
+                f"rate_hz and service_timeout_s must be > 0, got {rate}, {self._service_timeout}"
+            )
+
+        self._agent = ProtocolAgent(cfg, session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF)
+        self._uas_id = uas_id
+        self.counts: dict[str, int] = {}
+
+        # Everything that touches the agent runs in one mutually exclusive group; the
+        # service client has its own, so its answer arrives while the cycle waits for it.
+        self._group = MutuallyExclusiveCallbackGroup()
+        client_group = MutuallyExclusiveCallbackGroup()
+        self._setpoint_pub = self.create_publisher(FullStateSetpoint, "setpoint", STATE_QOS)
+        self._intended_pub = self.create_publisher(LookAhead, INTENDED_TOPIC, STATE_QOS)
+        self._proposal_pub = self.create_publisher(
+            ResolutionProposal, proposal_topic, PROTOCOL_QOS
+        )
+        self._outcome_pub = self.create_publisher(ResolutionOutcome, outcome_topic, PROTOCOL_QOS)
+        self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        g = self._group
+        self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
+        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, callback_group=g)
+        self.create_subscription(
+            LookAhead, lookahead_topic, self._on_lookahead, LOOKAHEAD_QOS, callback_group=g
+        )
+        self.create_subscription(
+            ResolutionProposal, proposal_topic, self._on_proposal, PROTOCOL_QOS, callback_group=g
+        )
+        self.create_subscription(
+            ResolutionOutcome, outcome_topic, self._on_outcome, PROTOCOL_QOS, callback_group=g
+        )
+        self._client = self.create_client(ResolveConflict, service, callback_group=client_group)
+        self.create_timer(1.0 / rate, self._on_cycle, callback_group=g)
+
+    # --- inputs -------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_plan(self, msg: MissionPlan) -> None:
+        try:
+            t0, dt, states = plan_arrays(msg)
+            self._emit(self._agent.set_plan(t0, dt, states, float(msg.rho)))
+        except ValueError as exc:
+            self._emit_event(
+                ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, 0, f"plan rejected: {exc}")
+            )
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            self._agent.on_odometry(time_to_seconds(msg.header.stamp), odometry_state(msg))
+        except ValueError as exc:
+            self._count("bad_odom")
+            self.get_logger().warning(f"odometry rejected: {exc}", throttle_duration_sec=5.0)
+
+    def _on_lookahead(self, msg: LookAhead) -> None:
+        if msg.uas_id == self._uas_id:
+            return
+        try:
+            data = lookahead_to_data(msg, f"lookahead[uas {msg.uas_id}]")
+        except ValueError as exc:
+            self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, str(exc)))
+            return
+        now = self._now()
+        self._emit(self._agent.on_lookahead(data, now))
+        if msg.priority > self._agent.config.priority or (
+            msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id
+        ):
+            self._try_exchange(now)  # a peer we may yield to: react now, not next cycle
+
+    def _on_proposal(self, msg: ResolutionProposal) -> None:
+        if msg.to_uas != self._uas_id:
+            return  # shared topic: not ours (counted by the agent only when addressed)
+        try:
+            proposal = msg_to_proposal(msg)
+        except ValueError as exc:
+            self._emit_event(
+                ProtocolEvent(
+                    EventCode.BAD_INPUT, Level.WARN, msg.from_uas, f"proposal rejected: {exc}"
+                )
+            )
+            return
+        self._emit(self._agent.on_proposal(proposal, self._now()))
+
+    def _on_outcome(self, msg: ResolutionOutcome) -> None:
+        if msg.to_uas != self._uas_id:
+            return
+        try:
+            outcome = msg_to_outcome(msg)
+        except ValueError as exc:
+            self._emit_event(
+                ProtocolEvent(
+                    EventCode.BAD_INPUT, Level.WARN, msg.from_uas, f"outcome rejected: {exc}"
+                )
+            )
+            return
+        self._emit(self._agent.on_outcome(outcome, self._now()))
+
+    # --- cycle --------------------------------------------------------------------------
+    def _on_cycle(self) -> None:
+        now = self._now()
+        self._emit(self._agent.tick(now))
+        self._try_exchange(now)
+        stamp = self.get_clock().now().to_msg()
+        sp = self._agent.setpoint(now)
+        if sp is not None:
+            msg = FullStateSetpoint()
+            msg.header.stamp = stamp
+            msg.header.frame_id = self._frame
+            msg.position.x, msg.position.y, msg.position.z = (float(v) for v in sp.position)
+            msg.velocity.x, msg.velocity.y, msg.velocity.z = (float(v) for v in sp.velocity)
+            msg.acceleration.x, msg.acceleration.y, msg.acceleration.z = (
+                float(v) for v in sp.acceleration
+            )
+            self._setpoint_pub.publish(msg)
+        la = self._agent.lookahead(now)
+        if la is not None:
+            self._intended_pub.publish(data_to_lookahead(la, self._frame, stamp))
+
+    def _try_exchange(self, now: float) -> None:
+        """Start an exchange if this UAS must yield in a conflict (steps 1-2)."""
+        request = self._agent.conflict_request(now)
+        if request is not None:
+            decisions, policy, why = self._ask_service(request)
+            self._emit(self._agent.begin_exchange(request, decisions, policy, now, why))
+
+    def _ask_service(self, request: DecisionRequest):
+        """(decisions or None, policy name, why not) within ``service_timeout_s``."""
+        if not self._client.service_is_ready():
+            return None, "", "conflict-resolution service unavailable"
+        wait = self._service_down_until - time.monotonic()
+        if wait > 0.0:
+            return None, "", f"service late or failed recently (asked again in {wait:.2f} s)"
+        stamp = self.get_clock().now().to_msg()
+        srv = ResolveConflict.Request()
+        srv.low = data_to_lookahead(request.low, self._frame, stamp)
+        srv.high = data_to_lookahead(request.high, self._frame, stamp)
+        srv.delta = float(self._agent.config.delta)
+        srv.policy = self._policy
+        done = threading.Event()
+        future = self._client.call_async(srv)
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(self._service_timeout):
+            self._client.remove_pending_request(future)
+            self._service_down_until = time.monotonic() + self._service_retry
+            return None, "", f"no answer within {self._service_timeout:.3f} s"
+        response = future.result()
+        if response is None or not response.success:
+            self._service_down_until = time.monotonic() + self._service_retry
+            return None, "", f"service failed: {'' if response is None else response.message}"
+        return np.array(list(response.decisions), dtype=np.int64), response.policy, ""
+
+    # --- outputs ------------------------------------------------------------------------
+    def _emit(self, actions: Actions) -> None:
+        stamp = self.get_clock().now().to_msg()
+        for p in actions.proposals:
+            self._proposal_pub.publish(proposal_to_msg(p, self._frame, stamp))
+        for o in actions.outcomes:
+            self._outcome_pub.publish(outcome_to_msg(o, self._frame, stamp))
+        for e in actions.events:
+            self._emit_event(e)
+
+    def _count(self, code: str) -> None:
+        self.counts[code] = self.counts.get(code, 0) + 1
+
+    def _emit_event(self, e: ProtocolEvent) -> None:
+        self._count(e.code.value)
+        msg = Event(
+            uas_id=self._uas_id,
+            peer_id=int(e.peer),
+            level=int(e.level),
+            code=e.code.value,
+            detail=e.detail,
+            value=float(e.value),
+        )
+        msg.header.stamp = seconds_to_time(self._now())
+        msg.header.frame_id = self._frame
+        self._events.publish(msg)
+        text = f"{e.code.value} (peer {e.peer}): {e.detail} [count {self.counts[e.code.value]}]"
+        # rclpy ties a severity to each call site: one call per severity.
+        if e.level >= Level.WARN:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
+
+
+def main(args=None) -> None:
+    """Run the node until shutdown (two threads: the cycle may wait for the service)."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CaMpcNode()
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1173 @@
+"""The decentralised pairwise protocol of Algorithm 1, as a per-UAS state machine (no ROS).
+
+One :class:`ProtocolAgent` runs on every UAS. It is fed with the mission plan, peers'
+look-aheads, proposals, outcomes, odometry and the current time, and answers with
+:class:`Actions`: messages to send, revisions adopted, events for the record. The node
+(:mod:`l2f_deconflict.nodes.ca_mpc_node`) only converts messages and keeps the clock.
+
+Time grid
+    Every UAS steps at the same boundaries ``t_k = k dt`` (k integer, ROS time), so two
+    look-aheads are compared step by step without interpolation, and the two revised
+    trajectories of an exchange live on the same steps (the model's steps). The mission
+    plan, sampled from an arbitrary ``t0``, is resampled once onto this grid (cubic
+    Hermite on its positions and velocities, sub-millimetre on min-jerk legs); that
+    resampled plan is the tube centre ``P_j`` of every CA-MPC: tubes ALWAYS refer to the
+    mission plan, never to a revised trajectory.
+
+Intended trajectory
+    One state per grid step: the plan, overwritten from step ``k_a`` on by each adopted
+    revision (N+1 states; afterwards the previous intention resumes). Before the plan
+    starts and after it ends the UAS hovers. A setpoint at time t is the exact ZOH
+    evaluation between steps ``floor(t/dt)`` and the next (position, velocity,
+    acceleration feed-forward ``(v_{k+1} - v_k) / dt``).
+
+Priority rule (:func:`l2f_deconflict.lookahead.yields_to`)
+    The UAS with the lower ``(priority, uas_id)`` is the paper's UAS 1 ("low"); both
+    evaluate the same rule on the priorities carried in the look-aheads.
+
+Exchange (one at a time per UAS)
+    1. Low, at a cycle at time t: ``k_a = floor(t/dt) + lead_steps``; over steps
+       ``k_a..k_a+N`` it compares its intended trajectory with each peer it yields to
+       (peer look-ahead, extrapolated at constant velocity past its end). The conflict
+       with the earliest first step (ties: lowest peer id) is resolved; the others wait.
+    2. Low gets the decisions d for that window (:meth:`conflict_request` gives the
+       window; the node asks the ResolveConflict service; a missing, late or invalid
+       answer is replaced, in the same cycle, by the local fallback policy: event
+       ``fallback_policy``), solves CA-MPC_1 (prty -1) from its start state, and sends a
+       :class:`Proposal` (exchange id, both look-ahead sequences, ``apply_at = k_a dt``,
+       d, its revision, its slack).
+    3. High validates it (addressed to it, not a duplicate, sender yields to it,
+       ``apply_at`` on the grid and still ahead, built on its current trajectory, high
+       not busy), keeps its trajectory if the slack is zero and the exact check on its
+       actual trajectory separates (``KEPT_PLAN``), else solves CA-MPC_2 (prty +1)
+       against the low's revision and adopts the result from ``k_a``
+       (``REVISED``: zero slack; ``JOINT``: exact check separates; ``FAILED``: neither,
+       the least-slack revision is adopted anyway, a UAS must fly something). It answers
+       with an :class:`Outcome`; anything invalid is answered ``REJECTED``.
+    4. Low, on the outcome (same exchange id, before ``apply_at``), adopts its revision
+       from ``k_a`` (after ``REJECTED``: nothing, it retries at a later cycle). Both
+       therefore switch at the same step boundary ``apply_at``.
+
+Degradation
+    * No outcome by ``apply_at`` (``exchange_timeout``): the low resolves alone against
+      the peer's last look-ahead with the full delta, i.e. it adopts its CA-MPC_1
+      revision (computed exactly against that look-ahead). Whether or not the high got
+      the proposal, the pair flown is then one Algorithm 1 considered. For the same
+      reason a high whose CA-MPC_2 finishes after ``apply_at`` (a proposal accepted just
+      in time) still adopts its answer: the low flies x1' in every case but
+      ``REJECTED``, and x2' was computed against x1'.
+    * A peer silent longer than its look-ahead validity is dropped (``peer_expired``):
+      its look-ahead expires at ``t0 + validity`` (counted from reception when t0 is
+      still ahead, as for a look-ahead cut before its plan starts).
+    * A late, duplicated, stale or misaddressed proposal/outcome is never applied: ids
+      are ``(session << 32) | counter`` per sender, every handled id is remembered, an
+      outcome must match the pending exchange and arrive before ``apply_at``.
+    * After an exchange with a peer, conflicts with it are not re-examined until a
+      look-ahead of the peer cut at or after ``apply_at`` arrives (older ones predate
+      its adoption).
+
+More than two UAS
+    Pairs are resolved one at a time in a deterministic order: each low starts at most
+    one exchange (earliest conflict, then lowest id), a busy UAS rejects proposals
+    (``busy``), the low retries at its next cycle, and after every adoption all pairs are
+    re-checked with the new look-aheads (a resolution with one peer may create a
+    conflict with a third, which the next cycle resolves). The priority order is total,
+    so the highest-priority UAS of any set is never busy as a low and no cycle of waiting
+    forms. Measured in ``benchmarks/bench_protocol.py`` (scenario ``converge``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter, deque
+from dataclasses import dataclass, field
+from enum import IntEnum, StrEnum
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from l2f_deconflict.campc import CampcConfig, CampcSolver, LpBackend, check_decisions
+from l2f_deconflict.case import ConflictCase
+from l2f_deconflict.geometry import separation_inf
+from l2f_deconflict.lookahead import yields_to
+from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.policies import make_policy
+
+_EPS_STEPS = 1e-6
+"""Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
+
+
+class Source(IntEnum):
+    """Where a look-ahead comes from (``LookAhead.SOURCE_*``)."""
+
+    PLAN = 0
+    REVISED = 1
+
+
+class OutcomeCode(IntEnum):
+    """Answer of the higher-priority UAS (``ResolutionOutcome.OUTCOME_*``)."""
+
+    KEPT_PLAN = 0
+    REVISED = 1
+    JOINT = 2
+    FAILED = 3
+    REJECTED = 4
+
+
+class Level(IntEnum):
+    """Severity of an event (``Event.LEVEL_*``)."""
+
+    INFO = 0
+    WARN = 1
+    ERROR = 2
+
+
+class EventCode(StrEnum):
+    """Codes of the events the protocol reports (``Event.code``)."""
+
+    PLAN_RECEIVED = "plan_received"
+    CONFLICT_DETECTED = "conflict_detected"
+    DECISIONS = "decisions"
+    FALLBACK_POLICY = "fallback_policy"
+    PROPOSAL_SENT = "proposal_sent"
+    RESOLVED = "resolved"
+    RESOLUTION_FAILED = "resolution_failed"
+    EXCHANGE_REJECTED = "exchange_rejected"
+    EXCHANGE_TIMEOUT = "exchange_timeout"
+    LATE_OUTCOME = "late_outcome"
+    DUPLICATE = "duplicate_rejected"
+    STALE = "stale_rejected"
+    PEER_EXPIRED = "peer_expired"
+    CAMPC_FAILED = "campc_failed"
+    BAD_INPUT = "bad_input"
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Settings of one UAS' protocol agent.
+
+    Attributes
+    ----------
+    uas_id : int
+        This vehicle's id (> 0).
+    priority : int
+        Algorithm 1 priority (the lower ``(priority, uas_id)`` yields).
+    horizon : int
+        N, steps of a look-ahead and of an exchange window.
+    dt : float
+        Grid step [s] (the plans must use it).
+    delta : float
+        Minimum separation [m], inf-norm.
+    lead_steps : int
+        ``apply_at`` is this many step boundaries after the cycle's boundary: the exchange
+        has at least ``(lead_steps - 1) dt`` to complete.
+    validity_s : float
+        A look-ahead of this UAS expires this long after its t0 [s].
+    comm_range : float
+        Peers farther than this at step 0 (inf-norm) are ignored [m].
+    odom_timeout_s : float
+        Odometry older than this is not used for the CA-MPC start state [s].
+    u_max, v_max : float
+        Model bounds [m/s^2, m/s].
+    backend : LpBackend
+        CA-MPC solver.
+    fallback_policy : str
+        Policy computed locally when the service is missing or late.
+    """
+
+    uas_id: int
+    priority: int
+    horizon: int = 40
+    dt: float = 0.1
+    delta: float = 0.1
+    lead_steps: int = 2
+    validity_s: float = 0.5
+    comm_range: float = 10.0
+    odom_timeout_s: float = 0.3
+    u_max: float = 5.9
+    v_max: float = 2.0
+    backend: LpBackend = LpBackend.HIGHS
+    fallback_policy: str = "greedy"
+
+    def __post_init__(self) -> None:
+        if int(self.uas_id) <= 0:
+            raise ValueError(f"uas_id must be > 0, got {self.uas_id!r}")
+        if int(self.horizon) < 1:
+            raise ValueError(f"horizon must be >= 1, got {self.horizon!r}")
+        if int(self.lead_steps) < 1:
+            raise ValueError(f"lead_steps must be >= 1, got {self.lead_steps!r}")
+        for name in (
+            "dt",
+            "delta",
+            "validity_s",
+            "comm_range",
+            "odom_timeout_s",
+            "u_max",
+            "v_max",
+        ):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0.0:
+                raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
+        if not isinstance(self.backend, LpBackend):
+            object.__setattr__(self, "backend", LpBackend(self.backend))
+
+
+@dataclass(frozen=True)
+class LookAheadData:
+    """Core form of a LookAhead message.
+
+    Attributes
+    ----------
+    uas_id, priority, sequence : int
+        Sender, its priority, its broadcast counter.
+    source : Source
+        Plan or revised.
+    t0, dt : float
+        Time of step 0 and step [s].
+    rho : float
+        Tube radius of the sender's mission plan [m].
+    validity : float
+        Expires at ``t0 + validity`` [s].
+    states : (N+1, 6) array
+        Intended states [m, m/s, ENU].
+    tube_centers : (N+1, 3) array
+        Mission-plan positions at the same steps [m].
+    """
+
+    uas_id: int
+    priority: int
+    sequence: int
+    source: Source
+    t0: float
+    dt: float
+    rho: float
+    validity: float
+    states: np.ndarray
+    tube_centers: np.ndarray
+
+    @property
+    def expires_at(self) -> float:
+        """Time after which the look-ahead is no longer used [s]."""
+        return self.t0 + self.validity
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """ResolutionProposal: the lower-priority UAS' decisions, revision and slack."""
+
+    from_uas: int
+    to_uas: int
+    exchange_id: int
+    from_lookahead_sequence: int
+    to_lookahead_sequence: int
+    apply_at: float
+    decisions: np.ndarray
+    policy: str
+    slack: float
+    needs_peer: bool
+    revised: LookAheadData
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """ResolutionOutcome: the higher-priority UAS' answer."""
+
+    from_uas: int
+    to_uas: int
+    exchange_id: int
+    apply_at: float
+    outcome: OutcomeCode
+    slack: float
+    min_separation: float
+    revised: LookAheadData | None
+
+
+@dataclass(frozen=True)
+class ProtocolEvent:
+    """Something for ``/l2f/events``: code, level, peer (0: none), detail, value."""
+
+    code: EventCode
+    level: Level
+    peer: int = 0
+    detail: str = ""
+    value: float = 0.0
+
+
+@dataclass(frozen=True)
+class Adoption:
+    """A revision this UAS adopted.
+
+    Attributes
+    ----------
+    exchange_id, peer : int
+        The exchange and the other UAS.
+    role : str
+        ``"low"`` or ``"high"``.
+    outcome : OutcomeCode
+        Final outcome (``REJECTED`` never adopts; a timeout is recorded as ``FAILED``
+        with ``timed_out``).
+    first_step : int
+        Grid index k_a of ``apply_at``.
+    mine, theirs : (N+1, 6) arrays
+        This UAS' adopted states and the peer's states of the same steps as this UAS
+        knows them [m, m/s].
+    tube_centers : (N+1, 3) array
+        This UAS' mission plan at those steps [m].
+    min_separation : float
+        ``min_k |p_mine - p_theirs|_inf`` [m].
+    timed_out : bool
+        Adopted alone after an exchange timeout.
+    """
+
+    exchange_id: int
+    peer: int
+    role: str
+    outcome: OutcomeCode
+    first_step: int
+    mine: np.ndarray
+    theirs: np.ndarray
+    tube_centers: np.ndarray
+    min_separation: float
+    timed_out: bool = False
+
+
+@dataclass(frozen=True)
+class Actions:
+    """What the node must do after a call: send, adopt (already applied), report."""
+
+    proposals: tuple[Proposal, ...] = ()
+    outcomes: tuple[Outcome, ...] = ()
+    adoptions: tuple[Adoption, ...] = ()
+    events: tuple[ProtocolEvent, ...] = ()
+
+    def __add__(self, other: Actions) -> Actions:
+        """Concatenate two action sets."""
+        return Actions(
+            self.proposals + other.proposals,
+            self.outcomes + other.outcomes,
+            self.adoptions + other.adoptions,
+            self.events + other.events,
+        )
+
+
+@dataclass(frozen=True)
+class DecisionRequest:
+    """A conflict the lower-priority UAS will resolve: what the CR service needs.
+
+    Attributes
+    ----------
+    peer : int
+        The higher-priority UAS.
+    first_step : int
+        Grid index k_a of the window start (= ``apply_at / dt``).
+    first_conflict : int
+        First conflicting step inside the window (0..N).
+    min_gap : float
+        Smallest planned inf-norm distance in the window [m].
+    low, high : LookAheadData
+        The two intended trajectories over the window (low's step 0 is its CA-MPC start
+        state), as the ResolveConflict request carries them.
+    case : ConflictCase
+        The same as a core case (``x1`` = low).
+    created_at : float
+        Time of the cycle [s].
+    lookahead_received_at : float
+        When the peer's look-ahead that shows the conflict was received [s].
+    """
+
+    peer: int
+    first_step: int
+    first_conflict: int
+    min_gap: float
+    low: LookAheadData
+    high: LookAheadData
+    case: ConflictCase
+    created_at: float
+    lookahead_received_at: float = float("nan")
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """Full-state setpoint at one time: position [m], velocity [m/s], acceleration [m/s^2]."""
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+# ----------------------------------------------------------------------- grid helpers
+
+
+def grid_index(t: float, dt: float) -> int:
+    """Grid step k with ``k dt <= t`` (round-off of a few ns counts as on the boundary)."""
+    return int(np.floor(t / dt + _EPS_STEPS))
+
+
+def on_grid(t: float, dt: float) -> int | None:
+    """Grid index k if ``t = k dt`` (within 1e-6 steps), else None."""
+    k = int(round(t / dt))
+    return k if abs(t / dt - k) <= _EPS_STEPS else None
+
+
+class PlanGrid:
+    """A mission plan resampled onto the grid ``k dt`` (cubic Hermite), hover outside.
+
+    Parameters
+    ----------
+    t0, dt : float
+        Plan start and step [s].
+    states : (K, 6) array
+        Planned states [m, m/s], state i at ``t0 + i dt``.
+    rho : float
+        Tube radius [m] (< 0: mission not met; the tube is then taken as zero width).
+    grid_dt : float
+        Step of the common grid [s].
+    """
+
+    def __init__(self, t0: float, dt: float, states: np.ndarray, rho: float, grid_dt: float):
+        states = np.asarray(states, dtype=float)
+        if states.ndim != 2 or states.shape[1] != 6 or states.shape[0] < 2:
+            raise ValueError(f"plan states must have shape (K>=2, 6), got {states.shape}")
+        if not np.all(np.isfinite(states)):
+            raise ValueError("plan states hold a non-finite value")
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise ValueError(f"plan dt must be finite and > 0, got {dt!r}")
+        if not np.isfinite(rho):
+            raise ValueError(f"plan rho must be finite, got {rho!r}")
+        self.rho = max(float(rho), 0.0)
+        self.t0 = float(t0)
+        self.dt = float(grid_dt)
+        t = t0 + dt * np.arange(states.shape[0])
+        spline = CubicHermiteSpline(t, states[:, 0:3], states[:, 3:6], axis=0)
+        self.k_lo = int(np.ceil(t[0] / grid_dt - _EPS_STEPS))
+        k_hi = int(np.floor(t[-1] / grid_dt + _EPS_STEPS))
+        tk = np.clip(grid_dt * np.arange(self.k_lo, k_hi + 1), t[0], t[-1])
+        self.states = np.hstack([spline(tk), spline(tk, 1)])
+
+    @property
+    def k_hi(self) -> int:
+        """Last grid index of the plan."""
+        return self.k_lo + self.states.shape[0] - 1
+
+    def at_steps(self, ks: np.ndarray) -> np.ndarray:
+        """(len(ks), 6) planned states at grid indices ``ks`` (hover before and after)."""
+        return _held(self.states, self.k_lo, ks)
+
+
+def _held(states: np.ndarray, k0: int, ks: np.ndarray) -> np.ndarray:
+    idx = np.asarray(ks, dtype=np.int64) - k0
+    out = states[np.clip(idx, 0, states.shape[0] - 1)].copy()
+    out[(idx < 0) | (idx >= states.shape[0]), 3:6] = 0.0
+    return out
+
+
+class IntendedTrajectory:
+    """The trajectory this UAS means to fly: the plan, overwritten by adopted revisions."""
+
+    def __init__(self, plan: PlanGrid) -> None:
+        self.plan = plan
+        self._k0 = plan.k_lo
+        self._states = plan.states.copy()
+        self.revised_until = -(2**62)
+        """Last grid index covered by a revision (look-aheads before it are ``REVISED``)."""
+
+    def at_steps(self, ks: np.ndarray) -> np.ndarray:
+        """(len(ks), 6) intended states at grid indices ``ks``."""
+        return _held(self._states, self._k0, ks)
+
+    def adopt(self, k_a: int, states: np.ndarray) -> None:
+        """Fly ``states`` (N+1, 6) at steps ``k_a..k_a+N`` (the rest is unchanged)."""
+        n1 = states.shape[0]
+        lo = min(self._k0, k_a)
+        hi = max(self._k0 + self._states.shape[0] - 1, k_a + n1 - 1)
+        if lo < self._k0 or hi > self._k0 + self._states.shape[0] - 1:
+            self._states = self.at_steps(np.arange(lo, hi + 1))
+            self._k0 = lo
+        self._states[k_a - self._k0 : k_a - self._k0 + n1] = states
+        self.revised_until = max(self.revised_until, k_a + n1 - 1)
+
+    def setpoint(self, t: float) -> Setpoint:
+        """Exact ZOH evaluation between the grid steps around ``t``."""
+        dt = self.plan.dt
+        k = grid_index(t, dt)
+        x0, x1 = self.at_steps(np.array([k, k + 1]))
+        tau = min(max(t - k * dt, 0.0), dt)
+        u = (x1[3:6] - x0[3:6]) / dt
+        p = x0[0:3] + x0[3:6] * tau + 0.5 * u * tau**2
+        return Setpoint(t, p, x0[3:6] + u * tau, u)
+
+
+def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
+    """(len(ks), 6) peer states at grid indices ``ks``; past its end: constant velocity.
+
+    On the common grid the samples are taken exactly; a peer on another step is
+    interpolated linearly in time.
+    """
+    t = dt * np.asarray(ks, dtype=float)
+    n = la.states.shape[0]
+    if abs(la.dt - dt) < 1e-12 and on_grid(la.t0, dt) is not None:
+        idx = np.asarray(ks, dtype=np.int64) - on_grid(la.t0, dt)
+        out = la.states[np.clip(idx, 0, n - 1)].copy()
+    else:
+        ts = la.t0 + la.dt * np.arange(n)
+        out = np.column_stack([np.interp(t, ts, la.states[:, c]) for c in range(6)])
+    t_end = la.t0 + la.dt * (n - 1)
+    late = t > t_end + 1e-9
+    out[late, 0:3] = la.states[-1, 0:3] + np.outer(t[late] - t_end, la.states[-1, 3:6])
+    out[late, 3:6] = la.states[-1, 3:6]
+    return out
+
+
+def min_separation(a: np.ndarray, b: np.ndarray) -> float:
+    """``min_k |p_a,k - p_b,k|_inf`` of two (N+1, >=3) arrays [m]."""
+    return float(np.min(separation_inf(a[:, 0:3], b[:, 0:3])))
+
+
+# ------------------------------------------------------------------------------ agent
+
+
+@dataclass
+class _Pending:
+    exchange_id: int
+    peer: int
+    k_a: int
+    apply_at: float
+    states: np.ndarray
+    theirs: np.ndarray
+    tube: np.ndarray
+    slack: float
+    sent_at: float
+    received_at: float
+
+
+@dataclass
+class _PeerView:
+    la: LookAheadData
+    received_at: float = 0.0
+
+    @property
+    def expires_at(self) -> float:
+        # A look-ahead cut before its plan starts has a future t0: count from reception.
+        return min(self.la.t0, self.received_at) + self.la.validity
+
+
+@dataclass
+class ProtocolStats:
+    """Counters of what happened (event codes and rejected messages)."""
+
+    counts: Counter = field(default_factory=Counter)
+
+    def __getitem__(self, key: str) -> int:
+        """Count of ``key``."""
+        return self.counts[key]
+
+
+class ProtocolAgent:
+    """One UAS' side of the protocol (see the module docstring).
+
+    Parameters
+    ----------
+    config : ProtocolConfig
+        Settings.
+    session : int
+        32-bit number unique to this run of the UAS (upper half of every exchange id).
+    campc_config : CampcConfig, optional
+        CA-MPC tolerances (backend from ``config.backend``).
+    """
+
+    def __init__(
+        self, config: ProtocolConfig, session: int = 0, campc_config: CampcConfig | None = None
+    ) -> None:
+        self.config = config
+        self.model = DoubleIntegrator(dt=config.dt, u_max=config.u_max, v_max=config.v_max)
+        cc = campc_config or CampcConfig()
+        cc = CampcConfig(**{**cc.__dict__, "backend": config.backend})
+        self._solvers = {
+            prty: CampcSolver(self.model, config.horizon, prty, config=cc) for prty in (-1, 1)
+        }
+        self._fallback = make_policy(config.fallback_policy, self.model, seed=0)
+        self._session = int(session) & 0xFFFFFFFF
+        self._counter = 0
+        self.intended: IntendedTrajectory | None = None
+        self._peers: dict[int, _PeerView] = {}
+        self._pending: _Pending | None = None
+        self._blocked: dict[int, float] = {}  # peer -> apply_at of the last exchange
+        self._seen: deque[tuple[int, int]] = deque(maxlen=4096)
+        self._seen_set: set[tuple[int, int]] = set()
+        self._sequence = 0
+        self._changed_since_seq = 0
+        self._odom: tuple[float, np.ndarray] | None = None
+        self.stats = ProtocolStats()
+        self.adoptions: list[Adoption] = []
+
+    # --- inputs ------------------------------------------------------------------------
+    @property
+    def uas_id(self) -> int:
+        """Id of this UAS."""
+        return int(self.config.uas_id)
+
+    @property
+    def busy(self) -> bool:
+        """An exchange this UAS started awaits its outcome."""
+        return self._pending is not None
+
+    @property
+    def sequence(self) -> int:
+        """Sequence of the latest look-ahead built by :meth:`lookahead`."""
+        return self._sequence
+
+    def set_plan(self, t0: float, dt: float, states: np.ndarray, rho: float) -> Actions:
+        """Adopt a mission plan (a new plan replaces the intention and any revision)."""
+        self.intended = IntendedTrajectory(PlanGrid(t0, dt, states, rho, self.config.dt))
+        self._changed_since_seq = self._sequence + 1
+        return self._events(
+            ProtocolEvent(
+                EventCode.PLAN_RECEIVED,
+                Level.INFO,
+                0,
+                f"{len(states)} states from t0 {t0:.3f} s, rho {rho:.3f} m",
+                float(rho),
+            )
+        )
+
+    def on_odometry(self, t: float, state: np.ndarray) -> None:
+        """Measured state ``[p, v]`` (6,) at time ``t`` [s, m, m/s]."""
+        s = np.asarray(state, dtype=float)
+        if s.shape != (6,) or not np.all(np.isfinite(s)):
+            raise ValueError(f"odometry state must be a finite (6,) array, got {s!r}")
+        self._odom = (float(t), s)
+
+    def on_lookahead(self, la: LookAheadData, now: float) -> Actions:
+        """Hold a peer's look-ahead: the one received last replaces the one held.
+
+        Each UAS' look-aheads reach the shared topic through one writer (its broadcast
+        node, relaying its CA-MPC node or, without one, cutting its plan), and DDS keeps
+        a writer's order, so the last received is the newest; the two sources number
+        their look-aheads independently, so sequence numbers are not compared here. A
+        repeated copy (same sequence and t0) does not refresh the expiry.
+        """
+        if la.uas_id == self.uas_id:
+            return Actions()
+        held = self._peers.get(la.uas_id)
+        if held is not None and la.sequence == held.la.sequence and la.t0 == held.la.t0:
+            self.stats.counts["lookahead_duplicate"] += 1
+            return Actions()
+        self._peers[la.uas_id] = _PeerView(la, now)
+        return Actions()
+
+    # --- own outputs --------------------------------------------------------------------
+    def lookahead(self, now: float) -> LookAheadData | None:
+        """Intended look-ahead of this UAS from the grid step at or before ``now``."""
+        if self.intended is None:
+            return None
+        cfg = self.config
+        k = grid_index(now, cfg.dt)
+        ks = np.arange(k, k + cfg.horizon + 1)
+        self._sequence += 1
+        src = Source.REVISED if self.intended.revised_until >= k else Source.PLAN
+        return LookAheadData(
+            self.uas_id,
+            int(cfg.priority),
+            self._sequence,
+            src,
+            k * cfg.dt,
+            cfg.dt,
+            self.intended.plan.rho,
+            cfg.validity_s,
+            self.intended.at_steps(ks),
+            self.intended.plan.at_steps(ks)[:, 0:3],
+        )
+
+    def setpoint(self, t: float) -> Setpoint | None:
+        """Setpoint of the intended trajectory at ``t`` (None before a plan)."""
+        return None if self.intended is None else self.intended.setpoint(t)
+
+    # --- cycle --------------------------------------------------------------------------
+    def tick(self, now: float) -> Actions:
+        """Expire silent peers and time out an exchange whose ``apply_at`` has come."""
+        events = []
+        for uid in sorted(self._peers):
+            view = self._peers[uid]
+            if view.expires_at < now:
+                del self._peers[uid]
+                events.append(
+                    ProtocolEvent(
+                        EventCode.PEER_EXPIRED,
+                        Level.WARN,
+                        uid,
+                        f"look-ahead seq {view.la.sequence} expired at {view.expires_at:.3f} s",
+                        now - view.expires_at,
+                    )
+                )
+        out = self._events(*events)
+        if self._pending is not None and now >= self._pending.apply_at - 1e-9:
+            out = out + self._resolve_alone(now)
+        return out
+
+    def _resolve_alone(self, now: float) -> Actions:
+        p = self._pending
+        self._pending = None
+        self._blocked[p.peer] = p.apply_at
+        self._adopt(p.k_a, p.states)
+        sep = min_separation(p.states, p.theirs)
+        adoption = Adoption(
+            p.exchange_id,
+            p.peer,
+            "low",
+            OutcomeCode.FAILED,
+            p.k_a,
+            p.states,
+            p.theirs,
+            p.tube,
+            sep,
+            timed_out=True,
+        )
+        self.adoptions.append(adoption)
+        ev = ProtocolEvent(
+            EventCode.EXCHANGE_TIMEOUT,
+            Level.WARN,
+            p.peer,
+            f"exchange {p.exchange_id:#x}: no outcome by apply_at {p.apply_at:.3f} s; "
+            f"resolved alone against the peer's last look-ahead (slack {p.slack:.4g} m, "
+            f"min separation {sep:.4f} m)",
+            sep,
+        )
+        return Actions(adoptions=(adoption,)) + self._events(ev)
+
+    def _start_state(self, k_a: int) -> np.ndarray:
+        """Intended state at ``k_a``, corrected by the measured tracking error if fresh."""
+        x = self.intended.at_steps(np.array([k_a]))[0]
+        if self._odom is None:
+            return x
+        t_m, x_m = self._odom
+        t_a = k_a * self.config.dt
+        if t_a - t_m > self.config.odom_timeout_s or t_m > t_a:
+            return x
+        sp = self.intended.setpoint(t_m)
+        return x + (x_m - np.concatenate([sp.position, sp.velocity]))
+
+    def conflict_request(self, now: float) -> DecisionRequest | None:
+        """The conflict this (lower-priority) UAS resolves now, if any (step 1)."""
+        if self.intended is None or self._pending is not None:
+            return None
+        cfg = self.config
+        k_a = grid_index(now, cfg.dt) + cfg.lead_steps
+        ks = np.arange(k_a, k_a + cfg.horizon + 1)
+        mine = self.intended.at_steps(ks)
+        best = None
+        for uid in sorted(self._peers):
+            la = self._peers[uid].la
+            if self._peers[uid].expires_at < now or not yields_to(
+                cfg.priority, self.uas_id, la.priority, uid
+            ):
+                continue
+            if la.t0 < self._blocked.get(uid, -np.inf) - 1e-9:
+                continue  # its newest look-ahead predates our last exchange's adoption
+            theirs = peer_states(la, ks, cfg.dt)
+            gap = separation_inf(mine[:, 0:3], theirs[:, 0:3])
+            if gap[0] > cfg.comm_range or np.min(gap) >= cfg.delta:
+                continue
+            first = int(np.argmax(gap < cfg.delta))
+            if best is None or first < best[0]:
+                best = (first, uid, theirs, float(np.min(gap)))
+        if best is None:
+            return None
+        first, uid, theirs, gap = best
+        la = self._peers[uid].la
+        mine = mine.copy()
+        mine[0] = self._start_state(k_a)
+        tube = self.intended.plan.at_steps(ks)[:, 0:3]
+        t_a = k_a * cfg.dt
+        low = LookAheadData(
+            self.uas_id,
+            int(cfg.priority),
+            self._sequence,
+            Source.PLAN,
+            t_a,
+            cfg.dt,
+            self.intended.plan.rho,
+            cfg.validity_s,
+            mine,
+            tube,
+        )
+        high = LookAheadData(
+            uid,
+            la.priority,
+            la.sequence,
+            la.source,
+            t_a,
+            cfg.dt,
+            la.rho,
+            la.validity,
+            theirs,
+            peer_states_tube(la, ks, cfg.dt),
+        )
+        case = ConflictCase(mine, theirs, low.rho, high.rho, cfg.delta, cfg.dt)
+        return DecisionRequest(
+            uid, k_a, first, gap, low, high, case, now, self._peers[uid].received_at
+        )
+
+    def begin_exchange(
+        self,
+        request: DecisionRequest,
+        decisions: np.ndarray | None,
+        policy: str,
+        now: float,
+        why_fallback: str = "",
+    ) -> Actions:
+        """Steps 2-3 on the low side: CA-MPC_1 and the proposal.
+
+        Parameters
+        ----------
+        request : DecisionRequest
+            From :meth:`conflict_request` of the same cycle.
+        decisions : (N+1,) int array or None
+            The service's answer; None (or invalid) uses the local fallback policy.
+        policy : str
+            Name of the policy that answered.
+        now : float
+            Current time [s].
+        why_fallback : str
+            Why the service gave no usable answer (for the event).
+        """
+        cfg = self.config
+        events = [
+            ProtocolEvent(
+                EventCode.CONFLICT_DETECTED,
+                Level.INFO,
+                request.peer,
+                f"first conflict step {request.first_conflict} of window at "
+                f"{request.first_step * cfg.dt:.3f} s",
+                request.min_gap,
+            )
+        ]
+        d = None
+        if decisions is not None:
+            try:
+                d = check_decisions(np.asarray(decisions), cfg.horizon)
+            except ValueError as exc:
+                why_fallback = f"invalid decisions from the service: {exc}"
+        if d is None:
+            t = time.perf_counter()
+            d = np.asarray(self._fallback.decide(request.case), dtype=np.int64)
+            policy = self._fallback.name
+            events.append(
+                ProtocolEvent(
+                    EventCode.FALLBACK_POLICY,
+                    Level.WARN,
+                    request.peer,
+                    f"{why_fallback or 'no decisions'}; local {policy} used",
+                    time.perf_counter() - t,
+                )
+            )
+        else:
+            events.append(
+                ProtocolEvent(
+                    EventCode.DECISIONS,
+                    Level.INFO,
+                    request.peer,
+                    f"policy={policy} decisions={','.join(str(int(v)) for v in d)}",
+                )
+            )
+        tube = request.low.tube_centers
+        x_plan = np.hstack([tube, request.low.states[:, 3:6]])
+        x_plan[0] = request.low.states[0]
+        res = self._solvers[-1].solve(x_plan, request.high.states, request.low.rho, d, cfg.delta)
+        if not res.status.has_solution:
+            events.append(
+                ProtocolEvent(
+                    EventCode.CAMPC_FAILED,
+                    Level.WARN,
+                    request.peer,
+                    f"CA-MPC_1 {res.status.value}: keeping the intended trajectory",
+                    res.slack,
+                )
+            )
+            return self._events(*events)
+        self._counter += 1
+        xid = (self._session << 32) | (self._counter & 0xFFFFFFFF)
+        t_a = request.first_step * cfg.dt
+        revised = LookAheadData(
+            self.uas_id,
+            int(cfg.priority),
+            self._sequence,
+            Source.REVISED,
+            t_a,
+            cfg.dt,
+            request.low.rho,
+            cfg.validity_s,
+            res.states,
+            tube,
+        )
+        prop = Proposal(
+            self.uas_id,
+            request.peer,
+            xid,
+            self._sequence,
+            request.high.sequence,
+            t_a,
+            d,
+            policy,
+            float(res.slack),
+            not res.zero_slack,
+            revised,
+        )
+        self._pending = _Pending(
+            xid,
+            request.peer,
+            request.first_step,
+            t_a,
+            res.states,
+            request.high.states,
+            tube,
+            float(res.slack),
+            now,
+            request.lookahead_received_at,
+        )
+        events.append(
+            ProtocolEvent(
+                EventCode.PROPOSAL_SENT,
+                Level.INFO,
+                request.peer,
+                f"exchange {xid:#x} apply_at {t_a:.3f} s slack {res.slack:.4g} m "
+                f"({res.status.value}, {res.solve_time_s * 1e3:.2f} ms)",
+                float(res.slack),
+            )
+        )
+        return Actions(proposals=(prop,)) + self._events(*events)
+
+    # --- high side -----------------------------------------------------------------------
+    def _reject(self, p: Proposal, why: str, code: EventCode = EventCode.STALE) -> Actions:
+        out = Outcome(
+            self.uas_id,
+            p.from_uas,
+            p.exchange_id,
+            p.apply_at,
+            OutcomeCode.REJECTED,
+            0.0,
+            float("nan"),
+            None,
+        )
+        ev = ProtocolEvent(
+            code, Level.WARN, p.from_uas, f"proposal {p.exchange_id:#x} rejected: {why}"
+        )
+        return Actions(outcomes=(out,)) + self._events(ev)
+
+    def on_proposal(self, p: Proposal, now: float) -> Actions:
+        """Step 3 on the high side: validate, solve CA-MPC_2 if needed, answer."""
+        cfg = self.config
+        if p.from_uas == self.uas_id:
+            return Actions()
+        if p.to_uas != self.uas_id:
+            self.stats.counts["proposal_misaddressed"] += 1
+            return Actions()
+        key = (p.from_uas, p.exchange_id)
+        if key in self._seen_set:
+            self.stats.counts["proposal_duplicate"] += 1
+            return self._events(
+                ProtocolEvent(
+                    EventCode.DUPLICATE,
+                    Level.WARN,
+                    p.from_uas,
+                    f"proposal {p.exchange_id:#x} already handled",
+                )
+            )
+        self._remember(key)
+        if self.intended is None:
+            return self._reject(p, "no mission plan yet")
+        if not yields_to(p.revised.priority, p.from_uas, cfg.priority, self.uas_id):
+            return self._reject(p, f"sender priority {p.revised.priority} does not yield")
+        k_a = on_grid(p.apply_at, cfg.dt)
+        if k_a is None or abs(p.revised.t0 - p.apply_at) > 1e-6:
+            return self._reject(
+                p, f"apply_at {p.apply_at!r} is not a step boundary", EventCode.BAD_INPUT
+            )
+        if now >= p.apply_at - 1e-9:
+            self.stats.counts["proposal_late"] += 1
+            return self._reject(p, f"apply_at {p.apply_at:.3f} s already passed ({now:.3f} s)")
+        if p.to_lookahead_sequence < self._changed_since_seq:
+            self.stats.counts["proposal_stale"] += 1
+            return self._reject(
+                p,
+                f"built on look-ahead {p.to_lookahead_sequence}, trajectory changed at "
+                f"{self._changed_since_seq}",
+            )
+        if self._pending is not None:
+            self.stats.counts["proposal_busy"] += 1
+            return self._reject(
+                p,
+                f"busy with exchange {self._pending.exchange_id:#x}",
+                EventCode.EXCHANGE_REJECTED,
+            )
+        n1 = cfg.horizon + 1
+        if p.revised.states.shape != (n1, 6) or np.asarray(p.decisions).shape != (n1,):
+            return self._reject(
+                p,
+                f"shapes {p.revised.states.shape}, {np.asarray(p.decisions).shape}",
+                EventCode.BAD_INPUT,
+            )
+        try:
+            d = check_decisions(np.asarray(p.decisions), cfg.horizon)
+        except ValueError as exc:
+            return self._reject(p, str(exc), EventCode.BAD_INPUT)
+        ks = np.arange(k_a, k_a + n1)
+        x1 = p.revised.states
+        current = self.intended.at_steps(ks)
+        tube = self.intended.plan.at_steps(ks)[:, 0:3]
+        sep0 = min_separation(x1, current)
+        if not p.needs_peer and sep0 >= cfg.delta:
+            code, mine, slack, sep = OutcomeCode.KEPT_PLAN, current, 0.0, sep0
+        else:
+            x_plan = np.hstack([tube, current[:, 3:6]])
+            x_plan[0] = self._start_state(k_a)
+            res = self._solvers[1].solve(x_plan, x1, self.intended.plan.rho, d, cfg.delta)
+            if not res.status.has_solution:
+                code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
+            else:
+                mine, slack = res.states, float(res.slack)
+                sep = min_separation(x1, mine)
+                if res.zero_slack:
+                    code = OutcomeCode.REVISED
+                elif sep >= cfg.delta:
+                    code = OutcomeCode.JOINT
+                else:
+                    code = OutcomeCode.FAILED
+                self._adopt(k_a, mine)
+        revised = LookAheadData(
+            self.uas_id,
+            int(cfg.priority),
+            self._sequence,
+            Source.PLAN if code is OutcomeCode.KEPT_PLAN else Source.REVISED,
+            p.apply_at,
+            cfg.dt,
+            self.intended.plan.rho,
+            cfg.validity_s,
+            mine,
+            tube,
+        )
+        out = Outcome(
+            self.uas_id, p.from_uas, p.exchange_id, p.apply_at, code, slack, sep, revised
+        )
+        adoption = Adoption(p.exchange_id, p.from_uas, "high", code, k_a, mine, x1, tube, sep)
+        self.adoptions.append(adoption)
+        ok = code is not OutcomeCode.FAILED
+        ev = ProtocolEvent(
+            EventCode.RESOLVED if ok else EventCode.RESOLUTION_FAILED,
+            Level.INFO if ok else Level.WARN,
+            p.from_uas,
+            f"exchange {p.exchange_id:#x} as high: {code.name} (slack {slack:.4g} m)",
+            sep,
+        )
+        return Actions(outcomes=(out,), adoptions=(adoption,)) + self._events(ev)
+
+    # --- low side, end -----------------------------------------------------------------
+    def on_outcome(self, o: Outcome, now: float) -> Actions:
+        """Step 4 on the low side: adopt at ``apply_at`` if the outcome is the awaited one."""
+        if o.to_uas != self.uas_id:
+            self.stats.counts["outcome_misaddressed"] += 1
+            return Actions()
+        key = (o.from_uas, o.exchange_id)
+        if key in self._seen_set:
+            self.stats.counts["outcome_duplicate"] += 1
+            return self._events(
+                ProtocolEvent(
+                    EventCode.DUPLICATE,
+                    Level.WARN,
+                    o.from_uas,
+                    f"outcome {o.exchange_id:#x} already handled",
+                )
+            )
+        p = self._pending
+        if p is None or p.exchange_id != o.exchange_id or p.peer != o.from_uas:
+            self.stats.counts["outcome_stale"] += 1
+            self._remember(key)
+            return self._events(
+                ProtocolEvent(
+                    EventCode.STALE,
+                    Level.WARN,
+                    o.from_uas,
+                    f"outcome {o.exchange_id:#x} matches no pending exchange",
+                )
+            )
+        self._remember(key)
+        if now >= p.apply_at - 1e-9:
+            # Too late to switch together: the low resolves alone (the high, if it
+            # revised, did so against the very revision the low now adopts).
+            self.stats.counts["outcome_late"] += 1
+            return self._resolve_alone(now) + self._events(
+                ProtocolEvent(
+                    EventCode.LATE_OUTCOME,
+                    Level.WARN,
+                    o.from_uas,
+                    f"outcome {o.exchange_id:#x} arrived {now - p.apply_at:.3f} s after apply_at",
+                )
+            )
+        code = OutcomeCode(o.outcome)
+        if code is OutcomeCode.REJECTED:
+            self._pending = None
+            return self._events(
+                ProtocolEvent(
+                    EventCode.EXCHANGE_REJECTED,
+                    Level.WARN,
+                    o.from_uas,
+                    f"exchange {o.exchange_id:#x} rejected by the peer; retrying later",
+                )
+            )
+        n1 = self.config.horizon + 1
+        if o.revised is None or o.revised.states.shape != (n1, 6):
+            theirs = p.theirs
+        else:
+            theirs = o.revised.states
+        self._pending = None
+        self._blocked[p.peer] = p.apply_at
+        self._adopt(p.k_a, p.states)
+        sep = min_separation(p.states, theirs)
+        adoption = Adoption(
+            p.exchange_id, p.peer, "low", code, p.k_a, p.states, theirs, p.tube, sep
+        )
+        self.adoptions.append(adoption)
+        ok = code is not OutcomeCode.FAILED and sep >= self.config.delta
+        ev = ProtocolEvent(
+            EventCode.RESOLVED if ok else EventCode.RESOLUTION_FAILED,
+            Level.INFO if ok else Level.WARN,
+            p.peer,
+            f"exchange {p.exchange_id:#x} as low: {code.name}, adopted at "
+            f"{p.apply_at:.3f} s, latency_s={now - p.sent_at:.4f} "
+            f"from_lookahead_s={now - p.received_at:.4f}",
+            sep,
+        )
+        return Actions(adoptions=(adoption,)) + self._events(ev)
+
+    # --- helpers -----------------------------------------------------------------------
+    def _adopt(self, k_a: int, states: np.ndarray) -> None:
+        self.intended.adopt(k_a, states)
+        self._changed_since_seq = self._sequence + 1
+
+    def _remember(self, key: tuple[int, int]) -> None:
+        if len(self._seen) == self._seen.maxlen:
+            self._seen_set.discard(self._seen[0])
+        self._seen.append(key)
+        self._seen_set.add(key)
+
+    def _events(self, *events: ProtocolEvent) -> Actions:
+        for e in events:
+            self.stats.counts[e.code.value] += 1
+        return Actions(events=tuple(events))
+
+
+def peer_states_tube(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
+    """(len(ks), 3) tube centres of a peer look-ahead at grid indices ``ks`` (held ends)."""
+    centres = LookAheadData(
+        la.uas_id,
+        la.priority,
+        la.sequence,
+        la.source,
+        la.t0,
+        la.dt,
+        la.rho,
+        la.validity,
+        np.hstack([la.tube_centers, np.zeros_like(la.tube_centers)]),
+        la.tube_centers,
+    )
+    return peer_states(centres, ks, dt)[:, 0:3]

@@ -1,0 +1,203 @@
+"""In-process fleet of :class:`~l2f_deconflict.protocol.ProtocolAgent` s (no ROS, no threads).
+
+Each UAS cycles every ``cycle_s`` at its own phase; after a cycle its look-ahead and any
+proposal or outcome go to every other agent (shared topics) after ``latency_s``, or at
+once with zero latency (then a whole exchange completes inside the low's cycle, which
+is what :func:`run_fleet` times). The conflict-resolution service is emulated by a
+policy object that may be switched off (``service_up``), so the fallback path runs.
+Used by the protocol's tests and by ``benchmarks/bench_protocol.py``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.policies import make_policy
+from l2f_deconflict.protocol import (
+    Actions,
+    Adoption,
+    LookAheadData,
+    ProtocolAgent,
+    ProtocolConfig,
+    grid_index,
+    min_separation,
+)
+
+
+@dataclass(frozen=True)
+class PlanSpec:
+    """One UAS of the fleet: plan ``states`` (K, 6) from ``t0`` at ``dt``, tube ``rho``."""
+
+    t0: float
+    dt: float
+    states: np.ndarray
+    rho: float
+    priority: int
+
+
+@dataclass(frozen=True)
+class FleetSimConfig:
+    """Settings of :func:`run_fleet`.
+
+    Attributes
+    ----------
+    duration_s : float
+        Simulated time [s], from ``start_s``.
+    start_s : float
+        First cycle [s].
+    cycle_s : float
+        Cycle period of every agent [s].
+    phases : mapping uas_id -> float, optional
+        Offset of each agent's cycles within a period [s] (default spread evenly).
+    latency_s : float
+        Delivery delay of every message [s] (0: immediate).
+    policy : str
+        Policy that emulates the conflict-resolution service.
+    service_up : callable(t) -> bool
+        Whether the service answers at time t (False: the agent falls back locally).
+    drop : callable(kind, message) -> bool
+        Messages to lose (kind: "lookahead", "proposal", "outcome").
+    """
+
+    duration_s: float = 10.0
+    start_s: float = 0.0
+    cycle_s: float = 0.1
+    phases: Mapping[int, float] | None = None
+    latency_s: float = 0.0
+    policy: str = "greedy"
+    service_up: Callable[[float], bool] = field(default=lambda t: True)
+    drop: Callable[[str, object], bool] = field(default=lambda kind, msg: False)
+
+
+@dataclass
+class FleetRun:
+    """What a run produced.
+
+    Attributes
+    ----------
+    flown : dict uas_id -> dict step -> (6,) array
+        Step 0 of each look-ahead published (the intended state at that step when flown).
+    agents : dict uas_id -> ProtocolAgent
+        The agents after the run (their ``adoptions`` and ``stats``).
+    events : list of (t, uas_id, ProtocolEvent)
+        Every event.
+    exchange_wall_s : list of float
+        Wall time of each low cycle that started an exchange, from its start (look-ahead
+        already received) to the revised setpoint (zero latency only: the whole exchange).
+    cycle_wall_s : list of float
+        Wall time of every cycle.
+    """
+
+    flown: dict[int, dict[int, np.ndarray]]
+    agents: dict[int, ProtocolAgent]
+    events: list
+    exchange_wall_s: list[float]
+    cycle_wall_s: list[float]
+
+    def pair_min_separation(self, a: int, b: int) -> float:
+        """``min_k |p_a,k - p_b,k|_inf`` over the steps both flew [m] (inf: none shared)."""
+        common = sorted(set(self.flown[a]) & set(self.flown[b]))
+        if not common:
+            return float("inf")
+        pa = np.array([self.flown[a][k] for k in common])
+        pb = np.array([self.flown[b][k] for k in common])
+        return min_separation(pa, pb)
+
+    def tube_excess(self, uas: int) -> float:
+        """``max_k |p_k - plan p_k|_inf - rho`` over the flown steps [m]."""
+        agent = self.agents[uas]
+        ks = np.array(sorted(self.flown[uas]))
+        p = np.array([self.flown[uas][k][0:3] for k in ks])
+        plan = agent.intended.plan
+        return float(np.max(np.abs(p - plan.at_steps(ks)[:, 0:3])) - plan.rho)
+
+    def adoptions(self) -> list[Adoption]:
+        """Every adoption of every agent."""
+        return [a for ag in self.agents.values() for a in ag.adoptions]
+
+
+def make_agents(plans: Mapping[int, PlanSpec], base: ProtocolConfig) -> dict[int, ProtocolAgent]:
+    """One agent per plan, sharing ``base``'s settings except id and priority."""
+    agents = {}
+    for uid, spec in sorted(plans.items()):
+        cfg = ProtocolConfig(**{**base.__dict__, "uas_id": uid, "priority": spec.priority})
+        agents[uid] = ProtocolAgent(cfg, session=uid)
+        agents[uid].set_plan(spec.t0, spec.dt, spec.states, spec.rho)
+    return agents
+
+
+def run_fleet(
+    plans: Mapping[int, PlanSpec], base: ProtocolConfig, sim: FleetSimConfig = FleetSimConfig()
+) -> FleetRun:
+    """Fly the protocol of a fleet in simulated time (see the module docstring)."""
+    agents = make_agents(plans, base)
+    ids = sorted(agents)
+    phases = sim.phases or {u: sim.cycle_s * i / len(ids) for i, u in enumerate(ids)}
+    policy = make_policy(sim.policy, DoubleIntegrator(dt=base.dt), seed=0)
+    queue: list = []
+    tie = itertools.count()
+    run = FleetRun({u: {} for u in ids}, agents, [], [], [])
+
+    def send(t: float, src: int, actions: Actions) -> None:
+        for e in actions.events:
+            run.events.append((t, src, e))
+        for kind, msgs in (("proposal", actions.proposals), ("outcome", actions.outcomes)):
+            for m in msgs:
+                if not sim.drop(kind, m):
+                    heapq.heappush(queue, (t + sim.latency_s, next(tie), kind, src, m))
+
+    def deliver_until(t: float) -> None:
+        while queue and queue[0][0] <= t + 1e-12:
+            t_msg, _, kind, src, m = heapq.heappop(queue)
+            for uid in ids:
+                if uid == src:
+                    continue
+                ag = agents[uid]
+                if kind == "lookahead":
+                    send(t_msg, uid, ag.on_lookahead(m, t_msg))
+                elif kind == "proposal":
+                    send(t_msg, uid, ag.on_proposal(m, t_msg))
+                else:
+                    send(t_msg, uid, ag.on_outcome(m, t_msg))
+
+    cycles = []
+    n_cycles = int(np.floor(sim.duration_s / sim.cycle_s))
+    for m in range(n_cycles):
+        for uid in ids:
+            cycles.append((sim.start_s + m * sim.cycle_s + phases[uid], uid))
+    cycles.sort()
+    for now, uid in cycles:
+        deliver_until(now)
+        ag = agents[uid]
+        w0 = time.perf_counter()
+        send(now, uid, ag.tick(now))
+        req = ag.conflict_request(now)
+        started = False
+        if req is not None:
+            if sim.service_up(now):
+                d, name, why = policy.decide(req.case), policy.name, ""
+            else:
+                d, name, why = None, "", "service unavailable"
+            acts = ag.begin_exchange(req, d, name, now, why)
+            started = bool(acts.proposals)
+            send(now, uid, acts)
+            if sim.latency_s == 0.0:
+                deliver_until(now)
+        ag.setpoint(now)
+        wall = time.perf_counter() - w0
+        run.cycle_wall_s.append(wall)
+        if started and sim.latency_s == 0.0 and not ag.busy:
+            run.exchange_wall_s.append(wall)
+        la: LookAheadData | None = ag.lookahead(now)
+        if la is not None:
+            run.flown[uid][grid_index(now, base.dt)] = la.states[0].copy()
+            if not sim.drop("lookahead", la):
+                heapq.heappush(queue, (now + sim.latency_s, next(tie), "lookahead", uid, la))
+    return run

@@ -1,0 +1,340 @@
+"""The pairwise protocol of Algorithm 1 as a state machine (no ROS): roles, exchange, faults."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from l2f_deconflict.lookahead import yields_to
+from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
+from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.policies import make_policy
+from l2f_deconflict.protocol import (
+    EventCode,
+    OutcomeCode,
+    PlanGrid,
+    ProtocolAgent,
+    ProtocolConfig,
+    Source,
+    grid_index,
+    min_separation,
+    on_grid,
+)
+
+DT = 0.1
+DELTA = 0.1
+T0 = (3.037, 3.371)  # plan starts off the common grid, and different for the two UAS
+
+
+def _headon(rho=(0.06, 0.07)):
+    """The head-on pair of tests/system/test_dds_graph.py, as (t0, states, rho) per UAS."""
+    p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
+    p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
+    return {1: (T0[0], np.hstack([p1, v1]), rho[0]), 2: (T0[1], np.hstack([p2, v2]), rho[1])}
+
+
+def _agents(priorities=(1, 2), **overrides):
+    plans = _headon()
+    out = {}
+    for uid, prio in zip((1, 2), priorities):
+        cfg = ProtocolConfig(uas_id=uid, priority=prio, delta=DELTA, **overrides)
+        out[uid] = ProtocolAgent(cfg, session=100 + uid)
+        t0, states, rho = plans[uid]
+        out[uid].set_plan(t0, DT, states, rho)
+    return out
+
+
+def _share(agents, now):
+    las = {u: a.lookahead(now) for u, a in agents.items()}
+    for u, a in agents.items():
+        for v, la in las.items():
+            if v != u:
+                a.on_lookahead(la, now)
+    return las
+
+
+def _codes(actions):
+    return [e.code for e in actions.events]
+
+
+def _propose(agents, low, now, policy="greedy"):
+    """Cycle of the low UAS at ``now``: request, service decisions, proposal."""
+    req = agents[low].conflict_request(now)
+    assert req is not None
+    d = make_policy(policy, DoubleIntegrator(dt=DT)).decide(req.case)
+    acts = agents[low].begin_exchange(req, d, policy, now)
+    assert len(acts.proposals) == 1
+    return req, acts.proposals[0]
+
+
+NOW = 5.63  # ~1 s before the meeting enters the window's end: a conflict is in view
+
+
+def test_priority_rule_is_antisymmetric_and_total():
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        a, b = rng.integers(-3, 4, size=2)
+        i, j = rng.choice(np.arange(1, 50), size=2, replace=False)
+        assert yields_to(a, i, b, j) != yields_to(b, j, a, i)
+    with pytest.raises(ValueError, match="uas_id 4"):
+        yields_to(1, 4, 2, 4)
+
+
+@pytest.mark.parametrize("priorities, low", [((1, 2), 1), ((7, 2), 2), ((3, 3), 1)])
+def test_only_the_lower_priority_uas_starts_an_exchange(priorities, low):
+    agents = _agents(priorities)
+    _share(agents, NOW)
+    high = 3 - low
+    assert agents[high].conflict_request(NOW) is None
+    req = agents[low].conflict_request(NOW)
+    assert req is not None and req.peer == high
+    assert req.min_gap < DELTA
+    # Both evaluate the same rule on the priorities carried in the look-aheads.
+    pa, pb = priorities[low - 1], priorities[high - 1]
+    assert yields_to(pa, low, pb, high) and not yields_to(pb, high, pa, low)
+
+
+def test_plan_is_resampled_onto_the_common_grid_exactly_enough():
+    t0 = 3.037
+    c = quintic_coefficients(
+        np.zeros(3), np.zeros(3), np.zeros(3), [2.0, 0.02, 1.0], np.zeros(3), np.zeros(3), 6.0
+    )
+    p, v, _ = evaluate_quintic(c, np.arange(61) * DT)
+    grid = PlanGrid(t0, DT, np.hstack([p, v]), 0.06, DT)
+    assert grid.k_lo == 31 and on_grid(grid.k_lo * DT, DT) == 31
+    ks = np.arange(grid.k_lo, grid.k_hi + 1)
+    p_true, v_true, _ = evaluate_quintic(c, np.clip(ks * DT - t0, 0.0, 6.0))
+    assert np.max(np.abs(grid.at_steps(ks)[:, 0:3] - p_true)) < 2e-5  # Hermite vs closed form
+    assert np.max(np.abs(grid.at_steps(ks)[:, 3:6] - v_true)) < 2e-4
+    before = grid.at_steps(np.array([0, grid.k_hi + 5]))
+    np.testing.assert_allclose(before[:, 3:6], 0.0)  # hover outside the plan
+    with pytest.raises(ValueError, match="non-finite"):
+        PlanGrid(t0, DT, np.full((5, 6), np.nan), 0.06, DT)
+
+
+def test_full_exchange_both_adopt_at_apply_at_separated_and_in_tubes():
+    agents = _agents()
+    model = DoubleIntegrator(dt=DT)
+    _share(agents, NOW)
+    req, prop = _propose(agents, 1, NOW)
+    assert prop.apply_at == pytest.approx((grid_index(NOW, DT) + 2) * DT)
+    assert prop.needs_peer and prop.slack > 0.0  # the low alone cannot make 0.1 m here
+    answer = agents[2].on_proposal(prop, NOW + 0.01)
+    assert len(answer.outcomes) == 1
+    out = answer.outcomes[0]
+    assert out.exchange_id == prop.exchange_id and out.apply_at == prop.apply_at
+    assert out.outcome in (OutcomeCode.REVISED, OutcomeCode.JOINT)
+    done = agents[1].on_outcome(out, NOW + 0.02)
+    assert EventCode.RESOLVED in _codes(done)
+
+    k_a = req.first_step
+    ks = np.arange(k_a, k_a + 41)
+    x1 = agents[1].intended.at_steps(ks)
+    x2 = agents[2].intended.at_steps(ks)
+    np.testing.assert_array_equal(x1, prop.revised.states)
+    np.testing.assert_array_equal(x2, out.revised.states)
+    # Separated by >= delta at every step, in the model: the states are ZOH trajectories.
+    assert min_separation(x1, x2) >= DELTA
+    for x in (x1, x2):
+        np.testing.assert_allclose(model.replay_plan(x), x, atol=1e-12)
+        assert np.all(np.abs(x[:, 3:6]) <= 2.0 + 1e-9)
+    for uid, x in ((1, x1), (2, x2)):
+        plan = agents[uid].intended.plan
+        excess = np.max(np.abs(x[:, 0:3] - plan.at_steps(ks)[:, 0:3])) - plan.rho
+        assert excess <= 1e-6
+    # Setpoints switch at apply_at, not before: the old intention is flown until then.
+    before = agents[1].setpoint(prop.apply_at - 0.05)
+    old = ProtocolAgent(agents[1].config)
+    old.set_plan(T0[0], DT, _headon()[1][1], 0.06)
+    np.testing.assert_allclose(before.position, old.setpoint(prop.apply_at - 0.05).position)
+    at = agents[1].setpoint(prop.apply_at)
+    np.testing.assert_allclose(at.position, x1[0, 0:3], atol=1e-12)
+    np.testing.assert_allclose(at.acceleration, (x1[1, 3:6] - x1[0, 3:6]) / DT, atol=1e-9)
+    # Both advertise the revision from then on.
+    assert agents[1].lookahead(prop.apply_at).source is Source.REVISED
+    assert agents[2].lookahead(prop.apply_at).source is Source.REVISED
+
+
+def test_duplicates_stale_and_misaddressed_messages_are_never_applied():
+    agents = _agents()
+    _share(agents, NOW)
+    _, prop = _propose(agents, 1, NOW)
+    out = agents[2].on_proposal(prop, NOW + 0.01).outcomes[0]
+    n_high = len(agents[2].adoptions)
+
+    # Duplicate proposal: no second answer, no second adoption.
+    dup = agents[2].on_proposal(prop, NOW + 0.02)
+    assert dup.outcomes == () and EventCode.DUPLICATE in _codes(dup)
+    assert len(agents[2].adoptions) == n_high
+
+    # Misaddressed: a proposal for UAS 3 and an outcome for UAS 3 are ignored.
+    other = dataclasses.replace(prop, to_uas=3, exchange_id=prop.exchange_id + 7)
+    assert agents[2].on_proposal(other, NOW + 0.02) == type(dup)()
+    assert agents[2].stats["proposal_misaddressed"] == 1
+    assert agents[1].on_outcome(dataclasses.replace(out, to_uas=3), NOW + 0.02).adoptions == ()
+
+    # An outcome for another exchange id is stale; the right one is applied once only.
+    wrong = dataclasses.replace(out, exchange_id=out.exchange_id + 1)
+    assert EventCode.STALE in _codes(agents[1].on_outcome(wrong, NOW + 0.02))
+    assert agents[1].busy and agents[1].adoptions == []
+    assert len(agents[1].on_outcome(out, NOW + 0.03).adoptions) == 1
+    again = agents[1].on_outcome(out, NOW + 0.04)
+    assert again.adoptions == () and EventCode.DUPLICATE in _codes(again)
+    assert len(agents[1].adoptions) == 1
+
+    # A proposal built on a look-ahead older than the high's latest change is rejected.
+    replay = dataclasses.replace(prop, exchange_id=prop.exchange_id + 100)
+    rej = agents[2].on_proposal(replay, NOW + 0.05)
+    assert rej.outcomes[0].outcome is OutcomeCode.REJECTED
+    assert agents[2].stats["proposal_stale"] == 1 and len(agents[2].adoptions) == n_high
+
+
+def test_late_proposal_and_wrong_priority_are_rejected():
+    agents = _agents()
+    _share(agents, NOW)
+    _, prop = _propose(agents, 1, NOW)
+    late = agents[2].on_proposal(prop, prop.apply_at + 0.01)
+    assert late.outcomes[0].outcome is OutcomeCode.REJECTED
+    assert agents[2].adoptions == []
+    # UAS 2 claiming to yield while its priority says otherwise.
+    agents = _agents((5, 2))
+    _share(agents, NOW)
+    _, prop = _propose(agents, 2, NOW)
+    forged = dataclasses.replace(
+        prop,
+        exchange_id=prop.exchange_id + 1,
+        revised=dataclasses.replace(prop.revised, priority=9),
+    )
+    rej = agents[1].on_proposal(forged, NOW + 0.01)
+    assert rej.outcomes[0].outcome is OutcomeCode.REJECTED and agents[1].adoptions == []
+
+
+def test_rejected_exchange_adopts_nothing_and_retries():
+    agents = _agents()
+    _share(agents, NOW)
+    _, prop = _propose(agents, 1, NOW)
+    out = agents[2].on_proposal(prop, prop.apply_at + 0.01).outcomes[0]  # too late: REJECTED
+    acts = agents[1].on_outcome(out, NOW + 0.02)
+    assert EventCode.EXCHANGE_REJECTED in _codes(acts)
+    assert not agents[1].busy and agents[1].adoptions == []
+    _share(agents, NOW + 0.1)
+    assert agents[1].conflict_request(NOW + 0.1) is not None
+
+
+def test_exchange_timeout_resolves_alone_with_the_campc1_revision():
+    agents = _agents()
+    _share(agents, NOW)
+    req, prop = _propose(agents, 1, NOW)
+    assert agents[1].tick(prop.apply_at - 0.05).adoptions == ()  # still waiting
+    acts = agents[1].tick(prop.apply_at + 0.01)
+    assert EventCode.EXCHANGE_TIMEOUT in _codes(acts)
+    (adoption,) = acts.adoptions
+    assert adoption.timed_out and not agents[1].busy
+    ks = np.arange(req.first_step, req.first_step + 41)
+    np.testing.assert_array_equal(agents[1].intended.at_steps(ks), prop.revised.states)
+    # Solved against the peer's last look-ahead with the full delta: its slack is what
+    # the proposal reported, computed against exactly those states.
+    np.testing.assert_array_equal(adoption.theirs, req.high.states)
+    # The outcome, if it ever comes, is then late and changes nothing.
+    out = agents[2].on_proposal(prop, NOW + 0.01).outcomes[0]
+    assert agents[1].on_outcome(out, prop.apply_at + 0.05).adoptions == ()
+
+
+def test_late_outcome_counts_as_timeout():
+    agents = _agents()
+    _share(agents, NOW)
+    _, prop = _propose(agents, 1, NOW)
+    out = agents[2].on_proposal(prop, NOW + 0.01).outcomes[0]
+    acts = agents[1].on_outcome(out, prop.apply_at + 0.001)
+    assert EventCode.LATE_OUTCOME in _codes(acts) and EventCode.EXCHANGE_TIMEOUT in _codes(acts)
+    (adoption,) = acts.adoptions
+    assert adoption.timed_out
+    # The high adopted against this very revision: the pair flown is still separated.
+    k = adoption.first_step
+    x2 = agents[2].intended.at_steps(np.arange(k, k + 41))
+    assert min_separation(adoption.mine, x2) >= DELTA
+
+
+def test_service_missing_falls_back_to_local_greedy_in_the_same_cycle():
+    agents = _agents()
+    _share(agents, NOW)
+    req = agents[1].conflict_request(NOW)
+    acts = agents[1].begin_exchange(req, None, "", NOW, "service timed out after 0.05 s")
+    assert EventCode.FALLBACK_POLICY in _codes(acts)
+    (prop,) = acts.proposals
+    expected = make_policy("greedy", DoubleIntegrator(dt=DT)).decide(req.case)
+    assert prop.policy == "greedy"
+    np.testing.assert_array_equal(prop.decisions, expected)
+    assert agents[1].stats["fallback_policy"] == 1
+    # Invalid decisions (wrong length) from a service are replaced in the same way.
+    agents = _agents()
+    _share(agents, NOW)
+    req = agents[1].conflict_request(NOW)
+    acts = agents[1].begin_exchange(req, np.zeros(7, dtype=int), "lstm", NOW)
+    assert EventCode.FALLBACK_POLICY in _codes(acts) and acts.proposals[0].policy == "greedy"
+
+
+def test_silent_peer_expires_after_its_validity():
+    agents = _agents(validity_s=0.5)
+    las = _share(agents, NOW)
+    assert agents[1].tick(las[2].t0 + 0.45).events == ()
+    acts = agents[1].tick(las[2].t0 + 0.55)
+    assert [e.code for e in acts.events] == [EventCode.PEER_EXPIRED]
+    assert acts.events[0].peer == 2
+    assert agents[1].conflict_request(las[2].t0 + 0.55) is None
+
+
+def test_campc_starts_from_the_measured_state():
+    agents = _agents()
+    _share(agents, NOW)
+    sp = agents[1].setpoint(NOW - 0.02)
+    err = np.array([0.01, -0.005, 0.002, 0.0, 0.0, 0.0])
+    agents[1].on_odometry(NOW - 0.02, np.concatenate([sp.position, sp.velocity]) + err)
+    req = agents[1].conflict_request(NOW)
+    planned = agents[1].intended.at_steps(np.array([req.first_step]))[0]
+    np.testing.assert_allclose(req.low.states[0], planned + err, atol=1e-12)
+    # Tubes stay on the mission plan, whatever the start state.
+    np.testing.assert_allclose(
+        req.low.tube_centers,
+        agents[1].intended.plan.at_steps(np.arange(req.first_step, req.first_step + 41))[:, :3],
+    )
+    with pytest.raises(ValueError, match="odometry"):
+        agents[1].on_odometry(NOW, np.full(6, np.nan))
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(ValueError, match="uas_id"):
+        ProtocolConfig(uas_id=0, priority=1)
+    with pytest.raises(ValueError, match="delta"):
+        ProtocolConfig(uas_id=1, priority=1, delta=-0.1)
+    with pytest.raises(ValueError, match="lead_steps"):
+        ProtocolConfig(uas_id=1, priority=1, lead_steps=0)
+
+
+def test_lookahead_cut_before_the_plan_starts_expires_after_reception():
+    # A broadcast node cutting a plan that starts in 8 s sends t0 in the future: a peer
+    # silent after that must still expire validity seconds after it was heard.
+    agents = _agents(validity_s=0.5)
+    early = dataclasses.replace(agents[2].lookahead(NOW), t0=NOW + 8.0, sequence=30)
+    agents[1].on_lookahead(early, NOW)
+    assert agents[1].tick(NOW + 0.45).events == ()
+    assert [e.code for e in agents[1].tick(NOW + 0.55).events] == [EventCode.PEER_EXPIRED]
+
+
+def test_relayed_lookahead_replaces_a_plan_broadcast_with_another_numbering():
+    # The broadcast node's own plan look-aheads (monitor mode) and the CA-MPC node's
+    # relayed ones number independently: the one received last is held.
+    agents = _agents()
+    monitor = dataclasses.replace(agents[2].lookahead(NOW), t0=NOW + 8.0, sequence=30)
+    agents[1].on_lookahead(monitor, NOW)
+    relayed = agents[2].lookahead(NOW + 0.1)
+    assert relayed.sequence < monitor.sequence and relayed.t0 < monitor.t0
+    agents[1].on_lookahead(relayed, NOW + 0.1)
+    req = agents[1].conflict_request(NOW + 0.1)
+    assert req is not None and req.high.sequence == relayed.sequence
+    # A repeated copy does not refresh the expiry.
+    agents[1].on_lookahead(relayed, NOW + 0.4)
+    assert agents[1].stats["lookahead_duplicate"] == 1
+    assert [e.code for e in agents[1].tick(relayed.t0 + 0.55).events] == [EventCode.PEER_EXPIRED]

@@ -1,0 +1,134 @@
+"""The protocol flown by in-process fleets (no ROS): what is flown stays separated and in tubes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_deconflict.protocol import EventCode, PlanGrid, ProtocolConfig, min_separation
+from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, run_fleet
+
+DT = 0.1
+DELTA = 0.1
+BASE = ProtocolConfig(uas_id=1, priority=1, delta=DELTA)
+
+
+def headon() -> dict[int, PlanSpec]:
+    p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
+    p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
+    return {
+        1: PlanSpec(3.037, DT, np.hstack([p1, v1]), 0.06, 1),
+        2: PlanSpec(3.371, DT, np.hstack([p2, v2]), 0.07, 2),
+    }
+
+
+def converge(n: int, seed: int = 0) -> dict[int, PlanSpec]:
+    """n UAS on a circle of radius 1.5 m crossing its centre at once (a multi-UAS conflict)."""
+    rng = np.random.default_rng(seed)
+    plans = {}
+    for i in range(n):
+        a = 2 * np.pi * i / n + rng.uniform(-0.05, 0.05)
+        s = np.array([1.5 * np.cos(a), 1.5 * np.sin(a), 1.0])
+        e = np.array([-s[0], -s[1], 1.0]) + np.r_[rng.uniform(-0.02, 0.02, 2), 0.0]
+        p, v = rest_to_rest(s, e, 6.0, DT)
+        plans[i + 1] = PlanSpec(
+            2.0 + rng.uniform(0, 0.1), DT, np.hstack([p, v]), 0.06 + 0.01 * i, i + 1
+        )
+    return plans
+
+
+def _codes(run):
+    return [e.code for _, _, e in run.events]
+
+
+def _assert_safe(run, ids):
+    for a in ids:
+        assert run.tube_excess(a) <= 1e-6
+        for b in ids:
+            if a < b:
+                assert run.pair_min_separation(a, b) >= DELTA, (a, b)
+
+
+def test_the_plans_alone_conflict():
+    # Flown as planned (no exchange), the pair comes closer than delta: the tests below
+    # are not vacuous.
+    plans = {u: PlanGrid(s.t0, s.dt, s.states, s.rho, DT) for u, s in headon().items()}
+    ks = np.arange(0, 120)
+    assert min_separation(plans[1].at_steps(ks), plans[2].at_steps(ks)) < 0.03
+    for n in (3, 4):
+        grids = [PlanGrid(s.t0, s.dt, s.states, s.rho, DT) for s in converge(n).values()]
+        assert min_separation(grids[0].at_steps(ks), grids[1].at_steps(ks)) < DELTA
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.02])
+def test_headon_pair_flies_separated_and_in_tubes(latency):
+    run = run_fleet(headon(), BASE, FleetSimConfig(duration_s=11.0, latency_s=latency))
+    codes = _codes(run)
+    assert codes.count(EventCode.PROPOSAL_SENT) >= 1
+    assert EventCode.EXCHANGE_TIMEOUT not in codes
+    _assert_safe(run, (1, 2))
+    assert run.adoptions()
+
+
+def test_lost_outcomes_time_out_and_still_separate():
+    run = run_fleet(
+        headon(), BASE, FleetSimConfig(duration_s=11.0, drop=lambda kind, m: kind == "outcome")
+    )
+    codes = _codes(run)
+    assert codes.count(EventCode.EXCHANGE_TIMEOUT) == codes.count(EventCode.PROPOSAL_SENT) >= 1
+    _assert_safe(run, (1, 2))
+
+
+def test_service_down_falls_back_and_still_separates():
+    run = run_fleet(headon(), BASE, FleetSimConfig(duration_s=11.0, service_up=lambda t: False))
+    codes = _codes(run)
+    assert codes.count(EventCode.FALLBACK_POLICY) == codes.count(EventCode.PROPOSAL_SENT) >= 1
+    assert EventCode.DECISIONS not in codes
+    _assert_safe(run, (1, 2))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_three_uas_conflict_resolved_pairwise_and_rechecked(seed):
+    run = run_fleet(converge(3, seed), BASE, FleetSimConfig(duration_s=10.0))
+    _assert_safe(run, (1, 2, 3))
+    # Several pairs were resolved, one exchange per low at a time.
+    pairs = {(u, e.peer) for _, u, e in run.events if e.code is EventCode.PROPOSAL_SENT}
+    assert len(pairs) >= 2
+
+
+def test_four_uas_order_is_deterministic_one_exchange_at_a_time_failures_reported():
+    # Four UAS through one point with greedy decisions: the pairwise order may leave a pair
+    # unseparated (measured in benchmarks/bench_protocol.py; MILP decisions separate these
+    # cases); what the protocol guarantees is checked here.
+    cfg = FleetSimConfig(duration_s=10.0)
+    run = run_fleet(converge(4), BASE, cfg)
+    pending: dict[int, int] = {}
+    for _, u, e in run.events:
+        if e.code is EventCode.PROPOSAL_SENT:
+            assert u not in pending, f"UAS {u} started a second exchange"
+            pending[u] = e.peer
+        elif (
+            u in pending
+            and e.peer == pending[u]
+            and e.code
+            in (
+                EventCode.RESOLVED,
+                EventCode.RESOLUTION_FAILED,
+                EventCode.EXCHANGE_REJECTED,
+                EventCode.EXCHANGE_TIMEOUT,
+            )
+        ):
+            del pending[u]
+    for a in range(1, 5):
+        assert run.tube_excess(a) <= 1e-6
+        for b in range(a + 1, 5):
+            if run.pair_min_separation(a, b) < DELTA:  # every shortfall was reported
+                assert any(
+                    e.code is EventCode.RESOLUTION_FAILED and {u, e.peer} == {a, b}
+                    for _, u, e in run.events
+                )
+    again = run_fleet(converge(4), BASE, cfg)
+    assert [(t, u, e.code, e.peer) for t, u, e in again.events] == [
+        (t, u, e.code, e.peer) for t, u, e in run.events
+    ]

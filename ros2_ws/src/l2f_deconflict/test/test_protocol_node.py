@@ -1,0 +1,202 @@
+"""The CA-MPC node in process under simulated time, and the protocol's message conversions."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("l2f_interfaces")
+
+from builtin_interfaces.msg import Time  # noqa: E402
+from l2f_interfaces.msg import (  # noqa: E402
+    Event,
+    FullStateSetpoint,
+    LookAhead,
+    MissionPlan,
+    ResolutionProposal,
+)
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+
+from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
+from l2f_deconflict.nodes.ca_mpc_node import CaMpcNode  # noqa: E402
+from l2f_deconflict.nodes.conversions import (  # noqa: E402
+    array_to_points,
+    array_to_vectors,
+    data_to_lookahead,
+    lookahead_to_data,
+    make_lookahead,
+    msg_to_outcome,
+    msg_to_proposal,
+    outcome_to_msg,
+    proposal_to_msg,
+    seconds_to_time,
+)
+from l2f_deconflict.nodes.qos import (  # noqa: E402
+    LATCHED_QOS,
+    LOOKAHEAD_QOS,
+    PROTOCOL_QOS,
+    STATE_QOS,
+)
+from l2f_deconflict.protocol import (  # noqa: E402
+    OutcomeCode,
+    ProtocolAgent,
+    ProtocolConfig,
+    on_grid,
+)
+
+DT = 0.1
+
+
+def _pair_agents():
+    p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
+    p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
+    a = {u: ProtocolAgent(ProtocolConfig(uas_id=u, priority=u), session=u) for u in (1, 2)}
+    a[1].set_plan(3.037, DT, np.hstack([p1, v1]), 0.06)
+    a[2].set_plan(3.371, DT, np.hstack([p2, v2]), 0.07)
+    return a
+
+
+def test_proposal_and_outcome_survive_the_message_round_trip():
+    agents = _pair_agents()
+    now = 5.63
+    for u, v in ((1, 2), (2, 1)):
+        agents[u].on_lookahead(agents[v].lookahead(now), now)
+    req = agents[1].conflict_request(now)
+    prop = agents[1].begin_exchange(req, None, "", now, "test").proposals[0]
+    stamp = seconds_to_time(now)
+    back = msg_to_proposal(proposal_to_msg(prop, "map", stamp))
+    assert back.exchange_id == prop.exchange_id and back.apply_at == pytest.approx(prop.apply_at)
+    np.testing.assert_array_equal(back.decisions, prop.decisions)
+    np.testing.assert_array_equal(back.revised.states, prop.revised.states)
+    np.testing.assert_array_equal(back.revised.tube_centers, prop.revised.tube_centers)
+    out = agents[2].on_proposal(back, now + 0.01).outcomes[0]
+    out_back = msg_to_outcome(outcome_to_msg(out, "map", stamp))
+    assert out_back.outcome is out.outcome and out_back.exchange_id == out.exchange_id
+    np.testing.assert_array_equal(out_back.revised.states, out.revised.states)
+    assert len(agents[1].on_outcome(out_back, now + 0.02).adoptions) == 1
+    # A REJECTED outcome carries no trajectory, and a NaN in a look-ahead names its field.
+    rej = dataclass_replace(out, outcome=OutcomeCode.REJECTED, revised=None)
+    assert msg_to_outcome(outcome_to_msg(rej, "map", stamp)).revised is None
+    bad = data_to_lookahead(prop.revised, "map", stamp)
+    bad.positions[4].z = float("nan")
+    with pytest.raises(ValueError, match=r"revised.positions\[4\]"):
+        lookahead_to_data(bad, "revised")
+
+
+def dataclass_replace(obj, **changes):
+    import dataclasses
+
+    return dataclasses.replace(obj, **changes)
+
+
+def _plan_msg(t0: float) -> MissionPlan:
+    p, v = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.0, 1.0], 4.0, DT)
+    msg = MissionPlan(uas_id=1, dt=DT, rho=0.06, satisfied=True)
+    msg.t0 = seconds_to_time(t0)
+    msg.positions = array_to_points(p)
+    msg.velocities = array_to_vectors(v)
+    return msg
+
+
+def test_node_follows_sim_time_falls_back_without_service_and_times_out():
+    context = Context()
+    rclpy.init(context=context, domain_id=150 + os.getpid() % 50)
+    node = CaMpcNode(
+        context=context,
+        namespace="/uas_1",
+        parameter_overrides=[
+            Parameter("use_sim_time", value=True),
+            Parameter("uas_id", value=1),
+            Parameter("resolve_service", value="/l2f/no_such_service"),
+        ],
+    )
+    probe = Node("probe", context=context)
+    clock = probe.create_publisher(Clock, "/clock", 10)
+    plan_pub = probe.create_publisher(MissionPlan, "/uas_1/plan", LATCHED_QOS)
+    peer_pub = probe.create_publisher(LookAhead, "/l2f/lookahead", LOOKAHEAD_QOS)
+    got = {"sp": [], "la": [], "ev": [], "prop": []}
+    probe.create_subscription(FullStateSetpoint, "/uas_1/setpoint", got["sp"].append, STATE_QOS)
+    probe.create_subscription(LookAhead, "/uas_1/intended", got["la"].append, STATE_QOS)
+    probe.create_subscription(Event, "/l2f/events", got["ev"].append, PROTOCOL_QOS)
+    probe.create_subscription(
+        ResolutionProposal, "/l2f/resolution/proposal", got["prop"].append, PROTOCOL_QOS
+    )
+    # The service is absent (never waited for), so one thread suffices here.
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    t_sim = 100.0
+    plan_pub.publish(_plan_msg(t0=101.0))
+
+    def advance(seconds: float, until=lambda: False) -> bool:
+        nonlocal t_sim
+        for _ in range(int(round(seconds / 0.02))):
+            t_sim += 0.02
+            clock.publish(Clock(clock=seconds_to_time(t_sim)))
+            for _ in range(3):
+                executor.spin_once(timeout_sec=0.005)
+            if until():
+                return True
+        return False
+
+    try:
+        assert advance(20.0, lambda: len(got["la"]) >= 3), "no intended look-ahead"
+        la = got["la"][-1]
+        t0 = la.t0.sec + la.t0.nanosec * 1e-9
+        assert 100.0 < t0 < 110.0 and on_grid(t0, DT) is not None  # sim time, on the grid
+        sp = got["sp"][-1]
+        assert 100.0 < sp.header.stamp.sec + sp.header.stamp.nanosec * 1e-9 < 110.0
+        assert abs(sp.position.x) < 1e-3 and sp.position.z == pytest.approx(1.0, abs=1e-3)
+
+        # A higher-priority peer heading at our plan: we yield, the service is missing, the
+        # local fallback answers in the same cycle and a proposal goes out.
+        def peer_lookahead(seq):
+            k = int(np.floor(t_sim / DT + 1e-6))
+            ts = DT * np.arange(41)
+            x = 2.0 - 0.5 * ts
+            states = np.column_stack([x, 0.01 + 0 * ts, 1 + 0 * ts, -0.5 + 0 * ts, 0 * ts, 0 * ts])
+            return make_lookahead(
+                uas_id=2,
+                priority=2,
+                sequence=seq,
+                source=0,
+                t0=k * DT,
+                dt=DT,
+                rho=0.07,
+                validity=0.5,
+                states=states,
+                tube_centers=states[:, 0:3],
+                frame_id="map",
+                stamp=Time(sec=int(t_sim)),
+            )
+
+        seq = [0]
+
+        def send_peer():
+            seq[0] += 1
+            peer_pub.publish(peer_lookahead(seq[0]))
+            return bool(got["prop"]) and any(e.code == "proposal_sent" for e in got["ev"])
+
+        assert advance(3.0, send_peer), [e.code for e in got["ev"]]
+        prop = got["prop"][0]
+        assert (prop.from_uas, prop.to_uas, prop.policy) == (1, 2, "greedy")
+        codes = [e.code for e in got["ev"]]
+        assert "fallback_policy" in codes and "decisions" not in codes
+        # Nobody answers: at apply_at the node resolves alone and flies its revision.
+        assert advance(1.0, lambda: any(e.code == "exchange_timeout" for e in got["ev"]))
+        apply_at = prop.apply_at.sec + prop.apply_at.nanosec * 1e-9
+        assert advance(1.0, lambda: got["la"][-1].source == LookAhead.SOURCE_REVISED)
+        assert t_sim >= apply_at
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (node, probe):
+            executor.remove_node(n)
+            n.destroy_node()
+        context.try_shutdown()
