@@ -60,7 +60,7 @@ def _stats(values_s) -> dict:
 def _fallback_cases(count: int, seed: int, rho: float) -> list[ConflictCase]:
     """Straight min-jerk crossings / head-on / overtaking legs meeting at mid-horizon."""
     from l2f_deconflict.geometry import in_conflict
-    from l2f_planner.min_jerk import rest_to_rest
+    from l2f_deconflict.min_jerk import rest_to_rest
 
     rng = np.random.default_rng(seed)
     out = []

@@ -19,6 +19,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from l2f_deconflict.lookahead import Window, resample
+from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.nodes.conversions import (
     case_from_lookaheads,
@@ -28,7 +29,6 @@ from l2f_deconflict.nodes.conversions import (
 )
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS, PROTOCOL_QOS
 from l2f_deconflict.policies import make_policy
-from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_sim.fleet import FleetConfig, fleet_node_specs
 from l2f_sim.launcher import ProcessGroup
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import in_conflict
-from l2f_planner.min_jerk import rest_to_rest
+from l2f_deconflict.min_jerk import rest_to_rest
 
 T = 4.0
 DT = 0.1
