@@ -61,9 +61,9 @@ from types import MappingProxyType
 
 import numpy as np
 
+from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.scenario_io import ScenarioSet
-from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients
 
 BATCH = 512
 """Candidates drawn per batch (fixed, so that results do not depend on ``count``)."""
