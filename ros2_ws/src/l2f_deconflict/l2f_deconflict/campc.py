@@ -39,6 +39,27 @@ The solver's inputs are clipped to ``u_max`` and re-simulated through
 exactly from that re-simulated trajectory against the true ``g`` (no margin), so "zero
 slack" is a statement about the trajectory the UAS would fly, not about a solver iterate.
 
+Input objective (an improvement beside the paper, off by default). The paper's LP has
+no cost on the inputs, so the simplex returns a vertex whose accelerations jump between
+``+-u_max`` from one step to the next (measured: a largest step of 11.8 m/s^2 on every
+case), which a real attitude controller cannot follow. With ``CampcConfig.input_weight``
+``w_u`` (and optionally ``input_rate_weight`` ``w_du``) the solver returns, among the
+solutions of least slack, one minimising ``w_u sum_k |u_k - u_plan,k|_1 + w_du sum_k
+|u_{k+1} - u_k|_1``, with ``u_plan = model.plan_inputs(x_plan)``; still LPs, on a second
+persistent model. The slack optimum is kept exactly (within ``lex_tol``), not by trusting
+the weights to be small: a weighted solve is accepted only when its exact slack is zero
+or matches the faithful LP's optimum, else the lexicographic pair (faithful LP, then the
+input terms under ``sum lambda <= optimum + lex_tol / 2``) is solved. (The exact slack
+``sum_k max(0, lambda_k - sep_margin)`` of LP-optimal points is not unique, for the
+faithful LP too: it can differ by up to ``sep_margin`` per step with slack.) See
+:class:`SmoothMethod` and
+``benchmarks/bench_campc_smooth.py``: on 300 generated conflicts with greedy decisions,
+weighted-then-verified needed 1.16 LP solves per call, 1.6-2.0 ms p50 against 1.5-1.6
+ms for the faithful LP (two runs on a loaded machine); always lexicographic ~6 ms; the
+rate term ~7 ms (10x the simplex iterations). The OSQP backend works but is not
+reasonable here: ADMM reaches its iteration limit on most of these LPs and the HiGHS
+fallback answers (~130 ms p50).
+
 The joint LP (:class:`JointLpSolver`, an improvement beside the paper) is the MILP with
 its binaries fixed to ``d``: both UAS move at once, ``H^{d_k} C (x'_1,k - x'_2,k) <= g +
 lambda_k``. Given decisions for which the MILP is feasible, it has a zero-slack solution
@@ -48,7 +69,7 @@ by construction.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 import highspy
@@ -61,12 +82,37 @@ from l2f_deconflict.model import DoubleIntegrator
 
 _INF = np.inf
 
+SMOOTH_INPUT_WEIGHT = 1e-4
+"""``w_u`` of :meth:`CampcConfig.smooth`. Small enough that the weighted LP alone kept the
+slack optimum on all 300 sampled LPs (150 greedy, 150 perturbed decisions); at 1e-3 it
+gave up slack on 23 and at 1e-2 on 134, which the verification then repairs at the cost
+of a third LP. Large against HiGHS's dual tolerance (1e-7), so the input terms are still
+minimised (cross-checked in ``test_l2f_campc_smooth.py``)."""
+SMOOTH_RATE_WEIGHT = 0.0
+"""``w_du`` of :meth:`CampcConfig.smooth`: off, the rate rows cost ~10x simplex iterations."""
+SMOOTH_RATE_PRESET_WEIGHT = 1e-4
+"""``w_du`` of the ``greedy-smooth-rate`` pipeline."""
+
 
 class LpBackend(Enum):
     """LP solver behind the CA-MPC."""
 
     OSQP = "osqp"
     HIGHS = "highs"
+
+
+class SmoothMethod(Enum):
+    """How a CA-MPC with an input objective keeps the paper's slack optimum exactly.
+
+    ``WEIGHTED``: solve ``min sum lambda + w_u sum|u - u_plan| + w_du sum|du|`` first;
+    accept it when its exact slack is zero (no trajectory has less, so it is also the
+    lexicographic optimum), else fall through to the lexicographic solve.
+    ``LEXICOGRAPHIC``: always solve the faithful LP first, then minimise the input terms
+    subject to ``sum lambda <= optimum + lex_tol / 2``.
+    """
+
+    WEIGHTED = "weighted"
+    LEXICOGRAPHIC = "lexicographic"
 
 
 class CampcStatus(Enum):
@@ -128,6 +174,20 @@ class CampcConfig:
         ``benchmarks/bench_campc.py``). The result's ``backend`` says who solved it.
     highs_time_limit : float
         HiGHS time limit per LP [s].
+    input_weight : float
+        ``w_u`` [m of slack per m/s^2 of input, i.e. s^2] of the secondary objective
+        ``w_u sum_k |u_k - u_plan,k|_1`` (an improvement beside the paper; 0, the
+        default, is the paper's pure-slack LP, solved exactly as before).
+    input_rate_weight : float
+        ``w_du`` of ``w_du sum_k |u_{k+1} - u_k|_1`` (0 by default).
+    smooth_method : SmoothMethod
+        How the slack optimum is kept with an input objective (see
+        :class:`SmoothMethod`; measured in ``benchmarks/bench_campc_smooth.py``).
+    lex_tol : float
+        Slack tolerance [m] of the lexicographic phase: it solves with ``sum lambda <=
+        optimum + lex_tol / 2`` and its answer is kept only if its exact slack is within
+        ``lex_tol`` of the faithful LP's (1e-7: HiGHS's primal feasibility tolerance;
+        ``max(lex_tol, osqp_gap_tol)`` where OSQP solved the faithful LP).
     """
 
     backend: LpBackend = LpBackend.HIGHS
@@ -142,20 +202,60 @@ class CampcConfig:
     osqp_polish: bool = True
     osqp_fallback: bool = True
     highs_time_limit: float = 1.0
+    input_weight: float = 0.0
+    input_rate_weight: float = 0.0
+    smooth_method: SmoothMethod = SmoothMethod.WEIGHTED
+    lex_tol: float = 1e-7
 
     def __post_init__(self) -> None:
         if not isinstance(self.backend, LpBackend):
             object.__setattr__(self, "backend", LpBackend(self.backend))
-        for name in ("sep_margin", "feas_margin", "slack_tol", "feas_tol"):
+        if not isinstance(self.smooth_method, SmoothMethod):
+            try:
+                object.__setattr__(self, "smooth_method", SmoothMethod(self.smooth_method))
+            except ValueError:
+                raise ValueError(
+                    f"smooth_method must be 'weighted' or 'lexicographic', "
+                    f"got {self.smooth_method!r}"
+                ) from None
+        for name in (
+            "sep_margin",
+            "feas_margin",
+            "slack_tol",
+            "feas_tol",
+            "input_weight",
+            "input_rate_weight",
+        ):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0.0:
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        for name in ("osqp_eps_abs", "osqp_eps_rel", "osqp_gap_tol", "highs_time_limit"):
+        for name in (
+            "osqp_eps_abs",
+            "osqp_eps_rel",
+            "osqp_gap_tol",
+            "highs_time_limit",
+            "lex_tol",
+        ):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {v!r}")
         if int(self.osqp_max_iter) < 1:
             raise ValueError(f"osqp_max_iter must be >= 1, got {self.osqp_max_iter!r}")
+
+    @property
+    def has_input_objective(self) -> bool:
+        """Whether the LP carries the secondary input objective (a weight > 0)."""
+        return self.input_weight > 0.0 or self.input_rate_weight > 0.0
+
+    @classmethod
+    def smooth(cls, **overrides) -> CampcConfig:
+        """The ``smooth`` preset: :data:`SMOOTH_INPUT_WEIGHT`, :data:`SMOOTH_RATE_WEIGHT`.
+
+        ``overrides`` are any other fields (``backend=...``) or the weights themselves.
+        """
+        kw = {"input_weight": SMOOTH_INPUT_WEIGHT, "input_rate_weight": SMOOTH_RATE_WEIGHT}
+        kw.update(overrides)
+        return cls(**kw)
 
 
 @dataclass(frozen=True)
@@ -172,7 +272,8 @@ class CampcResult:
     lambdas : (N+1,) array
         Exact per-step slacks ``max(0, prty H^{d_k}(p_avoid,k - p'_k) - g^{d_k})`` [m].
     lp_objective : float
-        The solver's own objective value (tightened rows) [m].
+        The solver's own objective value (tightened rows) [m]; with an input objective,
+        the slack part ``sum_k lambda_k`` of the LP solution only.
     states : (N+1, 6) array
         Trajectory re-simulated from ``x_plan[0]`` with ``inputs`` [m, m/s].
     inputs : (N, 3) array
@@ -189,6 +290,16 @@ class CampcResult:
         Tolerance of :attr:`zero_slack` [m].
     backend : LpBackend or None
         The solver that produced the solution (HiGHS after an OSQP fallback).
+    lp_solves : int
+        LPs solved in the call (1 for the faithful LP; 1 to 3 with an input objective).
+    smoothed : bool
+        The inputs minimise the configured input objective among the slack-optimal
+        solutions (False for the faithful LP, and where the smooth solve fell back to the
+        faithful solution).
+    input_deviation : float
+        ``sum_k |u_k - u_plan,k|_1`` of ``inputs`` [m/s^2] (nan without a solution).
+    input_variation : float
+        Total variation ``sum_k |u_{k+1} - u_k|_1`` of ``inputs`` [m/s^2].
     """
 
     status: CampcStatus
@@ -203,6 +314,10 @@ class CampcResult:
     solve_time_s: float
     slack_tol: float = 1e-9
     backend: LpBackend | None = None
+    lp_solves: int = 1
+    smoothed: bool = False
+    input_deviation: float = float("nan")
+    input_variation: float = float("nan")
 
     @property
     def zero_slack(self) -> bool:
@@ -541,6 +656,67 @@ class CampcSolver:
         self._u_lo = np.tile(-model.u_max, n)
         self._u_hi = np.tile(model.u_max, n)
         self._steps = np.arange(n + 1)
+        self._lp_w = None
+        if self.config.has_input_objective:
+            self._build_input_objective(a)
+
+    def _build_input_objective(self, a: sp.csc_matrix) -> None:
+        """Second persistent LP: the faithful one plus the input terms and a slack cap.
+
+        Extra columns ``p, q >= 0`` with ``u - p + q = u_plan`` (so ``|u - u_plan|_1 =
+        p + q`` at the optimum, cost ``w_u``) and ``r+, r- >= 0`` with ``u_{k+1} - u_k -
+        r+ + r- = 0`` (cost ``w_du``); one row ``sum_k lambda_k <= cap`` (``+inf`` for
+        the weighted solve, ``optimum + lex_tol / 2`` for the lexicographic one). Splitting
+        keeps one equality row per term instead of two inequalities.
+        """
+        cfg = self.config
+        n, nu, nl = self.n_steps, self._nu, self._nl
+        m0, n0 = a.shape
+        blocks_c, costs = [], []
+        rows = []
+        u_sel = sp.hstack(
+            [sp.csr_matrix((nu, self._nx)), sp.eye(nu), sp.csr_matrix((nu, nl))], format="csr"
+        )
+        if cfg.input_weight > 0.0:
+            blocks_c.append(2 * nu)
+            costs += [np.full(2 * nu, cfg.input_weight)]
+        nr = 3 * (n - 1) if cfg.input_rate_weight > 0.0 else 0
+        if nr:
+            blocks_c.append(2 * nr)
+            costs += [np.full(2 * nr, cfg.input_rate_weight)]
+        n_aux = sum(blocks_c)
+        col = 0
+        if cfg.input_weight > 0.0:
+            aux = sp.lil_matrix((nu, n_aux))
+            aux[:, col : col + nu] = -sp.eye(nu)
+            aux[:, col + nu : col + 2 * nu] = sp.eye(nu)
+            rows.append(sp.hstack([u_sel, aux.tocsr()], format="csr"))
+            col += 2 * nu
+        if nr:
+            diff = sp.eye(n, k=1, format="csr")[: n - 1] - sp.eye(n, format="csr")[: n - 1]
+            du = sp.hstack(
+                [
+                    sp.csr_matrix((nr, self._nx)),
+                    sp.kron(diff, sp.eye(3), format="csr"),
+                    sp.csr_matrix((nr, nl)),
+                ],
+                format="csr",
+            )
+            aux = sp.lil_matrix((nr, n_aux))
+            aux[:, col : col + nr] = -sp.eye(nr)
+            aux[:, col + nr : col + 2 * nr] = sp.eye(nr)
+            rows.append(sp.hstack([du, aux.tocsr()], format="csr"))
+        cap = np.zeros((1, n0 + n_aux))
+        cap[0, self._nx + nu : self._nx + nu + nl] = 1.0
+        rows.append(sp.csr_matrix(cap))
+        aw = sp.vstack(
+            [sp.hstack([a, sp.csc_matrix((m0, n_aux))], format="csr"), *rows], format="csc"
+        )
+        cw = np.concatenate([np.zeros(self._nx + nu), np.ones(nl), *costs])
+        self._n_aux = n_aux
+        self._n_dev = nu if cfg.input_weight > 0.0 else 0
+        self._n_rate = nr
+        self._lp_w = _LpSolver(aw, cw, cfg, np.arange(self._nx), np.arange(6 * n, aw.shape[0]))
 
     def offsets(self, delta: float) -> np.ndarray:
         """(m,) offsets ``g`` used for a solve with this ``delta`` [m]."""
@@ -599,19 +775,93 @@ class CampcSolver:
         sep_hi = np.full((n + 1, self.n_faces), _INF)
         sep_hi[self._steps, d] = rhs
         row_hi = np.concatenate([np.zeros(self._n_dyn), sep_hi.ravel()])
-        status, x, obj, iters, used = self._lp.solve(col_lo, col_hi, self._row_lo, row_hi)
-        res = self._finish(status, x, obj, iters, used, x_plan, p_avoid, rho, d, g, t0)
+        ctx = (x_plan, p_avoid, rho, d, g, t0)
+        if self._lp_w is None:
+            return self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
+        return self._solve_smooth(col_lo, col_hi, row_hi, ctx)
+
+    def _solve_lp(self, lp, col_lo, col_hi, row_lo, row_hi, ctx, slack_part=False):
+        """One LP solve, re-simulated; an OSQP point failing the check goes to HiGHS."""
+        status, x, obj, iters, used = lp.solve(col_lo, col_hi, row_lo, row_hi)
+        if slack_part and status.has_solution:
+            obj = self._slack_part(x)
+        res = self._finish(status, x, obj, iters, used, *ctx)
         if (
             res.status is CampcStatus.INACCURATE
             and used is LpBackend.OSQP
             and (self.config.osqp_fallback)
         ):
             # The ADMM point failed the re-simulation check: let the simplex answer.
-            status, x, obj, it2 = self._lp.solve_highs(col_lo, col_hi, self._row_lo, row_hi)
-            res = self._finish(
-                status, x, obj, iters + it2, LpBackend.HIGHS, x_plan, p_avoid, rho, d, g, t0
-            )
+            status, x, obj, it2 = lp.solve_highs(col_lo, col_hi, row_lo, row_hi)
+            if slack_part and status.has_solution:
+                obj = self._slack_part(x)
+            res = self._finish(status, x, obj, iters + it2, LpBackend.HIGHS, *ctx)
         return res
+
+    def _slack_part(self, x: np.ndarray) -> float:
+        i = self._nx + self._nu
+        return float(x[i : i + self._nl].sum())
+
+    def _solve_smooth(self, col_lo, col_hi, row_hi, ctx) -> CampcResult:
+        """Slack optimum of the faithful LP, then the input objective (exactly, see below).
+
+        ``WEIGHTED``: the weighted LP first. Its solution is accepted when its exact
+        slack is zero: no trajectory has less slack, and among the zero-slack ones it
+        minimises the input terms (``S_w + w U_w <= 0 + w U`` for any of them), so it is
+        the lexicographic optimum. Otherwise, and always for ``LEXICOGRAPHIC``: the
+        faithful LP gives the optimum ``S*`` (a weighted point already within the
+        tolerance of ``S*`` is accepted then); the weighted LP with ``sum lambda <= S* +
+        lex_tol / 2`` then minimises the input terms over the slack-optimal set. Its answer
+        is kept only if its exact slack is within ``lex_tol`` of the faithful one (the
+        margins can redistribute slack between LP-optimal points); else the faithful
+        solution is returned (``smoothed=False``). A smooth answer is only ever taken
+        with status OPTIMAL (re-simulation inside tube and bounds).
+        """
+        cfg = self.config
+        x_plan = ctx[0]
+        u_plan = self.model.plan_inputs(x_plan).ravel()
+        cl = np.concatenate([col_lo, np.zeros(self._n_aux)])
+        ch = np.concatenate([col_hi, np.full(self._n_aux, _INF)])
+        rl = np.concatenate([self._row_lo, u_plan[: self._n_dev], np.zeros(self._n_rate), [-_INF]])
+        rh = np.concatenate([row_hi, u_plan[: self._n_dev], np.zeros(self._n_rate), [_INF]])
+        solves, iters = 0, 0
+        if cfg.smooth_method is SmoothMethod.WEIGHTED:
+            rw = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
+            solves, iters = 1, rw.iterations
+            if rw.status is CampcStatus.OPTIMAL and rw.zero_slack:
+                return replace(rw, lp_solves=1, smoothed=True)
+        rp = self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
+        solves += 1
+        iters += rp.iterations
+        if not rp.status.has_solution:
+            return replace(rp, lp_solves=solves, iterations=iters)
+        # An ADMM optimum is certified only to osqp_gap_tol, a simplex one to lex_tol.
+        tol = cfg.lex_tol if rp.backend is LpBackend.HIGHS else max(cfg.lex_tol, cfg.osqp_gap_tol)
+        if (
+            cfg.smooth_method is SmoothMethod.WEIGHTED
+            and rw.status is CampcStatus.OPTIMAL
+            and rw.lp_objective <= rp.lp_objective + 0.5 * tol
+            and rw.slack <= rp.slack + tol
+        ):
+            # The weights did not leak: the weighted point has the optimal slack, so it
+            # minimises the input terms among the slack-optimal points (same argument).
+            return replace(
+                rw,
+                lp_solves=solves,
+                iterations=iters,
+                smoothed=True,
+                solve_time_s=time.perf_counter() - ctx[5],
+            )
+        # Half the allowance for the LP, half for round-off of the exact slacks.
+        rh[-1] = rp.lp_objective + 0.5 * tol
+        rc = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
+        solves += 1
+        iters += rc.iterations
+        if rc.status is CampcStatus.OPTIMAL and rc.slack <= rp.slack + tol:
+            return replace(rc, lp_solves=solves, iterations=iters, smoothed=True)
+        return replace(
+            rp, lp_solves=solves, iterations=iters, solve_time_s=time.perf_counter() - ctx[5]
+        )
 
     def _finish(self, status, x, obj, iters, used, x_plan, p_avoid, rho, d, g, t0) -> CampcResult:
         n = self.n_steps
@@ -641,6 +891,8 @@ class CampcSolver:
         vel_v = float(np.max(np.abs(states[1:, 3:6]) - model.v_max))
         if max(tube_v, vel_v) > self.config.feas_tol:
             status = CampcStatus.INACCURATE
+        dev = float(np.abs(u - model.plan_inputs(x_plan)).sum())
+        tv = float(np.abs(np.diff(u, axis=0)).sum())
         return CampcResult(
             status=status,
             slack=float(lam.sum()),
@@ -654,6 +906,8 @@ class CampcSolver:
             solve_time_s=time.perf_counter() - t0,
             slack_tol=self.config.slack_tol,
             backend=used,
+            input_deviation=dev,
+            input_variation=tv,
         )
 
 

@@ -26,6 +26,13 @@ Improvements, beside the faithful versions:
 * ``greedy-plus-seq``: the same cascade with every attempt made by Algorithm 1's two
   sequential CA-MPCs instead of the joint LP: decentralised, like the paper's scheme.
 
+* ``greedy-smooth``: ``greedy`` (Algorithm 1, the same decisions and branches) with
+  CA-MPCs that, among the slack-optimal solutions, minimise ``sum_k |u_k - u_plan,k|_1``
+  (:meth:`CampcConfig.smooth`); the paper's LP returns vertex inputs that jump between
+  ``+-u_max`` from one step to the next, which a real controller cannot follow.
+  ``greedy-smooth-rate`` adds ``w_du sum_k |u_{k+1} - u_k|_1``. Given a ``campc_config``
+  without input weights, these factories add the preset weights.
+
 :class:`PlusPipeline` takes any policy, so a learned policy can be wrapped the same way
 (``register_pipeline("lstm-plus", ...)``).
 
@@ -43,7 +50,14 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from l2f_deconflict.campc import CampcConfig, JointLpResult, JointLpSolver
+from l2f_deconflict.campc import (
+    SMOOTH_INPUT_WEIGHT,
+    SMOOTH_RATE_PRESET_WEIGHT,
+    SMOOTH_RATE_WEIGHT,
+    CampcConfig,
+    JointLpResult,
+    JointLpSolver,
+)
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import face_margins
 from l2f_deconflict.l2f import (
@@ -521,6 +535,27 @@ def _greedy_plus_seq(model, *, seed=None, **options):
     )
 
 
+def _smooth_config(options: dict, rate_weight: float) -> CampcConfig:
+    from dataclasses import replace
+
+    cfg = _campc_config(options)
+    if not cfg.has_input_objective:
+        cfg = replace(cfg, input_weight=SMOOTH_INPUT_WEIGHT, input_rate_weight=rate_weight)
+    return cfg
+
+
+def _greedy_smooth(model, *, seed=None, **options):
+    cfg = _smooth_config(options, SMOOTH_RATE_WEIGHT)
+    _no_more("greedy-smooth", options)
+    return L2fPipeline("greedy-smooth", GreedyPolicy(), model, cfg)
+
+
+def _greedy_smooth_rate(model, *, seed=None, **options):
+    cfg = _smooth_config(options, SMOOTH_RATE_PRESET_WEIGHT)
+    _no_more("greedy-smooth-rate", options)
+    return L2fPipeline("greedy-smooth-rate", GreedyPolicy(), model, cfg)
+
+
 _REGISTRY: dict[str, PipelineFactory] = {
     "random": _random,
     "greedy": _greedy,
@@ -529,6 +564,8 @@ _REGISTRY: dict[str, PipelineFactory] = {
     "greedy-joint": _greedy_joint,
     "greedy-plus": _greedy_plus,
     "greedy-plus-seq": _greedy_plus_seq,
+    "greedy-smooth": _greedy_smooth,
+    "greedy-smooth-rate": _greedy_smooth_rate,
 }
 
 PIPELINE_NAMES: tuple[str, ...] = tuple(_REGISTRY)

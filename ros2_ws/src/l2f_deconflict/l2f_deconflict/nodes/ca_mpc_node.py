@@ -57,7 +57,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
-from l2f_deconflict.campc import LpBackend
+from l2f_deconflict.campc import CampcConfig, LpBackend
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
     lookahead_to_data,
@@ -180,7 +180,15 @@ class CaMpcNode(Node):
                 f"rate_hz and service_timeout_s must be > 0, got {rate}, {self._service_timeout}"
             )
 
-        self._agent = ProtocolAgent(cfg, session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF)
+        # The paper's CA-MPC minimises slack only; its LP vertices switch the accelerations
+        # between the bounds every step, which a real vehicle cannot track. The smooth
+        # variant keeps the same slack optimum and prefers inputs close to the plan's.
+        smooth = bool(_param(self, "smooth_inputs", False,
+                             "CA-MPC secondary objective: inputs close to the plan's"))
+        self._agent = ProtocolAgent(
+            cfg, session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
+            campc_config=CampcConfig.smooth() if smooth else None,
+        )
         self._uas_id = uas_id
         self.counts: dict[str, int] = {}
 
