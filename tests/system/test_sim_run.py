@@ -107,7 +107,9 @@ def test_headon_without_deconfliction_conflicts_and_replays(tmp_path, ros_env, r
     out = tmp_path / "run"
     t0 = time.monotonic()
     done = subprocess.run(
-        SIM + ["headon_2uas", "--no-deconfliction", "--real-time-factor", "0", "--out", str(out)],
+        # Real time: the per-UAS nodes' 10 Hz timers run on /clock and must keep up even on
+        # a loaded machine (as fast as possible, they miss look-ahead cycles there).
+        SIM + ["headon_2uas", "--no-deconfliction", "--real-time-factor", "1", "--out", str(out)],
         env=ros_env,
         capture_output=True,
         text=True,
@@ -135,7 +137,7 @@ def test_headon_without_deconfliction_conflicts_and_replays(tmp_path, ros_env, r
     sim = m["timing"]["simulator"]
     # Lockstep: a setpoint later than the lock timeout (wall clock, a loaded machine) lets
     # the simulator step on; it must stay the exception.
-    assert sim["real_time_factor"] > 1.0 and sim["late_steps"] <= 3
+    assert sim["real_time_factor"] > 0.8 and sim["late_steps"] <= 3
     assert all(59 <= n <= 61 for n in sim["received_setpoints"].values()), sim
     store = l2f_typestore()
     odom = next(iter(read_bag(out / "bag", store, ["/uas_2/odom"]))).msg

@@ -41,7 +41,6 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from l2f_interfaces.msg import (
     Event,
     FullStateSetpoint,
@@ -54,7 +53,7 @@ from l2f_interfaces.srv import ResolveConflict
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from l2f_deconflict.campc import CampcConfig, LpBackend
@@ -69,6 +68,7 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
+from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.protocol import (
     Actions,
@@ -369,21 +369,15 @@ class CaMpcNode(Node):
             self.get_logger().info(text)
 
 
+def _spin_two_threads(node: Node) -> None:
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    executor.spin()
+
+
 def main(args=None) -> None:
     """Run the node until shutdown (two threads: the cycle may wait for the service)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CaMpcNode()
-        executor = MultiThreadedExecutor(num_threads=2)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(CaMpcNode, args, spin=_spin_two_threads)
 
 
 if __name__ == "__main__":

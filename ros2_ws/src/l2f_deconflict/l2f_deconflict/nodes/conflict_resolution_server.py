@@ -12,15 +12,14 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 from l2f_interfaces.srv import ResolveConflict
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from l2f_deconflict.geometry import NUM_FACES
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.nodes.conversions import case_from_lookaheads
+from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.policies import make_policy
 
 
@@ -95,17 +94,7 @@ def _valid(decisions: np.ndarray, n_steps: int) -> bool:
 
 def main(args=None) -> None:
     """Run the node until shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ConflictResolutionServer()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ConflictResolutionServer, args)
 
 
 if __name__ == "__main__":

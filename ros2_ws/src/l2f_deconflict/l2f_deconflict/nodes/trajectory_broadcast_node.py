@@ -20,11 +20,9 @@ Two modes, chosen every cycle (10 Hz):
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from l2f_interfaces.msg import Event, LookAhead, MissionPlan
 from l2f_interfaces.srv import ResolveConflict
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from l2f_deconflict.geometry import separation_inf
@@ -37,6 +35,7 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
+from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
 
 INTENDED_TOPIC = "intended"
@@ -253,17 +252,7 @@ class TrajectoryBroadcastNode(Node):
 
 def main(args=None) -> None:
     """Run the node until shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrajectoryBroadcastNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrajectoryBroadcastNode, args)
 
 
 if __name__ == "__main__":

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import importlib
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from l2f_deconflict.nodes.node_main import run_node
 from l2f_sim.bag import BagWriter, l2f_typestore, qos_record
 
 
@@ -118,17 +117,7 @@ def _message_class(msgtype: str):
 
 def main(args=None) -> None:
     """Run the recorder until shutdown; the bag is closed on the way out."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BagRecorder()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(BagRecorder, args)
 
 
 if __name__ == "__main__":

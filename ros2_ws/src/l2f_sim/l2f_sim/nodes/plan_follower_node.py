@@ -11,13 +11,12 @@ avoidance (``ca_mpc_node``) is off.
 
 from __future__ import annotations
 
-import rclpy
 from l2f_interfaces.msg import FullStateSetpoint, MissionPlan
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from l2f_deconflict.nodes.conversions import plan_arrays
+from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, STATE_QOS
 from l2f_sim.trajectory import PlanTrajectory
 
@@ -76,17 +75,7 @@ class PlanFollowerNode(Node):
 
 def main(args=None) -> None:
     """Run the node until shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlanFollowerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlanFollowerNode, args)
 
 
 if __name__ == "__main__":

@@ -24,16 +24,16 @@ import json
 import time
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from l2f_interfaces.msg import Event, FullStateSetpoint
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.rotations import quat_to_matrix
@@ -419,25 +419,19 @@ class SimulatorNode(Node):
         super().destroy_node()
 
 
+def _run(node: SimulatorNode) -> None:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.run(executor)
+    if node.finished:  # give subscribers the last messages before the node goes
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+
+
 def main(args=None) -> None:
     """Run the simulator until ``duration_s`` or shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.run(executor)
-        if node.finished:  # give subscribers the last messages before the node goes
-            end = time.monotonic() + 0.3
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimulatorNode, args, spin=_run)
 
 
 if __name__ == "__main__":
