@@ -19,6 +19,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DELEGATED = {
     "eval": ("l2f_deconflict.eval_cli", "run a conflict-resolution pipeline over a scenario file"),
     "scenarios": ("l2f_deconflict.scenarios_cli", "generate a conflict scenario set (.npz)"),
+    "dataset": ("l2f_deconflict.dataset_cli", "MILP-labelled data set for the LSTM"),
+    "train": ("l2f_deconflict.train_cli", "train the LSTM conflict-resolution policy"),
     "plan": ("l2f_planner.plan_cli", "plan every UAS of a mission file into a plan file (.npz)"),
     "sim": ("l2f_sim.sim_cli", "fly a scenario closed loop in PyBullet over DDS, with a bag"),
     "bag": ("l2f_sim.bag_cli", "analyze or replay a recorded bag: ./l2f bag {analyze,replay} BAG"),

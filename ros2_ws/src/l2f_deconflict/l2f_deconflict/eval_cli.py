@@ -94,6 +94,7 @@ def _policies(raw: list[str], known: tuple[str, ...]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
+    import l2f_deconflict.lstm_policy  # noqa: F401  (registers lstm, lstm-plus, lstm-plus-seq)
     from l2f_deconflict.evaluate import evaluate, format_summary_table, sweep
     from l2f_deconflict.pipelines import pipeline_names
     from l2f_deconflict.scenario_io import load_scenarios, save_results

@@ -121,7 +121,7 @@ class MilpPolicy:
         return np.asarray(self.fallback.decide(case), dtype=np.int64)
 
 
-POLICY_NAMES: tuple[str, ...] = ("random", "greedy", "milp")
+POLICY_NAMES: tuple[str, ...] = ("random", "greedy", "milp", "lstm")
 
 
 def make_policy(name: str, model: DoubleIntegrator, *, seed: int | None = None, **options):
@@ -129,14 +129,15 @@ def make_policy(name: str, model: DoubleIntegrator, *, seed: int | None = None, 
 
     Parameters
     ----------
-    name : {"random", "greedy", "milp"}
-        Policy name.
+    name : {"random", "greedy", "milp", "lstm"}
+        Policy name (``lstm``: the learned CR-S, torch imported only then).
     model : DoubleIntegrator
         Dynamics and bounds (used by ``milp``).
     seed : int, optional
         Seed of ``random``.
     **options
-        ``milp``: ``config`` (MilpConfig) and ``fallback`` (a policy).
+        ``milp``: ``config`` (MilpConfig) and ``fallback`` (a policy); ``lstm``: the
+        options of :class:`l2f_deconflict.lstm_policy.LstmPolicy` (e.g. ``model_path``).
 
     Raises
     ------
@@ -156,4 +157,8 @@ def make_policy(name: str, model: DoubleIntegrator, *, seed: int | None = None, 
         if unknown:
             raise ValueError(f"policy 'milp' got unknown options {sorted(unknown)}")
         return MilpPolicy(model, **options)
+    if name == "lstm":
+        from l2f_deconflict.lstm_policy import LstmPolicy
+
+        return LstmPolicy(model=model, **options)
     raise ValueError(f"unknown policy name {name!r}; known: {', '.join(POLICY_NAMES)}")

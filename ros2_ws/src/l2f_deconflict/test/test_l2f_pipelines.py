@@ -123,8 +123,8 @@ def test_milp_central_matches_the_milp():
 
 
 def test_registry_and_factory_errors():
-    with pytest.raises(ValueError, match="lstm"):
-        make_pipeline("lstm", MODEL)
+    with pytest.raises(ValueError, match="no-such-pipeline"):
+        make_pipeline("no-such-pipeline", MODEL)
     with pytest.raises(ValueError, match="unknown options"):
         make_pipeline("greedy", MODEL, colour="red")
     with pytest.raises(ValueError, match="backend"):

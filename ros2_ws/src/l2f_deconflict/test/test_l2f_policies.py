@@ -99,8 +99,8 @@ def test_make_policy_and_protocol():
     for name in POLICY_NAMES:
         p = make_policy(name, MODEL, seed=0)
         assert isinstance(p, ConflictResolutionPolicy) and p.name == name
-    with pytest.raises(ValueError, match="lstm"):
-        make_policy("lstm", MODEL)
+    with pytest.raises(ValueError, match="no-such-policy"):
+        make_policy("no-such-policy", MODEL)
     with pytest.raises(ValueError, match="unknown options"):
         make_policy("milp", MODEL, colour="red")
     with pytest.raises(ValueError, match="case"):

@@ -1,0 +1,287 @@
+"""The learned conflict-resolution policy ``lstm`` (the paper's L2F) and its pipelines.
+
+Importing this module registers, with :func:`l2f_deconflict.pipelines.register_pipeline`:
+
+* ``lstm``: faithful: the network's per-step argmax face, then Algorithm 1's two
+  sequential CA-MPCs (:class:`~l2f_deconflict.l2f.L2fPipeline`);
+* ``lstm-plus``: improvement, named distinctly: faces the tube boxes rule out
+  (:func:`~l2f_deconflict.milp.prune`, ``possible``) are masked before the argmax, then
+  :class:`~l2f_deconflict.pipelines.PlusPipeline` (Algorithm 1, then joint-LP retries over
+  repaired, bridged and window-held decisions, stopping at the first exact separation);
+* ``lstm-plus-seq``: the same cascade with every attempt made by Algorithm 1's two
+  sequential CA-MPCs (decentralised).
+
+Which model file: the factory option ``model_path``, else the environment variable
+``L2F_LSTM_MODEL``, else the shipped :data:`SHIPPED_MODEL`. ``./l2f eval`` has no
+``--model`` flag, so there set ``L2F_LSTM_MODEL=PATH``; or run
+``python -m l2f_deconflict.lstm_policy --model PATH EVAL-ARGS...``, which registers the
+pipelines and hands the rest to the eval command.
+
+Inference: batch 1 on the CPU inside ``torch.inference_mode()``; ``threads`` (default 1)
+is passed to ``torch.set_num_threads`` when a policy is built, which is process-wide
+(a 41-step batch-1 LSTM is fastest on one thread and leaves the other core to the LPs).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from l2f_deconflict.campc import CampcConfig
+from l2f_deconflict.case import ConflictCase
+from l2f_deconflict.geometry import NUM_FACES
+from l2f_deconflict.l2f import L2fPipeline
+from l2f_deconflict.lstm_model import CrsNet, load_model
+from l2f_deconflict.milp import prune
+from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.pipelines import PlusPipeline, pipeline_names, register_pipeline
+from l2f_deconflict.policies import greedy_decisions
+
+ENV_MODEL = "L2F_LSTM_MODEL"
+"""Environment variable naming the model file when no ``model_path`` is given."""
+
+SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "lstm_paper.pt"
+"""The model trained in this repository (see ``models/MODEL_CARD.md``)."""
+
+_CACHE: dict[tuple, tuple[CrsNet, dict]] = {}
+
+
+def resolve_model_path(model_path: str | Path | None = None) -> Path:
+    """``model_path``, else ``$L2F_LSTM_MODEL``, else :data:`SHIPPED_MODEL`.
+
+    Raises
+    ------
+    ValueError
+        When the chosen file does not exist (the message says where the path came from).
+    """
+    if model_path is not None:
+        src, path = "model_path", Path(model_path)
+    elif os.environ.get(ENV_MODEL):
+        src, path = f"${ENV_MODEL}", Path(os.environ[ENV_MODEL])
+    else:
+        src, path = "the shipped default", SHIPPED_MODEL
+    if not path.is_file():
+        raise ValueError(
+            f"lstm model file {path} (from {src}) does not exist; train one with "
+            f"'./l2f train' and pass model_path or set {ENV_MODEL}"
+        )
+    return path
+
+
+def cached_model(path: str | Path) -> tuple[CrsNet, dict]:
+    """:func:`~l2f_deconflict.lstm_model.load_model`, cached by (path, size, mtime)."""
+    path = Path(path).resolve()
+    try:
+        st = path.stat()
+        key = (str(path), st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key is not None and key in _CACHE:
+        return _CACHE[key]
+    net, meta = load_model(path)
+    if key is not None:
+        _CACHE[key] = (net, meta)
+    return net, meta
+
+
+class LstmPolicy:
+    """Faces from a CR-S network: ``decide(case) -> (N+1,)`` int64 Face values.
+
+    Parameters
+    ----------
+    model_path : path, optional
+        Model file (see :func:`resolve_model_path`); ignored when ``net`` is given.
+    net : CrsNet, optional
+        An in-memory network (training uses this to score the current weights).
+    threads : int or None
+        ``torch.set_num_threads`` value applied now (process-wide); None leaves it.
+    mask_impossible : bool
+        Mask faces that cannot hold for any pair of trajectories in the tubes before
+        the argmax (needs ``model``); where every face is ruled out, nothing is masked.
+    model : DoubleIntegrator, optional
+        Dynamics for the mask.
+
+    Attributes
+    ----------
+    last_probabilities : (N+1, 6) array or None
+        Softmax of the latest :meth:`decide`.
+    last_fell_back : bool
+        Whether non-finite network outputs forced greedy faces (never seen; a guard).
+    """
+
+    name = "lstm"
+
+    def __init__(
+        self,
+        model_path: str | Path | None = None,
+        *,
+        net: CrsNet | None = None,
+        threads: int | None = 1,
+        mask_impossible: bool = False,
+        model: DoubleIntegrator | None = None,
+    ) -> None:
+        if net is None:
+            self.model_path = resolve_model_path(model_path)
+            net, self.meta = cached_model(self.model_path)
+        else:
+            if not isinstance(net, CrsNet):
+                raise ValueError(f"net must be a CrsNet, got {type(net).__name__}")
+            self.model_path, self.meta = None, {}
+        if threads is not None:
+            if isinstance(threads, bool) or int(threads) != threads or threads < 1:
+                raise ValueError(f"threads must be an int >= 1 or None, got {threads!r}")
+            torch.set_num_threads(int(threads))
+        if mask_impossible and not isinstance(model, DoubleIntegrator):
+            raise ValueError("mask_impossible needs model, a DoubleIntegrator")
+        self.net = net
+        self.mask_impossible = bool(mask_impossible)
+        self.model = model
+        self.last_probabilities: np.ndarray | None = None
+        self.last_fell_back = False
+
+    @property
+    def n_steps(self) -> int:
+        """Horizon N the network was trained for."""
+        return self.net.config.n_steps
+
+    def check_z(self, z) -> np.ndarray:
+        """``z`` as a float64 (N+1, 3) array; ``ValueError`` for a wrong shape or NaN/inf."""
+        arr = np.asarray(z, dtype=float)
+        n1 = self.n_steps + 1
+        if arr.shape != (n1, 3):
+            raise ValueError(
+                f"z must have shape ({n1}, 3) (the model's N+1 = {n1} steps), got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+            raise ValueError(f"z holds a non-finite value {arr[bad]!r} at index {bad}")
+        return arr
+
+    def probabilities(self, z) -> np.ndarray:
+        """(N+1, 6) softmax of the network for one difference trajectory z (N+1, 3) [m]."""
+        arr = self.check_z(z)
+        with torch.inference_mode():
+            p = self.net.probabilities(self.net.scale_inputs(arr)[None])[0]
+        return p.numpy().astype(float)
+
+    def decide_z(self, z, possible: np.ndarray | None = None, delta: float = 0.1) -> np.ndarray:
+        """(N+1,) faces for z (N+1, 3) [m]; ``possible`` (N+1, 6) bool masks faces."""
+        arr = self.check_z(z)
+        p = self.probabilities(arr)
+        self.last_probabilities = p
+        score = p.copy()
+        if possible is not None:
+            ok = np.asarray(possible, dtype=bool)
+            rows = ok.any(axis=1)  # a step where nothing can hold keeps all faces
+            score[rows] = np.where(ok[rows], score[rows], -1.0)
+        d = np.argmax(score, axis=1).astype(np.int64)
+        bad = ~np.all(np.isfinite(p), axis=1)
+        self.last_fell_back = bool(bad.any())
+        if bad.any():
+            d[bad] = greedy_decisions(arr, delta)[bad]
+        return np.clip(d, 0, NUM_FACES - 1)
+
+    def decide(self, case: ConflictCase) -> np.ndarray:
+        """(N+1,) int64 Face values for one conflict (the planned ``case.z``)."""
+        if not isinstance(case, ConflictCase):
+            raise ValueError(f"case must be a ConflictCase, got {type(case).__name__}")
+        possible = prune(case, self.model).possible if self.mask_impossible else None
+        return self.decide_z(case.z, possible, case.delta)
+
+
+# ----------------------------------------------------------------------------- registry
+
+
+def _campc(options: dict) -> CampcConfig:
+    cfg = options.pop("campc_config", None)
+    backend = options.pop("backend", None)
+    if cfg is not None and not isinstance(cfg, CampcConfig):
+        raise ValueError(f"campc_config must be a CampcConfig, got {type(cfg).__name__}")
+    cfg = cfg or CampcConfig()
+    if backend is not None:
+        try:
+            cfg = replace(cfg, backend=backend)
+        except ValueError:
+            raise ValueError(f"backend must be 'osqp' or 'highs', got {backend!r}") from None
+    return cfg
+
+
+def _policy(name: str, model, options: dict, mask: bool) -> LstmPolicy:
+    path = options.pop("model_path", None)
+    threads = options.pop("threads", 1)
+    try:
+        return LstmPolicy(path, threads=threads, mask_impossible=mask, model=model)
+    except ValueError as exc:
+        raise ValueError(f"pipeline {name!r}: {exc}") from None
+
+
+def _done(name: str, options: dict) -> None:
+    if options:
+        raise ValueError(f"pipeline {name!r} got unknown options {sorted(options)}")
+
+
+def make_lstm_pipeline(model, *, seed=None, **options):
+    """``lstm``: options ``model_path``, ``threads``, ``backend`` / ``campc_config``."""
+    cfg = _campc(options)
+    pol = _policy("lstm", model, options, mask=False)
+    _done("lstm", options)
+    return L2fPipeline("lstm", pol, model, cfg)
+
+
+def _plus(name: str, joint: bool):
+    def factory(model, *, seed=None, **options):
+        cfg = _campc(options)
+        max_c = options.pop("max_candidates", 6)
+        max_r = options.pop("max_repairs", 4)
+        pol = _policy(name, model, options, mask=True)
+        _done(name, options)
+        return PlusPipeline(
+            name, pol, model, cfg, max_candidates=max_c, max_repairs=max_r, joint=joint
+        )
+
+    factory.__doc__ = f"``{name}``: options of ``lstm`` plus ``max_candidates``, ``max_repairs``."
+    return factory
+
+
+make_lstm_plus_pipeline = _plus("lstm-plus", joint=True)
+make_lstm_plus_seq_pipeline = _plus("lstm-plus-seq", joint=False)
+
+LSTM_PIPELINES = {
+    "lstm": make_lstm_pipeline,
+    "lstm-plus": make_lstm_plus_pipeline,
+    "lstm-plus-seq": make_lstm_plus_seq_pipeline,
+}
+
+
+def register() -> None:
+    """Register :data:`LSTM_PIPELINES` (idempotent; runs at import)."""
+    known = pipeline_names()
+    for name, factory in LSTM_PIPELINES.items():
+        if name not in known:
+            register_pipeline(name, factory)
+
+
+register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m l2f_deconflict.lstm_policy [--model PATH] EVAL-ARGS``: the eval command."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--model"]:
+        if len(argv) < 2:
+            print("usage: [--model PATH] EVAL-ARGS...", file=sys.stderr)
+            return 2
+        os.environ[ENV_MODEL] = argv[1]
+        argv = argv[2:]
+    from l2f_deconflict.eval_cli import main as eval_main
+
+    return eval_main(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

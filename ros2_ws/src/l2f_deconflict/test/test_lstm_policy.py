@@ -1,0 +1,134 @@
+"""The ``lstm`` policy and pipelines: validation, valid faces, registry, the shipped model."""
+
+import hashlib
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from l2f_deconflict.lstm_model import Arch, load_model, save_model
+from l2f_deconflict.milp import prune
+from l2f_deconflict.pipelines import make_pipeline, pipeline_names
+from l2f_deconflict.scenarios import generate
+
+
+def _helpers():
+    if "lstm_cases" not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            "lstm_cases", Path(__file__).with_name("lstm_cases.py")
+        )
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["lstm_cases"] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules["lstm_cases"]
+
+
+H = _helpers()
+CASES = generate("paper", 3, 11)
+
+
+@pytest.fixture()
+def lp():
+    with H.lstm_registered() as mod:
+        yield mod
+
+
+@pytest.fixture()
+def model_file(tmp_path):
+    return save_model(tmp_path / "tiny.pt", H.tiny_net(Arch.PAPER, hidden=8))
+
+
+def test_decisions_are_valid_faces_and_match_the_argmax(lp):
+    pol = lp.LstmPolicy(net=H.tiny_net(Arch.BILSTM), threads=1)
+    for i in range(CASES.n_cases):
+        d = pol.decide(CASES.case(i))
+        assert d.shape == (41,) and d.dtype == np.int64
+        assert d.min() >= 0 and d.max() <= 5
+        np.testing.assert_array_equal(d, np.argmax(pol.last_probabilities, axis=1))
+        np.testing.assert_allclose(pol.last_probabilities.sum(axis=1), 1.0, atol=1e-5)
+
+
+def test_mask_never_picks_a_face_the_tubes_rule_out(lp):
+    pol = lp.LstmPolicy(net=H.tiny_net(seed=3), mask_impossible=True, model=H.MODEL)
+    for i in range(CASES.n_cases):
+        case = CASES.case(i)
+        possible = prune(case, H.MODEL).possible
+        d = pol.decide(case)
+        rows = possible.any(axis=1)
+        assert np.all(possible[np.arange(41), d][rows])
+
+
+def test_bad_inputs_raise_value_error(lp, model_file, tmp_path):
+    pol = lp.LstmPolicy(model_file)
+    with pytest.raises(ValueError, match=r"shape \(41, 3\).*got \(40, 3\)"):
+        pol.decide_z(np.zeros((40, 3)))
+    z = np.zeros((41, 3))
+    z[7, 1] = np.nan
+    with pytest.raises(ValueError, match=r"non-finite.*\(7, 1\)"):
+        pol.decide_z(z)
+    with pytest.raises(ValueError, match="ConflictCase"):
+        pol.decide("case")
+    with pytest.raises(ValueError, match=r"missing\.pt .*does not exist"):
+        lp.LstmPolicy(tmp_path / "missing.pt")
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes(model_file.read_bytes()[:300])
+    with pytest.raises(ValueError, match=r"cut\.pt is not a readable torch file"):
+        lp.LstmPolicy(cut)
+    with pytest.raises(ValueError, match="threads"):
+        lp.LstmPolicy(model_file, threads=0)
+    with pytest.raises(ValueError, match="mask_impossible"):
+        lp.LstmPolicy(model_file, mask_impossible=True)
+
+
+def test_pipelines_registered_with_path_env_and_errors(lp, model_file, monkeypatch, tmp_path):
+    assert {"lstm", "lstm-plus", "lstm-plus-seq"} <= set(pipeline_names())
+    case = CASES.case(0)
+    r = make_pipeline("lstm", H.MODEL, model_path=model_file).resolve(case)
+    assert r.policy == "lstm" and r.decisions.shape == (41,)
+    monkeypatch.setenv(lp.ENV_MODEL, str(model_file))
+    assert lp.resolve_model_path() == model_file
+    rp = make_pipeline("lstm-plus", H.MODEL).resolve(case)
+    assert rp.policy == "lstm-plus"
+    # A cascade that starts from the same decisions separates whatever Algorithm 1 does.
+    assert rp.separated or not r.separated
+    monkeypatch.setenv(lp.ENV_MODEL, str(tmp_path / "none.pt"))
+    with pytest.raises(ValueError, match=r"pipeline 'lstm'.*none\.pt.*L2F_LSTM_MODEL"):
+        make_pipeline("lstm", H.MODEL)
+    with pytest.raises(ValueError, match="unknown options"):
+        make_pipeline("lstm", H.MODEL, model_path=model_file, colour="red")
+
+
+def test_registry_is_restored_after_the_context():
+    before = set(pipeline_names())  # eval_cli registers lstm for good once it has run
+    with H.lstm_registered():
+        assert "lstm" in pipeline_names()
+    assert set(pipeline_names()) == before
+
+
+def _shipped() -> Path:
+    # Not via lstm_policy: importing it at collection would register ``lstm`` for everyone.
+    import l2f_deconflict
+
+    return Path(l2f_deconflict.__file__).resolve().parent / "models" / "lstm_paper.pt"
+
+
+@pytest.mark.skipif(not _shipped().is_file(), reason="no shipped model in this checkout")
+def test_shipped_model_reproduces_its_recorded_numbers(lp):
+    path = lp.SHIPPED_MODEL
+    assert path == _shipped()
+    card = json.loads(path.with_suffix(".json").read_text())
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == card["sha256"]
+    net, meta = load_model(path)
+    assert net.config.to_dict() == card["config"]
+    check = card["reproduction_check"]
+    s = generate(check["family"], check["count"], check["seed"])
+    s = s.with_rho_over_delta(check["rho_over_delta"])
+    pol = lp.LstmPolicy(path)
+    d = np.stack([pol.decide(s.case(i)) for i in range(s.n_cases)]).astype(np.int64)
+    assert hashlib.sha256(d.tobytes()).hexdigest() == check["decisions_sha256"]
+    pipe = make_pipeline("lstm", H.MODEL, model_path=path)
+    n_sep = sum(pipe.resolve(s.case(i)).separated for i in range(s.n_cases))
+    assert n_sep == check["n_separated"]

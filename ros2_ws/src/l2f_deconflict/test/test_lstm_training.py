@@ -1,0 +1,94 @@
+"""CR-S training: the loop learns, train() writes and selects what it says, resume works."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from l2f_deconflict.lstm_model import Arch, CrsNet, LstmConfig, load_model
+from l2f_deconflict.training import (
+    TrainConfig,
+    evaluate_labels,
+    split_indices,
+    train,
+    train_epoch,
+)
+
+
+def _helpers():
+    if "lstm_cases" not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            "lstm_cases", Path(__file__).with_name("lstm_cases.py")
+        )
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["lstm_cases"] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules["lstm_cases"]
+
+
+H = _helpers()
+
+
+@pytest.mark.parametrize("arch", list(Arch))
+def test_a_tiny_network_memorises_a_handful_of_sequences(arch):
+    # Arbitrary per-step labels of 6 random sequences: only a working loop (loss, backward,
+    # optimiser step, batching) drives accuracy from chance (1/6) to ~1.
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(6, 41, 3, generator=g)
+    y = torch.randint(0, 6, (6, 41), generator=g)
+    net = CrsNet(LstmConfig(arch, 32, 1, 40, 1.0))
+    binding = torch.ones_like(y, dtype=torch.bool)
+    _, acc0, _ = evaluate_labels(net, x, y, binding)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    for _ in range(100):
+        loss = train_epoch(net, opt, x, y, batch_size=3, gen=g)
+    _, acc, acc_b = evaluate_labels(net, x, y, binding)
+    assert acc0 < 0.4
+    assert acc > 0.95 and acc_b == acc and loss < 0.3
+
+
+def test_split_indices():
+    tr, va = split_indices(50, 0.2, 1)
+    assert len(va) == 10 and len(tr) == 40 and not set(tr) & set(va)
+    np.testing.assert_array_equal(split_indices(50, 0.2, 1)[1], va)
+    with pytest.raises(ValueError):
+        split_indices(1, 0.5, 0)
+    with pytest.raises(ValueError, match="val_fraction"):
+        TrainConfig(val_fraction=1.0)
+    with pytest.raises(ValueError, match="arch"):
+        TrainConfig(arch="cnn")
+
+
+def test_train_writes_log_model_and_plot_and_resumes(tmp_path):
+    data = H.greedy_labelled_set("crossing", 24, seed=5)
+    cfg = TrainConfig(hidden=16, layers=1, batch_size=8, max_epochs=4, sep_cases=4,
+                      sep_every=2, patience=50, threads=1, lr=3e-3, val_fraction=0.25)  # fmt: skip
+    with H.lstm_registered():
+        res = train(data, cfg, tmp_path, meta={"data": "greedy labels"}, progress=False)
+        log = json.loads((tmp_path / "train_log.json").read_text())
+        assert res.epochs_run == 4 and len(log["epochs"]) == 4 and res.stop_reason == "max_epochs"
+        assert log["n_train"] + log["n_val"] == 24 and log["n_sep_cases"] == 4
+        # Separation checked at epochs 2 and 4 only; greedy's reference is a rate.
+        sep = [e["val_sep_rate"] for e in log["epochs"]]
+        assert sep[0] is None and sep[2] is None and 0.0 <= sep[1] <= 1.0
+        assert 0.0 <= log["greedy_sep_rate"] <= 1.0
+        # The kept epoch is the best (separation, then validation loss) among those checked.
+        checked = [e for e in log["epochs"] if e["val_sep_rate"] is not None]
+        best = max(checked, key=lambda e: (e["val_sep_rate"], -e["val_loss"]))
+        assert res.best_epoch == best["epoch"]
+        net, meta = load_model(res.model_path)
+        assert meta["epoch"] == res.best_epoch and meta["data"] == "greedy labels"
+        assert meta["training"]["n_train"] == log["n_train"]
+        assert (tmp_path / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+        # Resume: four more epochs continue the same log.
+        cfg8 = TrainConfig(**{**cfg.to_dict(), "max_epochs": 8})
+        res2 = train(data, cfg8, tmp_path, resume=True, progress=False)
+        log2 = json.loads((tmp_path / "train_log.json").read_text())
+        assert res2.epochs_run == 8 and [e["epoch"] for e in log2["epochs"]] == list(range(1, 9))
+        assert log2["epochs"][:4] == log["epochs"]
