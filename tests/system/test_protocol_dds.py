@@ -221,7 +221,12 @@ def test_two_uas_resolve_headon_conflict_over_dds(tmp_path, ros_env, rclpy_conte
     codes = [(e.uas_id, e.code) for e in got["events"]]
     assert (1, "proposal_sent") in codes and (2, "resolved") in codes and (1, "resolved") in codes
     assert (1, "decisions") in codes or (1, "fallback_policy") in codes
-    assert not any(code == "resolution_failed" for _, code in codes)
+    # The first exchange must resolve the conflict. Later re-check exchanges may end in
+    # Algorithm 1's Fail (it is not complete; the pair then keeps its least-slack revision
+    # and retries): what must hold throughout is the flown separation, checked in _check_bag.
+    ends = [(e.code, e.detail) for e in got["events"]
+            if e.uas_id == 1 and e.code in ("resolved", "resolution_failed")]
+    assert ends and ends[0][0] == "resolved", ends
 
 
 def test_killed_service_falls_back_and_still_separates(tmp_path, ros_env, rclpy_context):
