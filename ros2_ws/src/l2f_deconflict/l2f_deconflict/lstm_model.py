@@ -48,6 +48,17 @@ class Arch(Enum):
     PAPER = "paper"
     BILSTM = "bilstm"
 
+    @classmethod
+    def parse(cls, value) -> Arch:
+        """An Arch from itself or its name; ValueError naming the known ones otherwise."""
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(value)
+        except ValueError:
+            known = [a.value for a in cls]
+            raise ValueError(f"arch must be one of {known}, got {value!r}") from None
+
 
 @dataclass(frozen=True)
 class LstmConfig:
@@ -74,12 +85,7 @@ class LstmConfig:
     input_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arch, Arch):
-            try:
-                object.__setattr__(self, "arch", Arch(self.arch))
-            except ValueError:
-                known = [a.value for a in Arch]
-                raise ValueError(f"arch must be one of {known}, got {self.arch!r}") from None
+        object.__setattr__(self, "arch", Arch.parse(self.arch))
         for name in ("hidden", "layers", "n_steps"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:

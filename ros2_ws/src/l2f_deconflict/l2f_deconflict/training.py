@@ -98,12 +98,7 @@ class TrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arch, Arch):
-            try:
-                object.__setattr__(self, "arch", Arch(self.arch))
-            except ValueError:
-                known = [a.value for a in Arch]
-                raise ValueError(f"arch must be one of {known}, got {self.arch!r}") from None
+        object.__setattr__(self, "arch", Arch.parse(self.arch))
         for name in ("hidden", "layers", "batch_size", "max_epochs", "patience",
                      "sep_every", "threads"):  # fmt: skip
             v = getattr(self, name)
