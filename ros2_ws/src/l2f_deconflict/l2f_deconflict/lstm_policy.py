@@ -26,20 +26,23 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from l2f_deconflict.campc import CampcConfig
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import NUM_FACES
 from l2f_deconflict.l2f import L2fPipeline
 from l2f_deconflict.lstm_model import CrsNet, load_model
 from l2f_deconflict.milp import prune
 from l2f_deconflict.model import DoubleIntegrator
-from l2f_deconflict.pipelines import PlusPipeline, pipeline_names, register_pipeline
+from l2f_deconflict.pipelines import (
+    PlusPipeline,
+    campc_config_from_options,
+    pipeline_names,
+    register_pipeline,
+)
 from l2f_deconflict.policies import greedy_decisions
 
 ENV_MODEL = "L2F_LSTM_MODEL"
@@ -197,20 +200,6 @@ class LstmPolicy:
 # ----------------------------------------------------------------------------- registry
 
 
-def _campc(options: dict) -> CampcConfig:
-    cfg = options.pop("campc_config", None)
-    backend = options.pop("backend", None)
-    if cfg is not None and not isinstance(cfg, CampcConfig):
-        raise ValueError(f"campc_config must be a CampcConfig, got {type(cfg).__name__}")
-    cfg = cfg or CampcConfig()
-    if backend is not None:
-        try:
-            cfg = replace(cfg, backend=backend)
-        except ValueError:
-            raise ValueError(f"backend must be 'osqp' or 'highs', got {backend!r}") from None
-    return cfg
-
-
 def _policy(name: str, model, options: dict, mask: bool) -> LstmPolicy:
     path = options.pop("model_path", None)
     threads = options.pop("threads", 1)
@@ -227,7 +216,7 @@ def _done(name: str, options: dict) -> None:
 
 def make_lstm_pipeline(model, *, seed=None, **options):
     """``lstm``: options ``model_path``, ``threads``, ``backend`` / ``campc_config``."""
-    cfg = _campc(options)
+    cfg = campc_config_from_options(options)
     pol = _policy("lstm", model, options, mask=False)
     _done("lstm", options)
     return L2fPipeline("lstm", pol, model, cfg)
@@ -235,7 +224,7 @@ def make_lstm_pipeline(model, *, seed=None, **options):
 
 def _plus(name: str, joint: bool):
     def factory(model, *, seed=None, **options):
-        cfg = _campc(options)
+        cfg = campc_config_from_options(options)
         max_c = options.pop("max_candidates", 6)
         max_r = options.pop("max_repairs", 4)
         pol = _policy(name, model, options, mask=True)

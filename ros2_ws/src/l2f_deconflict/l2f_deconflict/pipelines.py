@@ -85,7 +85,8 @@ class Pipeline(Protocol):
         ...
 
 
-def _campc_config(options: dict) -> CampcConfig:
+def campc_config_from_options(options: dict) -> CampcConfig:
+    """Pop ``campc_config`` / ``backend`` from factory options (shared by every pipeline)."""
     cfg = options.pop("campc_config", None)
     backend = options.pop("backend", None)
     if cfg is not None and not isinstance(cfg, CampcConfig):
@@ -479,19 +480,19 @@ PipelineFactory = Callable[..., Pipeline]
 
 
 def _random(model, *, seed=None, **options):
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     _no_more("random", options)
     return L2fPipeline("random", RandomPolicy(seed), model, cfg)
 
 
 def _greedy(model, *, seed=None, **options):
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     _no_more("greedy", options)
     return L2fPipeline("greedy", GreedyPolicy(), model, cfg)
 
 
 def _milp(model, *, seed=None, **options):
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     mcfg = _milp_config(options)
     _no_more("milp", options)
     return L2fPipeline("milp", MilpPolicy(model, mcfg), model, cfg)
@@ -504,13 +505,13 @@ def _milp_central(model, *, seed=None, **options):
 
 
 def _greedy_joint(model, *, seed=None, **options):
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     _no_more("greedy-joint", options)
     return JointLpPipeline("greedy-joint", GreedyPolicy(), model, cfg)
 
 
 def _greedy_plus(model, *, seed=None, **options):
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     max_c = options.pop("max_candidates", 6)
     max_r = options.pop("max_repairs", 4)
     _no_more("greedy-plus", options)
@@ -520,7 +521,7 @@ def _greedy_plus(model, *, seed=None, **options):
 
 
 def _greedy_plus_seq(model, *, seed=None, **options):
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     max_c = options.pop("max_candidates", 6)
     max_r = options.pop("max_repairs", 4)
     _no_more("greedy-plus-seq", options)
@@ -538,7 +539,7 @@ def _greedy_plus_seq(model, *, seed=None, **options):
 def _smooth_config(options: dict, rate_weight: float) -> CampcConfig:
     from dataclasses import replace
 
-    cfg = _campc_config(options)
+    cfg = campc_config_from_options(options)
     if not cfg.has_input_objective:
         cfg = replace(cfg, input_weight=SMOOTH_INPUT_WEIGHT, input_rate_weight=rate_weight)
     return cfg
