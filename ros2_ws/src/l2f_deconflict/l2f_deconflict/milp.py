@@ -22,6 +22,10 @@ is the L1 deviation of both UAS's inputs from the inputs of their plans,
 ``sum_{j,k} |u'_j,k - u_j,k|_1``: the smallest manoeuvre, which also makes the
 decisions (the LSTM's labels) a deterministic function of the case rather than whatever
 vertex the solver met first. ``FEASIBILITY`` (L = 0) suffices for Theorem 2 and is faster.
+``INPUT_L1`` is modelled without rows of its own: each UAS's input is split around its
+plan's, ``u = u_plan + w+ - w-`` with ``w+, w- >= 0`` bounded so that ``|u| <= u_max``, and
+L = ``sum(w+ + w-)`` (exact, :func:`_split_bounds`); the usual ``t >= |u - u_plan|`` rows
+double the row count and made each solve about 2x slower for the same optimum.
 
 Decisions from a solution: at a step with binaries, among faces with ``b = 1`` the one
 with the largest margin ``g^i - H^i z_k`` of the MILP's own re-simulated ``z_k``; at a step
@@ -73,6 +77,16 @@ class MilpStatus(Enum):
         return self in (MilpStatus.OPTIMAL, MilpStatus.FEASIBLE)
 
 
+LEAN_SEARCH_OPTIONS: tuple[tuple[str, bool], ...] = (
+    ("mip_heuristic_run_rins", False),
+    ("mip_heuristic_run_rens", False),
+    ("mip_allow_restart", False),
+    ("mip_detect_symmetry", False),
+    ("mip_heuristic_run_root_reduced_cost", False),
+)
+"""HiGHS options of ``MilpConfig.lean_search`` (benchmarks/bench_milp_label.py)."""
+
+
 @dataclass(frozen=True)
 class MilpConfig:
     """Settings of the centralised MILP.
@@ -94,6 +108,12 @@ class MilpConfig:
         all ``6 (N+1)`` binaries and one constant ``big_m`` (kept as a cross-check).
     big_m : float
         The constant M used without pruning [m].
+    lean_search : bool
+        HiGHS branch-and-bound without the parts that cost more than they save on these
+        small models (a few to a few tens of binaries): no RINS / RENS sub-MIPs, no
+        restart after root fixing, no symmetry detection, no root reduced-cost
+        heuristic (:data:`LEAN_SEARCH_OPTIONS`). It changes the search only, not the
+        model or the gap: the optimum is the same (default on; off: HiGHS defaults).
     """
 
     objective: MilpObjective = MilpObjective.INPUT_L1
@@ -103,6 +123,7 @@ class MilpConfig:
     feas_margin: float = 1e-6
     pruning: bool = True
     big_m: float = 100.0
+    lean_search: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.objective, MilpObjective):
@@ -216,6 +237,25 @@ def prune(
     return MilpPruning(possible=possible, guaranteed=always.any(axis=1), big_m=h_max - g)
 
 
+def _split_bounds(u_plan: np.ndarray, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column bounds of ``[w+, w-]`` for ``u = u_plan + w+ - w-`` with ``|u| <= u_max``.
+
+    With ``w = u - u_plan`` in ``[lo, hi] = [-u_max - u_plan, u_max - u_plan]``:
+    ``w+`` in ``[max(lo, 0), max(hi, 0)]`` and ``w-`` in ``[max(-hi, 0), max(-lo, 0)]``.
+    Every ``w`` of ``[lo, hi]`` is ``w+ - w-`` with ``w+ w- = 0`` inside these bounds, and
+    every pair inside them gives ``w`` in ``[lo, hi]``; at an optimum of ``sum(w+ + w-)``
+    one of the two is zero (else lowering both keeps ``w`` and the bounds and lowers the
+    cost), so ``w+ + w- = |w|``: the same optimum as the row formulation ``t >= |w|``.
+    """
+    lo = -u_max - u_plan
+    hi = u_max - u_plan
+    zero = np.zeros_like(lo)
+    return (
+        np.concatenate([np.maximum(lo, zero), np.maximum(-hi, zero)]),
+        np.concatenate([np.maximum(hi, zero), np.maximum(-lo, zero)]),
+    )
+
+
 def _empty_result(status, n, t0, n_bin=0, n_forced=0) -> MilpResult:
     nan6 = np.full((n + 1, 6), np.nan)
     nan3 = np.full((n, 3), np.nan)
@@ -279,35 +319,46 @@ def solve_milp(
     bin_steps = pr.binary_steps
     forced = pr.forced_steps
     nx, nu = 6 * (n + 1), 3 * n
-    nxu = nx + nu
     l1 = cfg.objective is MilpObjective.INPUT_L1
-    nt = 2 * nu if l1 else 0
+    # Columns per UAS: [x (nx), u (nu)] for FEASIBILITY; for INPUT_L1 the input is split
+    # around the plan's, u = u_plan + w+ - w- with w+, w- >= 0 and cost sum(w+ + w-):
+    # the L1 deviation with no extra row (see _split_bounds for the exactness argument).
+    nuc = 2 * nu if l1 else nu
+    wid = nx + nuc
     # Binaries: (step, face) pairs kept.
     bk, bi = np.nonzero(pr.possible[bin_steps])
     bk = bin_steps[bk]
     nb = bk.size
-    ncol = 2 * nxu + nt + nb
-    c_t0 = 2 * nxu
-    c_b0 = c_t0 + nt
+    ncol = 2 * wid + nb
+    c_b0 = 2 * wid
 
-    dyn = dynamics_block(model, n)
-    blocks = [sp.block_diag([dyn, dyn], format="csr")]
-    blocks[0] = sp.hstack([blocks[0], sp.csr_matrix((12 * n, nt + nb))], format="csr")
-    row_lo = [np.zeros(12 * n)]
-    row_hi = [np.zeros(12 * n)]
+    dyn = dynamics_block(model, n)  # [ax, bu] over [x, u]
+    u_plan1 = model.plan_inputs(case.x1).ravel()
+    u_plan2 = model.plan_inputs(case.x2).ravel()
+    if l1:
+        bu = dyn[:, nx:]
+        dyn = sp.hstack([dyn, -bu], format="csr")  # [ax, bu, -bu] over [x, w+, w-]
+        dyn_rhs = [-(bu @ u_plan1), -(bu @ u_plan2)]
+    else:
+        dyn_rhs = [np.zeros(6 * n), np.zeros(6 * n)]
+    blocks = [sp.hstack([sp.block_diag([dyn, dyn], format="csr"),
+                         sp.csr_matrix((12 * n, nb))], format="csr")]  # fmt: skip
+    rhs = np.concatenate(dyn_rhs)
+    row_lo = [rhs]
+    row_hi = [rhs.copy()]
     g = faces.offsets - cfg.sep_margin
     sel = position_selector(n, faces.normals)  # rows (k, i) -> H^i p_k
 
     def sep_rows(k_idx, i_idx):
         r = sel[k_idx * m + i_idx]  # (R, nx)
-        zu = sp.csr_matrix((r.shape[0], nu))
+        zu = sp.csr_matrix((r.shape[0], nuc))
         return sp.hstack([r, zu, -r, zu], format="csr")
 
     # Forced steps: one hard row each.
     if forced.size:
         fi = np.argmax(pr.possible[forced], axis=1)
         rows = sep_rows(forced, fi)
-        blocks.append(sp.hstack([rows, sp.csr_matrix((forced.size, nt + nb))], format="csr"))
+        blocks.append(sp.hstack([rows, sp.csr_matrix((forced.size, nb))], format="csr"))
         row_lo.append(np.full(forced.size, -_INF))
         row_hi.append(g[fi])
     if nb:
@@ -315,48 +366,39 @@ def solve_milp(
         big_m = pr.big_m[bk, bi]
         rows = sep_rows(bk, bi)
         bcols = sp.csr_matrix((big_m, (np.arange(nb), np.arange(nb))), shape=(nb, nb))
-        blocks.append(sp.hstack([rows, sp.csr_matrix((nb, nt)), bcols], format="csr"))
+        blocks.append(sp.hstack([rows, bcols], format="csr"))
         row_lo.append(np.full(nb, -_INF))
         row_hi.append(g[bi] + big_m)
         # sum_i b_{i,k} >= 1 at each binary step.
         step_of = np.searchsorted(bin_steps, bk)
         srow = sp.csr_matrix((np.ones(nb), (step_of, np.arange(nb))), shape=(bin_steps.size, nb))
-        blocks.append(
-            sp.hstack([sp.csr_matrix((bin_steps.size, 2 * nxu + nt)), srow], format="csr")
-        )
+        blocks.append(sp.hstack([sp.csr_matrix((bin_steps.size, 2 * wid)), srow], format="csr"))
         row_lo.append(np.ones(bin_steps.size))
         row_hi.append(np.full(bin_steps.size, _INF))
     cost = np.zeros(ncol)
     if l1:
-        # t >= |u - u_plan| per component: t - u >= -u_plan, t + u >= u_plan.
-        u_plan = np.concatenate(
-            [model.plan_inputs(case.x1).ravel(), model.plan_inputs(case.x2).ravel()]
-        )
-        eye = sp.eye(nu, format="csr")
-        zx = sp.csr_matrix((nu, nx))
-        zu = sp.csr_matrix((nu, nu))
-        u_sel = sp.vstack(
-            [sp.hstack([zx, eye, zx, zu]), sp.hstack([zx, zu, zx, eye])], format="csr"
-        )
-        t_eye = sp.eye(2 * nu, format="csr")
-        zb = sp.csr_matrix((2 * nu, nb))
-        blocks.append(sp.hstack([-u_sel, t_eye, zb], format="csr"))
-        blocks.append(sp.hstack([u_sel, t_eye, zb], format="csr"))
-        row_lo += [-u_plan, u_plan]
-        row_hi += [np.full(2 * nu, _INF), np.full(2 * nu, _INF)]
-        cost[c_t0 : c_t0 + nt] = 1.0
+        cost[nx:wid] = 1.0
+        cost[wid + nx : 2 * wid] = 1.0
     a = sp.vstack(blocks, format="csc")
     a.sort_indices()
     lo1, hi1 = state_bounds(model, case.x1, case.rho1, cfg.feas_margin)
     lo2, hi2 = state_bounds(model, case.x2, case.rho2, cfg.feas_margin)
-    ulo, uhi = np.tile(-model.u_max, n), np.tile(model.u_max, n)
-    col_lo = np.concatenate([lo1, ulo, lo2, ulo, np.zeros(nt), np.zeros(nb)])
-    col_hi = np.concatenate([hi1, uhi, hi2, uhi, np.full(nt, _INF), np.ones(nb)])
+    if l1:
+        ulo1, uhi1 = _split_bounds(u_plan1, np.tile(model.u_max, n))
+        ulo2, uhi2 = _split_bounds(u_plan2, np.tile(model.u_max, n))
+    else:
+        ulo1 = ulo2 = np.tile(-model.u_max, n)
+        uhi1 = uhi2 = np.tile(model.u_max, n)
+    col_lo = np.concatenate([lo1, ulo1, lo2, ulo2, np.zeros(nb)])
+    col_hi = np.concatenate([hi1, uhi1, hi2, uhi2, np.ones(nb)])
 
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("time_limit", float(cfg.time_limit))
     h.setOptionValue("mip_rel_gap", float(cfg.mip_rel_gap))
+    if cfg.lean_search:
+        for key, value in LEAN_SEARCH_OPTIONS:
+            h.setOptionValue(key, value)
     # No "threads" option: HiGHS fixes its global scheduler at the first solve of the
     # process, and a later different value makes run() fail.
     lp = highspy.HighsLp()
@@ -390,8 +432,13 @@ def solve_milp(
     if not status.has_solution:
         return _empty_result(status, n, t0, nb, forced.size)
     x = np.array(h.getSolution().col_value)
-    u1 = np.clip(x[nx:nxu].reshape(n, 3), -model.u_max, model.u_max)
-    u2 = np.clip(x[nxu + nx : 2 * nxu].reshape(n, 3), -model.u_max, model.u_max)
+    if l1:
+        u1 = u_plan1 + x[nx : nx + nu] - x[nx + nu : wid]
+        u2 = u_plan2 + x[wid + nx : wid + nx + nu] - x[wid + nx + nu : 2 * wid]
+    else:
+        u1, u2 = x[nx:wid], x[wid + nx : 2 * wid]
+    u1 = np.clip(u1.reshape(n, 3), -model.u_max, model.u_max)
+    u2 = np.clip(u2.reshape(n, 3), -model.u_max, model.u_max)
     s1 = model.simulate(case.x1[0], u1)
     s2 = model.simulate(case.x2[0], u2)
     margins = faces.margins(s1[:, 0:3] - s2[:, 0:3])  # (N+1, m)

@@ -102,3 +102,115 @@ def test_config_validation():
         MilpConfig(objective="max_fun")
     with pytest.raises(ValueError, match="case"):
         solve_milp("not a case", MODEL)
+
+
+def _row_formulation_l1_optimum(case: ConflictCase, model: DoubleIntegrator) -> float:
+    """Independent reference: the L1 MILP written the textbook way with scipy's
+    ``milp`` (dense matrices, explicit ``t >= |u - u_plan|`` rows, every state and
+    input a column, the pruned binaries and big-M of :func:`prune`)."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    n, dt = case.n_steps, model.dt
+    pr = prune(case, model)
+    nx, nu = 6 * (n + 1), 3 * n
+    w = nx + nu  # per UAS: [x, u]
+    bin_kf = [(k, i) for k in pr.binary_steps for i in range(6) if pr.possible[k, i]]
+    nb = len(bin_kf)
+    ncol = 2 * w + 2 * nu + nb  # [x1, u1, x2, u2, t1, t2, b]
+    rows, lo, hi = [], [], []
+
+    def row():
+        return np.zeros(ncol)
+
+    for j in range(2):
+        for k in range(n):
+            for a in range(3):
+                # p_{k+1} = p_k + dt v_k + dt^2/2 u_k ; v_{k+1} = v_k + dt u_k
+                r = row()
+                r[j * w + 6 * (k + 1) + a] = 1.0
+                r[j * w + 6 * k + a] = -1.0
+                r[j * w + 6 * k + 3 + a] = -dt
+                r[j * w + nx + 3 * k + a] = -0.5 * dt * dt
+                rows.append(r), lo.append(0.0), hi.append(0.0)
+                r = row()
+                r[j * w + 6 * (k + 1) + 3 + a] = 1.0
+                r[j * w + 6 * k + 3 + a] = -1.0
+                r[j * w + nx + 3 * k + a] = -dt
+                rows.append(r), lo.append(0.0), hi.append(0.0)
+    normals = np.repeat(np.eye(3), 2, axis=0) * np.tile([1.0, -1.0], 3)[:, None]  # +x, -x, ..
+    g = -case.delta - 1e-5
+
+    def sep(k, i):
+        r = row()
+        r[6 * k : 6 * k + 3] = -normals[i]  # face i: n_i . z >= delta <=> -n_i . z <= g
+        r[w + 6 * k : w + 6 * k + 3] = normals[i]
+        return r
+
+    for k in pr.forced_steps:
+        i = int(np.argmax(pr.possible[k]))
+        rows.append(sep(k, i)), lo.append(-np.inf), hi.append(g)
+    for b, (k, i) in enumerate(bin_kf):
+        r = sep(k, i)
+        r[2 * w + 2 * nu + b] = pr.big_m[k, i]
+        rows.append(r), lo.append(-np.inf), hi.append(g + pr.big_m[k, i])
+    for k in pr.binary_steps:
+        r = row()
+        for b, (kk, _) in enumerate(bin_kf):
+            if kk == k:
+                r[2 * w + 2 * nu + b] = 1.0
+        rows.append(r), lo.append(1.0), hi.append(np.inf)
+    for j, xp in enumerate((case.x1, case.x2)):
+        up = model.plan_inputs(xp).ravel()
+        for c in range(nu):
+            for s in (1.0, -1.0):  # t - s (u - u_plan) >= 0
+                r = row()
+                r[2 * w + j * nu + c] = 1.0
+                r[j * w + nx + c] = -s
+                rows.append(r), lo.append(-s * up[c]), hi.append(np.inf)
+    col_lo, col_hi = np.full(ncol, -np.inf), np.full(ncol, np.inf)
+    for j, (xp, rho) in enumerate(((case.x1, case.rho1), (case.x2, case.rho2))):
+        from l2f_deconflict.campc import state_bounds
+
+        slo, shi = state_bounds(model, xp, rho, 1e-6)
+        col_lo[j * w : j * w + nx], col_hi[j * w : j * w + nx] = slo, shi
+        col_lo[j * w + nx : (j + 1) * w] = -np.tile(model.u_max, n)
+        col_hi[j * w + nx : (j + 1) * w] = np.tile(model.u_max, n)
+    col_lo[2 * w :] = 0.0
+    col_hi[2 * w + 2 * nu :] = 1.0
+    cost = np.zeros(ncol)
+    cost[2 * w : 2 * w + 2 * nu] = 1.0
+    integrality = np.zeros(ncol)
+    integrality[2 * w + 2 * nu :] = 1
+    res = milp(
+        cost,
+        constraints=LinearConstraint(np.array(rows), lo, hi),
+        bounds=Bounds(col_lo, col_hi),
+        integrality=integrality,
+        options={"mip_rel_gap": 1e-7},
+    )
+    assert res.success, res.message
+    return float(res.fun)
+
+
+def test_split_input_l1_has_the_optimum_of_the_textbook_row_formulation():
+    """The INPUT_L1 model (inputs split around the plan's, no |.| rows) reaches the same
+    optimum as an independent dense scipy model with explicit t >= |u - u_plan| rows, and
+    its reported objective is the L1 deviation of the inputs it returns; the lean HiGHS
+    search and the default search agree."""
+    from l2f_deconflict.scenarios import generate
+
+    s = generate("hard_inline", 2, 5)
+    cases = [ConflictCase(s.x1[i], s.x2[i], 0.055, 0.055, s.delta, s.dt) for i in range(2)]
+    cases += cases_mod.sample_cases(8, 1, rho=0.06)
+    for c in cases:
+        cfg = MilpConfig(mip_rel_gap=1e-7)
+        a = solve_milp(c, MODEL, config=cfg)
+        assert a.status is MilpStatus.OPTIMAL
+        ref = _row_formulation_l1_optimum(c, MODEL)
+        assert ref > 1e-3  # a real manoeuvre, not the trivial 0
+        assert a.objective == pytest.approx(ref, rel=1e-5, abs=1e-7)
+        dev = np.abs(a.inputs1 - MODEL.plan_inputs(c.x1)).sum()
+        dev += np.abs(a.inputs2 - MODEL.plan_inputs(c.x2)).sum()
+        assert dev == pytest.approx(a.objective, rel=1e-6, abs=1e-8)
+        b = solve_milp(c, MODEL, config=MilpConfig(mip_rel_gap=1e-7, lean_search=False))
+        assert b.objective == pytest.approx(a.objective, rel=1e-5, abs=1e-7)
