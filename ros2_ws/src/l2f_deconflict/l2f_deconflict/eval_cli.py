@@ -5,6 +5,11 @@ r"""Command line of the offline evaluation (``./l2f eval``).
         --limit 100 --seed 0 --out r.npz
     python -m l2f_deconflict.eval_cli --sweep --scenarios s.npz --policy random \
         --policy greedy --ratios 0.5,0.95,1.15 --out runs/table1
+    python -m l2f_deconflict.eval_cli --scenarios s.npz --policy lstm \
+        --model runs/crs/model/model.pt --out r.npz
+
+``--model PATH`` picks the network of the ``lstm*`` pipelines (it sets
+``L2F_LSTM_MODEL`` for this run; without it that variable, else the shipped model).
 
 Exit status: 0 on success; 2 on bad usage or an unreadable / invalid scenario file (the
 message names the key and the value, or the non-conflicting cases); 3 when the project's
@@ -16,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -77,6 +83,12 @@ def build_parser(policy_names: tuple[str, ...]) -> argparse.ArgumentParser:
         default=(0.5, 0.95, 1.15),
         help="rho/delta values of --sweep (default 0.5,0.95,1.15)",
     )
+    p.add_argument(
+        "--model",
+        default=None,
+        metavar="PATH",
+        help="lstm pipelines: model file (default $L2F_LSTM_MODEL, else the shipped one)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -116,6 +128,12 @@ def main(argv: list[str] | None = None) -> int:
             return fail(f"give exactly one --policy without --sweep, got {policies}")
         if args.sweep and args.rho_over_delta is not None:
             return fail("--rho-over-delta does not combine with --sweep (use --ratios)")
+        if args.model is not None:
+            from l2f_deconflict.lstm_policy import ENV_MODEL
+
+            if not Path(args.model).is_file():
+                return fail(f"--model {args.model}: no such file")
+            os.environ[ENV_MODEL] = str(Path(args.model).resolve())
         scenarios = load_scenarios(args.scenarios)
     except ValueError as exc:
         return fail(str(exc))

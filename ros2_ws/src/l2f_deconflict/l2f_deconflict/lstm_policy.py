@@ -12,10 +12,9 @@ Importing this module registers, with :func:`l2f_deconflict.pipelines.register_p
   sequential CA-MPCs (decentralised).
 
 Which model file: the factory option ``model_path``, else the environment variable
-``L2F_LSTM_MODEL``, else the shipped :data:`SHIPPED_MODEL`. ``./l2f eval`` has no
-``--model`` flag, so there set ``L2F_LSTM_MODEL=PATH``; or run
-``python -m l2f_deconflict.lstm_policy --model PATH EVAL-ARGS...``, which registers the
-pipelines and hands the rest to the eval command.
+``L2F_LSTM_MODEL``, else the shipped :data:`SHIPPED_MODEL`. ``./l2f eval --model PATH``
+sets that variable for its run (so does
+``python -m l2f_deconflict.lstm_policy --model PATH EVAL-ARGS...``).
 
 Inference: batch 1 on the CPU inside ``torch.inference_mode()``; ``threads`` (default 1)
 is passed to ``torch.set_num_threads`` when a policy is built, which is process-wide

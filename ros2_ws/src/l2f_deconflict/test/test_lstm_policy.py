@@ -132,3 +132,33 @@ def test_shipped_model_reproduces_its_recorded_numbers(lp):
     pipe = make_pipeline("lstm", H.MODEL, model_path=path)
     n_sep = sum(pipe.resolve(s.case(i)).separated for i in range(s.n_cases))
     assert n_sep == check["n_separated"]
+
+
+def test_eval_model_flag_picks_the_network(lp, tmp_path, monkeypatch):
+    """``./l2f eval --model PATH`` runs the lstm pipeline with that file (its inputs equal
+    the pipeline's built directly on that file, and differ from another network's); a
+    missing file is a usage error (exit 2) naming the flag."""
+    from l2f_deconflict.eval_cli import main as eval_main
+    from l2f_deconflict.scenario_io import load_results, save_scenarios
+
+    monkeypatch.setenv(lp.ENV_MODEL, str(tmp_path / "unused.pt"))  # restored afterwards
+    scen = save_scenarios(tmp_path / "s.npz", generate("hard_inline", 2, 3))
+    nets = {
+        k: save_model(tmp_path / f"{k}.pt", H.tiny_net(Arch.PAPER, hidden=8, seed=s))
+        for k, s in (("a", 1), ("b", 2))
+    }
+    u1 = {}
+    for k, path in nets.items():
+        out = tmp_path / f"r_{k}.npz"
+        rc = eval_main(["--scenarios", str(scen), "--policy", "lstm", "--model", str(path),
+                        "--out", str(out), "--no-progress"])  # fmt: skip
+        assert rc == 0
+        u1[k] = load_results(out).u1
+        direct = make_pipeline("lstm", H.MODEL, model_path=path).resolve(
+            generate("hard_inline", 2, 3).case(0)
+        )
+        np.testing.assert_allclose(u1[k][0], direct.u1, atol=1e-9)
+    assert not np.allclose(u1["a"], u1["b"])
+    rc = eval_main(["--scenarios", str(scen), "--policy", "lstm", "--model",
+                    str(tmp_path / "missing.pt"), "--out", str(tmp_path / "x.npz")])  # fmt: skip
+    assert rc == 2
