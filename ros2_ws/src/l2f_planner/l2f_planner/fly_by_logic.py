@@ -105,6 +105,9 @@ class PlannerConfig:
         multi-start: the first guess, then ``n_starts - 1`` noisy ones in seed order).
     guess_noise_m : float
         Standard deviation of that noise [m], >= 0.
+    detour_margin_m : float
+        Clearance [m], > 0, of the obstacle detours screened with the candidates
+        (:func:`detour_guesses`; only when ``n_candidates > 0``).
     stop_rho : float or None
         Skip the remaining starts once a plan reaches this exact robustness [m].
     tie_tolerance_m : float
@@ -118,6 +121,10 @@ class PlannerConfig:
         Relative tightening of the kinematic limits in the NLP, in [0, 0.1).
     bound_spline_acceleration : bool
         Also bound the sampled spline acceleration (see the module docstring).
+    end_at_rest : bool
+        The last segment arrives at the last waypoint with zero velocity and acceleration
+        (:func:`l2f_planner.spline_map.rest_end_spline`), so a UAS hovers where its plan
+        ends; ``False`` leaves the last segment free-end (it flies on).
     ipopt_options : tuple of (name, value) pairs
         Extra IPOPT options (without the ``ipopt.`` prefix), applied last.
     """
@@ -127,12 +134,14 @@ class PlannerConfig:
     n_starts: int = 3
     n_candidates: int = 16
     guess_noise_m: float = 0.3
+    detour_margin_m: float = 0.25
     stop_rho: float | None = None
     tie_tolerance_m: float = 1e-3
     max_iter: int = 100
     tol: float = 1e-5
     limit_margin: float = 1e-3
     bound_spline_acceleration: bool = False
+    end_at_rest: bool = True
     ipopt_options: tuple = ()
 
     def __post_init__(self) -> None:
@@ -143,6 +152,7 @@ class PlannerConfig:
             "n_starts": isinstance(self.n_starts, int) and self.n_starts >= 1,
             "n_candidates": isinstance(self.n_candidates, int) and self.n_candidates >= 0,
             "guess_noise_m": math.isfinite(self.guess_noise_m) and self.guess_noise_m >= 0,
+            "detour_margin_m": math.isfinite(self.detour_margin_m) and self.detour_margin_m > 0,
             "tie_tolerance_m": math.isfinite(self.tie_tolerance_m) and self.tie_tolerance_m >= 0,
             "max_iter": isinstance(self.max_iter, int) and self.max_iter >= 1,
             "tol": math.isfinite(self.tol) and self.tol > 0,
@@ -359,11 +369,12 @@ def _compiled(formula, n_agents, n_steps, dt, limits, config) -> tuple[_Compiled
         config.tol,
         config.limit_margin,
         config.bound_spline_acceleration,
+        config.end_at_rest,
         tuple(config.ipopt_options),
     )
     hit = key in _CACHE
     if not hit:
-        spline = WaypointSplineMap.build(dt, steps)
+        spline = WaypointSplineMap.build(dt, steps, end_at_rest=config.end_at_rest)
         _CACHE[key] = _build(skeleton, n_agents, len(boxes), spline, limits, config)
     return _CACHE[key], boxes, hit
 
@@ -394,23 +405,92 @@ def reach_targets(formula: Formula, agent: int) -> list[tuple[float, np.ndarray]
     return sorted(out, key=lambda tc: tc[0])
 
 
-def first_guess(formula: Formula, agent: int, p0: np.ndarray, spline: WaypointSplineMap):
-    """(M, 3) waypoints interpolating from ``p0`` through :func:`reach_targets` in time."""
+def first_guess(formula: Formula, agent: int, state0: np.ndarray, spline: WaypointSplineMap):
+    """(M, 3) waypoints flying from ``state0`` through :func:`reach_targets` in time.
+
+    The desired path runs piecewise linearly from ``p0`` to each target at its step and
+    stays at the last; the waypoints are its least-squares fit
+    (:meth:`WaypointSplineMap.fit`), which follows it smoothly where interpolating the
+    waypoints themselves would make the chained segments overshoot.
+
+    Parameters
+    ----------
+    state0 : (3, 3) array
+        Rows ``p0`` [m], ``v0`` [m/s], ``a0`` [m/s^2].
+    """
+    state0 = np.asarray(state0, dtype=float)
     targets = reach_targets(formula, agent)
     times = np.array([0.0] + [min(t, spline.n_steps) for t, _ in targets])
-    points = np.vstack([p0] + [c for _, c in targets])
+    points = np.vstack([state0[0]] + [c for _, c in targets])
     order = np.argsort(times, kind="stable")
     times, points = times[order], points[order]
-    steps = np.asarray(spline.waypoint_steps, dtype=float)
-    return np.column_stack([np.interp(steps, times, points[:, i]) for i in range(3)])
+    steps = np.arange(spline.n_steps + 1, dtype=float)
+    path = np.column_stack([np.interp(steps, times, points[:, i]) for i in range(3)])
+    return spline.fit(path, state0)
+
+
+def avoid_boxes(formula: Formula, agent: int) -> list:
+    """Boxes ``agent`` must stay out of: ``InBox`` predicates under an odd number of ``Not``."""
+    out: list = []
+
+    def visit(f: Formula, positive: bool) -> None:
+        if isinstance(f, InBox):
+            if not positive and f.agent == agent and f.box not in out:
+                out.append(f.box)
+        elif isinstance(f, Not):
+            visit(f.arg, not positive)
+        else:
+            for c in f.children():
+                visit(c, positive)
+
+    visit(formula, True)
+    return out
+
+
+def detour_guesses(
+    formula: Formula, agent: int, guess: np.ndarray, state0: np.ndarray, spline, margin: float
+) -> list[np.ndarray]:
+    """Variants of ``guess`` (M, 3) [m] that pass an obstacle it flies through.
+
+    For every box of :func:`avoid_boxes` that the sampled ``guess`` comes within ``margin``
+    [m] of, and every face of that box, a via point is placed ``margin`` beyond that face at
+    the middle of that stretch (over a wall, around either side, ...); the variant's
+    waypoints are the least-squares fit of the spline to the guess's path re-routed
+    piecewise linearly through the via point. :func:`_ranked_guesses` ranks them.
+    """
+    p, _, _ = spline.sample(guess, state0)
+    n = p.shape[0] - 1
+    out = []
+    for box in avoid_boxes(formula, agent):
+        near = np.flatnonzero(box.signed_distance(p) > -margin)
+        if near.size == 0:
+            continue
+        k_in, k_out = int(near[0]), int(near[-1])
+        k_mid = (k_in + k_out) // 2
+        # the spline has few waypoints: leave the path at the start and rejoin it as long
+        # after the via point as that is after the start
+        k_a, k_b = 0, min(n, 2 * k_mid)
+        for axis in range(3):
+            for value in (box.lo[axis] - margin, box.hi[axis] + margin):
+                via = p[k_mid].copy()
+                via[axis] = value
+                knots = np.array([k_a, k_mid, k_b], dtype=float)
+                pts = np.stack([p[k_a], via, p[k_b]])
+                path = p.copy()
+                seg = np.arange(k_a, k_b + 1)
+                for i in range(3):
+                    path[seg, i] = np.interp(seg, knots, pts[:, i])
+                out.append(spline.fit(path, state0))
+    return out
 
 
 def _ranked_guesses(formula, base, s0, spline, rngs, config) -> list[np.ndarray]:
     """Initial guesses of the starts, best first.
 
-    The first guess and ``max(n_candidates, n_starts - 1)`` noisy copies; with
-    ``n_candidates > 0`` they are ranked by exact robustness, with 0 they keep their order
-    (plain seeded multi-start).
+    The first guess, its obstacle detours (:func:`detour_guesses`, one UAS at a time and
+    every UAS through the same face) and ``max(n_candidates, n_starts - 1)`` noisy copies;
+    with ``n_candidates > 0`` they are ranked by exact robustness, with 0 the first guess
+    and the noisy copies keep their order (plain seeded multi-start).
     """
     n_noisy = max(config.n_candidates, config.n_starts - 1)
     noise = [
@@ -422,9 +502,28 @@ def _ranked_guesses(formula, base, s0, spline, rngs, config) -> list[np.ndarray]
         )
         for _ in range(n_noisy)
     ]
-    cands = np.stack([base] + [base + e for e in noise])  # (C, U, M, 3)
+    noisy = [base + e for e in noise]
     if config.n_candidates == 0:
-        return list(cands[: config.n_starts])
+        return ([base] + noisy)[: config.n_starts]
+    detours = []
+    per_agent = [
+        detour_guesses(formula, j, base[j], s0[j], spline, config.detour_margin_m)
+        for j in range(base.shape[0])
+    ]
+    for j, variants in enumerate(per_agent):
+        for g in variants:
+            c = base.copy()
+            c[j] = g
+            detours.append(c)
+    if base.shape[0] > 1:
+        n_common = min((len(v) for v in per_agent if v), default=0)
+        for d in range(n_common):
+            c = base.copy()
+            for j, variants in enumerate(per_agent):
+                if variants:
+                    c[j] = variants[d]
+            detours.append(c)
+    cands = np.stack([base] + detours + noisy)  # (C, U, M, 3)
     p, _, _ = spline.sample(cands, s0[None])
     rho = np.atleast_1d(robustness(formula, p))
     # Stable sort on rho rounded to the tie tolerance: the first guess wins ties.
@@ -508,7 +607,7 @@ def solve_fly_by_logic(
         [s0.transpose(0, 2, 1).ravel()]  # agent, axis, (p0, v0, a0)
         + [np.concatenate([bx.lo, bx.hi]) for bx in boxes]
     )
-    base = np.stack([first_guess(formula, j, s0[j, 0], spline) for j in range(u)])
+    base = np.stack([first_guess(formula, j, s0[j], spline) for j in range(u)])
     rngs = [np.random.default_rng([int(seed), k]) for k in keys]
 
     t0, c0 = time.perf_counter(), time.process_time()

@@ -7,8 +7,13 @@ axis ``i``::
     p[:, i] = Pw @ w[:, i] + Ps @ s[:, i],   s = [p0, v0, a0] (3, 3)
 
 and likewise for velocity (``Vw``, ``Vs``) and acceleration (``Aw``, ``As``). The matrices
-are built once per (dt, waypoint steps) by probing the spline with unit inputs; the
-optimiser then works on matrix products only.
+are built once per (dt, waypoint steps, end condition) by probing the spline with unit
+inputs; the optimiser then works on matrix products only.
+
+With ``end_at_rest`` the last segment is instead the fixed-end min-jerk quintic
+(:func:`l2f_deconflict.min_jerk.quintic_coefficients`) that arrives at the last waypoint
+with zero velocity and acceleration, so a UAS that finishes its plan hovers there
+(:func:`rest_end_spline`); the map is still linear in the waypoints and the initial state.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from l2f_deconflict.min_jerk import waypoint_spline
+from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients, waypoint_spline
 
 
 def waypoint_steps_for(n_steps: int, period_steps: int) -> tuple[int, ...]:
@@ -38,6 +43,30 @@ def waypoint_steps_for(n_steps: int, period_steps: int) -> tuple[int, ...]:
     return tuple(steps)
 
 
+def rest_end_spline(
+    p0, v0, a0, waypoints, waypoint_steps, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Waypoint spline whose last segment ends at rest on the last waypoint.
+
+    Segments ``0..M-2`` are :func:`l2f_deconflict.min_jerk.waypoint_spline`'s free-end
+    min-jerk segments; segment ``M-1`` is the min-jerk quintic from their end state to
+    ``waypoints[-1]`` with end velocity and acceleration zero. Arguments and returns as
+    :func:`waypoint_spline` (``p, v, a``: (N+1, 3) [m, m/s, m/s^2]; ``v[N] = a[N] = 0``).
+    """
+    w = np.asarray(waypoints, dtype=float)
+    steps = [int(s) for s in waypoint_steps]
+    # waypoint_spline validates dt, shapes and steps (on the full set, so errors match)
+    p, v, a = waypoint_spline(p0, v0, a0, w, steps, dt)
+    start = steps[-2] if len(steps) > 1 else 0
+    zero = np.zeros(3)
+    c = quintic_coefficients(
+        p[start], v[start], a[start], w[-1], zero, zero, (steps[-1] - start) * dt
+    )
+    ps, vs, as_ = evaluate_quintic(c, np.arange(1, steps[-1] - start + 1) * dt)
+    p[start + 1 :], v[start + 1 :], a[start + 1 :] = ps, vs, as_
+    return p, v, a
+
+
 @dataclass(frozen=True, eq=False)
 class WaypointSplineMap:
     """Linear map ``(waypoints, initial state) -> samples`` of the waypoint spline.
@@ -52,6 +81,9 @@ class WaypointSplineMap:
         Weights of the waypoints in position [1], velocity [1/s], acceleration [1/s^2].
     Ps, Vs, As : (N+1, 3) arrays
         Weights of ``(p0, v0, a0)`` in position, velocity, acceleration.
+    end_at_rest : bool
+        The last segment ends with zero velocity and acceleration (:func:`rest_end_spline`);
+        otherwise it is free-end like the others.
     """
 
     dt: float
@@ -62,16 +94,22 @@ class WaypointSplineMap:
     Ps: np.ndarray
     Vs: np.ndarray
     As: np.ndarray
+    end_at_rest: bool = False
 
     @classmethod
-    def build(cls, dt: float, waypoint_steps) -> WaypointSplineMap:
-        """Probe the spline with unit inputs; see :func:`waypoint_spline` for arguments."""
+    def build(cls, dt: float, waypoint_steps, end_at_rest: bool = False) -> WaypointSplineMap:
+        """Probe the spline with unit inputs.
+
+        ``dt`` and ``waypoint_steps`` as :func:`waypoint_spline`; ``end_at_rest`` picks
+        :func:`rest_end_spline` instead.
+        """
         steps = tuple(int(s) for s in waypoint_steps)
         m = len(steps)
         zero = np.zeros(3)
+        spline = rest_end_spline if end_at_rest else waypoint_spline
 
         def probe(p0, v0, a0, w):
-            p, v, a = waypoint_spline(p0, v0, a0, w, steps, dt)
+            p, v, a = spline(p0, v0, a0, w, steps, dt)
             return p[:, 0], v[:, 0], a[:, 0]
 
         unit = np.eye(m)
@@ -88,7 +126,7 @@ class WaypointSplineMap:
         for arr in arrays:
             arr.setflags(write=False)
         pw, vw, aw, ps, vs, as_ = arrays
-        return cls(float(dt), steps, pw, vw, aw, ps, vs, as_)
+        return cls(float(dt), steps, pw, vw, aw, ps, vs, as_, bool(end_at_rest))
 
     @property
     def n_steps(self) -> int:
@@ -99,6 +137,30 @@ class WaypointSplineMap:
     def n_waypoints(self) -> int:
         """Number of waypoints ``M``."""
         return len(self.waypoint_steps)
+
+    def fit(self, positions, state0) -> np.ndarray:
+        """Waypoints whose sampled positions best match ``positions`` (least squares).
+
+        Parameters
+        ----------
+        positions : (N+1, 3) array [m]
+            Desired positions at steps ``0..N`` (step 0 is fixed by ``state0``).
+        state0 : (3, 3) array
+            Rows ``p0`` [m], ``v0`` [m/s], ``a0`` [m/s^2].
+
+        Returns
+        -------
+        (M, 3) array of waypoints [m].
+        """
+        p = np.asarray(positions, dtype=float)
+        s = np.asarray(state0, dtype=float)
+        if p.shape != (self.n_steps + 1, 3) or s.shape != (3, 3):
+            raise ValueError(
+                f"positions must be ({self.n_steps + 1}, 3) and state0 (3, 3), "
+                f"got {p.shape} and {s.shape}"
+            )
+        w, *_ = np.linalg.lstsq(self.Pw[1:], (p - self.Ps @ s)[1:], rcond=None)
+        return w
 
     def sample(self, waypoints, state0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sampled trajectory for waypoints and an initial state.

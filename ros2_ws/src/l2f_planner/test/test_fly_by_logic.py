@@ -11,11 +11,14 @@ from l2f_planner.fly_by_logic import (
     KinematicLimits,
     PlannerConfig,
     PlanStatus,
+    detour_guesses,
+    first_guess,
     plan_uas,
     solve_fly_by_logic,
 )
 from l2f_planner.mission import load_mission
 from l2f_planner.robustness import robustness
+from l2f_planner.spline_map import WaypointSplineMap, waypoint_steps_for
 from l2f_planner.stl import Box, InBox
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -92,8 +95,10 @@ def test_unreachable_goal_is_reported_not_raised():
     assert r.status is PlanStatus.NOT_SATISFIED
     assert r.rho < 0
     assert not r.meets_assumption1(0.1)
-    # the plan still heads for the goal as fast as the limits allow: |v_x| saturates
-    assert r.positions[-1, 0] > 6.0
+    # the plan still heads for the goal as fast as the limits allow: |v_x| saturates, and it
+    # brakes to rest at the end (at most 8 m in 4 s at v_max; about 5.8 m with the stop)
+    assert np.abs(r.velocities[:, 0]).max() > 0.99 * 2.0
+    assert r.positions[-1, 0] > 5.5
     assert_flyable(r.positions, r.velocities)
 
 
@@ -175,3 +180,47 @@ def test_plain_multistart_runs_every_start_and_keeps_the_best():
         g, (0, 0, 1), n_steps=30, dt=0.1, seed=4, config=PlannerConfig(n_starts=3, stop_rho=0.05)
     )
     assert early.starts_run == 1 and early.rho >= 0.05
+
+
+def test_case_study_plans_end_at_rest_in_their_goals(case_study, independent_case_study):
+    plan = independent_case_study
+    np.testing.assert_allclose(plan.velocities[:, -1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(plan.accelerations[:, -1], 0.0, atol=1e-9)
+    # stopping within the 4 s keeps the deconfliction model's limits, on the model's inputs
+    # and on the spline's own acceleration
+    assert_flyable(plan.positions, plan.velocities)
+    assert np.abs(plan.accelerations).max() <= case_study.limits.a_max + 1e-9
+    # a UAS that keeps its last setpoint after the plan hovers inside its goal
+    hold = 20
+    p = np.concatenate([plan.positions, np.repeat(plan.positions[:, -1:], hold, axis=1)], 1)
+    v = np.concatenate([plan.velocities, np.zeros((len(p), hold, 3))], axis=1)
+    assert_flyable(p, v)
+    for j, u in enumerate(case_study.uas):
+        goal = u.formula.args[0].arg.box  # F_[0,4] (p in goal_j) & ...
+        assert goal.signed_distance(p[j, -hold - 1 :]).min() > 0.5 * case_study.delta
+    # the free-end spline of the same mission flies on through its goal
+    free = plan_uas(
+        case_study.uas[0].formula,
+        case_study.uas[0].position0,
+        n_steps=case_study.n_steps,
+        dt=case_study.dt,
+        config=PlannerConfig(end_at_rest=False, stop_rho=0.05),
+    )
+    assert np.abs(free.velocities[-1]).max() > 0.1
+
+
+def test_obstacle_detours_give_a_start_around_the_wall():
+    wall = Box((-0.1, -1.0, 0.0), (0.1, 1.0, 1.8))
+    goal = Box((1.3, -0.2, 0.8), (1.7, 0.2, 1.2))
+    f = InBox(goal).eventually(0, 40) & (~InBox(wall)).always(0, 40)
+    spline = WaypointSplineMap.build(0.1, waypoint_steps_for(40, 10), end_at_rest=True)
+    s0 = np.array([[-1.5, 0.0, 1.0], [0, 0, 0], [0, 0, 0]])
+    base = first_guess(f, 0, s0, spline)
+    assert robustness(f, spline.sample(base, s0)[0]) < 0  # straight through the wall
+    detours = detour_guesses(f, 0, base, s0, spline, margin=0.25)
+    assert len(detours) == 6  # one per face of the wall
+    rho = [robustness(f, spline.sample(g, s0)[0]) for g in detours]
+    assert max(rho) > 0.05  # over the top or round a side
+    # and the optimiser started from the best guess needs one start only
+    r = plan_uas(f, s0[0], n_steps=40, dt=0.1, config=PlannerConfig(stop_rho=0.05))
+    assert r.status is PlanStatus.SATISFIED and r.starts_run == 1 and r.rho >= 0.05

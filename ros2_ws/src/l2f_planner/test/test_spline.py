@@ -11,7 +11,7 @@ from l2f_deconflict.min_jerk import (
     rest_to_rest,
     waypoint_spline,
 )
-from l2f_planner.spline_map import WaypointSplineMap, waypoint_steps_for
+from l2f_planner.spline_map import WaypointSplineMap, rest_end_spline, waypoint_steps_for
 
 
 def jerk_cost(c, T):
@@ -85,3 +85,44 @@ def test_rest_to_rest_unchanged():
     np.testing.assert_allclose(v[[0, -1]], 0.0, atol=1e-12)
     # the classic min-jerk peak speed 15/8 * distance / T at mid-flight
     np.testing.assert_allclose(v[10], np.array([1, 2, 3]) * 15 / 16, atol=1e-12)
+
+
+def test_rest_end_spline_stops_on_the_last_waypoint():
+    rng = np.random.default_rng(3)
+    steps = waypoint_steps_for(40, 10)
+    w = rng.normal(size=(4, 3))
+    s0 = rng.normal(size=(3, 3))
+    p, v, a = rest_end_spline(s0[0], s0[1], s0[2], w, steps, 0.1)
+    np.testing.assert_allclose(p[list(steps)], w, atol=1e-12)
+    np.testing.assert_allclose(v[-1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(a[-1], 0.0, atol=1e-12)
+    # the segments before the last are the free-end ones; C2 at the last join
+    free = waypoint_spline(s0[0], s0[1], s0[2], w, steps, 0.1)
+    for got, want in zip((p, v, a), free):
+        np.testing.assert_allclose(got[:31], want[:31], atol=1e-12)
+    assert np.abs(free[1][-1]).max() > 0.1  # the free-end spline does not stop there
+    c = quintic_coefficients(p[30], v[30], a[30], w[-1], np.zeros(3), np.zeros(3), 1.0)
+    _, v_fine, a_fine = evaluate_quintic(c, np.array([0.0]))
+    np.testing.assert_allclose(v_fine[0], v[30], atol=1e-12)
+    np.testing.assert_allclose(a_fine[0], a[30], atol=1e-12)
+    # one waypoint: a single rest-to-rest-like quintic from the initial state
+    p1, v1, _ = rest_end_spline([0, 0, 0], [0, 0, 0], [0, 0, 0], [[1, 2, 3]], (20,), 0.1)
+    ref_p, ref_v = rest_to_rest([0, 0, 0], [1, 2, 3], 2.0, 0.1)
+    np.testing.assert_allclose(p1, ref_p, atol=1e-12)
+    np.testing.assert_allclose(v1, ref_v, atol=1e-12)
+
+
+def test_rest_end_map_equals_direct_evaluation_and_fit_inverts_it():
+    rng = np.random.default_rng(4)
+    steps = waypoint_steps_for(45, 10)
+    smap = WaypointSplineMap.build(0.1, steps, end_at_rest=True)
+    assert smap.end_at_rest
+    w = rng.normal(size=(len(steps), 3))
+    s0 = rng.normal(size=(3, 3))
+    got = smap.sample(w, s0)
+    for g, want in zip(got, rest_end_spline(s0[0], s0[1], s0[2], w, steps, 0.1)):
+        np.testing.assert_allclose(g, want, atol=1e-9)
+    # the least-squares fit of a sampled spline gives its waypoints back
+    np.testing.assert_allclose(smap.fit(got[0], s0), w, atol=1e-8)
+    with pytest.raises(ValueError, match="positions must be"):
+        smap.fit(got[0][:-1], s0)
