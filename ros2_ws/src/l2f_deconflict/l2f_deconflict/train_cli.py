@@ -39,6 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads", type=int, default=1, help="torch threads (1: fastest on a shared 2-core host)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed (0)")
+    p.add_argument(
+        "--augment",
+        action="store_true",
+        help="random symmetry augmentation (axis sign flips, x <-> y) of every batch",
+    )
     p.add_argument("--limit", type=int, default=None, help="first M training samples only")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument(
@@ -72,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             max_time_s=60.0 * args.max_minutes, patience=args.patience,
             val_fraction=args.val_fraction, sep_cases=args.sep_cases,
             sep_every=args.sep_every, threads=args.threads, seed=args.seed,
+            augment=args.augment,
         )  # fmt: skip
     except ValueError as exc:
         print(f"l2f train: error: {exc}", file=sys.stderr)

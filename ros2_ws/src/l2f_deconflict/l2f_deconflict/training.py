@@ -14,6 +14,15 @@ Algorithm 1 (policy -> two sequential CA-MPCs -> exact check,
 :class:`~l2f_deconflict.l2f.L2fPipeline`) on the first ``sep_cases`` validation pairs at
 the training radius. Greedy's rate on the same pairs is logged once as the reference.
 
+Optional symmetry augmentation (``augment``, not in the paper): the double integrator, the
+input and velocity boxes, the cube tubes and the cube of faces are all unchanged by any
+sign flip of the axes and by exchanging x and y (:func:`symmetry_group`, 16 elements;
+z is kept vertical because every family flies level legs). Such a map sends a pair to a
+pair whose MILP optimum is the mapped optimum, so its label sequence is the mapped one
+(faces permuted by ``face_map``). With ``augment`` every training sequence of every
+batch is drawn through a random group element (a different one each epoch); validation
+and the separation check use the data as labelled.
+
 The kept model (``model.pt``) is the epoch of best validation separation rate, ties
 broken by the lower validation loss. Training stops after ``max_epochs``, after
 ``max_time_s``, or when neither the validation loss nor the separation rate improved
@@ -81,6 +90,8 @@ class TrainConfig:
         (measured: ~1.5 s vs 60-170 s per epoch of 1,440 sequences, 3 x 128).
     seed : int
         Seeds the weights, the split and the batch order.
+    augment : bool
+        Random symmetry augmentation of every training batch (module docstring).
     """
 
     arch: Arch = Arch.PAPER
@@ -96,9 +107,12 @@ class TrainConfig:
     sep_every: int = 1
     threads: int = 1
     seed: int = 0
+    augment: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arch", Arch.parse(self.arch))
+        if not isinstance(self.augment, bool):
+            raise ValueError(f"augment must be a bool, got {self.augment!r}")
         for name in ("hidden", "layers", "batch_size", "max_epochs", "patience",
                      "sep_every", "threads"):  # fmt: skip
             v = getattr(self, name)
@@ -181,16 +195,89 @@ def make_net(config: TrainConfig, input_scale: float, n_steps: int) -> CrsNet:
     return CrsNet(LstmConfig(config.arch, config.hidden, config.layers, n_steps, input_scale))
 
 
-def train_epoch(net, opt, x: torch.Tensor, y: torch.Tensor, batch_size: int, gen) -> float:
-    """One pass over (x (M, T, 3) scaled, y (M, T) int64) in shuffled batches; mean loss."""
+@dataclass(frozen=True)
+class SymmetryGroup:
+    """Signed axis permutations that leave the CR-S problem unchanged (module docstring).
+
+    Element ``g`` maps ``z`` to ``z'`` with ``z'[..., a] = signs[g, a] * z[..., perm[g, a]]``
+    and face ``i`` to face ``face_map[g, i]`` (``H^{face_map[g, i]} z' = H^i z`` for all z).
+
+    Attributes
+    ----------
+    perm : (G, 3) int64
+        Source axis of each target axis.
+    signs : (G, 3) float64
+        +-1 per target axis.
+    face_map : (G, 6) int64
+        Image of each face.
+    """
+
+    perm: np.ndarray
+    signs: np.ndarray
+    face_map: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of elements G."""
+        return int(self.perm.shape[0])
+
+    def apply(self, g: int, z: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Element ``g`` applied to ``z`` (..., 3) [m] and to face indices ``faces``."""
+        z = np.asarray(z, dtype=float)
+        return z[..., self.perm[g]] * self.signs[g], self.face_map[g][np.asarray(faces)]
+
+
+def symmetry_group() -> SymmetryGroup:
+    """The 16 maps: x <-> y exchanged or not, times every sign flip of x, y, z."""
+    from l2f_deconflict.geometry import face_normals
+
+    h = face_normals()
+    perms, signs, maps = [], [], []
+    for perm in ((0, 1, 2), (1, 0, 2)):
+        for sx in (1.0, -1.0):
+            for sy in (1.0, -1.0):
+                for sz in (1.0, -1.0):
+                    p, sg = np.array(perm), np.array([sx, sy, sz])
+                    # H'^j z' = H^i z for every z  <=>  H'^j[a] = sg[a] H^i[p[a]].
+                    hm = h[:, p] * sg
+                    fm = [int(np.flatnonzero(np.all(np.isclose(h, row), axis=1))[0])
+                          for row in hm]  # fmt: skip
+                    perms.append(p)
+                    signs.append(sg)
+                    maps.append(fm)
+    return SymmetryGroup(np.array(perms, dtype=np.int64), np.array(signs),
+                         np.array(maps, dtype=np.int64))  # fmt: skip
+
+
+def _augment_batch(xb: torch.Tensor, yb: torch.Tensor, group: SymmetryGroup, gen):
+    """A random group element per sequence of (B, T, 3) inputs and (B, T) labels."""
+    g = torch.randint(group.size, (xb.shape[0],), generator=gen)
+    perm = torch.as_tensor(group.perm)[g]  # (B, 3)
+    sign = torch.as_tensor(group.signs, dtype=xb.dtype)[g]  # (B, 3)
+    fmap = torch.as_tensor(group.face_map)[g]  # (B, 6)
+    xa = torch.gather(xb, 2, perm[:, None, :].expand(-1, xb.shape[1], -1)) * sign[:, None, :]
+    return xa, torch.gather(fmap, 1, yb)
+
+
+def train_epoch(
+    net, opt, x: torch.Tensor, y: torch.Tensor, batch_size: int, gen, augment: bool = False
+) -> float:
+    """One pass over (x (M, T, 3) scaled, y (M, T) int64) in shuffled batches; mean loss.
+
+    ``augment``: each sequence through a random element of :func:`symmetry_group`.
+    """
     net.train()
     loss_fn = nn.CrossEntropyLoss()
     perm = torch.randperm(x.shape[0], generator=gen)
+    group = symmetry_group() if augment else None
     total, count = 0.0, 0
     for start in range(0, x.shape[0], batch_size):
         idx = perm[start : start + batch_size]
-        logits = net(x[idx])
-        loss = loss_fn(logits.reshape(-1, NUM_FACES), y[idx].reshape(-1))
+        xb, yb = x[idx], y[idx]
+        if group is not None:
+            xb, yb = _augment_batch(xb, yb, group, gen)
+        logits = net(xb)
+        loss = loss_fn(logits.reshape(-1, NUM_FACES), yb.reshape(-1))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -356,7 +443,7 @@ def train(
     stop = "max_epochs"
     epoch = start_epoch - 1
     for epoch in range(start_epoch, config.max_epochs + 1):
-        tl = train_epoch(net, opt, xt, yt, config.batch_size, gen)
+        tl = train_epoch(net, opt, xt, yt, config.batch_size, gen, config.augment)
         vl, acc, acc_b = evaluate_labels(net, xv, yv, bv)
         elapsed = time.perf_counter() - t0
         last = epoch == config.max_epochs or elapsed >= config.max_time_s

@@ -12,8 +12,10 @@ import torch
 from l2f_deconflict.lstm_model import Arch, CrsNet, LstmConfig, load_model
 from l2f_deconflict.training import (
     TrainConfig,
+    _augment_batch,
     evaluate_labels,
     split_indices,
+    symmetry_group,
     train,
     train_epoch,
 )
@@ -92,3 +94,62 @@ def test_train_writes_log_model_and_plot_and_resumes(tmp_path):
         log2 = json.loads((tmp_path / "train_log.json").read_text())
         assert res2.epochs_run == 8 and [e["epoch"] for e in log2["epochs"]] == list(range(1, 9))
         assert log2["epochs"][:4] == log["epochs"]
+
+
+def test_symmetry_group_maps_faces_with_their_margins_and_the_milp_optimum():
+    """Every one of the 16 maps keeps each face's margin (so greedy is equivariant), and a
+    mapped pair has the same MILP optimum, whose mapped decisions hold on the mapped pair's
+    MILP trajectory (not always exactly its decisions: the MILP has tied optima)."""
+    from l2f_deconflict.case import ConflictCase
+    from l2f_deconflict.geometry import face_margins
+    from l2f_deconflict.milp import solve_milp
+    from l2f_deconflict.policies import greedy_decisions
+    from l2f_deconflict.scenarios import generate
+
+    grp = symmetry_group()
+    assert grp.size == 16
+    assert len({(tuple(p), tuple(s)) for p, s in zip(grp.perm, grp.signs)}) == 16
+    assert all(sorted(m) == list(range(6)) for m in grp.face_map)
+    rng = np.random.default_rng(3)
+    z = rng.normal(scale=0.2, size=(41, 3))
+    faces = np.arange(6)
+    for g in range(grp.size):
+        zg, fg = grp.apply(g, z, faces)
+        np.testing.assert_allclose(face_margins(zg, 0.1)[:, fg], face_margins(z, 0.1))
+        d = greedy_decisions(z, 0.1)
+        assert np.array_equal(greedy_decisions(zg, 0.1), grp.face_map[g][d])
+    s = generate("hard_inline", 1, 2)
+    base = ConflictCase(s.x1[0], s.x2[0], 0.055, 0.055, s.delta, s.dt)
+    r0 = solve_milp(base, H.MODEL)
+    for g in (5, 9, 14):  # x <-> y with flips, and pure flips
+
+        def mapped(x, g=g):
+            p, sg = grp.perm[g], grp.signs[g]
+            return np.concatenate([x[:, 0:3][:, p] * sg, x[:, 3:6][:, p] * sg], axis=1)
+
+        case = ConflictCase(mapped(base.x1), mapped(base.x2), 0.055, 0.055, s.delta, s.dt)
+        r = solve_milp(case, H.MODEL)
+        assert r.objective == pytest.approx(r0.objective, rel=1e-3)
+        zg = r.states1[:, :3] - r.states2[:, :3]
+        held = face_margins(zg, 0.1)[np.arange(41), grp.face_map[g][r0.decisions]]
+        assert np.mean(held >= -1e-6) > 0.9
+
+
+def test_augmented_batches_are_labelled_consistently():
+    """Each augmented sequence is one group image of its source, with its labels mapped
+    by the same element, and the elements vary across the batch."""
+    grp = symmetry_group()
+    gen = torch.Generator().manual_seed(0)
+    x = torch.randn(64, 41, 3)
+    y = torch.randint(6, (64, 41))
+    xa, ya = _augment_batch(x, y, grp, gen)
+    used = set()
+    for b in range(64):
+        hits = [g for g in range(grp.size)
+                if np.allclose(grp.apply(g, x[b].numpy(), 0)[0], xa[b].numpy())]  # fmt: skip
+        assert len(hits) == 1
+        assert np.array_equal(grp.face_map[hits[0]][y[b].numpy()], ya[b].numpy())
+        used.add(hits[0])
+    assert len(used) > 8
+    with pytest.raises(ValueError, match="augment"):
+        TrainConfig(augment="yes")
