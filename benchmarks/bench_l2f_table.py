@@ -17,14 +17,24 @@ Usage::
 
     python benchmarks/bench_l2f_table.py [--families paper,hard_inline] [--count 2000]
         [--seed 0] [--policies random,greedy,greedy-plus,milp] [--milp-count 100]
-        [--ratios 0.5,0.95,1.15] [--u-max 5.9] [--v-max 2.0]
+        [--ratios 0.5,0.95,1.15] [--u-max 5.9] [--v-max 2.0] [--model PATH]
         [--out runs/bench/bench_l2f_table.json] [--table-dir runs/bench/l2f_table]
+
+Table 1 with the learned rows (the paper's L2F is the ``lstm`` pipeline)::
+
+    python benchmarks/bench_l2f_table.py --families paper --count 5000 --seed 20261213 \
+        --policies random,greedy,lstm,lstm-plus,milp --milp-count 300
+
+``--model PATH`` picks the network of the ``lstm*`` pipelines (default
+``$L2F_LSTM_MODEL``, else the shipped model); the JSON records which file was used.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import platform
 import sys
 import time
@@ -37,6 +47,7 @@ for _pkg in ("l2f_planner", "l2f_deconflict"):
     if str(_SRC / _pkg) not in sys.path:
         sys.path.insert(0, str(_SRC / _pkg))
 
+import l2f_deconflict.lstm_policy as lstm_policy  # noqa: E402  (registers lstm, lstm-plus)
 from l2f_deconflict.evaluate import sweep  # noqa: E402
 from l2f_deconflict.pipelines import pipeline_names  # noqa: E402
 from l2f_deconflict.report import PAPER_ROW_OF, PAPER_TABLE1  # noqa: E402
@@ -65,8 +76,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--v-max", type=float, default=2.0)
     p.add_argument("--out", default="runs/bench/bench_l2f_table.json")
     p.add_argument("--table-dir", default="runs/bench/l2f_table")
+    p.add_argument("--model", default=None, help="model file of the lstm pipelines")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
+    if args.model is not None:
+        if not Path(args.model).is_file():
+            p.error(f"--model {args.model}: no such file")
+        os.environ[lstm_policy.ENV_MODEL] = str(Path(args.model).resolve())
     unknown = [f for f in args.families if f not in FAMILIES]
     if unknown:
         p.error(f"unknown families {unknown}; known: {sorted(FAMILIES)}")
@@ -120,6 +136,12 @@ def main(argv=None) -> int:
         },
         "families": {},
     }
+    if any(q.startswith("lstm") for q in args.policies):
+        path = lstm_policy.resolve_model_path()
+        payload["lstm_model"] = {
+            "path": str(path),
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        }
     n_dis = 0
     for family in args.families:
         t0 = time.perf_counter()
