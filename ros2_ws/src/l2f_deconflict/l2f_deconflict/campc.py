@@ -77,7 +77,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from l2f_deconflict.geometry import SeparationFaces
+from l2f_deconflict.geometry import SeparationFaces, segment_excursion
 from l2f_deconflict.model import DoubleIntegrator
 
 _INF = np.inf
@@ -183,6 +183,15 @@ class CampcConfig:
     smooth_method : SmoothMethod
         How the slack optimum is kept with an input objective (see
         :class:`SmoothMethod`; measured in ``benchmarks/bench_campc_smooth.py``).
+    segment_separation : bool
+        Keep the separation between samples too (an improvement beside the paper, off
+        by default): at step ``k >= 1`` the face ``d_{k-1}`` must hold as well as
+        ``d_k``, and every separation row is tightened by
+        :func:`~l2f_deconflict.geometry.segment_excursion`, so both ends of each ZOH
+        segment lie on its face with room for the parabola between them. The paper's
+        sampled constraints let two UAS swap sides of an axis within one step (faces
+        X_NEG then X_POS: through each other); here that costs slack. Decisions with
+        such switches are repaired by :func:`~l2f_deconflict.geometry.bridge_opposite_faces`.
     lex_tol : float
         Slack tolerance [m] of the lexicographic phase: it solves with ``sum lambda <=
         optimum + lex_tol / 2`` and its answer is kept only if its exact slack is within
@@ -206,6 +215,7 @@ class CampcConfig:
     input_rate_weight: float = 0.0
     smooth_method: SmoothMethod = SmoothMethod.WEIGHTED
     lex_tol: float = 1e-7
+    segment_separation: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.backend, LpBackend):
@@ -656,6 +666,9 @@ class CampcSolver:
         self._u_lo = np.tile(-model.u_max, n)
         self._u_hi = np.tile(model.u_max, n)
         self._steps = np.arange(n + 1)
+        self._segment_margin = (
+            segment_excursion(model.u_max, model.dt) if self.config.segment_separation else 0.0
+        )
         self._lp_w = None
         if self.config.has_input_objective:
             self._build_input_objective(a)
@@ -771,9 +784,17 @@ class CampcSolver:
         col_lo = np.concatenate([x_lo, self._u_lo, np.zeros(self._nl)])
         col_hi = np.concatenate([x_hi, self._u_hi, np.full(self._nl, _INF)])
         hd = self._normals[d]  # (N+1, 3) rows H^{d_k}
-        rhs = g[d] - self.config.sep_margin - self.prty * np.einsum("ki,ki->k", hd, p_avoid)
+        margin = self.config.sep_margin + self._segment_margin
+        rhs = g[d] - margin - self.prty * np.einsum("ki,ki->k", hd, p_avoid)
         sep_hi = np.full((n + 1, self.n_faces), _INF)
         sep_hi[self._steps, d] = rhs
+        if self.config.segment_separation:
+            # Step k also keeps the face of segment [k-1, k]: a finite bound on that row.
+            k, dp = self._steps[1:], d[:-1]
+            prev = (
+                g[dp] - margin - self.prty * np.einsum("ki,ki->k", self._normals[dp], p_avoid[1:])
+            )
+            sep_hi[k, dp] = np.minimum(sep_hi[k, dp], prev)
         row_hi = np.concatenate([np.zeros(self._n_dyn), sep_hi.ravel()])
         ctx = (x_plan, p_avoid, rho, d, g, t0)
         if self._lp_w is None:
@@ -887,6 +908,11 @@ class CampcSolver:
         p = states[:, 0:3]
         hd = self._normals[d]
         lam = np.maximum(0.0, self.prty * np.einsum("ki,ki->k", hd, p_avoid - p) - g[d])
+        if self.config.segment_separation:
+            dp = d[:-1]
+            rel = p_avoid[1:] - p[1:]
+            prev = self.prty * np.einsum("ki,ki->k", self._normals[dp], rel) - g[dp]
+            lam[1:] = np.maximum(lam[1:], prev)
         tube_v = float(np.max(np.abs(p - x_plan[:, 0:3])) - rho)
         vel_v = float(np.max(np.abs(states[1:, 3:6]) - model.v_max))
         if max(tube_v, vel_v) > self.config.feas_tol:

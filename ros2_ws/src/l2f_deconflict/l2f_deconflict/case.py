@@ -42,6 +42,11 @@ class ConflictCase:
         Minimum separation (inf-norm) [m].
     dt : float
         Step [s].
+    between_samples : bool
+        Separation is required between the samples too, along the ZOH trajectories
+        (:func:`~l2f_deconflict.geometry.continuous_separation`); False: at the samples
+        only, Definition 1 of the paper. Pair it with a CA-MPC whose
+        ``CampcConfig.segment_separation`` is on.
     """
 
     x1: np.ndarray
@@ -50,6 +55,7 @@ class ConflictCase:
     rho2: float
     delta: float = 0.1
     dt: float = 0.1
+    between_samples: bool = False
 
     def __post_init__(self) -> None:
         x1 = _finite_array(self.x1, "x1", (None, 6))
@@ -64,6 +70,8 @@ class ConflictCase:
         object.__setattr__(self, "rho2", _nonneg_scalar(self.rho2, "rho2"))
         object.__setattr__(self, "delta", _nonneg_scalar(self.delta, "delta", strictly=True))
         object.__setattr__(self, "dt", _nonneg_scalar(self.dt, "dt", strictly=True))
+        if not isinstance(self.between_samples, (bool, np.bool_)):
+            raise ValueError(f"between_samples must be a bool, got {self.between_samples!r}")
 
     @property
     def n_steps(self) -> int:

@@ -155,3 +155,85 @@ class SeparationFaces:
 def face_margins(z: np.ndarray, delta: float) -> np.ndarray:
     """(..., 6) margins ``g^i - H^i z`` [m] of the cube faces for z (..., 3), Face order."""
     return face_offsets(delta) - np.asarray(z, dtype=float) @ _H.T
+
+
+# --------------------------------------------------------------------- between samples
+# Definition 1 and the CA-MPC constrain the samples only. Two UAS closing at 4 m/s move
+# 0.4 m apart per 0.1 s step: with face X_NEG at one step and X_POS at the next, the
+# samples are >= delta apart while the vehicles pass through each other in between.
+
+
+def opposite_face(face: int) -> int:
+    """The face on the other side of the same axis (X_POS <-> X_NEG, ...)."""
+    return int(face) ^ 1
+
+
+def segment_excursion(u_max, dt: float) -> float:
+    """Largest distance [m] between a ZOH segment of the relative position and its chord.
+
+    Between samples the relative position of two double integrators is a parabola with
+    acceleration ``u_1 - u_2``, ``|.| <= 2 u_max`` per axis; it leaves the chord by at most
+    ``|a| dt^2 / 8``. Separation rows tightened by this and imposed at both ends of a
+    segment therefore hold along the whole segment.
+    """
+    return float(np.max(np.asarray(u_max, dtype=float))) * float(dt) ** 2 / 4.0
+
+
+def continuous_separation(x1: np.ndarray, x2: np.ndarray, dt: float, substeps: int = 20):
+    """``|p1(t) - p2(t)|_inf`` between samples too, for ZOH double-integrator states [m].
+
+    Parameters
+    ----------
+    x1, x2 : (N+1, 6) arrays
+        States ``[p, v]``; the input of step k is ``(v_{k+1} - v_k) / dt`` (exact for
+        the ZOH model), so position at ``t_k + s`` is ``p_k + v_k s + a_k s^2 / 2``.
+    dt : float
+        Step [s].
+    substeps : int
+        Evaluation points per step (the minimum between them is missed by at most
+        ``4 v_rel dt^2 / (8 substeps^2)``-ish; 20 gives well under a millimetre here).
+
+    Returns
+    -------
+    (N * substeps + 1,) array of separations at ``t_0 + j dt / substeps``.
+    """
+    a = np.asarray(x1, dtype=float) - np.asarray(x2, dtype=float)
+    if a.ndim != 2 or a.shape[1] < 6 or a.shape[0] < 2:
+        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {a.shape}")
+    p, v = a[:-1, 0:3], a[:-1, 3:6]
+    acc = (a[1:, 3:6] - v) / dt
+    s = (np.arange(substeps) * (dt / substeps))[None, :, None]
+    pos = p[:, None, :] + v[:, None, :] * s + 0.5 * acc[:, None, :] * s * s
+    gaps = np.max(np.abs(pos), axis=-1).ravel()
+    return np.concatenate([gaps, [np.max(np.abs(a[-1, 0:3]))]])
+
+
+def bridge_opposite_faces(decisions: np.ndarray, z: np.ndarray, delta: float) -> np.ndarray:
+    """Decisions without a switch between opposite faces from one step to the next.
+
+    Where ``d_k`` is the opposite of ``d_{k-1}`` (the UAS swap sides on that axis within
+    one step), ``d_k`` becomes the perpendicular face of largest planned margin at steps
+    ``k`` and ``k+1``: the swap then happens while the UAS are separated on another axis.
+    With segment constraints (:attr:`CampcConfig.segment_separation`) such a switch can
+    never have zero slack, so this repair is what makes those decisions usable.
+
+    Parameters
+    ----------
+    decisions : (N+1,) ints
+        Faces (:class:`Face` values).
+    z : (N+1, 3) array
+        Planned difference ``p1 - p2`` [m] (for the margins).
+    delta : float
+        Minimum separation [m].
+    """
+    d = np.array(decisions, dtype=np.int64, copy=True)
+    margins = face_margins(np.asarray(z, dtype=float)[:, 0:3], delta)
+    n = d.shape[0]
+    for k in range(1, n):
+        if d[k] != opposite_face(d[k - 1]):
+            continue
+        axis = int(d[k - 1]) // 2
+        candidates = [f for f in range(NUM_FACES) if f // 2 != axis]
+        ends = margins[k : min(k + 2, n)]
+        d[k] = max(candidates, key=lambda f: (float(np.min(ends[:, f])), -f))
+    return d

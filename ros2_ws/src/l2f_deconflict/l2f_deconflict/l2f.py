@@ -32,7 +32,7 @@ import numpy as np
 
 from l2f_deconflict.campc import CampcConfig, CampcResult, CampcSolver, check_decisions
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import separation_inf
+from l2f_deconflict.geometry import continuous_separation, separation_inf
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.tubes import TUBE_TOL
 
@@ -110,7 +110,8 @@ class FinalCheck:
     separated : bool
         All conditions below hold.
     min_separation : float
-        ``min_k |p1_k - p2_k|_inf`` [m] (must be >= delta).
+        ``min_k |p1_k - p2_k|_inf`` [m] (must be >= delta); between the samples too when
+        ``case.between_samples``.
     tube_excess1, tube_excess2 : float
         ``max_k |p_j,k - planned p_j,k|_inf - rho_j`` [m] (must be <= tol).
     input_excess : float
@@ -161,7 +162,10 @@ def final_check(
             raise ValueError(f"{name} holds a non-finite value")
     x1 = model.simulate(case.x1[0], u1)
     x2 = model.simulate(case.x2[0], u2)
-    sep = float(np.min(separation_inf(x1[:, 0:3], x2[:, 0:3])))
+    if case.between_samples:
+        sep = float(np.min(continuous_separation(x1, x2, case.dt)))
+    else:
+        sep = float(np.min(separation_inf(x1[:, 0:3], x2[:, 0:3])))
     t1 = float(np.max(np.abs(x1[:, 0:3] - case.x1[:, 0:3])) - case.rho1)
     t2 = float(np.max(np.abs(x2[:, 0:3] - case.x2[:, 0:3])) - case.rho2)
     ue = float(max(np.max(np.abs(u1) - model.u_max), np.max(np.abs(u2) - model.u_max)))

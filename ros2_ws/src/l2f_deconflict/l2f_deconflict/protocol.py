@@ -88,11 +88,18 @@ from scipy.interpolate import CubicHermiteSpline
 
 from l2f_deconflict.campc import CampcConfig, CampcSolver, LpBackend, check_decisions
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import separation_inf
+from l2f_deconflict.geometry import (
+    bridge_opposite_faces,
+    continuous_separation,
+    separation_inf,
+)
 from l2f_deconflict.lookahead import yields_to
 from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.pipelines import PlusPipeline
 from l2f_deconflict.policies import make_policy
 
+_SUBSTEPS = 20
+"""Evaluation points per step of the between-samples separation checks."""
 _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 
@@ -173,6 +180,25 @@ class ProtocolConfig:
         CA-MPC solver.
     fallback_policy : str
         Policy computed locally when the service is missing or late.
+    separation_margin : float
+        Added to ``delta`` wherever the protocol detects or resolves a conflict [m]
+        (:attr:`resolve_delta`). The paper's UAS fly their trajectories exactly; a real
+        vehicle tracks its setpoints with an error, so two intended trajectories exactly
+        ``delta`` apart can fly closer. With tracking errors ``e_1, e_2`` (inf-norm),
+        intended separation ``delta + e_1 + e_2`` keeps the flown one ``>= delta``. 0 is
+        the paper.
+    tube_margin : float
+        The CA-MPCs keep the intended trajectory within ``rho - tube_margin`` of the plan
+        [m] (at least 0), so that the flown one, off by the tracking error, stays in the
+        tube ``rho`` that keeps the mission satisfied (Corollary 1). 0 is the paper.
+    segment_separation : bool
+        Separation between the samples too (off: the paper, which constrains the samples
+        only; two UAS can then swap sides of an axis within one step, i.e. pass through
+        each other): the CA-MPCs keep the face of each segment at both its ends
+        (:attr:`CampcConfig.segment_separation`), decisions switching between opposite
+        faces are bridged (:func:`~l2f_deconflict.geometry.bridge_opposite_faces`) and
+        every separation check is made along the ZOH trajectories
+        (:func:`~l2f_deconflict.geometry.continuous_separation`).
     """
 
     uas_id: int
@@ -188,6 +214,18 @@ class ProtocolConfig:
     v_max: float = 2.0
     backend: LpBackend = LpBackend.HIGHS
     fallback_policy: str = "greedy"
+    separation_margin: float = 0.0
+    tube_margin: float = 0.0
+    segment_separation: bool = False
+
+    @property
+    def resolve_delta(self) -> float:
+        """Separation the protocol detects and resolves against [m]: delta + margin."""
+        return float(self.delta) + float(self.separation_margin)
+
+    def tube_radius(self, rho: float) -> float:
+        """Tube radius the CA-MPCs keep for a plan of robustness ``rho`` [m]."""
+        return max(float(rho) - float(self.tube_margin), 0.0)
 
     def __post_init__(self) -> None:
         if int(self.uas_id) <= 0:
@@ -208,6 +246,10 @@ class ProtocolConfig:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
+        for name in ("separation_margin", "tube_margin"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v < 0.0:
+                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.backend, LpBackend):
             object.__setattr__(self, "backend", LpBackend(self.backend))
 
@@ -519,12 +561,30 @@ def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
     return out
 
 
-def min_separation(a: np.ndarray, b: np.ndarray) -> float:
-    """``min_k |p_a,k - p_b,k|_inf`` of two (N+1, >=3) arrays [m]."""
+def min_separation(a: np.ndarray, b: np.ndarray, dt: float | None = None) -> float:
+    """``min_k |p_a,k - p_b,k|_inf`` of two (N+1, >=3) arrays [m].
+
+    With ``dt`` (states ``(N+1, 6)``) the minimum is taken between the samples too
+    (:func:`~l2f_deconflict.geometry.continuous_separation`).
+    """
+    if dt is not None:
+        return float(np.min(continuous_separation(a, b, dt)))
     return float(np.min(separation_inf(a[:, 0:3], b[:, 0:3])))
 
 
 # ------------------------------------------------------------------------------ agent
+
+
+class _GivenDecisions:
+    """The policy of the segment cascade: the decisions already obtained."""
+
+    name = "given"
+
+    def __init__(self) -> None:
+        self.decisions: np.ndarray | None = None
+
+    def decide(self, case: ConflictCase) -> np.ndarray:
+        return np.array(self.decisions, dtype=np.int64)
 
 
 @dataclass
@@ -582,11 +642,31 @@ class ProtocolAgent:
         self.config = config
         self.model = DoubleIntegrator(dt=config.dt, u_max=config.u_max, v_max=config.v_max)
         cc = campc_config or CampcConfig()
-        cc = CampcConfig(**{**cc.__dict__, "backend": config.backend})
+        cc = CampcConfig(
+            **{
+                **cc.__dict__,
+                "backend": config.backend,
+                "segment_separation": bool(config.segment_separation),
+            }
+        )
         self._solvers = {
             prty: CampcSolver(self.model, config.horizon, prty, config=cc) for prty in (-1, 1)
         }
         self._fallback = make_policy(config.fallback_policy, self.model, seed=0)
+        self._given = _GivenDecisions()
+        self._cascade = (
+            PlusPipeline(
+                "segment-cascade",
+                self._given,
+                self.model,
+                CampcConfig(backend=config.backend, segment_separation=True),
+                max_candidates=4,
+                max_repairs=2,
+                joint=False,
+            )
+            if config.segment_separation
+            else None
+        )
         self._session = int(session) & 0xFFFFFFFF
         self._counter = 0
         self.intended: IntendedTrajectory | None = None
@@ -710,7 +790,7 @@ class ProtocolAgent:
         self._pending = None
         self._blocked[p.peer] = p.apply_at
         self._adopt(p.k_a, p.states)
-        sep = min_separation(p.states, p.theirs)
+        sep = self._separation(p.states, p.theirs)
         adoption = Adoption(
             p.exchange_id,
             p.peer,
@@ -766,9 +846,18 @@ class ProtocolAgent:
                 continue  # its newest look-ahead predates our last exchange's adoption
             theirs = peer_states(la, ks, cfg.dt)
             gap = separation_inf(mine[:, 0:3], theirs[:, 0:3])
-            if gap[0] > cfg.comm_range or np.min(gap) >= cfg.delta:
+            if gap[0] > cfg.comm_range:
                 continue
-            first = int(np.argmax(gap < cfg.delta))
+            if cfg.segment_separation:
+                fine = continuous_separation(mine, theirs, cfg.dt, _SUBSTEPS)
+                if np.min(fine) >= cfg.resolve_delta:
+                    continue
+                first = int(np.argmax(fine < cfg.resolve_delta)) // _SUBSTEPS
+                gap = fine
+            elif np.min(gap) >= cfg.resolve_delta:
+                continue
+            else:
+                first = int(np.argmax(gap < cfg.resolve_delta))
             if best is None or first < best[0]:
                 best = (first, uid, theirs, float(np.min(gap)))
         if best is None:
@@ -786,7 +875,7 @@ class ProtocolAgent:
             Source.PLAN,
             t_a,
             cfg.dt,
-            self.intended.plan.rho,
+            cfg.tube_radius(self.intended.plan.rho),
             cfg.validity_s,
             mine,
             tube,
@@ -798,12 +887,12 @@ class ProtocolAgent:
             la.source,
             t_a,
             cfg.dt,
-            la.rho,
+            cfg.tube_radius(la.rho),
             la.validity,
             theirs,
             peer_states_tube(la, ks, cfg.dt),
         )
-        case = ConflictCase(mine, theirs, low.rho, high.rho, cfg.delta, cfg.dt)
+        case = ConflictCase(mine, theirs, low.rho, high.rho, cfg.resolve_delta, cfg.dt)
         return DecisionRequest(
             uid, k_a, first, gap, low, high, case, now, self._peers[uid].received_at
         )
@@ -870,10 +959,14 @@ class ProtocolAgent:
                     f"policy={policy} decisions={','.join(str(int(v)) for v in d)}",
                 )
             )
+        if self._cascade is not None:
+            d = self._repair_for_segments(request, d, events)
         tube = request.low.tube_centers
         x_plan = np.hstack([tube, request.low.states[:, 3:6]])
         x_plan[0] = request.low.states[0]
-        res = self._solvers[-1].solve(x_plan, request.high.states, request.low.rho, d, cfg.delta)
+        res = self._solvers[-1].solve(
+            x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta
+        )
         if not res.status.has_solution:
             events.append(
                 ProtocolEvent(
@@ -895,7 +988,7 @@ class ProtocolAgent:
             Source.REVISED,
             t_a,
             cfg.dt,
-            request.low.rho,
+            self.intended.plan.rho,
             cfg.validity_s,
             res.states,
             tube,
@@ -1015,21 +1108,23 @@ class ProtocolAgent:
         x1 = p.revised.states
         current = self.intended.at_steps(ks)
         tube = self.intended.plan.at_steps(ks)[:, 0:3]
-        sep0 = min_separation(x1, current)
-        if not p.needs_peer and sep0 >= cfg.delta:
+        sep0 = self._separation(x1, current)
+        if not p.needs_peer and sep0 >= cfg.resolve_delta:
             code, mine, slack, sep = OutcomeCode.KEPT_PLAN, current, 0.0, sep0
         else:
             x_plan = np.hstack([tube, current[:, 3:6]])
             x_plan[0] = self._start_state(k_a)
-            res = self._solvers[1].solve(x_plan, x1, self.intended.plan.rho, d, cfg.delta)
+            res = self._solvers[1].solve(
+                x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta
+            )
             if not res.status.has_solution:
                 code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
             else:
                 mine, slack = res.states, float(res.slack)
-                sep = min_separation(x1, mine)
+                sep = self._separation(x1, mine)
                 if res.zero_slack:
                     code = OutcomeCode.REVISED
-                elif sep >= cfg.delta:
+                elif sep >= cfg.resolve_delta:
                     code = OutcomeCode.JOINT
                 else:
                     code = OutcomeCode.FAILED
@@ -1122,12 +1217,12 @@ class ProtocolAgent:
         self._pending = None
         self._blocked[p.peer] = p.apply_at
         self._adopt(p.k_a, p.states)
-        sep = min_separation(p.states, theirs)
+        sep = self._separation(p.states, theirs)
         adoption = Adoption(
             p.exchange_id, p.peer, "low", code, p.k_a, p.states, theirs, p.tube, sep
         )
         self.adoptions.append(adoption)
-        ok = code is not OutcomeCode.FAILED and sep >= self.config.delta
+        ok = code is not OutcomeCode.FAILED and sep >= self.config.resolve_delta
         ev = ProtocolEvent(
             EventCode.RESOLVED if ok else EventCode.RESOLUTION_FAILED,
             Level.INFO if ok else Level.WARN,
@@ -1140,6 +1235,49 @@ class ProtocolAgent:
         return Actions(adoptions=(adoption,)) + self._events(ev)
 
     # --- helpers -----------------------------------------------------------------------
+    def _repair_for_segments(self, request: DecisionRequest, d: np.ndarray, events: list):
+        """Decisions that separate between samples, as far as the low can tell alone.
+
+        Opposite-face switches are bridged; then, if Algorithm 1 on (own tube, the peer's
+        look-ahead) does not separate with them, the ``greedy-plus-seq`` cascade
+        (repairs, bridges, one face over the window) is tried and its first separating
+        decisions are kept; if none separates, the bridged ones are used.
+        """
+        cfg = self.config
+        d = bridge_opposite_faces(d, request.case.z, cfg.resolve_delta)
+        low = request.low
+        x_plan = np.hstack([low.tube_centers, low.states[:, 3:6]])
+        x_plan[0] = low.states[0]
+        case = ConflictCase(
+            x_plan,
+            request.high.states,
+            low.rho,
+            request.high.rho,
+            cfg.resolve_delta,
+            cfg.dt,
+            between_samples=True,
+        )
+        t = time.perf_counter()
+        self._given.decisions = d
+        r = self._cascade.resolve(case)
+        if r.separated and not np.array_equal(r.decisions, d):
+            events.append(
+                ProtocolEvent(
+                    EventCode.DECISIONS,
+                    Level.INFO,
+                    request.peer,
+                    f"repaired for separation between samples ({r.notes[-1]}): "
+                    f"decisions={','.join(str(int(v)) for v in r.decisions)}",
+                    time.perf_counter() - t,
+                )
+            )
+            return np.asarray(r.decisions, dtype=np.int64)
+        return d
+
+    def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
+        """Minimum separation of two state arrays, between samples too if configured."""
+        return min_separation(a, b, self.config.dt if self.config.segment_separation else None)
+
     def _adopt(self, k_a: int, states: np.ndarray) -> None:
         self.intended.adopt(k_a, states)
         self._changed_since_seq = self._sequence + 1

@@ -101,14 +101,21 @@ class FleetRun:
     exchange_wall_s: list[float]
     cycle_wall_s: list[float]
 
-    def pair_min_separation(self, a: int, b: int) -> float:
-        """``min_k |p_a,k - p_b,k|_inf`` over the steps both flew [m] (inf: none shared)."""
+    def pair_min_separation(self, a: int, b: int, between_samples: bool = False) -> float:
+        """``min_k |p_a,k - p_b,k|_inf`` over the steps both flew [m] (inf: none shared).
+
+        ``between_samples``: along the ZOH trajectories between consecutive shared steps.
+        """
         common = sorted(set(self.flown[a]) & set(self.flown[b]))
         if not common:
             return float("inf")
         pa = np.array([self.flown[a][k] for k in common])
         pb = np.array([self.flown[b][k] for k in common])
-        return min_separation(pa, pb)
+        if not between_samples:
+            return min_separation(pa, pb)
+        if np.any(np.diff(common) != 1):
+            raise ValueError("between_samples needs consecutive shared steps")
+        return min_separation(pa, pb, self.agents[a].config.dt)
 
     def tube_excess(self, uas: int) -> float:
         """``max_k |p_k - plan p_k|_inf - rho`` over the flown steps [m]."""

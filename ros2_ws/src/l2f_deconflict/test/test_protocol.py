@@ -311,6 +311,13 @@ def test_config_validation_names_the_field():
         ProtocolConfig(uas_id=1, priority=1, delta=-0.1)
     with pytest.raises(ValueError, match="lead_steps"):
         ProtocolConfig(uas_id=1, priority=1, lead_steps=0)
+    with pytest.raises(ValueError, match="separation_margin"):
+        ProtocolConfig(uas_id=1, priority=1, separation_margin=-0.01)
+    with pytest.raises(ValueError, match="tube_margin"):
+        ProtocolConfig(uas_id=1, priority=1, tube_margin=float("nan"))
+    cfg = ProtocolConfig(uas_id=1, priority=1, delta=0.1, separation_margin=0.04, tube_margin=0.3)
+    assert cfg.resolve_delta == pytest.approx(0.14)
+    assert cfg.tube_radius(0.2) == 0.0 and cfg.tube_radius(0.5) == pytest.approx(0.2)
 
 
 def test_lookahead_cut_before_the_plan_starts_expires_after_reception():

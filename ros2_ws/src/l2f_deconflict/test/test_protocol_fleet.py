@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -59,6 +61,19 @@ def test_the_plans_alone_conflict():
     for n in (3, 4):
         grids = [PlanGrid(s.t0, s.dt, s.states, s.rho, DT) for s in converge(n).values()]
         assert min_separation(grids[0].at_steps(ks), grids[1].at_steps(ks)) < DELTA
+
+
+def test_margins_and_segments_keep_the_flown_pair_apart_between_samples():
+    # Wider tubes (the shipped missions have rho ~ 0.19 m): room for delta + margins.
+    plans = {u: replace(s, rho=0.15) for u, s in headon().items()}
+    margin, shrink = 0.03, 0.01
+    cfg = replace(BASE, separation_margin=margin, tube_margin=shrink, segment_separation=True)
+    run = run_fleet(plans, cfg, FleetSimConfig(duration_s=11.0))
+    assert run.adoptions()
+    assert EventCode.RESOLUTION_FAILED not in _codes(run)
+    assert run.pair_min_separation(1, 2, between_samples=True) >= DELTA + margin - 1e-6
+    for u in (1, 2):
+        assert run.tube_excess(u) <= -shrink + 1e-6  # inside the shrunk tube
 
 
 @pytest.mark.parametrize("latency", [0.0, 0.02])

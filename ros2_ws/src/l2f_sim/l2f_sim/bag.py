@@ -128,8 +128,9 @@ def read_bag(path: Path | str, typestore, topics: list[str] | None = None) -> It
         if not conns:  # rosbags reads every connection when given none
             return
         for conn, stamp, raw in reader.messages(connections=conns):
-            yield BagMessage(conn.topic, conn.msgtype, stamp,
-                             typestore.deserialize_cdr(raw, conn.msgtype))
+            yield BagMessage(
+                conn.topic, conn.msgtype, stamp, typestore.deserialize_cdr(raw, conn.msgtype)
+            )
 
 
 @dataclass(frozen=True)

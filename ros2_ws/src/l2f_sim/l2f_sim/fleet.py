@@ -12,7 +12,7 @@ turns the same specs into ``launch_ros`` actions on a native install.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from l2f_sim.launcher import NodeSpec, resolve_executable
 
@@ -44,6 +44,8 @@ class FleetConfig:
         Every node runs on ``/clock`` (set when a simulator node publishes it).
     conflict_detection : bool
         Include the conflict-resolution service and the trajectory-broadcast nodes.
+    ca_mpc_parameters : dict
+        Further parameters of every CA-MPC node (margins, ``smooth_inputs``, ...).
     """
 
     policy: str = "greedy"
@@ -54,6 +56,7 @@ class FleetConfig:
     follow_plans: bool = False
     use_sim_time: bool = False
     conflict_detection: bool = True
+    ca_mpc_parameters: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.delta > 0.0:
@@ -95,6 +98,7 @@ def fleet_node_specs(
                 "conflict_resolution_server",
                 "/l2f",
                 {"policy": config.policy, **sim},
+                required=False,  # the CA-MPC nodes fall back to a local policy
             )
         )
     for uas in ids:
@@ -131,7 +135,13 @@ def fleet_node_specs(
                 NodeSpec(
                     *CA_MPC,
                     ns,
-                    {"uas_id": uas, "delta": config.delta, "policy": config.policy, **sim},
+                    {
+                        "uas_id": uas,
+                        "delta": config.delta,
+                        "policy": config.policy,
+                        **config.ca_mpc_parameters,
+                        **sim,
+                    },
                 )
             )
         elif config.follow_plans:

@@ -53,6 +53,10 @@ class NodeSpec:
         Optional ``--params-file`` path.
     name : str
         Label for logs; defaults to ``namespace/executable``.
+    required : bool
+        The run cannot go on without it (a watcher stops everything when it exits). The
+        conflict-resolution service is not required: without it the CA-MPC nodes fall
+        back to a local policy.
     """
 
     package: str
@@ -61,6 +65,7 @@ class NodeSpec:
     parameters: dict = field(default_factory=dict)
     params_file: str = ""
     name: str = ""
+    required: bool = True
 
     @property
     def label(self) -> str:
@@ -87,6 +92,7 @@ class ProcessGroup:
         self._env = dict(os.environ if env is None else env)
         self._log_dir = Path(log_dir) if log_dir else None
         self._procs: list[tuple[str, subprocess.Popen]] = []
+        self._required: dict[str, bool] = {}
 
     def start(self, spec: NodeSpec) -> subprocess.Popen:
         """Start one node; its output goes to ``<log_dir>/<label>.log`` (or is discarded)."""
@@ -95,17 +101,33 @@ class ProcessGroup:
             self._log_dir.mkdir(parents=True, exist_ok=True)
             out = open(self._log_dir / (spec.label.replace("/", "_") + ".log"), "wb")  # noqa: SIM115
         proc = subprocess.Popen(
-            spec.command(), env=self._env, stdout=out, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, start_new_session=True,
+            spec.command(),
+            env=self._env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
         )
         if out is not subprocess.DEVNULL:
             out.close()
         self._procs.append((spec.label, proc))
+        self._required[spec.label] = spec.required
         return proc
 
-    def check(self) -> list[tuple[str, int]]:
-        """(label, exit code) of every process that has already exited."""
-        return [(label, p.returncode) for label, p in self._procs if p.poll() is not None]
+    def check(self, required_only: bool = False) -> list[tuple[str, int]]:
+        """(label, exit code) of every process that has already exited.
+
+        ``required_only``: only those whose :attr:`NodeSpec.required` is set.
+        """
+        return [
+            (label, p.returncode)
+            for label, p in self._procs
+            if p.poll() is not None and (not required_only or self._required[label])
+        ]
+
+    def required(self, label: str) -> bool:
+        """Whether the process started under ``label`` is required."""
+        return self._required[label]
 
     @property
     def pids(self) -> list[int]:

@@ -117,10 +117,42 @@ class VehicleSpec:
 
 @dataclass(frozen=True)
 class Deconfliction:
-    """Deconfliction settings: on/off and the conflict-resolution policy."""
+    """Deconfliction settings (``deconfliction:`` of a scenario).
+
+    Attributes
+    ----------
+    enabled : bool
+        CA-MPC nodes fly the vehicles (else plan followers).
+    policy : str
+        Conflict-resolution policy of the service.
+    separation_margin : float
+        The CA-MPC nodes resolve against ``delta + separation_margin`` [m]: the tracking
+        error budget of both vehicles (0: the paper, which flies its trajectories exactly).
+    tube_margin : float
+        The CA-MPC tubes are shrunk by this [m], the tracking budget of one vehicle.
+    smooth_inputs : bool
+        The CA-MPC's secondary objective (inputs close to the plan's, same slack optimum;
+        off: the paper's LP, whose inputs jump between the bounds every step).
+    segment_separation : bool
+        Separation between the samples too (off: the paper's sampled constraints, under
+        which two vehicles can swap sides within one step, through each other).
+    """
 
     enabled: bool = True
     policy: str = "greedy"
+    separation_margin: float = 0.0
+    tube_margin: float = 0.0
+    smooth_inputs: bool = False
+    segment_separation: bool = False
+
+    def ca_mpc_parameters(self) -> dict:
+        """The CA-MPC node parameters these settings stand for."""
+        return {
+            "separation_margin": float(self.separation_margin),
+            "tube_margin": float(self.tube_margin),
+            "smooth_inputs": bool(self.smooth_inputs),
+            "segment_separation": bool(self.segment_separation),
+        }
 
 
 @dataclass(frozen=True)
@@ -480,10 +512,27 @@ def parse_scenario(
     delta = _number(
         top.get("delta", mission_delta if mission_delta else 0.1), "delta", positive=True
     )
-    dec = _mapping(top.get("deconfliction"), "deconfliction", {"enabled", "policy"})
+    dec = _mapping(
+        top.get("deconfliction"),
+        "deconfliction",
+        {
+            "enabled",
+            "policy",
+            "separation_margin",
+            "tube_margin",
+            "smooth_inputs",
+            "segment_separation",
+        },
+    )
+    flags = ("smooth_inputs", "segment_separation")
+    for key, default in (("enabled", True), *((f, False) for f in flags)):
+        if not isinstance(dec.get(key, default), bool):
+            raise _err(f"deconfliction.{key}", f"must be true or false, got {dec[key]!r}")
     enabled = dec.get("enabled", True)
-    if not isinstance(enabled, bool):
-        raise _err("deconfliction.enabled", f"must be true or false, got {enabled!r}")
+    margins = {
+        k: _number(dec.get(k, 0.0), f"deconfliction.{k}", nonneg=True)
+        for k in ("separation_margin", "tube_margin")
+    }
     policy = dec.get("policy", "greedy")
     if policy not in POLICIES:
         raise _err(
@@ -543,7 +592,9 @@ def parse_scenario(
         plan_path=plan_path,
         delta=delta,
         vehicles=tuple(vehicles),
-        deconfliction=Deconfliction(enabled, policy),
+        deconfliction=Deconfliction(
+            enabled, policy, **{f: dec.get(f, False) for f in flags}, **margins
+        ),
         timing=timing,
         rates=rates,
         parameters=params,

@@ -34,13 +34,28 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from l2f_sim.scenario import Scenario, load_scenario, parse_override
+from l2f_sim.scenario import Deconfliction, Scenario, load_scenario, parse_override
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT = 0, 1, 2
 
 
 class _TerminatedError(Exception):
     """SIGTERM turned into an exception, so the clean-up of a Ctrl-C also runs for it."""
+
+
+def _ca_mpc_parameters(sc, args) -> dict:
+    """CA-MPC node parameters of the run: the scenario's, or the paper's with --paper-campc."""
+    params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
+    for key in ("separation_margin", "tube_margin"):
+        value = getattr(args, key)
+        if value is not None:
+            if not np.isfinite(value) or value < 0.0:
+                raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
+            params[key] = float(value)
+    for key in ("smooth_inputs", "segment_separation"):
+        if getattr(args, key) is not None:
+            params[key] = getattr(args, key) == "on"
+    return params
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -61,6 +76,18 @@ def _parser() -> argparse.ArgumentParser:
         help="scenario parameter, e.g. --set n=8 (repeatable)",
     )
     p.add_argument("--policy", default=None, help="conflict-resolution policy override")
+    p.add_argument(
+        "--paper-campc",
+        action="store_true",
+        help="the paper's CA-MPC: no tracking margins, no input objective (scenario's off)",
+    )
+    p.add_argument("--separation-margin", type=float, default=None, help="override [m]")
+    p.add_argument("--tube-margin", type=float, default=None, help="override [m]")
+    for flag, what in (
+        ("smooth-inputs", "the CA-MPC's input objective"),
+        ("segment-separation", "separation between samples"),
+    ):
+        p.add_argument(f"--{flag}", choices=("on", "off"), default=None, help=f"override {what}")
     p.add_argument(
         "--real-time-factor",
         type=float,
@@ -158,6 +185,11 @@ def run(args) -> int:
     except (OSError, ValueError) as exc:
         print(f"l2f sim: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    try:
+        ca_mpc = _ca_mpc_parameters(sc, args)
+    except ValueError as exc:
+        print(f"l2f sim: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
     out: Path = args.out if args.out is not None else _default_out(sc.name)
     if out.exists() and any(out.iterdir()):
         print(f"l2f sim: error: --out {out} exists and is not empty", file=sys.stderr)
@@ -190,7 +222,11 @@ def run(args) -> int:
         "scenario_file": str(sc.source),
         "parameters": sc.parameters,
         "delta_m": sc.delta,
-        "deconfliction": {"requested": deconflict, "policy": policy},
+        "deconfliction": {
+            "requested": deconflict,
+            "policy": policy,
+            "ca_mpc": ca_mpc,
+        },
         "real_time_factor_requested": rtf,
         "sim_duration_s": duration,
         "plan": plan,
@@ -205,7 +241,7 @@ def run(args) -> int:
         # the mission travels in the bag, so that the bag alone gives the metrics
         "mission": yaml.safe_load(mission_file.read_text()) if mission_file.exists() else None,
     }
-    flight = fly(sc, out, duration, rtf, deconflict, policy, run_info, args)
+    flight = fly(sc, out, duration, rtf, deconflict, policy, ca_mpc, run_info, args)
     report.update(flight)
     metrics = None
     try:
@@ -235,6 +271,7 @@ def fly(
     rtf: float,
     deconflict: bool,
     policy: str,
+    ca_mpc: dict,
     run_info: dict,
     args,
 ) -> dict:
@@ -266,6 +303,7 @@ def fly(
         follow_plans=True,
         use_sim_time=True,
         conflict_detection=not args.no_conflict_detection,
+        ca_mpc_parameters=ca_mpc,
     )
     specs = [simulator_node_spec(str(sim_params))]
     specs += fleet_node_specs(str(out / "plan.npz"), sc.uas_ids, config)
@@ -307,9 +345,19 @@ def fly(
             flush=True,
         )
         deadline = time.monotonic() + timeout
+        lost: dict[str, int] = {}  # optional nodes that exited (the run goes on)
+        facts["optional_exits"] = lost
         while True:
             executor.spin_once(timeout_sec=0.05)
-            exits = group.check()
+            for label, code in group.check():
+                if label not in lost and not group.required(label):
+                    lost[label] = code
+                    print(
+                        f"[l2f sim] warning: {label} exited with code {code}; the run goes "
+                        "on without it",
+                        flush=True,
+                    )
+            exits = group.check(required_only=True)
             if exits:
                 label, code = exits[0]
                 if label == "simulator" and code == 0 and len(exits) == 1:

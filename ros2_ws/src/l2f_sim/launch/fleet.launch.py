@@ -35,25 +35,41 @@ def _nodes(context):
     if sim_params:
         specs.insert(0, simulator_node_spec(sim_params))
     return [
-        Node(package=s.package, executable=s.executable, namespace=s.namespace or None,
-             parameters=[p for p in (s.params_file, s.parameters) if p], output="screen")
+        Node(
+            package=s.package,
+            executable=s.executable,
+            namespace=s.namespace or None,
+            parameters=[p for p in (s.params_file, s.parameters) if p],
+            output="screen",
+        )
         for s in specs
     ]
 
 
 def generate_launch_description():
     """Arguments and the fleet's nodes."""
-    return LaunchDescription([
-        DeclareLaunchArgument("plan_file", description="plan .npz (./l2f plan)"),
-        DeclareLaunchArgument("uas_ids", default_value="1,2", description="comma-separated"),
-        DeclareLaunchArgument("policy", default_value="greedy"),
-        DeclareLaunchArgument("delta", default_value="0.1"),
-        DeclareLaunchArgument("start_delay_s", default_value="3.0"),
-        DeclareLaunchArgument("deconfliction", default_value="false",
-                              description="add a ca_mpc_node per UAS (when installed)"),
-        DeclareLaunchArgument("follow_plans", default_value="false",
-                              description="add a plan_follower_node per UAS without CA-MPC"),
-        DeclareLaunchArgument("sim_params", default_value="",
-                              description="simulator parameter file: adds the simulator"),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("plan_file", description="plan .npz (./l2f plan)"),
+            DeclareLaunchArgument("uas_ids", default_value="1,2", description="comma-separated"),
+            DeclareLaunchArgument("policy", default_value="greedy"),
+            DeclareLaunchArgument("delta", default_value="0.1"),
+            DeclareLaunchArgument("start_delay_s", default_value="3.0"),
+            DeclareLaunchArgument(
+                "deconfliction",
+                default_value="false",
+                description="add a ca_mpc_node per UAS (when installed)",
+            ),
+            DeclareLaunchArgument(
+                "follow_plans",
+                default_value="false",
+                description="add a plan_follower_node per UAS without CA-MPC",
+            ),
+            DeclareLaunchArgument(
+                "sim_params",
+                default_value="",
+                description="simulator parameter file: adds the simulator",
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

@@ -20,6 +20,8 @@ def test_default_specs_are_the_service_planners_and_broadcasters():
         ("/uas_2", "trajectory_broadcast_node"),
     ]
     assert all("use_sim_time" not in s.parameters for s in specs)
+    # Only the service may die without stopping the run (the CA-MPC nodes fall back).
+    assert [s.required for s in specs] == [False, True, True, True, True]
     assert specs[1].parameters == {"uas_id": 1, "plan_file": "p.npz", "start_delay_s": 3.0}
 
 
@@ -33,7 +35,12 @@ def test_deconfliction_adds_ca_mpc_only_when_installed(monkeypatch, installed):
         lambda pkg, exe: installed if (pkg, exe) == fleet.CA_MPC else real(pkg, exe),
     )
     config = FleetConfig(
-        deconfliction=True, follow_plans=True, use_sim_time=True, delta=0.2, policy="milp"
+        deconfliction=True,
+        follow_plans=True,
+        use_sim_time=True,
+        delta=0.2,
+        policy="milp",
+        ca_mpc_parameters={"separation_margin": 0.04, "segment_separation": True},
     )
     specs = fleet_node_specs("p.npz", [3, 7], config)
     per_uas = [e for ns, e in _names(specs) if ns == "/uas_7"]
@@ -46,6 +53,8 @@ def test_deconfliction_adds_ca_mpc_only_when_installed(monkeypatch, installed):
             "uas_id": 7,
             "delta": 0.2,
             "policy": "milp",
+            "separation_margin": 0.04,
+            "segment_separation": True,
             "use_sim_time": True,
         }
     else:

@@ -36,6 +36,21 @@ def test_shipped_scenarios_load_with_their_missions():
     assert case.mission().n_steps == 40
 
 
+def test_deconfliction_settings_reach_the_ca_mpc_nodes():
+    sc = load_scenario("headon_2uas")
+    params = sc.deconfliction.ca_mpc_parameters()
+    # The shipped scenarios fly with tracking margins, smooth inputs and segment checks.
+    assert params["separation_margin"] > 0 and params["tube_margin"] > 0
+    assert params["smooth_inputs"] and params["segment_separation"]
+    paper = parse_scenario(_doc(deconfliction={"enabled": True})).deconfliction
+    assert paper.ca_mpc_parameters() == {
+        "separation_margin": 0.0,
+        "tube_margin": 0.0,
+        "smooth_inputs": False,
+        "segment_separation": False,
+    }
+
+
 def test_circle_swap_scales_from_the_command_line():
     sc = load_scenario("circle_swap", dict([parse_override("n=8")]))
     assert sc.uas_ids == list(range(1, 9)) and sc.parameters["n"] == 8
@@ -62,6 +77,15 @@ def test_circle_swap_scales_from_the_command_line():
             r"deconfliction: unknown key 'polcy'",
         ),
         (_doc(deconfliction={"policy": "best"}), r"deconfliction.policy: unknown policy 'best'"),
+        (
+            _doc(deconfliction={"separation_margin": -0.01}),
+            r"deconfliction.separation_margin: must be >= 0",
+        ),
+        (_doc(deconfliction={"tube_margin": "big"}), r"deconfliction.tube_margin"),
+        (
+            _doc(deconfliction={"segment_separation": "yes"}),
+            r"deconfliction.segment_separation: must be true or false",
+        ),
         (
             _doc(mission="no_such_mission.yaml"),
             r"mission: mission file 'no_such_mission.yaml' "

@@ -150,6 +150,30 @@ class CaMpcNode(Node):
                     "policy computed locally when the service fails",
                 )
             ),
+            separation_margin=float(
+                _param(
+                    self,
+                    "separation_margin",
+                    0.0,
+                    "resolve against delta + this: both UAS' tracking budget [m] (0: paper)",
+                )
+            ),
+            tube_margin=float(
+                _param(
+                    self,
+                    "tube_margin",
+                    0.0,
+                    "CA-MPC tubes shrunk by this: the tracking budget [m] (0: paper)",
+                )
+            ),
+            segment_separation=bool(
+                _param(
+                    self,
+                    "segment_separation",
+                    False,
+                    "separation between samples too (false: the paper's sampled constraints)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
@@ -183,10 +207,17 @@ class CaMpcNode(Node):
         # The paper's CA-MPC minimises slack only; its LP vertices switch the accelerations
         # between the bounds every step, which a real vehicle cannot track. The smooth
         # variant keeps the same slack optimum and prefers inputs close to the plan's.
-        smooth = bool(_param(self, "smooth_inputs", False,
-                             "CA-MPC secondary objective: inputs close to the plan's"))
+        smooth = bool(
+            _param(
+                self,
+                "smooth_inputs",
+                False,
+                "CA-MPC secondary objective: inputs close to the plan's",
+            )
+        )
         self._agent = ProtocolAgent(
-            cfg, session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
+            cfg,
+            session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
             campc_config=CampcConfig.smooth() if smooth else None,
         )
         self._uas_id = uas_id
@@ -320,7 +351,7 @@ class CaMpcNode(Node):
         srv = ResolveConflict.Request()
         srv.low = data_to_lookahead(request.low, self._frame, stamp)
         srv.high = data_to_lookahead(request.high, self._frame, stamp)
-        srv.delta = float(self._agent.config.delta)
+        srv.delta = self._agent.config.resolve_delta
         srv.policy = self._policy
         done = threading.Event()
         future = self._client.call_async(srv)

@@ -43,9 +43,7 @@ class ConflictResolutionServer(Node):
         # Build the default policies now so a bad name fails at start-up, not mid-flight.
         self._policy(self._policy_name, 0.1)
         self._policy(self._fallback_name, 0.1)
-        self._service = self.create_service(
-            ResolveConflict, "resolve_conflict", self._on_request
-        )
+        self._service = self.create_service(ResolveConflict, "resolve_conflict", self._on_request)
         self.get_logger().info(
             f"serving {self._service.srv_name} with policy {self._policy_name!r} "
             f"(fallback {self._fallback_name!r})"
@@ -54,8 +52,9 @@ class ConflictResolutionServer(Node):
     def _policy(self, name: str, dt: float):
         key = (name, dt)
         if key not in self._policies:
-            model = DoubleIntegrator(dt=dt, u_max=self._model_bounds[0],
-                                     v_max=self._model_bounds[1])
+            model = DoubleIntegrator(
+                dt=dt, u_max=self._model_bounds[0], v_max=self._model_bounds[1]
+            )
             self._policies[key] = make_policy(name, model, seed=self._seed)
         return self._policies[key]
 

@@ -9,8 +9,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 
-def run_node(make_node: Callable[[], Node], args=None,
-             spin: Callable[[Node], None] = rclpy.spin) -> None:
+def run_node(
+    make_node: Callable[[], Node], args=None, spin: Callable[[Node], None] = rclpy.spin
+) -> None:
     """Run ``make_node()`` with ``spin(node)`` until Ctrl-C or shutdown, then clean up.
 
     The node is always destroyed (so files it holds, such as a bag, are closed) and the

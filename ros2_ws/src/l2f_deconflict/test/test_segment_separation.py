@@ -1,0 +1,129 @@
+"""Separation between the samples: the paper's sampled constraints let UAS pass through
+each other within one step; segment constraints and bridged decisions do not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from l2f_deconflict.campc import CampcConfig, CampcSolver
+from l2f_deconflict.case import ConflictCase
+from l2f_deconflict.geometry import (
+    bridge_opposite_faces,
+    continuous_separation,
+    opposite_face,
+    segment_excursion,
+    separation_inf,
+)
+from l2f_deconflict.l2f import final_check
+from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.policies import greedy_decisions
+from l2f_deconflict.scenarios import generate
+
+DELTA = 0.1
+MODEL = DoubleIntegrator()
+
+
+def _headon(rho: float = 0.19) -> ConflictCase:
+    """Two UAS meeting nose to nose on the x axis at 1.9 m/s each (the shipped headon)."""
+    p1, v1 = rest_to_rest([-1.5, 0.0, 1.0], [1.5, 0.0, 1.0], 4.0, 0.1)
+    p2, v2 = rest_to_rest([1.5, 0.0, 1.0], [-1.5, 0.0, 1.0], 4.0, 0.1)
+    return ConflictCase(np.hstack([p1, v1]), np.hstack([p2, v2]), rho, rho, DELTA, 0.1)
+
+
+def _algorithm1(case: ConflictCase, d: np.ndarray, segment: bool):
+    # Smooth inputs (the paper's slack optimum, inputs closest to the plan's): the
+    # faithful LP's vertex inputs wander over the whole tube, which can hide the effect.
+    cfg = CampcConfig.smooth(segment_separation=segment)
+    s1 = CampcSolver(MODEL, case.n_steps, -1, config=cfg)
+    s2 = CampcSolver(MODEL, case.n_steps, +1, config=cfg)
+    r1 = s1.solve(case.x1, case.x2, case.rho1, d, case.delta)
+    if r1.zero_slack:
+        return r1, None, r1.states, case.x2
+    r2 = s2.solve(case.x2, r1.states, case.rho2, d, case.delta)
+    return r1, r2, r1.states, r2.states
+
+
+def test_continuous_separation_is_exact_zoh_and_contains_the_samples():
+    rng = np.random.default_rng(3)
+    u1, u2 = rng.uniform(-5.9, 5.9, (2, 40, 3))
+    x1 = MODEL.simulate(np.r_[0.0, 0, 1, 1.0, 0, 0], u1)
+    x2 = MODEL.simulate(np.r_[0.3, 0, 1, -1.0, 0, 0], u2)
+    fine = continuous_separation(x1, x2, 0.1, substeps=10)
+    np.testing.assert_allclose(fine[::10], separation_inf(x1[:, :3], x2[:, :3]), atol=1e-12)
+    # A finer ZOH roll-out of the same inputs agrees point for point.
+    m_fine = DoubleIntegrator(dt=0.01, u_max=1e3, v_max=1e3)
+    y1 = m_fine.simulate(x1[0], np.repeat(u1, 10, axis=0))
+    y2 = m_fine.simulate(x2[0], np.repeat(u2, 10, axis=0))
+    np.testing.assert_allclose(fine, separation_inf(y1[:, :3], y2[:, :3]), atol=1e-9)
+
+
+def test_segment_excursion_bounds_the_parabola_between_samples():
+    rng = np.random.default_rng(4)
+    bound = segment_excursion(MODEL.u_max, 0.1)
+    assert bound == pytest.approx(5.9 * 0.01 / 4)
+    s = np.linspace(0.0, 0.1, 201)
+    worst = 0.0
+    for _ in range(200):
+        a = rng.uniform(-2 * 5.9, 2 * 5.9)
+        v = rng.uniform(-4, 4)
+        p = v * s + 0.5 * a * s * s
+        chord = p[-1] * s / 0.1
+        worst = max(worst, float(np.max(np.abs(p - chord))))
+    assert worst <= bound + 1e-12
+    assert worst > 0.8 * bound  # the bound is tight, not just safe
+
+
+def test_bridging_removes_every_opposite_switch_and_nothing_else():
+    case = _headon()
+    d = greedy_decisions(case.z, DELTA)
+    assert np.any(d[1:] == [opposite_face(f) for f in d[:-1]])  # greedy flips X_NEG -> X_POS
+    b = bridge_opposite_faces(d, case.z, DELTA)
+    assert not np.any(b[1:] == [opposite_face(f) for f in b[:-1]])
+    changed = np.flatnonzero(b != d)
+    assert changed.size == 1 and b[changed[0]] // 2 != d[changed[0]] // 2
+    same = np.array([0, 0, 2, 2, 4, 3, 3, 5])  # no opposite switch: unchanged
+    np.testing.assert_array_equal(bridge_opposite_faces(same, np.zeros((8, 3)), DELTA), same)
+
+
+def test_paper_campc_passes_head_on_through_between_samples_segments_do_not():
+    case = _headon()
+    d = greedy_decisions(case.z, DELTA)
+    r1, _, x1, x2 = _algorithm1(case, d, segment=False)
+    # The paper's Algorithm 1 is satisfied (zero slack, every sample delta apart) ...
+    assert r1.zero_slack
+    assert np.min(separation_inf(x1[:, :3], x2[:, :3])) >= DELTA - 1e-9
+    # ... while the two vehicles swap sides on x within one step, through each other.
+    assert np.min(continuous_separation(x1, x2, 0.1)) < 0.5 * DELTA
+    chk, _, _ = final_check(
+        ConflictCase(case.x1, case.x2, case.rho1, case.rho2, DELTA, 0.1, between_samples=True),
+        MODEL,
+        r1.inputs,
+        MODEL.plan_inputs(case.x2),
+    )
+    assert not chk.separated
+    # Segment constraints with bridged decisions separate along the whole trajectory.
+    b = bridge_opposite_faces(d, case.z, DELTA)
+    s1, s2, y1, y2 = _algorithm1(case, b, segment=True)
+    assert (s2 if s2 is not None else s1).zero_slack
+    assert np.min(continuous_separation(y1, y2, 0.1)) >= DELTA - 1e-6
+
+
+def test_segment_campc_without_slack_is_separated_between_samples():
+    ss = generate("paper", 40, seed=5)
+    checked = 0
+    for i in range(40):
+        case = ConflictCase(ss.x1[i], ss.x2[i], 0.15, 0.15, DELTA, 0.1)
+        d = bridge_opposite_faces(greedy_decisions(case.z, DELTA), case.z, DELTA)
+        r1, r2, x1, x2 = _algorithm1(case, d, segment=True)
+        last = r2 if r2 is not None else r1
+        if last.status.has_solution and last.zero_slack:
+            checked += 1
+            assert np.min(continuous_separation(x1, x2, 0.1)) >= DELTA - 1e-6, i
+    assert checked >= 30
+
+
+def test_case_rejects_a_non_bool_between_samples():
+    with pytest.raises(ValueError, match="between_samples"):
+        ConflictCase(np.zeros((3, 6)), np.ones((3, 6)), 0.1, 0.1, between_samples="yes")

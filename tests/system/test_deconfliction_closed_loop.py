@@ -1,0 +1,136 @@
+"""Deconfliction closed loop through real processes, DDS and PyBullet; the bag is the evidence.
+
+* with deconfliction (the shipped scenario settings: tracking margins, smooth CA-MPC
+  inputs, separation between samples) the 2-UAS crossing and the paper's 4-UAS case study
+  fly separated: minimum pairwise separation (inf-norm, odometry in the bag) >= delta,
+  no collision, every mission's robustness on the flown trajectory > 0;
+* the case study without deconfliction violates delta (so the test above can fail);
+* the conflict-resolution service killed mid-run: the CA-MPC nodes fall back to their
+  local policy (events in the bag) and the fleet still separates.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.system, pytest.mark.slow]
+
+SIM = [sys.executable, "-m", "l2f_sim.sim_cli"]
+
+
+def _need_ca_mpc() -> None:
+    from l2f_sim.fleet import CA_MPC, executable_installed
+
+    if not executable_installed(*CA_MPC):
+        pytest.skip("l2f_deconflict's ca_mpc_node is not installed")
+
+
+def _report(out: Path) -> dict:
+    return json.loads((out / "report.json").read_text())
+
+
+def _assert_separated(report: dict) -> None:
+    m = report["metrics"]
+    assert report["outcome"] == "completed", report["message"]
+    assert m["min_separation_m"] >= report["delta_m"], m["pairs"]
+    assert m["collisions"] == []
+    for v in m["vehicles"]:
+        assert v["rho_flown"] > 0.0, v
+
+
+def _sim(args, env, timeout=300) -> subprocess.CompletedProcess:
+    return subprocess.run(SIM + args, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("scenario", ["crossing_2uas", "case_study_4uas"])
+def test_deconfliction_flies_separated_with_positive_robustness(scenario, tmp_path, ros_env):
+    _need_ca_mpc()
+    out = tmp_path / "run"
+    done = _sim([scenario, "--real-time-factor", "1", "--out", str(out)], ros_env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = _report(out)
+    assert report["ca_mpc_active"] and report["plan"]["conflicts"]
+    assert report["metrics"]["event_counts"].get("resolved", 0) >= 1
+    _assert_separated(report)
+
+
+def test_case_study_without_deconfliction_violates_delta(tmp_path, ros_env):
+    out = tmp_path / "run"
+    done = _sim(
+        ["case_study_4uas", "--no-deconfliction", "--real-time-factor", "0", "--out", str(out)],
+        ros_env,
+    )
+    report = _report(out)
+    assert report["plan"]["conflicts"], "the independent plans must conflict"
+    assert report["metrics"]["min_separation_m"] < report["delta_m"], done.stdout
+
+
+def _service_pid(proc: subprocess.Popen, timeout_s: float = 60.0) -> int:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for stat in Path("/proc").glob("[0-9]*/cmdline"):
+            try:
+                cmd = stat.read_bytes().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if "conflict_resolution_server" in cmd and "--ros-args" in cmd:
+                if str(proc.pid) in _ancestors(int(stat.parent.name)):
+                    return int(stat.parent.name)
+        time.sleep(0.2)
+    raise AssertionError("no conflict_resolution_server process appeared")
+
+
+def _ancestors(pid: int) -> set[str]:
+    out = set()
+    while pid > 1:
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError):
+            break
+        out.add(str(pid))
+    return out
+
+
+def _wait_for_log(path: Path, text: str, timeout_s: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.is_file() and text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{text!r} never appeared in {path}")
+
+
+def test_service_killed_mid_run_fleet_falls_back_and_separates(tmp_path, ros_env):
+    _need_ca_mpc()
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        SIM + ["case_study_4uas", "--real-time-factor", "1", "--out", str(out)],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        victim = _service_pid(proc)
+        # The service has answered once: the fleet was using it when it dies.
+        _wait_for_log(out / "logs" / "uas_1_ca_mpc_node.log", "decisions (peer")
+        os.kill(victim, signal.SIGKILL)
+        rest, _ = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, rest
+    assert "l2f/conflict_resolution_server exited with code -9" in rest
+    report = _report(out)
+    assert report["optional_exits"] == {"l2f/conflict_resolution_server": -9}
+    events = report["metrics"]["event_counts"]
+    assert events.get("fallback_policy", 0) >= 1, events
+    _assert_separated(report)
