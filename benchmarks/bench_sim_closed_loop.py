@@ -11,7 +11,12 @@ steps that waited out the lockstep timeout, and the number of node processes.
 Usage::
 
     python benchmarks/bench_sim_closed_loop.py [--n 2 4] [--repeats 1] [--deconfliction]
-        [--out runs/bench/sim_closed_loop.json]
+        [--real-time-factor 0] [--out runs/bench/sim_closed_loop.json]
+
+With ``--deconfliction --real-time-factor 1`` (the protocol has wall-clock timeouts: real
+time) it is the fleet-scaling benchmark of the deconfliction graph: per fleet size also the
+flown minimum separation, the share of 10 Hz setpoint cycles missed and the resolution
+latency p50 / p99 (look-ahead received -> revision adopted, wall clock).
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _one(n: int, deconfliction: bool, work: Path) -> dict:
+def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0) -> dict:
     out = work / f"n{n}-{time.monotonic_ns()}"
     argv = [
         sys.executable,
@@ -41,7 +46,7 @@ def _one(n: int, deconfliction: bool, work: Path) -> dict:
         "--set",
         f"n={n}",
         "--real-time-factor",
-        "0",
+        str(rtf),
         "--out",
         str(out),
     ]
@@ -68,7 +73,22 @@ def _one(n: int, deconfliction: bool, work: Path) -> dict:
         "late_steps": sim.get("late_steps"),
         "collisions": len(report["metrics"]["collisions"]),
         "min_separation_m": report["metrics"]["min_separation_m"],
+        "separated": report["metrics"]["min_separation_m"] >= report["delta_m"],
+        "missed_cycle_share": _missed_share(report["metrics"].get("missed_cycles") or {}),
+        "latency_p50_ms": _ms(report["metrics"].get("resolution_latency_s"), "p50"),
+        "latency_p99_ms": _ms(report["metrics"].get("resolution_latency_s"), "p99"),
+        "exchanges": (report["metrics"].get("resolution_latency_s") or {}).get("count", 0),
+        "events": report["metrics"]["event_counts"],
     }
+
+
+def _missed_share(cycles: dict) -> float | None:
+    total = sum(c["cycles"] for c in cycles.values())
+    return sum(c["missed"] for c in cycles.values()) / total if total else None
+
+
+def _ms(latency: dict | None, key: str) -> float | None:
+    return latency[key] * 1e3 if latency else None
 
 
 def main(argv=None) -> int:
@@ -77,24 +97,42 @@ def main(argv=None) -> int:
     p.add_argument("--n", type=int, nargs="+", default=[2, 4], help="fleet sizes")
     p.add_argument("--repeats", type=int, default=1)
     p.add_argument("--deconfliction", action="store_true", help="with the CA-MPC nodes")
+    p.add_argument(
+        "--real-time-factor",
+        type=float,
+        default=0.0,
+        help="0: lockstep as fast as possible; 1: real time (use it with --deconfliction)",
+    )
     p.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sim_closed_loop.json")
     args = p.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory(prefix="l2f-bench-sim-") as tmp:
         for n in args.n:
             for _ in range(args.repeats):
-                rows.append(_one(n, args.deconfliction, Path(tmp)))
+                rows.append(_one(n, args.deconfliction, Path(tmp), args.real_time_factor))
     summary = {}
     for n in args.n:
         mine = [r for r in rows if r["n"] == n]
+        keys = (
+            "command_wall_s",
+            "clock_start_wait_s",
+            "flight_wall_s",
+            "real_time_factor",
+            "min_separation_m",
+            "missed_cycle_share",
+            "latency_p50_ms",
+            "latency_p99_ms",
+        )
         summary[str(n)] = {
             k: float(np.median([r[k] for r in mine]))
-            for k in ("command_wall_s", "clock_start_wait_s", "flight_wall_s", "real_time_factor")
+            for k in keys
             if all(r[k] is not None for r in mine)
         }
+        summary[str(n)]["all_separated"] = all(r["separated"] for r in mine)
     result = {
         "benchmark": "sim_closed_loop",
         "deconfliction": args.deconfliction,
+        "real_time_factor_requested": args.real_time_factor,
         "host": platform.node(),
         "python": platform.python_version(),
         "runs": rows,
@@ -104,7 +142,8 @@ def main(argv=None) -> int:
     args.out.write_text(json.dumps(result, indent=2))
     print(
         f"{'n':>3} {'nodes':>5} {'command [s]':>11} {'start [s]':>9} {'flight [s]':>10} "
-        f"{'RTF':>6} {'late':>4}  (medians of {args.repeats})"
+        f"{'RTF':>6} {'late':>4} {'min sep':>7} {'missed':>6} {'lat p50':>7} {'lat p99':>7}"
+        f"  (medians of {args.repeats})"
     )
     for n in args.n:
         mine = [r for r in rows if r["n"] == n]
@@ -114,7 +153,11 @@ def main(argv=None) -> int:
             f"{s.get('clock_start_wait_s', float('nan')):>9.1f} "
             f"{s.get('flight_wall_s', float('nan')):>10.2f} "
             f"{s.get('real_time_factor', float('nan')):>6.2f} "
-            f"{max(r['late_steps'] or 0 for r in mine):>4}"
+            f"{max(r['late_steps'] or 0 for r in mine):>4} "
+            f"{s.get('min_separation_m', float('nan')):>7.3f} "
+            f"{s.get('missed_cycle_share', float('nan')):>6.3f} "
+            f"{s.get('latency_p50_ms', float('nan')):>7.1f} "
+            f"{s.get('latency_p99_ms', float('nan')):>7.1f}"
         )
     print(args.out)
     return 0

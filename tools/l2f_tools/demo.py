@@ -53,19 +53,29 @@ def resolve_pairs(plans: dict, delta: float, policy: str) -> list[dict]:
         if not in_conflict(flown_a[:, :3], flown_b[:, :3], delta):
             continue
         # The lower id is UAS 1 of the paper (it yields).
-        case = ConflictCase(states[a], states[b], rho1=max(plans["rho"][a], 0.0),
-                            rho2=max(plans["rho"][b], 0.0), delta=delta, dt=dt)
+        case = ConflictCase(
+            states[a],
+            states[b],
+            rho1=max(plans["rho"][a], 0.0),
+            rho2=max(plans["rho"][b], 0.0),
+            delta=delta,
+            dt=dt,
+        )
         res = pipeline.resolve(case)
-        out.append({
-            "uas": [ids[a], ids[b]],
-            "planned_min_separation_m": float(
-                separation_inf(flown_a[:, :3], flown_b[:, :3]).min()),
-            "resolved_min_separation_m": float(
-                separation_inf(res.x1[:, :3], res.x2[:, :3]).min()),
-            "separated": bool(res.separated),
-            "status": res.status.name,
-            "time_ms": 1e3 * float(res.time_s),
-        })
+        out.append(
+            {
+                "uas": [ids[a], ids[b]],
+                "planned_min_separation_m": float(
+                    separation_inf(flown_a[:, :3], flown_b[:, :3]).min()
+                ),
+                "resolved_min_separation_m": float(
+                    separation_inf(res.x1[:, :3], res.x2[:, :3]).min()
+                ),
+                "separated": bool(res.separated),
+                "status": res.status.name,
+                "time_ms": 1e3 * float(res.time_s),
+            }
+        )
     return out
 
 
@@ -111,8 +121,12 @@ def figure(path: Path, bag: Path, plans: dict, delta: float) -> None:
         ib = np.searchsorted(np.round(tb, 4), t)
         ax1.plot(t, np.max(np.abs(pa[ia] - pb[ib]), axis=1), lw=1, label=f"{a}-{b}")
     ax1.axhline(delta, color="r", ls=":", label="delta")
-    ax1.set(xlabel="simulated time [s]", ylabel="inf-norm separation [m]", ylim=(0, 1.0),
-            title="flown pairwise separation")
+    ax1.set(
+        xlabel="simulated time [s]",
+        ylabel="inf-norm separation [m]",
+        ylim=(0, 1.0),
+        title="flown pairwise separation",
+    )
     ax1.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -137,8 +151,10 @@ def main(argv=None) -> int:
     delta = float(report["delta_m"])
     with np.load(out / "plan.npz") as data:
         plans = {k: data[k] for k in data.files}
-    report["offline_algorithm1"] = {"policy": args.policy,
-                                    "pairs": resolve_pairs(plans, delta, args.policy)}
+    report["offline_algorithm1"] = {
+        "policy": args.policy,
+        "pairs": resolve_pairs(plans, delta, args.policy),
+    }
     figure(out / "flight.png", out / "bag", plans, delta)
     report["figures"] = ["flight.png"]
     report_path.write_text(json.dumps(report, indent=2, default=str))
@@ -148,16 +164,38 @@ def main(argv=None) -> int:
     flown_min = min(p["min_separation_m"] for p in metrics["pairs"])
     events = metrics.get("event_counts", {})
     print("--- L2F demo summary ---")
-    print(f"missions: rho of the plans {[round(v['rho_plan'], 3) for v in metrics['vehicles']]} m"
-          f"; robustness on the flown trajectories "
-          f"{[round(v['rho_flown'], 3) for v in metrics['vehicles']]} m")
-    print(f"conflicting pairs in the independent plans: {len(pairs)}; offline Algorithm 1 "
-          f"({args.policy}) separates {sum(p['separated'] for p in pairs)} of them")
-    print(f"closed loop over DDS: conflicts detected {events.get('conflict_detected', 0)}, "
-          f"resolved {events.get('resolved', 0)}, failed {events.get('resolution_failed', 0)}, "
-          f"fallbacks {events.get('fallback_policy', 0)}")
-    print(f"flown minimum pairwise separation {flown_min:.3f} m vs delta {delta} m "
-          f"({'met' if flown_min >= delta else 'VIOLATED'}); collisions "
-          f"{events.get('collision', 0)}; run outcome: {report['outcome']}")
+    print(
+        f"missions: rho of the plans {[round(v['rho_plan'], 3) for v in metrics['vehicles']]} m"
+        f"; robustness on the flown trajectories "
+        f"{[round(v['rho_flown'], 3) for v in metrics['vehicles']]} m"
+    )
+    print(
+        f"conflicting pairs in the independent plans: {len(pairs)}; offline Algorithm 1 "
+        f"({args.policy}) separates {sum(p['separated'] for p in pairs)} of them"
+    )
+    print(
+        f"closed loop over DDS: conflicts detected {events.get('conflict_detected', 0)}, "
+        f"resolved {events.get('resolved', 0)}, failed {events.get('resolution_failed', 0)}, "
+        f"fallbacks {events.get('fallback_policy', 0)}"
+    )
+    print(
+        f"flown minimum pairwise separation {flown_min:.3f} m vs delta {delta} m "
+        f"({'met' if flown_min >= delta else 'VIOLATED'}); collisions "
+        f"{events.get('collision', 0)}; run outcome: {report['outcome']}"
+    )
+    lat = metrics.get("resolution_latency_s") or {}
+    cycles = metrics.get("missed_cycles") or {}
+    missed = sum(c["missed"] for c in cycles.values())
+    total = sum(c["cycles"] for c in cycles.values())
+    print(
+        "cycle latency (look-ahead received -> revision adopted, wall clock): "
+        + (
+            f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over "
+            f"{lat['count']} exchanges"
+            if lat
+            else "no exchange completed"
+        )
+        + f"; 10 Hz setpoint cycles missed: {missed} of {total}"
+    )
     print(out)
     return 0 if code == 0 else code

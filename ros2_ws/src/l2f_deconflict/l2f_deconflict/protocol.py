@@ -147,6 +147,8 @@ class EventCode(StrEnum):
     PEER_EXPIRED = "peer_expired"
     CAMPC_FAILED = "campc_failed"
     BAD_INPUT = "bad_input"
+    RESOLUTION_LATENCY = "resolution_latency"
+    """Emitted by the node (wall clock): look-ahead received -> revision adopted [s]."""
 
 
 @dataclass(frozen=True)
@@ -680,6 +682,24 @@ class ProtocolAgent:
         self._odom: tuple[float, np.ndarray] | None = None
         self.stats = ProtocolStats()
         self.adoptions: list[Adoption] = []
+
+    def warm_up(self) -> None:
+        """Solve every CA-MPC once on a dummy conflict-free problem.
+
+        The first solve of a persistent LP pays for building the solver's model (tens of
+        ms); done at start-up it is not paid by the first exchange's latency.
+        """
+        n = self.config.horizon
+        hover = np.zeros((n + 1, 6))
+        far = hover + np.array([10.0, 0, 0, 0, 0, 0])
+        d = np.zeros(n + 1, dtype=np.int64)
+        for solver in self._solvers.values():
+            solver.solve(hover, far, 0.1, d, self.config.resolve_delta)
+        if self._cascade is not None:
+            self._given.decisions = d
+            self._cascade.resolve(
+                ConflictCase(hover, far, 0.1, 0.1, self.config.resolve_delta, self.config.dt)
+            )
 
     # --- inputs ------------------------------------------------------------------------
     @property

@@ -7,7 +7,10 @@ event code; from the latched plans (``/uas_<id>/plan``) each UAS' planned robust
 with the mission (its STL formulas), the robustness of the flown trajectory sampled at the
 plan's steps and the largest deviation from the plan (Corollary 1: a flown trajectory that
 stays within ``rho`` of its plan at every step satisfies the mission); counts of
-look-aheads per UAS and of messages per topic.
+look-aheads per UAS and of messages per topic; from the setpoints (``/uas_<id>/setpoint``,
+simulated-time stamps) the share of 10 Hz cycles that sent none; from the
+``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: look-ahead
+received -> revision adopted by the lower-priority UAS) their p50 / p99.
 
 Everything is computed from message contents and simulated-time stamps, never from the
 recorder's receive times, so a bag replayed over DDS and recorded again gives the same
@@ -28,6 +31,9 @@ from l2f_sim.bag import l2f_typestore, read_bag
 
 _ODOM = re.compile(r"^/uas_(\d+)/odom$")
 _PLAN = re.compile(r"^/uas_(\d+)/plan$")
+_SETPOINT = re.compile(r"^/uas_(\d+)/setpoint$")
+CYCLE_S = 0.1
+"""Period of the onboard cycle [s] (10 Hz)."""
 
 
 def _stamp_ns(stamp) -> int:
@@ -85,6 +91,12 @@ class BagMetrics:
     sim_time_s: float | None
     run_info: dict
     timing: dict
+    missed_cycles: dict
+    """Per UAS: ``cycles`` expected between its first and last setpoint, ``missed`` (gaps
+    of more than 1.5 periods count ``round(gap / period) - 1``) and ``share``."""
+    resolution_latency_s: dict
+    """``count``, ``p50``, ``p99``, ``max`` of the recorded ``resolution_latency`` events
+    [s, wall clock]; empty without any."""
 
     def to_dict(self) -> dict:
         """JSON-ready mapping."""
@@ -132,6 +144,7 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
     odom: dict[int, dict[int, tuple]] = defaultdict(dict)
     plans: dict[int, object] = {}
     events: list = []
+    setpoints: dict[int, set] = defaultdict(set)
     lookaheads: Counter = Counter()
     topics: Counter = Counter()
     first_rx = last_rx = None
@@ -144,6 +157,8 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
             odom[int(hit.group(1))].setdefault(_stamp_ns(m.msg.header.stamp), (p.x, p.y, p.z))
         elif (hit := _PLAN.match(m.topic)) is not None:
             plans[int(hit.group(1))] = m.msg
+        elif (hit := _SETPOINT.match(m.topic)) is not None:
+            setpoints[int(hit.group(1))].add(_stamp_ns(m.msg.header.stamp))
         elif m.topic == "/l2f/events":
             events.append(m.msg)
         elif m.topic == "/l2f/lookahead":
@@ -236,6 +251,28 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
     min_sep = min((p.min_separation_m for p in pairs), default=None)
     sim_end = max((v.last_s for v in vehicles), default=None)
     wall = (last_rx - first_rx) * 1e-9 if first_rx is not None else None
+    missed = {}
+    for uas, stamps in sorted(setpoints.items()):
+        t = np.array(sorted(stamps), dtype=float) * 1e-9
+        gaps = np.round(np.diff(t) / CYCLE_S)
+        lost = int(np.sum(np.where(np.diff(t) > 1.5 * CYCLE_S, gaps - 1, 0)))
+        cycles = int(round((t[-1] - t[0]) / CYCLE_S)) + 1 if t.size else 0
+        missed[str(uas)] = {
+            "cycles": cycles,
+            "missed": lost,
+            "share": lost / cycles if cycles else 0.0,
+        }
+    lat = np.array([e.value for e in events if e.code == "resolution_latency"], dtype=float)
+    latency = (
+        {
+            "count": int(lat.size),
+            "p50": float(np.percentile(lat, 50)),
+            "p99": float(np.percentile(lat, 99)),
+            "max": float(lat.max()),
+        }
+        if lat.size
+        else {}
+    )
     return BagMetrics(
         delta=float(delta),
         vehicles=tuple(vehicles),
@@ -253,6 +290,8 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
             "recorded_wall_span_s": wall,
             "real_time_factor": (sim_end / wall) if wall and sim_end else None,
         },
+        missed_cycles=missed,
+        resolution_latency_s=latency,
     )
 
 
@@ -276,4 +315,14 @@ def format_metrics(m: BagMetrics) -> str:
         )
     lines.append(f"collisions: {len(m.collisions)}; events: {m.event_counts}")
     lines.append(f"look-aheads per uas: {m.lookahead_counts}")
+    if m.missed_cycles:
+        missed = sum(c["missed"] for c in m.missed_cycles.values())
+        total = sum(c["cycles"] for c in m.missed_cycles.values())
+        lines.append(f"setpoint cycles missed: {missed} of {total}")
+    if m.resolution_latency_s:
+        lat = m.resolution_latency_s
+        lines.append(
+            f"resolution latency (look-ahead received -> revision adopted, wall clock): "
+            f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over {lat['count']}"
+        )
     return "\n".join(lines)

@@ -220,8 +220,13 @@ class CaMpcNode(Node):
             session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
             campc_config=CampcConfig.smooth() if smooth else None,
         )
+        self._agent.warm_up()
         self._uas_id = uas_id
         self.counts: dict[str, int] = {}
+        # Wall clock (time.monotonic) of each peer's newest look-ahead, and of the one that
+        # started each of our exchanges: the resolution latency of the issue's benchmark.
+        self._lookahead_wall: dict[int, float] = {}
+        self._exchange_wall: dict[int, float] = {}
 
         # Everything that touches the agent runs in one mutually exclusive group; the
         # service client has its own, so its answer arrives while the cycle waits for it.
@@ -277,6 +282,7 @@ class CaMpcNode(Node):
         except ValueError as exc:
             self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, str(exc)))
             return
+        self._lookahead_wall[msg.uas_id] = time.monotonic()
         now = self._now()
         self._emit(self._agent.on_lookahead(data, now))
         if msg.priority > self._agent.config.priority or (
@@ -338,7 +344,11 @@ class CaMpcNode(Node):
         request = self._agent.conflict_request(now)
         if request is not None:
             decisions, policy, why = self._ask_service(request)
-            self._emit(self._agent.begin_exchange(request, decisions, policy, now, why))
+            actions = self._agent.begin_exchange(request, decisions, policy, now, why)
+            start = self._lookahead_wall.get(request.peer, time.monotonic())
+            for p in actions.proposals:
+                self._exchange_wall[p.exchange_id] = start
+            self._emit(actions)
 
     def _ask_service(self, request: DecisionRequest):
         """(decisions or None, policy name, why not) within ``service_timeout_s``."""
@@ -368,6 +378,22 @@ class CaMpcNode(Node):
 
     # --- outputs ------------------------------------------------------------------------
     def _emit(self, actions: Actions) -> None:
+        for a in actions.adoptions:
+            start = self._exchange_wall.pop(a.exchange_id, None)
+            if a.role == "low" and start is not None and not a.timed_out:
+                latency = time.monotonic() - start
+                actions = actions + Actions(
+                    events=(
+                        ProtocolEvent(
+                            EventCode.RESOLUTION_LATENCY,
+                            Level.INFO,
+                            a.peer,
+                            f"exchange {a.exchange_id:#x}: {latency * 1e3:.1f} ms from the "
+                            "look-ahead to the adopted revision",
+                            latency,
+                        ),
+                    )
+                )
         stamp = self.get_clock().now().to_msg()
         for p in actions.proposals:
             self._proposal_pub.publish(proposal_to_msg(p, self._frame, stamp))
