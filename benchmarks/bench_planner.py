@@ -18,7 +18,10 @@ joint problem with the ``C(n, 2)`` separation terms in this process. Both use th
 :class:`PlannerConfig` and seeds. Timings exclude the one-off NLP build (each problem
 structure is compiled once and re-used; reported separately as ``build_s``):
 
-* ``per_uas_ms``: one UAS's independent solve (all its starts);
+* ``per_uas_ms``: one UAS's independent planning call (set-up and all its starts);
+* ``per_uas_ipopt_ms`` / ``per_uas_setup_ms``: the part of it inside IPOPT / the rest
+  (first guess, detours, screening, shifts, checks); ``ipopt_share`` their ratio of sums,
+  and ``nlp_build_s`` the one-off build of the NLP (CasADi functions, IPOPT set-up);
 * ``fleet_wall_ms``: wall-clock of the whole parallel independent call;
 * ``central_ms``: the joint solve;
 * ``*_cpu_ms``: the same solves' CPU time, a figure less sensitive to other processes
@@ -36,7 +39,8 @@ Usage::
 
     python benchmarks/bench_planner.py [--count 100] [--count-large 10] [--uas 2 4 8 16]
         [--workers 2] [--seed 0] [--spread 0.2] [--starts 3] [--no-centralised-above 16]
-        [--faithful] [--skip-case-study] [--out runs/bench/bench_planner.json]
+        [--faithful] [--detours fallback|ranked|off] [--skip-case-study]
+        [--out runs/bench/bench_planner.json]
 
 ``--faithful`` turns off this project's two planner improvements (screening noisy initial
 guesses by exact robustness; skipping further starts once rho >= delta / 2), leaving
@@ -61,7 +65,7 @@ for _pkg in ("l2f_planner", "l2f_deconflict"):
         sys.path.insert(0, str(_SRC / _pkg))
 
 from l2f_planner.fleet import plan_centralised, plan_independent  # noqa: E402
-from l2f_planner.fly_by_logic import PlannerConfig, PlanStatus  # noqa: E402
+from l2f_planner.fly_by_logic import DetourMode, PlannerConfig, PlanStatus  # noqa: E402
 from l2f_planner.generators import (  # noqa: E402
     circle_swap_mission,
     perturbed_initial_positions,
@@ -90,22 +94,32 @@ def bench_mission(mission: Mission, count: int, args, pool, centralised: bool) -
     """Run ``count`` perturbed trials of one mission; returns the JSON record."""
     # --faithful: plain multi-start (no guess screening) and every start run (no stop at
     # Assumption 1), i.e. the planner without this project's two improvements
-    config = PlannerConfig(n_starts=args.starts, n_candidates=0 if args.faithful else 16)
+    config = PlannerConfig(
+        n_starts=args.starts,
+        n_candidates=0 if args.faithful else 16,
+        detours=DetourMode(args.detours),
+    )
     stop = not args.faithful
     ics = perturbed_initial_positions(mission, count, args.spread, args.seed)
     # Warm-up: compile the NLPs here and in the workers (excluded from the timings anyway).
     t0 = time.perf_counter()
-    plan_independent(mission, config, seed=args.seed, executor=pool, stop_at_assumption1=stop)
-    plan_independent(mission, config, seed=args.seed, executor=pool, stop_at_assumption1=stop)
+    nlp_build_ind = max(
+        plan_independent(
+            mission, config, seed=args.seed, executor=pool, stop_at_assumption1=stop
+        ).build_time_s
+        for _ in range(2)  # both workers of a 2-process pool
+    )
     build_ind = time.perf_counter() - t0
-    build_cen = 0.0
+    build_cen = nlp_build_cen = 0.0
     if centralised:
         t0 = time.perf_counter()
-        plan_centralised(mission, config, seed=args.seed, stop_at_assumption1=stop)
+        nlp_build_cen = plan_centralised(
+            mission, config, seed=args.seed, stop_at_assumption1=stop
+        ).build_time_s
         build_cen = time.perf_counter() - t0
 
     per_uas, fleet_wall, central, rho_i, rho_c = [], [], [], [], []
-    per_uas_cpu, central_cpu = [], []
+    per_uas_cpu, central_cpu, per_uas_ipopt, central_ipopt = [], [], [], []
     sat_i, sat_c, a1_i, a1_c, joint_c, conflict_trials, conflict_pairs = ([] for _ in range(7))
     iters_i, iters_c = [], []
     for k in range(count):
@@ -115,6 +129,7 @@ def bench_mission(mission: Mission, count: int, args, pool, centralised: bool) -
         )
         per_uas.extend(ind.plan_time_s.tolist())
         per_uas_cpu.extend(ind.plan_cpu_s.tolist())
+        per_uas_ipopt.extend(ind.ipopt_time_s.tolist())
         fleet_wall.append(ind.wall_time_s)
         rho_i.extend(ind.rho.tolist())
         sat_i.extend(s is PlanStatus.SATISFIED for s in ind.statuses)
@@ -126,6 +141,7 @@ def bench_mission(mission: Mission, count: int, args, pool, centralised: bool) -
             cen = plan_centralised(m, config, seed=args.seed + k, stop_at_assumption1=stop)
             central.append(cen.plan_time_s[0])
             central_cpu.append(cen.plan_cpu_s[0])
+            central_ipopt.append(cen.ipopt_time_s[0])
             rho_c.extend(cen.rho.tolist())
             sat_c.extend(s is PlanStatus.SATISFIED for s in cen.statuses)
             a1_c.extend(cen.meets_assumption1().tolist())
@@ -138,6 +154,10 @@ def bench_mission(mission: Mission, count: int, args, pool, centralised: bool) -
         "independent": {
             "per_uas_ms": _stats(1e3 * np.asarray(per_uas)),
             "per_uas_cpu_ms": _stats(1e3 * np.asarray(per_uas_cpu)),
+            "per_uas_ipopt_ms": _stats(1e3 * np.asarray(per_uas_ipopt)),
+            "per_uas_setup_ms": _stats(1e3 * (np.asarray(per_uas) - np.asarray(per_uas_ipopt))),
+            "ipopt_share": float(np.sum(per_uas_ipopt) / np.sum(per_uas)),
+            "nlp_build_s": nlp_build_ind,
             "fleet_wall_ms": _stats(1e3 * np.asarray(fleet_wall)),
             "rho_m": _stats(rho_i),
             "iterations": _stats(iters_i),
@@ -153,6 +173,9 @@ def bench_mission(mission: Mission, count: int, args, pool, centralised: bool) -
         rec["centralised"] = {
             "central_ms": _stats(1e3 * np.asarray(central)),
             "central_cpu_ms": _stats(1e3 * np.asarray(central_cpu)),
+            "central_ipopt_ms": _stats(1e3 * np.asarray(central_ipopt)),
+            "ipopt_share": float(np.sum(central_ipopt) / np.sum(central)),
+            "nlp_build_s": nlp_build_cen,
             "rho_m": _stats(rho_c),
             "iterations": _stats(iters_c),
             "sat": float(np.mean(sat_c)),
@@ -203,6 +226,23 @@ def _row(rec: dict) -> str:
     return " ".join(cells)
 
 
+def _split(rec: dict) -> str:
+    """Second line of a record: set-up versus IPOPT, and the one-off NLP builds."""
+    ind = rec["independent"]
+    text = (
+        f"  per UAS: set-up p50 {ind['per_uas_setup_ms']['p50']:.1f} ms, IPOPT p50 "
+        f"{ind['per_uas_ipopt_ms']['p50']:.1f} ms (IPOPT {100 * ind['ipopt_share']:.0f} % of "
+        f"the total), NLP build {ind['nlp_build_s']:.2f} s"
+    )
+    cen = rec.get("centralised")
+    if cen:
+        text += (
+            f"; centralised: IPOPT {100 * cen['ipopt_share']:.0f} %, NLP build "
+            f"{cen['nlp_build_s']:.2f} s"
+        )
+    return text
+
+
 HEADER = (
     "mission            U    K  ind p50 ind p99 indmean wall p50  cen p50  cen p99 "
     " cenmean speedup i.sat  i.A1 c.sat  c.A1 joint conflicts pairs"
@@ -239,6 +279,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="no guess screening, no early stop at rho >= delta/2",
     )
+    ap.add_argument(
+        "--detours",
+        choices=[m.value for m in DetourMode],
+        default=PlannerConfig.detours.value,
+        help="how obstacle-detour guesses enter the starts (PlannerConfig.detours)",
+    )
     ap.add_argument("--out", default="runs/bench/bench_planner.json")
     args = ap.parse_args(argv)
 
@@ -261,6 +307,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             records.append(rec)
             print(_row(rec), flush=True)
+            print(_split(rec), flush=True)
     out = {
         "benchmark": "bench_planner",
         "argv": sys.argv[1:] if argv is None else argv,
@@ -272,6 +319,7 @@ def main(argv: list[str] | None = None) -> int:
             "workers": args.workers,
             "spread_m": args.spread,
             "faithful": args.faithful,
+            "detours": args.detours,
             "seed": args.seed,
         },
         "total_s": time.perf_counter() - t_start,

@@ -65,6 +65,9 @@ class FleetPlan:
         (centralised, the same figure for every UAS). Excludes the one-off NLP build.
     plan_cpu_s : (U,) array
         CPU time of the same solves [s] (insensitive to other processes' load).
+    ipopt_time_s : (U,) array
+        Wall-clock inside IPOPT within ``plan_time_s`` [s]; the rest is per-call set-up
+        (guesses, screening, checks).
     build_time_s : float
         NLP build time spent in this call (0 when cached) [s], max over workers.
     wall_time_s : float
@@ -89,6 +92,7 @@ class FleetPlan:
     statuses: tuple[PlanStatus, ...]
     plan_time_s: np.ndarray
     plan_cpu_s: np.ndarray
+    ipopt_time_s: np.ndarray
     build_time_s: float
     wall_time_s: float
     iterations: np.ndarray
@@ -185,6 +189,7 @@ def plan_centralised(
         statuses=statuses,
         plan_time_s=np.full(u, sol.solve_time_s),
         plan_cpu_s=np.full(u, sol.solve_cpu_s),
+        ipopt_time_s=np.full(u, sol.ipopt_time_s),
         build_time_s=sol.build_time_s,
         wall_time_s=time.perf_counter() - t0,
         iterations=np.full(u, sol.iterations),
@@ -263,6 +268,7 @@ def plan_independent(
         statuses=tuple(r.status for r in results),
         plan_time_s=np.array([r.solve_time_s for r in results]),
         plan_cpu_s=np.array([r.solve_cpu_s for r in results]),
+        ipopt_time_s=np.array([r.ipopt_time_s for r in results]),
         build_time_s=max(r.build_time_s for r in results),
         wall_time_s=time.perf_counter() - t0,
         iterations=np.array([r.iterations for r in results]),

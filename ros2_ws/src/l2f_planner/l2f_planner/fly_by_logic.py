@@ -34,7 +34,7 @@ import numpy as np
 
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_planner.robustness import robustness
-from l2f_planner.smooth import smooth_robustness_casadi
+from l2f_planner.smooth import smooth_robustness_casadi_shifted
 from l2f_planner.spline_map import WaypointSplineMap, waypoint_steps_for
 from l2f_planner.stl import (
     Always,
@@ -47,6 +47,18 @@ from l2f_planner.stl import (
 )
 
 _DEFAULT_MODEL = DoubleIntegrator()
+
+
+class DetourMode(Enum):
+    """How obstacle detours (:func:`detour_guesses`) enter the optimiser's starts."""
+
+    RANKED = "ranked"
+    """Ranked with the other guesses: the best start wins (fewest iterations)."""
+    FALLBACK = "fallback"
+    """The best detour is the second start, run only if the first (the best guess without
+    detours) misses ``stop_rho``: plans stay as without detours where those succeed."""
+    OFF = "off"
+    """No detours."""
 
 
 class PlanStatus(Enum):
@@ -105,9 +117,11 @@ class PlannerConfig:
         multi-start: the first guess, then ``n_starts - 1`` noisy ones in seed order).
     guess_noise_m : float
         Standard deviation of that noise [m], >= 0.
+    detours : DetourMode
+        How obstacle detours (:func:`detour_guesses`) are used; only when
+        ``n_candidates > 0``.
     detour_margin_m : float
-        Clearance [m], > 0, of the obstacle detours screened with the candidates
-        (:func:`detour_guesses`; only when ``n_candidates > 0``).
+        Clearance [m], > 0, of those detours.
     stop_rho : float or None
         Skip the remaining starts once a plan reaches this exact robustness [m].
     tie_tolerance_m : float
@@ -134,6 +148,7 @@ class PlannerConfig:
     n_starts: int = 3
     n_candidates: int = 16
     guess_noise_m: float = 0.3
+    detours: DetourMode = DetourMode.FALLBACK
     detour_margin_m: float = 0.25
     stop_rho: float | None = None
     tie_tolerance_m: float = 1e-3
@@ -161,6 +176,8 @@ class PlannerConfig:
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"{name} is out of range, got {getattr(self, name)!r}")
+        if not isinstance(self.detours, DetourMode):
+            raise ValueError(f"detours must be a DetourMode, got {self.detours!r}")
         if self.stop_rho is not None and not math.isfinite(self.stop_rho):
             raise ValueError(f"stop_rho must be finite or None, got {self.stop_rho!r}")
 
@@ -179,9 +196,13 @@ class JointSolution:
     rho_smooth : float
         Smooth robustness the optimiser reached [m].
     solve_time_s : float
-        Wall-clock of all starts, excluding the one-off NLP build [s].
+        Wall-clock of this call after the NLP lookup: guesses, screening and all starts,
+        excluding the one-off NLP build [s].
     solve_cpu_s : float
         CPU time of this process over the same span [s] (insensitive to other load).
+    ipopt_time_s : float
+        Wall-clock inside the IPOPT calls of all starts [s]; the rest of ``solve_time_s``
+        is this call's set-up (first guess, detours, screening, shifts, checks).
     build_time_s : float
         Wall-clock of building the NLP in this call, 0 when it came from the cache [s].
     iterations : int
@@ -203,6 +224,7 @@ class JointSolution:
     rho_smooth: float
     solve_time_s: float
     solve_cpu_s: float
+    ipopt_time_s: float
     build_time_s: float
     iterations: int
     total_iterations: int
@@ -232,6 +254,7 @@ class PlanResult:
     rho_smooth: float
     solve_time_s: float
     solve_cpu_s: float
+    ipopt_time_s: float
     build_time_s: float
     iterations: int
     total_iterations: int
@@ -257,6 +280,7 @@ class PlanResult:
 @dataclass(frozen=True, eq=False)
 class _Compiled:
     solver: ca.Function
+    shifts: ca.Function
     spline: WaypointSplineMap
     n_agents: int
     n_slots: int
@@ -321,8 +345,11 @@ def _build(skeleton, n_agents, n_slots, spline, limits, config) -> _Compiled:
         o = 6 * node.slot
         return [b[o + i] for i in range(3)], [b[o + 3 + i] for i in range(3)]
 
-    rho = smooth_robustness_casadi(skeleton, positions, boxes, config.sharpness)
-    nlp = {"x": x, "p": ca.vertcat(s, b), "f": -rho, "g": ca.vertcat(*g)}
+    rho, c, c_values = smooth_robustness_casadi_shifted(
+        skeleton, positions, boxes, config.sharpness
+    )
+    shifts = ca.Function("shifts", [x, ca.vertcat(s, b)], [c_values])
+    nlp = {"x": x, "p": ca.vertcat(s, b, c), "f": -rho, "g": ca.vertcat(*g)}
     opts = {
         "print_time": False,
         "error_on_fail": False,
@@ -344,6 +371,7 @@ def _build(skeleton, n_agents, n_slots, spline, limits, config) -> _Compiled:
     solver = ca.nlpsol("fly_by_logic", "ipopt", nlp, opts)
     return _Compiled(
         solver,
+        shifts,
         spline,
         n_agents,
         n_slots,
@@ -487,10 +515,11 @@ def detour_guesses(
 def _ranked_guesses(formula, base, s0, spline, rngs, config) -> list[np.ndarray]:
     """Initial guesses of the starts, best first.
 
-    The first guess, its obstacle detours (:func:`detour_guesses`, one UAS at a time and
-    every UAS through the same face) and ``max(n_candidates, n_starts - 1)`` noisy copies;
-    with ``n_candidates > 0`` they are ranked by exact robustness, with 0 the first guess
-    and the noisy copies keep their order (plain seeded multi-start).
+    The first guess and ``max(n_candidates, n_starts - 1)`` noisy copies; with
+    ``n_candidates > 0`` they are ranked by exact robustness, with 0 they keep their order
+    (plain seeded multi-start). Obstacle detours (:func:`detour_guesses`, one UAS at a time
+    and every UAS through the same face) join the ranking or provide the second start, as
+    ``config.detours`` says.
     """
     n_noisy = max(config.n_candidates, config.n_starts - 1)
     noise = [
@@ -505,6 +534,10 @@ def _ranked_guesses(formula, base, s0, spline, rngs, config) -> list[np.ndarray]
     noisy = [base + e for e in noise]
     if config.n_candidates == 0:
         return ([base] + noisy)[: config.n_starts]
+    cands = np.stack([base] + noisy)  # (C, U, M, 3)
+    ranked = _rank(formula, cands, s0, spline, config)
+    if config.detours is DetourMode.OFF:
+        return ranked[: config.n_starts]
     detours = []
     per_agent = [
         detour_guesses(formula, j, base[j], s0[j], spline, config.detour_margin_m)
@@ -523,13 +556,24 @@ def _ranked_guesses(formula, base, s0, spline, rngs, config) -> list[np.ndarray]
                 if variants:
                     c[j] = variants[d]
             detours.append(c)
-    cands = np.stack([base] + detours + noisy)  # (C, U, M, 3)
+    if not detours:
+        return ranked[: config.n_starts]
+    if config.detours is DetourMode.RANKED:
+        # the first guess still wins ties
+        both = np.stack([base] + detours + noisy)
+        return _rank(formula, both, s0, spline, config)[: config.n_starts]
+    best_detour = _rank(formula, np.stack(detours), s0, spline, config)[0]
+    return (ranked[:1] + [best_detour] + ranked[1:])[: config.n_starts]
+
+
+def _rank(formula, cands, s0, spline, config) -> list[np.ndarray]:
+    """``cands`` (C, U, M, 3) sorted by exact robustness, best first (earlier wins ties)."""
     p, _, _ = spline.sample(cands, s0[None])
     rho = np.atleast_1d(robustness(formula, p))
-    # Stable sort on rho rounded to the tie tolerance: the first guess wins ties.
+    # Stable sort on rho rounded to the tie tolerance.
     q = max(config.tie_tolerance_m, 1e-12)
     order = np.argsort(-np.floor(rho / q), kind="stable")
-    return [cands[i] for i in order[: config.n_starts]]
+    return [cands[i] for i in order]
 
 
 def _state0(initial_states) -> np.ndarray:
@@ -602,6 +646,7 @@ def solve_fly_by_logic(
         raise ValueError(f"agent_keys must hold {u} ints, got {agent_keys!r}")
 
     comp, boxes, hit = _compiled(formula, u, int(n_steps), dt, limits, config)
+    t0, c0 = time.perf_counter(), time.process_time()  # set-up and solve, not the build
     spline = comp.spline
     params = np.concatenate(
         [s0.transpose(0, 2, 1).ravel()]  # agent, axis, (p0, v0, a0)
@@ -609,21 +654,23 @@ def solve_fly_by_logic(
     )
     base = np.stack([first_guess(formula, j, s0[j], spline) for j in range(u)])
     rngs = [np.random.default_rng([int(seed), k]) for k in keys]
-
-    t0, c0 = time.perf_counter(), time.process_time()
     guesses = _ranked_guesses(formula, base, s0, spline, rngs, config)
-    best, total_iter, runs = None, 0, 0
+    best, total_iter, runs, t_ipopt = None, 0, 0, 0.0
     tol_v = limits.v_max + 1e-6
     tol_a = limits.a_max + 1e-6
     for start, guess in enumerate(guesses):
         runs += 1
+        x0 = guess.transpose(0, 2, 1).ravel()
+        # the log-sum-exp shifts: the maxima at this start (see smooth_robustness_casadi_shifted)
+        p_all = np.concatenate([params, np.asarray(comp.shifts(x0, params)).ravel()])
+        t_call = time.perf_counter()
         try:
-            out = comp.solver(
-                x0=guess.transpose(0, 2, 1).ravel(), p=params, lbg=comp.lbg, ubg=comp.ubg
-            )
+            out = comp.solver(x0=x0, p=p_all, lbg=comp.lbg, ubg=comp.ubg)
             stats = comp.solver.stats()
         except RuntimeError:  # an evaluation error inside IPOPT: this start failed
             continue
+        finally:
+            t_ipopt += time.perf_counter() - t_call
         total_iter += int(stats.get("iter_count", 0))
         w = np.asarray(out["x"]).reshape(u, 3, spline.n_waypoints).transpose(0, 2, 1)
         if not np.all(np.isfinite(w)):
@@ -654,6 +701,7 @@ def solve_fly_by_logic(
     timing = {
         "solve_time_s": time.perf_counter() - t0,
         "solve_cpu_s": time.process_time() - c0,
+        "ipopt_time_s": t_ipopt,
         "build_time_s": 0.0 if hit else comp.build_time_s,
         "total_iterations": total_iter,
         "starts_run": runs,

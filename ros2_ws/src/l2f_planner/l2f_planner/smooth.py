@@ -62,28 +62,68 @@ class _Backend:
         return xs[0] if len(xs) == 1 else -self._softmax([-x for x in xs], self.k)
 
 
+_MIN_NODES = (And, Always, InBox, BoxSlot)
+_MAX_NODES = (Or, Eventually)
+
+
+def _kind(f: Formula) -> str | None:
+    """``"min"`` / ``"max"`` for a node that is one soft min / max of its terms, else None."""
+    if isinstance(f, _MIN_NODES):
+        return "min"
+    if isinstance(f, _MAX_NODES):
+        return "max"
+    if isinstance(f, Not):
+        inner = _kind(f.arg)
+        return {"min": "max", "max": "min"}.get(inner)
+    return None
+
+
+def _terms(f: Formula, t: int, be: _Backend, memo: dict, kind: str, sign: float) -> list:
+    """Terms of the soft ``kind`` operator of ``sign * f`` at ``t``, nested ones merged.
+
+    ``softmin(softmin(a), b) = softmin(a, b)`` exactly for log-sum-exp (likewise max), so a
+    chain of same-kind operators is one log-sum-exp over all their terms: fewer logs and
+    exps in the optimiser's objective and its derivatives, the same value. Temporal
+    operators nested in one of the same kind are not merged (their windows overlap and the
+    merged list would repeat terms); they enter as one term.
+    """
+    if isinstance(f, Not):
+        return _terms(f.arg, t, be, memo, kind, -sign)
+    own = _kind(f) if sign > 0 else {"min": "max", "max": "min"}.get(_kind(f))
+    if own != kind:
+        return [sign * _rob(f, t, be, memo)]
+    if isinstance(f, InBox | BoxSlot):
+        p = be.coord(f.agent, t)
+        lo, hi = be.box(f)
+        return [sign * (p[i] - lo[i]) for i in range(3)] + [
+            sign * (hi[i] - p[i]) for i in range(3)
+        ]
+    if isinstance(f, And | Or):
+        return [x for a in f.args for x in _terms(a, t, be, memo, kind, sign)]
+    out = []  # Eventually / Always
+    for s in range(t + f.a, t + f.b + 1):
+        if isinstance(f.arg, Eventually | Always) and _kind(f.arg) == _kind(f):
+            out.append(sign * _rob(f.arg, s, be, memo))
+        else:
+            out.extend(_terms(f.arg, s, be, memo, kind, sign))
+    return out
+
+
 def _rob(f: Formula, t: int, be: _Backend, memo: dict):
     key = (id(f), t)
     if key in memo:
         return memo[key]
-    if isinstance(f, InBox | BoxSlot):
-        p = be.coord(f.agent, t)
-        lo, hi = be.box(f)
-        out = be.smin([p[i] - lo[i] for i in range(3)] + [hi[i] - p[i] for i in range(3)])
+    kind = _kind(f)
+    if kind == "min":
+        out = be.smin(_terms(f, t, be, memo, "min", 1.0))
+    elif kind == "max":
+        out = be.smax(_terms(f, t, be, memo, "max", 1.0))
     elif isinstance(f, Separated):
         pa, pb = be.coord(f.agent_a, t), be.coord(f.agent_b, t)
         z = [pa[i] - pb[i] for i in range(3)]
         out = 0.5 * (be.smax(z + [-zi for zi in z]) - f.delta)
     elif isinstance(f, Not):
         out = -_rob(f.arg, t, be, memo)
-    elif isinstance(f, And):
-        out = be.smin([_rob(a, t, be, memo) for a in f.args])
-    elif isinstance(f, Or):
-        out = be.smax([_rob(a, t, be, memo) for a in f.args])
-    elif isinstance(f, Eventually):
-        out = be.smax([_rob(f.arg, s, be, memo) for s in range(t + f.a, t + f.b + 1)])
-    elif isinstance(f, Always):
-        out = be.smin([_rob(f.arg, s, be, memo) for s in range(t + f.a, t + f.b + 1)])
     else:
         raise ValueError(f"cannot evaluate formula node {f!r}")
     memo[key] = out
@@ -154,6 +194,59 @@ def smooth_robustness_casadi(
         return [q[t, 0], q[t, 1], q[t, 2]]
 
     return _rob(formula, 0, _Backend(k, coord, boxes, _ca_softmax), {})
+
+
+def smooth_robustness_casadi_shifted(
+    formula: Formula, positions: Sequence, boxes: Callable, sharpness: float
+) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Smooth robustness with a parameter as the shift of every log-sum-exp.
+
+    ``(1/k) log sum_i exp(k x_i) = c + (1/k) log sum_i exp(k (x_i - c))`` for any ``c``.
+    :func:`smooth_robustness_casadi` takes ``c = max_i x_i`` (``casadi.logsumexp``), which
+    never overflows, but the ``fmax`` chains in ``c`` make the Hessian about three times
+    longer. Here each ``c`` is a symbol that the caller sets, once per start, to the
+    maxima at the initial guess (``shift_values``): the value is the same, the derivatives
+    are plain exponentials, and the exponents stay within ``k`` times the distance the
+    iterate moves from that guess (overflow needs ``k * 700 / k`` = 700 / ``k`` metres,
+    70 m at ``k`` = 10).
+
+    Parameters
+    ----------
+    As :func:`smooth_robustness_casadi`.
+
+    Returns
+    -------
+    rho : ca.SX
+        The smooth robustness, a function of the positions, the boxes and ``shifts``.
+    shifts : ca.SX
+        (S, 1) symbols, one per log-sum-exp of ``rho`` [m].
+    shift_values : ca.SX
+        (S, 1) maxima of each log-sum-exp's arguments (stable, ``casadi.logsumexp``
+        inside), a function of the positions and boxes only [m].
+    """
+    k = _check_sharpness(sharpness)
+
+    def coord(agent: int, t: int):
+        q = positions[agent]
+        return [q[t, 0], q[t, 1], q[t, 2]]
+
+    symbols, maxima = [], []
+
+    def shifted(xs: list, k: float):
+        c = ca.SX.sym(f"c{len(symbols)}")
+        symbols.append(c)
+        return c + ca.log(ca.sum1(ca.exp(k * (ca.vertcat(*xs) - c)))) / k
+
+    def recording(xs: list, k: float):
+        x = ca.vertcat(*xs)
+        maxima.append(ca.mmax(x))
+        return ca.logsumexp(k * x) / k
+
+    rho = _rob(formula, 0, _Backend(k, coord, boxes, shifted), {})
+    _rob(formula, 0, _Backend(k, coord, boxes, recording), {})
+    if len(maxima) != len(symbols):  # both passes make the same calls in the same order
+        raise RuntimeError("shift bookkeeping mismatch")
+    return rho, ca.vertcat(*symbols), ca.vertcat(*maxima)
 
 
 def smooth_error_bound(formula: Formula, sharpness: float) -> float:

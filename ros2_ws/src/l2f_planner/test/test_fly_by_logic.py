@@ -8,9 +8,11 @@ import pytest
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_planner.fleet import PlanningMode, plan_centralised, plan_independent
 from l2f_planner.fly_by_logic import (
+    DetourMode,
     KinematicLimits,
     PlannerConfig,
     PlanStatus,
+    _ranked_guesses,
     detour_guesses,
     first_guess,
     plan_uas,
@@ -222,5 +224,30 @@ def test_obstacle_detours_give_a_start_around_the_wall():
     rho = [robustness(f, spline.sample(g, s0)[0]) for g in detours]
     assert max(rho) > 0.05  # over the top or round a side
     # and the optimiser started from the best guess needs one start only
-    r = plan_uas(f, s0[0], n_steps=40, dt=0.1, config=PlannerConfig(stop_rho=0.05))
+    ranked = PlannerConfig(stop_rho=0.05, detours=DetourMode.RANKED)
+    r = plan_uas(f, s0[0], n_steps=40, dt=0.1, config=ranked)
     assert r.status is PlanStatus.SATISFIED and r.starts_run == 1 and r.rho >= 0.05
+
+
+@pytest.mark.parametrize("mode", list(DetourMode))
+def test_detour_modes_order_the_starts(mode):
+    wall = Box((-0.1, -1.0, 0.0), (0.1, 1.0, 1.8))
+    goal = Box((1.3, -0.2, 0.8), (1.7, 0.2, 1.2))
+    f = InBox(goal).eventually(0, 40) & (~InBox(wall)).always(0, 40)
+    spline = WaypointSplineMap.build(0.1, waypoint_steps_for(40, 10), end_at_rest=True)
+    s0 = np.array([[[-1.5, 0.0, 1.0], [0, 0, 0], [0, 0, 0]]])
+    base = first_guess(f, 0, s0[0], spline)[None]
+    detours = detour_guesses(f, 0, base[0], s0[0], spline, margin=0.25)
+    cfg = PlannerConfig(n_starts=3, detours=mode)
+    rngs = [np.random.default_rng([0, 0])]
+    starts = _ranked_guesses(f, base, s0, spline, rngs, cfg)
+    assert len(starts) == 3
+    is_detour = [any(np.allclose(g[0], d) for d in detours) for g in starts]
+    if mode is DetourMode.OFF:
+        assert not any(is_detour)
+    elif mode is DetourMode.FALLBACK:  # the best plain guess first, the best detour second
+        assert is_detour == [False, True, False]
+    else:  # ranked: a detour clears the wall, the straight guesses do not
+        assert is_detour[0]
+    with pytest.raises(ValueError, match="detours"):
+        PlannerConfig(detours="ranked")

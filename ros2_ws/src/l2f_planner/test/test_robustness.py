@@ -8,6 +8,7 @@ from l2f_planner.smooth import (
     smooth_error_bound,
     smooth_robustness,
     smooth_robustness_casadi,
+    smooth_robustness_casadi_shifted,
 )
 from l2f_planner.stl import (
     Always,
@@ -258,3 +259,69 @@ def test_casadi_smooth_matches_numpy_smooth():
     fun = ca.Function("r", sym, [expr])
     p = rng.uniform(-1.0, 1.5, size=(2, 9, 3))
     assert float(fun(p[0], p[1])) == pytest.approx(smooth_robustness(f, p, 7.0), abs=1e-10)
+
+
+def nested_smooth(f, p, t, k):
+    """Reference smooth robustness, one log-sum-exp per operator (no merging)."""
+    from scipy.special import logsumexp
+
+    def smax(xs):
+        return logsumexp(k * np.asarray(xs)) / k
+
+    def smin(xs):
+        return -smax([-x for x in xs])
+
+    if isinstance(f, InBox):
+        q = p[f.agent, t]
+        return smin(list(q - np.asarray(f.box.lo)) + list(np.asarray(f.box.hi) - q))
+    if isinstance(f, Separated):
+        z = p[f.agent_a, t] - p[f.agent_b, t]
+        return 0.5 * (smax(list(z) + list(-z)) - f.delta)
+    if isinstance(f, Not):
+        return -nested_smooth(f.arg, p, t, k)
+    if isinstance(f, And | Or):
+        vals = [nested_smooth(a, p, t, k) for a in f.args]
+    else:
+        vals = [nested_smooth(f.arg, p, s, k) for s in range(t + f.a, t + f.b + 1)]
+    if len(vals) == 1:
+        return vals[0]
+    return smin(vals) if isinstance(f, And | Always) else smax(vals)
+
+
+def test_merged_log_sum_exps_equal_the_nested_operators():
+    # smooth.py merges chains of same-kind soft operators into one log-sum-exp: exact
+    rng = np.random.default_rng(21)
+    f = InBox(GOAL).eventually(0, 4) & (~InBox(WALL)).always(0, 6) & InBox(WALL).always(1, 3)
+    cases = [f, ~(f | InBox(GOAL))] + [
+        random_formula(rng, depth=4, n_agents=2, horizon_left=8) for _ in range(25)
+    ]
+    for g in cases:
+        p = rng.uniform(-1.0, 1.5, size=(2, 9, 3))
+        want = nested_smooth(g, p, 0, 6.0)
+        assert smooth_robustness(g, p, 6.0) == pytest.approx(want, abs=1e-9)
+
+
+def test_shifted_casadi_smooth_is_exact_for_any_shift():
+    import casadi as ca
+
+    rng = np.random.default_rng(8)
+    for _case in range(10):
+        f = random_formula(rng, depth=3, n_agents=2, horizon_left=8)
+        skeleton, boxes = lift_boxes(f)
+        sym = [ca.SX.sym(f"p{j}", 9, 3) for j in range(2)]
+
+        def box(node, boxes=boxes):
+            return boxes[node.slot].lo, boxes[node.slot].hi
+
+        stable = smooth_robustness_casadi(skeleton, sym, box, 7.0)
+        rho, c, c_values = smooth_robustness_casadi_shifted(skeleton, sym, box, 7.0)
+        x = ca.vertcat(*[ca.vec(s) for s in sym])
+        fun = ca.Function("r", [x, c], [rho, ca.gradient(rho, x)])
+        ref = ca.Function("s", [x], [stable, ca.gradient(stable, x), c_values])
+        p = rng.uniform(-1.0, 1.5, size=(2 * 27,))
+        v_ref, g_ref, shifts = (np.asarray(o, dtype=float).ravel() for o in ref(p))
+        assert shifts.size == c.numel()
+        for c_val in (shifts, shifts + rng.uniform(-3, 3, shifts.size), np.zeros(shifts.size)):
+            v, g = (np.asarray(o, dtype=float).ravel() for o in fun(p, c_val))
+            assert v[0] == pytest.approx(v_ref[0], abs=1e-10)
+            np.testing.assert_allclose(g, g_ref, atol=1e-9)
