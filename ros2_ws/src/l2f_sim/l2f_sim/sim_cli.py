@@ -232,15 +232,7 @@ def run(args) -> int:
         "plan": plan,
     }
     mission_file = out / "mission.yaml"
-    run_info = {
-        "scenario": sc.name,
-        "delta": sc.delta,
-        "deconfliction": deconflict,
-        "policy": policy,
-        "uas_ids": sc.uas_ids,
-        # the mission travels in the bag, so that the bag alone gives the metrics
-        "mission": yaml.safe_load(mission_file.read_text()) if mission_file.exists() else None,
-    }
+    run_info = run_info_of(sc, out, deconflict, policy)
     flight = fly(sc, out, duration, rtf, deconflict, policy, ca_mpc, run_info, args)
     report.update(flight)
     metrics = None
@@ -264,6 +256,57 @@ def run(args) -> int:
     return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
 
 
+def run_info_of(sc: Scenario, out: Path, deconflict: bool, policy: str) -> dict:
+    """What the simulator records in its ``sim_started`` event (the bag's own metadata)."""
+    mission_file = out / "mission.yaml"
+    return {
+        "scenario": sc.name,
+        "delta": sc.delta,
+        "deconfliction": deconflict,
+        "policy": policy,
+        "uas_ids": sc.uas_ids,
+        # the mission travels in the bag, so that the bag alone gives the metrics
+        "mission": yaml.safe_load(mission_file.read_text()) if mission_file.exists() else None,
+    }
+
+
+def run_node_specs(
+    sc: Scenario,
+    out: Path,
+    duration: float,
+    rtf: float,
+    deconflict: bool,
+    policy: str,
+    ca_mpc: dict,
+    run_info: dict,
+    conflict_detection: bool = True,
+) -> list:
+    """Every node of a planned scenario run (``out/plan.npz``): simulator first.
+
+    Writes the simulator's parameter file ``out/params/simulator.yaml``. Used by
+    ``./l2f sim`` (processes) and by ``fleet.launch.py scenario:=...`` (launch).
+    """
+    from l2f_sim.fleet import FleetConfig, fleet_node_specs, simulator_node_spec
+
+    params_dir = out / "params"
+    params_dir.mkdir(exist_ok=True)
+    sim_params = params_dir / "simulator.yaml"
+    sim_params.write_text(yaml.safe_dump(simulator_params(sc, duration, rtf, run_info)))
+    config = FleetConfig(
+        policy=policy,
+        delta=sc.delta,
+        start_delay_s=sc.timing.start_delay_s,
+        deconfliction=deconflict,
+        follow_plans=True,
+        use_sim_time=True,
+        conflict_detection=conflict_detection,
+        ca_mpc_parameters=ca_mpc,
+    )
+    return [simulator_node_spec(str(sim_params))] + fleet_node_specs(
+        str(out / "plan.npz"), sc.uas_ids, config
+    )
+
+
 def fly(
     sc: Scenario,
     out: Path,
@@ -281,32 +324,21 @@ def fly(
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from l2f_sim.fleet import (
-        CA_MPC,
-        FleetConfig,
-        executable_installed,
-        fleet_node_specs,
-        simulator_node_spec,
-    )
+    from l2f_sim.fleet import CA_MPC, executable_installed
     from l2f_sim.launcher import ProcessGroup
     from l2f_sim.nodes.bag_recorder import BagRecorder
 
-    params_dir = out / "params"
-    params_dir.mkdir(exist_ok=True)
-    sim_params = params_dir / "simulator.yaml"
-    sim_params.write_text(yaml.safe_dump(simulator_params(sc, duration, rtf, run_info)))
-    config = FleetConfig(
-        policy=policy,
-        delta=sc.delta,
-        start_delay_s=sc.timing.start_delay_s,
-        deconfliction=deconflict,
-        follow_plans=True,
-        use_sim_time=True,
-        conflict_detection=not args.no_conflict_detection,
-        ca_mpc_parameters=ca_mpc,
+    specs = run_node_specs(
+        sc,
+        out,
+        duration,
+        rtf,
+        deconflict,
+        policy,
+        ca_mpc,
+        run_info,
+        not args.no_conflict_detection,
     )
-    specs = [simulator_node_spec(str(sim_params))]
-    specs += fleet_node_specs(str(out / "plan.npz"), sc.uas_ids, config)
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:
         print(

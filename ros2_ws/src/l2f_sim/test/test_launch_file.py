@@ -1,0 +1,94 @@
+"""fleet.launch.py ``scenario:=``: the node list and parameters of ``./l2f sim``.
+
+``launch`` and ``launch_ros`` are not on PyPI, so where they are missing the launch file runs
+against minimal stand-ins that only record what it asks for (``LaunchConfiguration`` reads
+the arguments given here, ``Node`` keeps its keyword arguments); on a native install the real
+modules are used and the test is the same.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import types
+from pathlib import Path
+
+import yaml
+
+LAUNCH_FILE = Path(__file__).resolve().parents[1] / "launch" / "fleet.launch.py"
+
+
+def _stand_ins(monkeypatch) -> None:
+    try:
+        import launch  # noqa: F401
+        import launch_ros  # noqa: F401
+
+        return
+    except ImportError:
+        pass
+
+    class LaunchConfiguration:
+        def __init__(self, name):
+            self.name = name
+
+        def perform(self, context):
+            return context[self.name]
+
+    class Recorded:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+
+    modules = {
+        "launch": {"LaunchDescription": Recorded},
+        "launch.actions": {"DeclareLaunchArgument": Recorded, "OpaqueFunction": Recorded},
+        "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
+        "launch_ros": {},
+        "launch_ros.actions": {"Node": Recorded},
+    }
+    for name, attrs in modules.items():
+        mod = types.ModuleType(name)
+        for k, v in attrs.items():
+            setattr(mod, k, v)
+        monkeypatch.setitem(sys.modules, name, mod)
+
+
+def _load(monkeypatch):
+    _stand_ins(monkeypatch)
+    spec = importlib.util.spec_from_file_location("fleet_launch", LAUNCH_FILE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_scenario_launch_plans_and_starts_what_l2f_sim_starts(monkeypatch, tmp_path):
+    mod = _load(monkeypatch)
+    context = {
+        "scenario": "headon_2uas",
+        "out": str(tmp_path),
+        "deconfliction": "scenario",
+        "policy": "",
+        "plan_file": "",
+    }
+    nodes = mod._nodes(context)
+    got = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["namespace"]) for n in nodes]
+    assert got == [
+        ("l2f_sim", "simulator_node", None),
+        ("l2f_deconflict", "conflict_resolution_server", "/l2f"),
+        ("l2f_planner", "planner_node", "/uas_1"),
+        ("l2f_deconflict", "trajectory_broadcast_node", "/uas_1"),
+        ("l2f_deconflict", "ca_mpc_node", "/uas_1"),
+        ("l2f_planner", "planner_node", "/uas_2"),
+        ("l2f_deconflict", "trajectory_broadcast_node", "/uas_2"),
+        ("l2f_deconflict", "ca_mpc_node", "/uas_2"),
+        ("l2f_sim", "bag_recorder", None),
+    ]
+    assert (tmp_path / "plan.npz").is_file()
+    sim_params = yaml.safe_load((tmp_path / "params" / "simulator.yaml").read_text())
+    assert sim_params["/**"]["ros__parameters"]["vehicle_ids"] == [1, 2]
+    ca_mpc = nodes[4].kwargs["parameters"][-1]
+    assert ca_mpc["segment_separation"] is True and ca_mpc["separation_margin"] > 0
+    assert nodes[-1].kwargs["parameters"][-1]["bag_path"] == str(tmp_path / "bag")
+    # deconfliction:=false flies the plans with plan followers.
+    context.update(deconfliction="false", out=str(tmp_path / "off"))
+    off = [n.kwargs["executable"] for n in mod._nodes(context)]
+    assert "ca_mpc_node" not in off and off.count("plan_follower_node") == 2
