@@ -158,7 +158,7 @@ def bench_multi(ns, seeds: int, policy: str) -> dict:
     return out
 
 
-def _shuttle_plan(path: Path, legs: int, leg_s: float) -> None:
+def _shuttle_plan(path: Path, legs: int, leg_s: float, rho=(0.06, 0.07)) -> None:
     """Two UAS shuttling head-on between x = 0 and x = 2 m: a conflict every leg."""
     rows = []
     for uid, (a, b) in ((1, (0.0, 2.0)), (2, (2.0, 0.0))):
@@ -176,12 +176,12 @@ def _shuttle_plan(path: Path, legs: int, leg_s: float) -> None:
         uas_ids=np.array([1, 2], dtype=np.int64),
         positions=np.stack([r[0] for r in rows]),
         velocities=np.stack([r[1] for r in rows]),
-        rho=np.array([0.06, 0.07]),
+        rho=np.array(rho, dtype=float),
         plan_time_s=np.zeros(2),
     )
 
 
-def bench_dds(legs: int, leg_s: float, workdir: Path) -> dict:
+def bench_dds(legs: int, leg_s: float, workdir: Path, ca_mpc: dict | None = None) -> dict:
     import rclpy
     from l2f_interfaces.msg import Event
     from rclpy.context import Context
@@ -194,7 +194,8 @@ def bench_dds(legs: int, leg_s: float, workdir: Path) -> dict:
 
     workdir.mkdir(parents=True, exist_ok=True)
     plan = workdir / "shuttle.npz"
-    _shuttle_plan(plan, legs, leg_s)
+    # The shipped settings shrink the tubes and widen delta: tubes of the shipped missions.
+    _shuttle_plan(plan, legs, leg_s, (0.06, 0.07) if not ca_mpc else (0.19, 0.19))
     domain = 201 + os.getpid() % 30
     env = dict(
         os.environ,
@@ -213,7 +214,10 @@ def bench_dds(legs: int, leg_s: float, workdir: Path) -> dict:
     for uas in (1, 2):
         specs.append(
             NodeSpec(
-                "l2f_deconflict", "ca_mpc_node", f"/uas_{uas}", {"uas_id": uas, "delta": DELTA}
+                "l2f_deconflict",
+                "ca_mpc_node",
+                f"/uas_{uas}",
+                {"uas_id": uas, "delta": DELTA, **(ca_mpc or {})},
             )
         )
     context = Context()
@@ -243,10 +247,13 @@ def bench_dds(legs: int, leg_s: float, workdir: Path) -> dict:
             from_cycle.append(float(m.group(1)))
             from_la.append(float(m.group(2)))
     counts = Counter(e.code for e in events)
+    wall = [e.value for e in events if e.code == "resolution_latency"]
     return {
         "legs": legs,
         "leg_s": leg_s,
+        "ca_mpc_parameters": ca_mpc or {},
         "exited": exited,
+        "lookahead_to_adoption_wall": _stats(wall),
         "lookahead_to_setpoint": _stats(from_la),
         "cycle_to_setpoint": _stats(from_cycle),
         "events": dict(sorted(counts.items())),
@@ -262,6 +269,12 @@ def main(argv=None) -> int:
     ap.add_argument("--milp-multi", action="store_true", help="also MILP decisions (slow)")
     ap.add_argument("--dds", action="store_true", help="also the node processes over DDS")
     ap.add_argument("--legs", type=int, default=8, help="head-on legs of the DDS run")
+    ap.add_argument(
+        "--scenario-settings",
+        default="",
+        help="DDS run with a scenario's CA-MPC settings (e.g. headon_2uas); default: paper",
+    )
+    ap.add_argument("--dds-only", action="store_true", help="skip the in-process benches")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
     args = ap.parse_args(argv)
@@ -273,22 +286,29 @@ def main(argv=None) -> int:
         "argv": sys.argv[1:] if argv is None else argv,
     }
     t = time.perf_counter()
-    result["core"] = bench_core(args.pairs, args.seed)
-    sizes = [int(s) for s in args.sizes.split(",")]
-    result["multi_greedy"] = bench_multi(sizes, args.seeds, "greedy")
-    if args.milp_multi:
-        result["multi_milp"] = bench_multi(sizes, min(args.seeds, 4), "milp")
-    if args.dds:
-        result["dds"] = bench_dds(args.legs, 3.0, ROOT / "runs" / "bench" / "protocol_dds")
+    if not args.dds_only:
+        result["core"] = bench_core(args.pairs, args.seed)
+        sizes = [int(s) for s in args.sizes.split(",")]
+        result["multi_greedy"] = bench_multi(sizes, args.seeds, "greedy")
+        if args.milp_multi:
+            result["multi_milp"] = bench_multi(sizes, min(args.seeds, 4), "milp")
+    if args.dds or args.dds_only:
+        ca_mpc = None
+        if args.scenario_settings:
+            from l2f_sim.scenario import load_scenario
+
+            ca_mpc = load_scenario(args.scenario_settings).deconfliction.ca_mpc_parameters()
+        result["dds"] = bench_dds(args.legs, 3.0, ROOT / "runs" / "bench" / "protocol_dds", ca_mpc)
     result["wall_s"] = time.perf_counter() - t
 
-    core = result["core"]
-    print(
-        f"core ({core['pairs']} pairs, in process): exchange cycle "
-        f"p50 {core['exchange_cycle'].get('p50_ms', float('nan')):.2f} ms, "
-        f"p99 {core['exchange_cycle'].get('p99_ms', float('nan')):.2f} ms "
-        f"(n {core['exchange_cycle']['n']}); separated {core['separated_rate']:.3f}"
-    )
+    core = result.get("core")
+    if core is not None:
+        print(
+            f"core ({core['pairs']} pairs, in process): exchange cycle "
+            f"p50 {core['exchange_cycle'].get('p50_ms', float('nan')):.2f} ms, "
+            f"p99 {core['exchange_cycle'].get('p99_ms', float('nan')):.2f} ms "
+            f"(n {core['exchange_cycle']['n']}); separated {core['separated_rate']:.3f}"
+        )
     print(f"{'fleet':>12} {'n':>3} {'all sep':>8} {'exch/run':>9} {'rej/run':>8} {'runtime':>8}")
     for key in ("multi_greedy", "multi_milp"):
         for n, r in result.get(key, {}).items():
@@ -299,7 +319,7 @@ def main(argv=None) -> int:
             )
     if "dds" in result:
         d = result["dds"]
-        for k in ("lookahead_to_setpoint", "cycle_to_setpoint"):
+        for k in ("lookahead_to_setpoint", "cycle_to_setpoint", "lookahead_to_adoption_wall"):
             s = d[k]
             print(
                 f"dds {k}: n {s['n']} p50 {s.get('p50_ms', float('nan')):.1f} ms "

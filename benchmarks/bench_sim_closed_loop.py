@@ -16,7 +16,7 @@ Usage::
 With ``--deconfliction --real-time-factor 1`` (the protocol has wall-clock timeouts: real
 time) it is the fleet-scaling benchmark of the deconfliction graph: per fleet size also the
 flown minimum separation, the share of 10 Hz setpoint cycles missed and the resolution
-latency p50 / p99 (look-ahead received -> revision adopted, wall clock).
+latency p50 / p99 (conflict revealed by a look-ahead or cycle -> revision adopted, wall clock).
 """
 
 from __future__ import annotations

@@ -188,7 +188,7 @@ def main(argv=None) -> int:
     missed = sum(c["missed"] for c in cycles.values())
     total = sum(c["cycles"] for c in cycles.values())
     print(
-        "cycle latency (look-ahead received -> revision adopted, wall clock): "
+        "cycle latency (conflict revealed -> revision adopted, wall clock): "
         + (
             f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over "
             f"{lat['count']} exchanges"

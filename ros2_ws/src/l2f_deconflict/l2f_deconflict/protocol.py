@@ -148,7 +148,8 @@ class EventCode(StrEnum):
     CAMPC_FAILED = "campc_failed"
     BAD_INPUT = "bad_input"
     RESOLUTION_LATENCY = "resolution_latency"
-    """Emitted by the node (wall clock): look-ahead received -> revision adopted [s]."""
+    """Emitted by the node (wall clock) [s]: from the look-ahead reception (or the cycle)
+    that revealed the conflict to the low's adoption of the revision."""
 
 
 @dataclass(frozen=True)
@@ -979,14 +980,21 @@ class ProtocolAgent:
                     f"policy={policy} decisions={','.join(str(int(v)) for v in d)}",
                 )
             )
-        if self._cascade is not None:
-            d = self._repair_for_segments(request, d, events)
+        if cfg.segment_separation:
+            d = bridge_opposite_faces(d, request.case.z, cfg.resolve_delta)
         tube = request.low.tube_centers
         x_plan = np.hstack([tube, request.low.states[:, 3:6]])
         x_plan[0] = request.low.states[0]
         res = self._solvers[-1].solve(
             x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta
         )
+        if self._cascade is not None and not (res.status.has_solution and res.zero_slack):
+            repaired = self._repair_for_segments(request, x_plan, d, events)
+            if repaired is not None:
+                d = repaired
+                res = self._solvers[-1].solve(
+                    x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta
+                )
         if not res.status.has_solution:
             events.append(
                 ProtocolEvent(
@@ -1255,23 +1263,21 @@ class ProtocolAgent:
         return Actions(adoptions=(adoption,)) + self._events(ev)
 
     # --- helpers -----------------------------------------------------------------------
-    def _repair_for_segments(self, request: DecisionRequest, d: np.ndarray, events: list):
-        """Decisions that separate between samples, as far as the low can tell alone.
+    def _repair_for_segments(
+        self, request: DecisionRequest, x_plan: np.ndarray, d: np.ndarray, events: list
+    ) -> np.ndarray | None:
+        """Other decisions when CA-MPC_1 alone cannot separate with ``d`` (None: keep ``d``).
 
-        Opposite-face switches are bridged; then, if Algorithm 1 on (own tube, the peer's
-        look-ahead) does not separate with them, the ``greedy-plus-seq`` cascade
-        (repairs, bridges, one face over the window) is tried and its first separating
-        decisions are kept; if none separates, the bridged ones are used.
+        Algorithm 1 on (own tube, the peer's look-ahead) runs through the
+        ``greedy-plus-seq`` cascade (``d`` itself, repairs, bridges, one face over the
+        window); its first decisions that separate between samples are returned, if they
+        differ from ``d``.
         """
         cfg = self.config
-        d = bridge_opposite_faces(d, request.case.z, cfg.resolve_delta)
-        low = request.low
-        x_plan = np.hstack([low.tube_centers, low.states[:, 3:6]])
-        x_plan[0] = low.states[0]
         case = ConflictCase(
             x_plan,
             request.high.states,
-            low.rho,
+            request.low.rho,
             request.high.rho,
             cfg.resolve_delta,
             cfg.dt,
@@ -1292,7 +1298,7 @@ class ProtocolAgent:
                 )
             )
             return np.asarray(r.decisions, dtype=np.int64)
-        return d
+        return None
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""

@@ -9,8 +9,9 @@ plan's steps and the largest deviation from the plan (Corollary 1: a flown traje
 stays within ``rho`` of its plan at every step satisfies the mission); counts of
 look-aheads per UAS and of messages per topic; from the setpoints (``/uas_<id>/setpoint``,
 simulated-time stamps) the share of 10 Hz cycles that sent none; from the
-``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: look-ahead
-received -> revision adopted by the lower-priority UAS) their p50 / p99.
+``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: from the
+look-ahead or cycle that revealed a conflict to the lower-priority UAS' adoption of the
+revision) their p50 / p99.
 
 Everything is computed from message contents and simulated-time stamps, never from the
 recorder's receive times, so a bag replayed over DDS and recorded again gives the same
@@ -322,7 +323,7 @@ def format_metrics(m: BagMetrics) -> str:
     if m.resolution_latency_s:
         lat = m.resolution_latency_s
         lines.append(
-            f"resolution latency (look-ahead received -> revision adopted, wall clock): "
+            f"resolution latency (conflict revealed -> revision adopted, wall clock): "
             f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over {lat['count']}"
         )
     return "\n".join(lines)

@@ -223,9 +223,8 @@ class CaMpcNode(Node):
         self._agent.warm_up()
         self._uas_id = uas_id
         self.counts: dict[str, int] = {}
-        # Wall clock (time.monotonic) of each peer's newest look-ahead, and of the one that
-        # started each of our exchanges: the resolution latency of the issue's benchmark.
-        self._lookahead_wall: dict[int, float] = {}
+        # Wall clock (time.monotonic) of the trigger of each of our exchanges (see
+        # _try_exchange): the start of the resolution latency the events report.
         self._exchange_wall: dict[int, float] = {}
 
         # Everything that touches the agent runs in one mutually exclusive group; the
@@ -282,13 +281,13 @@ class CaMpcNode(Node):
         except ValueError as exc:
             self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, str(exc)))
             return
-        self._lookahead_wall[msg.uas_id] = time.monotonic()
+        received = time.monotonic()
         now = self._now()
         self._emit(self._agent.on_lookahead(data, now))
         if msg.priority > self._agent.config.priority or (
             msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id
         ):
-            self._try_exchange(now)  # a peer we may yield to: react now, not next cycle
+            self._try_exchange(now, received)  # a peer we may yield to: react now
 
     def _on_proposal(self, msg: ResolutionProposal) -> None:
         if msg.to_uas != self._uas_id:
@@ -320,9 +319,10 @@ class CaMpcNode(Node):
 
     # --- cycle --------------------------------------------------------------------------
     def _on_cycle(self) -> None:
+        started = time.monotonic()
         now = self._now()
         self._emit(self._agent.tick(now))
-        self._try_exchange(now)
+        self._try_exchange(now, started)
         stamp = self.get_clock().now().to_msg()
         sp = self._agent.setpoint(now)
         if sp is not None:
@@ -339,15 +339,19 @@ class CaMpcNode(Node):
         if la is not None:
             self._intended_pub.publish(data_to_lookahead(la, self._frame, stamp))
 
-    def _try_exchange(self, now: float) -> None:
-        """Start an exchange if this UAS must yield in a conflict (steps 1-2)."""
+    def _try_exchange(self, now: float, trigger_wall: float) -> None:
+        """Start an exchange if this UAS must yield in a conflict (steps 1-2).
+
+        ``trigger_wall`` (time.monotonic) is when the callback that found the conflict
+        began: the reception of the look-ahead that revealed it, or the cycle's start
+        when time moved the conflict into the window: the latency's start.
+        """
         request = self._agent.conflict_request(now)
         if request is not None:
             decisions, policy, why = self._ask_service(request)
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
-            start = self._lookahead_wall.get(request.peer, time.monotonic())
             for p in actions.proposals:
-                self._exchange_wall[p.exchange_id] = start
+                self._exchange_wall[p.exchange_id] = trigger_wall
             self._emit(actions)
 
     def _ask_service(self, request: DecisionRequest):
@@ -389,7 +393,8 @@ class CaMpcNode(Node):
                             Level.INFO,
                             a.peer,
                             f"exchange {a.exchange_id:#x}: {latency * 1e3:.1f} ms from the "
-                            "look-ahead to the adopted revision",
+                            "look-ahead or cycle that revealed the conflict to the adopted "
+                            "revision",
                             latency,
                         ),
                     )
