@@ -49,9 +49,16 @@ def _run_test(argv: list[str]) -> int:
 def _run_env(_argv: list[str]) -> int:
     """Print the environment as shell exports, for ``eval "$(./l2f env)"``."""
     keys = [
-        "VIRTUAL_ENV", "PATH", "PYTHONPATH", "LD_LIBRARY_PATH", "AMENT_PREFIX_PATH",
-        "CMAKE_PREFIX_PATH", "COLCON_PREFIX_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE",
-        "RMW_IMPLEMENTATION", "L2F_ROOT",
+        "VIRTUAL_ENV",
+        "PATH",
+        "PYTHONPATH",
+        "LD_LIBRARY_PATH",
+        "AMENT_PREFIX_PATH",
+        "CMAKE_PREFIX_PATH",
+        "COLCON_PREFIX_PATH",
+        "ROS_AUTOMATIC_DISCOVERY_RANGE",
+        "RMW_IMPLEMENTATION",
+        "L2F_ROOT",
     ]
     for key in keys:
         if key in os.environ:
@@ -62,7 +69,7 @@ def _run_env(_argv: list[str]) -> int:
 
 def _run_bench(argv: list[str]) -> int:
     """Run benchmarks/bench_NAME.py with the remaining arguments."""
-    names = sorted(p.stem[len("bench_"):] for p in (ROOT / "benchmarks").glob("bench_*.py"))
+    names = sorted(p.stem[len("bench_") :] for p in (ROOT / "benchmarks").glob("bench_*.py"))
     if not argv or argv[0] not in names:
         print(f"usage: ./l2f bench NAME [args]; NAME is one of: {', '.join(names) or '(none)'}")
         return 2
@@ -72,7 +79,7 @@ def _run_bench(argv: list[str]) -> int:
 
 LOCAL = {
     "test": (_run_test, "ruff + the whole pytest suite (arguments go to pytest)"),
-    "env": (_run_env, "print the environment as shell exports: eval \"$(./l2f env)\""),
+    "env": (_run_env, 'print the environment as shell exports: eval "$(./l2f env)"'),
     "bench": (_run_bench, "run a benchmark: ./l2f bench NAME [args]"),
 }
 

@@ -88,6 +88,9 @@ slack optimum on all 300 sampled LPs (150 greedy, 150 perturbed decisions); at 1
 gave up slack on 23 and at 1e-2 on 134, which the verification then repairs at the cost
 of a third LP. Large against HiGHS's dual tolerance (1e-7), so the input terms are still
 minimised (cross-checked in ``test_l2f_campc_smooth.py``)."""
+OTHERS_WEIGHT = 1.0
+"""Objective weight of the slacks against further trajectories (``n_others``): a metre
+short of separation from a third UAS costs as much as one from the conflict's peer."""
 SMOOTH_RATE_WEIGHT = 0.0
 """``w_du`` of :meth:`CampcConfig.smooth`: off, the rate rows cost ~10x simplex iterations."""
 SMOOTH_RATE_PRESET_WEIGHT = 1e-4
@@ -310,6 +313,8 @@ class CampcResult:
         ``sum_k |u_k - u_plan,k|_1`` of ``inputs`` [m/s^2] (nan without a solution).
     input_variation : float
         Total variation ``sum_k |u_{k+1} - u_k|_1`` of ``inputs`` [m/s^2].
+    others_slack : float
+        Exact slack sum against the ``others`` trajectories of the solve [m] (0: none).
     """
 
     status: CampcStatus
@@ -328,6 +333,7 @@ class CampcResult:
     smoothed: bool = False
     input_deviation: float = float("nan")
     input_variation: float = float("nan")
+    others_slack: float = 0.0
 
     @property
     def zero_slack(self) -> bool:
@@ -619,6 +625,12 @@ class CampcSolver:
         Faces ``H, g``; default the cube of half-width ``delta`` given per solve.
     config : CampcConfig, optional
         Backend and tolerances.
+    n_others : int
+        Room for this many further trajectories to keep apart from (an improvement
+        beside the paper, for more than two UAS; 0: the paper's LP). Each has its own
+        faces and slacks ``mu`` with weight :data:`OTHERS_WEIGHT` in the objective; the
+        rows of unused ones stay unbounded. ``CampcResult.slack`` stays the slack against
+        ``x_avoid`` (Algorithm 1's test); ``others_slack`` reports the rest.
 
     Notes
     -----
@@ -634,9 +646,13 @@ class CampcSolver:
         *,
         faces: SeparationFaces | None = None,
         config: CampcConfig | None = None,
+        n_others: int = 0,
     ) -> None:
         if int(n_steps) < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        if int(n_others) != n_others or n_others < 0:
+            raise ValueError(f"n_others must be an int >= 0, got {n_others!r}")
+        self.n_others = int(n_others)
         self.model = model
         self.n_steps = int(n_steps)
         self.prty = _check_prty(prty)
@@ -649,20 +665,39 @@ class CampcSolver:
         self._nx = 6 * (n + 1)
         self._nu = 3 * n
         self._nl = n + 1
+        self._nm = self.n_others * (n + 1)  # slacks of the other trajectories
         dyn = dynamics_block(model, n)
-        dyn = sp.hstack([dyn, sp.csc_matrix((6 * n, self._nl))], format="csc")
+        dyn = sp.hstack([dyn, sp.csc_matrix((6 * n, self._nl + self._nm))], format="csc")
         # Separation rows: -prty H^i C x_k - lambda_k <= g^i - margin - prty H^i p_avoid,k.
         sel = position_selector(n, normals)
         lam = sp.kron(sp.eye(n + 1), np.ones((self.n_faces, 1)), format="csr")
+        n_sep = sel.shape[0]
+        zero_u = sp.csr_matrix((n_sep, self._nu))
         sep = sp.hstack(
-            [-self.prty * sel, sp.csr_matrix((sel.shape[0], self._nu)), -lam], format="csc"
+            [-self.prty * sel, zero_u, -lam, sp.csr_matrix((n_sep, self._nm))], format="csc"
         )
-        a = sp.vstack([dyn, sep], format="csc")
-        c = np.concatenate([np.zeros(self._nx + self._nu), np.ones(self._nl)])
+        # Others, from this UAS' side: H^{d} (p'_k - p_other,k) <= g + mu_k.
+        others = []
+        for m in range(self.n_others):
+            mu = sp.hstack(
+                [
+                    sp.csr_matrix((n_sep, self._nl + m * (n + 1))),
+                    -lam,
+                    sp.csr_matrix((n_sep, (self.n_others - m - 1) * (n + 1))),
+                ],
+                format="csr",
+            )
+            others.append(sp.hstack([sel, zero_u, mu], format="csc"))
+        a = sp.vstack([dyn, sep, *others], format="csc")
+        c = np.concatenate(
+            [np.zeros(self._nx + self._nu), np.ones(self._nl), np.full(self._nm, OTHERS_WEIGHT)]
+        )
         # Only the state bounds (tube, x_0) and the separation rows change per solve.
         self._lp = _LpSolver(a, c, self.config, np.arange(self._nx), np.arange(6 * n, a.shape[0]))
         self._n_dyn = 6 * n
-        self._row_lo = np.concatenate([np.zeros(6 * n), np.full(sel.shape[0], -_INF)])
+        self._row_lo = np.concatenate(
+            [np.zeros(6 * n), np.full(n_sep * (1 + self.n_others), -_INF)]
+        )
         self._u_lo = np.tile(-model.u_max, n)
         self._u_hi = np.tile(model.u_max, n)
         self._steps = np.arange(n + 1)
@@ -683,7 +718,7 @@ class CampcSolver:
         keeps one equality row per term instead of two inequalities.
         """
         cfg = self.config
-        n, nu, nl = self.n_steps, self._nu, self._nl
+        n, nu, nl = self.n_steps, self._nu, self._nl + self._nm
         m0, n0 = a.shape
         blocks_c, costs = [], []
         rows = []
@@ -720,16 +755,20 @@ class CampcSolver:
             aux[:, col + nr : col + 2 * nr] = sp.eye(nr)
             rows.append(sp.hstack([du, aux.tocsr()], format="csr"))
         cap = np.zeros((1, n0 + n_aux))
-        cap[0, self._nx + nu : self._nx + nu + nl] = 1.0
+        cap[0, self._nx + nu : self._nx + nu + nl] = self._lp_costs()
         rows.append(sp.csr_matrix(cap))
         aw = sp.vstack(
             [sp.hstack([a, sp.csc_matrix((m0, n_aux))], format="csr"), *rows], format="csc"
         )
-        cw = np.concatenate([np.zeros(self._nx + nu), np.ones(nl), *costs])
+        cw = np.concatenate([np.zeros(self._nx + nu), self._lp_costs(), *costs])
         self._n_aux = n_aux
         self._n_dev = nu if cfg.input_weight > 0.0 else 0
         self._n_rate = nr
         self._lp_w = _LpSolver(aw, cw, cfg, np.arange(self._nx), np.arange(6 * n, aw.shape[0]))
+
+    def _lp_costs(self) -> np.ndarray:
+        """Objective weights of the slack columns (lambda, then the others' mu)."""
+        return np.concatenate([np.ones(self._nl), np.full(self._nm, OTHERS_WEIGHT)])
 
     def offsets(self, delta: float) -> np.ndarray:
         """(m,) offsets ``g`` used for a solve with this ``delta`` [m]."""
@@ -744,6 +783,7 @@ class CampcSolver:
         rho: float,
         decisions: np.ndarray,
         delta: float = 0.1,
+        others=(),
     ) -> CampcResult:
         """Solve CA-MPC_j(x_plan, x_avoid, P_j, d, prty).
 
@@ -760,6 +800,9 @@ class CampcSolver:
             Face index per step (:class:`Face` values for the cube).
         delta : float
             Minimum separation [m] (cube faces only).
+        others : sequence of (positions, decisions)
+            At most ``n_others`` further trajectories ((N+1, >=3) [m]) with their faces
+            ((N+1,) ints), seen from this UAS: face ``d`` holds for ``p' - p_other``.
 
         Returns
         -------
@@ -781,8 +824,8 @@ class CampcSolver:
         g = self.offsets(delta)
 
         x_lo, x_hi = state_bounds(self.model, x_plan, rho, self.config.feas_margin)
-        col_lo = np.concatenate([x_lo, self._u_lo, np.zeros(self._nl)])
-        col_hi = np.concatenate([x_hi, self._u_hi, np.full(self._nl, _INF)])
+        col_lo = np.concatenate([x_lo, self._u_lo, np.zeros(self._nl + self._nm)])
+        col_hi = np.concatenate([x_hi, self._u_hi, np.full(self._nl + self._nm, _INF)])
         hd = self._normals[d]  # (N+1, 3) rows H^{d_k}
         margin = self.config.sep_margin + self._segment_margin
         rhs = g[d] - margin - self.prty * np.einsum("ki,ki->k", hd, p_avoid)
@@ -795,8 +838,20 @@ class CampcSolver:
                 g[dp] - margin - self.prty * np.einsum("ki,ki->k", self._normals[dp], p_avoid[1:])
             )
             sep_hi[k, dp] = np.minimum(sep_hi[k, dp], prev)
-        row_hi = np.concatenate([np.zeros(self._n_dyn), sep_hi.ravel()])
-        ctx = (x_plan, p_avoid, rho, d, g, t0)
+        others = self._check_others(others)
+        blocks = [sep_hi.ravel()]
+        for m in range(self.n_others):
+            hi = np.full((n + 1, self.n_faces), _INF)
+            if m < len(others):
+                po, do = others[m]
+                hi[self._steps, do] = g[do] - margin + np.einsum("ki,ki->k", self._normals[do], po)
+                if self.config.segment_separation:
+                    k, dp = self._steps[1:], do[:-1]
+                    prev = g[dp] - margin + np.einsum("ki,ki->k", self._normals[dp], po[1:])
+                    hi[k, dp] = np.minimum(hi[k, dp], prev)
+            blocks.append(hi.ravel())
+        row_hi = np.concatenate([np.zeros(self._n_dyn), *blocks])
+        ctx = (x_plan, p_avoid, rho, d, g, t0, others)
         if self._lp_w is None:
             return self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
         return self._solve_smooth(col_lo, col_hi, row_hi, ctx)
@@ -821,7 +876,23 @@ class CampcSolver:
 
     def _slack_part(self, x: np.ndarray) -> float:
         i = self._nx + self._nu
-        return float(x[i : i + self._nl].sum())
+        return float(x[i : i + self._nl + self._nm] @ self._lp_costs())
+
+    def _check_others(self, others) -> list[tuple[np.ndarray, np.ndarray]]:
+        others = list(others)
+        if len(others) > self.n_others:
+            raise ValueError(
+                f"others: at most {self.n_others} trajectories (n_others), got {len(others)}"
+            )
+        out = []
+        for i, (pos, dec) in enumerate(others):
+            po = np.asarray(pos, dtype=float)
+            if po.ndim != 2 or po.shape[0] != self.n_steps + 1 or po.shape[1] < 3:
+                raise ValueError(f"others[{i}] positions must be ({self.n_steps + 1}, 3+)")
+            if not np.all(np.isfinite(po[:, 0:3])):
+                raise ValueError(f"others[{i}] positions hold a non-finite value")
+            out.append((po[:, 0:3], check_decisions(dec, self.n_steps, self.n_faces)))
+        return out
 
     def _solve_smooth(self, col_lo, col_hi, row_hi, ctx) -> CampcResult:
         """Slack optimum of the faithful LP, then the input objective (exactly, see below).
@@ -884,7 +955,9 @@ class CampcSolver:
             rp, lp_solves=solves, iterations=iters, solve_time_s=time.perf_counter() - ctx[5]
         )
 
-    def _finish(self, status, x, obj, iters, used, x_plan, p_avoid, rho, d, g, t0) -> CampcResult:
+    def _finish(
+        self, status, x, obj, iters, used, x_plan, p_avoid, rho, d, g, t0, others=()
+    ) -> CampcResult:
         n = self.n_steps
         model = self.model
         if not status.has_solution:
@@ -919,6 +992,10 @@ class CampcSolver:
             status = CampcStatus.INACCURATE
         dev = float(np.abs(u - model.plan_inputs(x_plan)).sum())
         tv = float(np.abs(np.diff(u, axis=0)).sum())
+        others_slack = 0.0
+        for po, do in others:
+            mu = np.maximum(0.0, np.einsum("ki,ki->k", self._normals[do], p - po) - g[do])
+            others_slack += float(mu.sum())
         return CampcResult(
             status=status,
             slack=float(lam.sum()),
@@ -934,6 +1011,7 @@ class CampcSolver:
             backend=used,
             input_deviation=dev,
             input_variation=tv,
+            others_slack=others_slack,
         )
 
 

@@ -70,9 +70,7 @@ def resample(window: Window, t0: float, dt: float, steps: int) -> np.ndarray:
     """
     t_src = window.t0 + window.dt * np.arange(window.states.shape[0])
     t_new = t0 + dt * np.arange(steps + 1)
-    return np.column_stack(
-        [np.interp(t_new, t_src, window.states[:, c]) for c in range(6)]
-    )
+    return np.column_stack([np.interp(t_new, t_src, window.states[:, c]) for c in range(6)])
 
 
 def yields_to(priority: int, uas_id: int, peer_priority: int, peer_id: int) -> bool:
@@ -106,8 +104,10 @@ class PeerTable:
     def update(self, uas_id: int, record: PeerRecord) -> bool:
         """Store ``record`` unless it is older than what is held; True if stored."""
         held = self._peers.get(uas_id)
-        if held is not None and record.sequence <= held.sequence and (
-            record.window.t0 <= held.window.t0
+        if (
+            held is not None
+            and record.sequence <= held.sequence
+            and (record.window.t0 <= held.window.t0)
         ):
             return False
         self._peers[uas_id] = record

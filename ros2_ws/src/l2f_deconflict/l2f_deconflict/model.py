@@ -90,8 +90,9 @@ class DoubleIntegrator:
         v = x0[..., None, 3:6] + dt * np.cumsum(u, axis=-2)
         v = np.concatenate([x0[..., None, 3:6], v], axis=-2)
         dp = dt * v[..., :-1, :] + 0.5 * dt**2 * u
-        p = np.concatenate([x0[..., None, 0:3], x0[..., None, 0:3] + np.cumsum(dp, axis=-2)],
-                           axis=-2)
+        p = np.concatenate(
+            [x0[..., None, 0:3], x0[..., None, 0:3] + np.cumsum(dp, axis=-2)], axis=-2
+        )
         return np.concatenate([p, v], axis=-1)
 
     def plan_inputs(self, x_plan: np.ndarray) -> np.ndarray:

@@ -96,7 +96,7 @@ from l2f_deconflict.geometry import (
 from l2f_deconflict.lookahead import yields_to
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import PlusPipeline
-from l2f_deconflict.policies import make_policy
+from l2f_deconflict.policies import greedy_decisions, make_policy
 
 _SUBSTEPS = 20
 """Evaluation points per step of the between-samples separation checks."""
@@ -202,6 +202,12 @@ class ProtocolConfig:
         faces are bridged (:func:`~l2f_deconflict.geometry.bridge_opposite_faces`) and
         every separation check is made along the ZOH trajectories
         (:func:`~l2f_deconflict.geometry.continuous_separation`).
+    avoid_others : int
+        With more than two UAS, each CA-MPC of an exchange also keeps apart from up to
+        this many further peers (the nearest whose look-ahead comes within ``2
+        resolve_delta`` of this UAS' trajectory in the window), on the faces greedy
+        picks for each, with their own slacks (``CampcSolver(n_others=...)``); 0: the
+        paper's pairwise CA-MPC, which may resolve one pair into a conflict with a third.
     """
 
     uas_id: int
@@ -220,6 +226,7 @@ class ProtocolConfig:
     separation_margin: float = 0.0
     tube_margin: float = 0.0
     segment_separation: bool = False
+    avoid_others: int = 0
 
     @property
     def resolve_delta(self) -> float:
@@ -237,6 +244,8 @@ class ProtocolConfig:
             raise ValueError(f"horizon must be >= 1, got {self.horizon!r}")
         if int(self.lead_steps) < 1:
             raise ValueError(f"lead_steps must be >= 1, got {self.lead_steps!r}")
+        if int(self.avoid_others) != self.avoid_others or self.avoid_others < 0:
+            raise ValueError(f"avoid_others must be an int >= 0, got {self.avoid_others!r}")
         for name in (
             "dt",
             "delta",
@@ -653,7 +662,10 @@ class ProtocolAgent:
             }
         )
         self._solvers = {
-            prty: CampcSolver(self.model, config.horizon, prty, config=cc) for prty in (-1, 1)
+            prty: CampcSolver(
+                self.model, config.horizon, prty, config=cc, n_others=int(config.avoid_others)
+            )
+            for prty in (-1, 1)
         }
         self._fallback = make_policy(config.fallback_policy, self.model, seed=0)
         self._given = _GivenDecisions()
@@ -985,15 +997,16 @@ class ProtocolAgent:
         tube = request.low.tube_centers
         x_plan = np.hstack([tube, request.low.states[:, 3:6]])
         x_plan[0] = request.low.states[0]
+        others = self._others(request.peer, request.first_step, request.low.states, now)
         res = self._solvers[-1].solve(
-            x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta
+            x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
         )
         if self._cascade is not None and not (res.status.has_solution and res.zero_slack):
             repaired = self._repair_for_segments(request, x_plan, d, events)
             if repaired is not None:
                 d = repaired
                 res = self._solvers[-1].solve(
-                    x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta
+                    x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
                 )
         if not res.status.has_solution:
             events.append(
@@ -1142,8 +1155,9 @@ class ProtocolAgent:
         else:
             x_plan = np.hstack([tube, current[:, 3:6]])
             x_plan[0] = self._start_state(k_a)
+            others = self._others(p.from_uas, k_a, current, now)
             res = self._solvers[1].solve(
-                x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta
+                x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta, others
             )
             if not res.status.has_solution:
                 code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
@@ -1299,6 +1313,30 @@ class ProtocolAgent:
             )
             return np.asarray(r.decisions, dtype=np.int64)
         return None
+
+    def _others(self, pair_peer: int, k_a: int, mine: np.ndarray, now: float) -> list:
+        """Further peers a CA-MPC keeps apart from (``avoid_others``): (positions, faces)."""
+        cfg = self.config
+        if cfg.avoid_others <= 0:
+            return []
+        ks = np.arange(k_a, k_a + cfg.horizon + 1)
+        near = []
+        for uid in sorted(self._peers):
+            view = self._peers[uid]
+            if uid == pair_peer or view.expires_at < now:
+                continue
+            theirs = peer_states(view.la, ks, cfg.dt)
+            gap = self._separation(mine, theirs)
+            if gap < 2.0 * cfg.resolve_delta:
+                near.append((gap, uid, theirs))
+        out = []
+        for _, _, theirs in sorted(near)[: cfg.avoid_others]:
+            z = mine[:, 0:3] - theirs[:, 0:3]
+            d = greedy_decisions(z, cfg.resolve_delta)
+            if cfg.segment_separation:
+                d = bridge_opposite_faces(d, z, cfg.resolve_delta)
+            out.append((theirs[:, 0:3], d))
+        return out
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""

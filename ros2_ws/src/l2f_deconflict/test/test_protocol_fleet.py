@@ -76,6 +76,19 @@ def test_margins_and_segments_keep_the_flown_pair_apart_between_samples():
         assert run.tube_excess(u) <= -shrink + 1e-6  # inside the shrunk tube
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_three_uas_with_shipped_settings_separate_between_samples(seed):
+    # Margins, segments and avoid_others (the shipped scenarios' settings), tubes like the
+    # shipped missions': three UAS crossing one point fly apart along the whole trajectory.
+    plans = {u: replace(s, rho=0.19) for u, s in converge(3, seed).items()}
+    cfg = replace(
+        BASE, separation_margin=0.04, tube_margin=0.02, segment_separation=True, avoid_others=3
+    )
+    run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0))
+    for a, b in ((1, 2), (1, 3), (2, 3)):
+        assert run.pair_min_separation(a, b, between_samples=True) >= DELTA, (a, b)
+
+
 @pytest.mark.parametrize("latency", [0.0, 0.02])
 def test_headon_pair_flies_separated_and_in_tubes(latency):
     run = run_fleet(headon(), BASE, FleetSimConfig(duration_s=11.0, latency_s=latency))

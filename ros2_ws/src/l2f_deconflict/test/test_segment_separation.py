@@ -127,3 +127,27 @@ def test_segment_campc_without_slack_is_separated_between_samples():
 def test_case_rejects_a_non_bool_between_samples():
     with pytest.raises(ValueError, match="between_samples"):
         ConflictCase(np.zeros((3, 6)), np.ones((3, 6)), 0.1, 0.1, between_samples="yes")
+
+
+def test_campc_keeps_apart_from_others_when_asked():
+    # UAS 1 must give way to UAS 2 (the pair) and also keep clear of a third one that,
+    # from step 10 on, flies 5 cm above its plan: with n_others it keeps both apart.
+    case = _headon(rho=0.19)
+    third = case.x1.copy()
+    third[:, 2] += np.where(np.arange(case.n_steps + 1) < 10, 0.5, 0.05)
+    d = bridge_opposite_faces(greedy_decisions(case.z, DELTA), case.z, DELTA)
+    d_third = np.full(case.n_steps + 1, 5)  # UAS 1 below the third one (Z_NEG)
+    cfg = CampcConfig.smooth(segment_separation=True)  # stays near the plan unless told
+    plain = CampcSolver(MODEL, case.n_steps, -1, config=cfg)
+    multi = CampcSolver(MODEL, case.n_steps, -1, config=cfg, n_others=2)
+    r0 = plain.solve(case.x1, case.x2, case.rho1, d, DELTA)
+    r1 = multi.solve(case.x1, case.x2, case.rho1, d, DELTA, [(third, d_third)])
+    assert r0.zero_slack and r1.zero_slack
+    near0 = np.min(separation_inf(r0.states[10:, :3], third[10:, :3]))
+    near1 = np.min(separation_inf(r1.states[10:, :3], third[10:, :3]))
+    assert near0 < DELTA <= near1 + 1e-6 and r1.others_slack <= 1e-9
+    # Unused room changes nothing; too many others is an error naming the argument.
+    r2 = multi.solve(case.x1, case.x2, case.rho1, d, DELTA)
+    assert r2.slack == pytest.approx(r0.slack, abs=1e-9)
+    with pytest.raises(ValueError, match="others"):
+        plain.solve(case.x1, case.x2, case.rho1, d, DELTA, [(third, d_third)])

@@ -136,6 +136,9 @@ class Deconfliction:
     segment_separation : bool
         Separation between the samples too (off: the paper's sampled constraints, under
         which two vehicles can swap sides within one step, through each other).
+    avoid_others : int
+        Each CA-MPC of an exchange also keeps apart from this many further nearby UAS
+        (0: the paper's pairwise CA-MPC).
     """
 
     enabled: bool = True
@@ -144,6 +147,7 @@ class Deconfliction:
     tube_margin: float = 0.0
     smooth_inputs: bool = False
     segment_separation: bool = False
+    avoid_others: int = 0
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -152,6 +156,7 @@ class Deconfliction:
             "tube_margin": float(self.tube_margin),
             "smooth_inputs": bool(self.smooth_inputs),
             "segment_separation": bool(self.segment_separation),
+            "avoid_others": int(self.avoid_others),
         }
 
 
@@ -522,6 +527,7 @@ def parse_scenario(
             "tube_margin",
             "smooth_inputs",
             "segment_separation",
+            "avoid_others",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -593,7 +599,11 @@ def parse_scenario(
         delta=delta,
         vehicles=tuple(vehicles),
         deconfliction=Deconfliction(
-            enabled, policy, **{f: dec.get(f, False) for f in flags}, **margins
+            enabled,
+            policy,
+            **{f: dec.get(f, False) for f in flags},
+            **margins,
+            avoid_others=_integer(dec.get("avoid_others", 0), "deconfliction.avoid_others", 0),
         ),
         timing=timing,
         rates=rates,

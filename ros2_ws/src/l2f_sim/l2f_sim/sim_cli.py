@@ -52,6 +52,10 @@ def _ca_mpc_parameters(sc, args) -> dict:
             if not np.isfinite(value) or value < 0.0:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
             params[key] = float(value)
+    if args.avoid_others is not None:
+        if args.avoid_others < 0:
+            raise ValueError(f"--avoid-others must be >= 0, got {args.avoid_others}")
+        params["avoid_others"] = int(args.avoid_others)
     for key in ("smooth_inputs", "segment_separation"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key) == "on"
@@ -83,6 +87,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--separation-margin", type=float, default=None, help="override [m]")
     p.add_argument("--tube-margin", type=float, default=None, help="override [m]")
+    p.add_argument("--avoid-others", type=int, default=None, help="override (0: paper)")
     for flag, what in (
         ("smooth-inputs", "the CA-MPC's input objective"),
         ("segment-separation", "separation between samples"),

@@ -48,6 +48,7 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "tube_margin": 0.0,
         "smooth_inputs": False,
         "segment_separation": False,
+        "avoid_others": 0,
     }
 
 

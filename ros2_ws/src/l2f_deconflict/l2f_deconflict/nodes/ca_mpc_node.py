@@ -174,6 +174,14 @@ class CaMpcNode(Node):
                     "separation between samples too (false: the paper's sampled constraints)",
                 )
             ),
+            avoid_others=int(
+                _param(
+                    self,
+                    "avoid_others",
+                    0,
+                    "CA-MPCs also keep apart from this many further peers (0: the paper)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
