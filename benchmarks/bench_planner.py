@@ -39,7 +39,7 @@ Usage::
 
     python benchmarks/bench_planner.py [--count 100] [--count-large 10] [--uas 2 4 8 16]
         [--workers 2] [--seed 0] [--spread 0.2] [--starts 3] [--no-centralised-above 16]
-        [--faithful] [--detours fallback|ranked|off] [--skip-case-study]
+        [--faithful] [--detours fallback|ranked|off] [--free-end] [--skip-case-study]
         [--out runs/bench/bench_planner.json]
 
 ``--faithful`` turns off this project's two planner improvements (screening noisy initial
@@ -98,6 +98,7 @@ def bench_mission(mission: Mission, count: int, args, pool, centralised: bool) -
         n_starts=args.starts,
         n_candidates=0 if args.faithful else 16,
         detours=DetourMode(args.detours),
+        end_at_rest=not args.free_end,
     )
     stop = not args.faithful
     ics = perturbed_initial_positions(mission, count, args.spread, args.seed)
@@ -285,6 +286,11 @@ def main(argv: list[str] | None = None) -> int:
         default=PlannerConfig.detours.value,
         help="how obstacle-detour guesses enter the starts (PlannerConfig.detours)",
     )
+    ap.add_argument(
+        "--free-end",
+        action="store_true",
+        help="last spline segment free-end (plans fly on) instead of ending at rest",
+    )
     ap.add_argument("--out", default="runs/bench/bench_planner.json")
     args = ap.parse_args(argv)
 
@@ -320,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
             "spread_m": args.spread,
             "faithful": args.faithful,
             "detours": args.detours,
+            "end_at_rest": not args.free_end,
             "seed": args.seed,
         },
         "total_s": time.perf_counter() - t_start,

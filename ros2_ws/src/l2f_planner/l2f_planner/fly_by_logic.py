@@ -1,9 +1,10 @@
 """Fly-by-logic trajectory optimiser (Pant et al., ICCPS 2018) with CasADi + IPOPT.
 
 Decision variables: ``M`` waypoints per UAS, reached at fixed steps (one every
-``waypoint_period_s``) and joined by free-end jerk-minimising segments
-(:mod:`l2f_planner.spline_map`), so positions, velocities and accelerations are linear in
-the waypoints. The NLP is::
+``waypoint_period_s``) and joined by free-end jerk-minimising segments, the last of which
+arrives at rest (zero velocity and acceleration, ``PlannerConfig.end_at_rest``) so that a
+UAS hovers where its plan ends (:mod:`l2f_planner.spline_map`); positions, velocities and
+accelerations are linear in the waypoints. The NLP is::
 
     maximise    smooth robustness  rho~_phi(p(w))          (log-sum-exp, Pant et al. 2017)
     subject to  |v_{j,k,i}| <= v_max,
@@ -19,7 +20,15 @@ tolerances cannot break them. The result reports the *exact* robustness of the b
 The NLP is compiled once per formula *skeleton* (the formula with its boxes lifted into
 parameters, :func:`l2f_planner.stl.lift_boxes`), horizon, waypoint steps, limits and
 solver settings, and re-used with new initial states, boxes and initial guesses: the
-per-UAS problems of one mission typically share a single compiled solver.
+per-UAS problems of one mission typically share a single compiled solver. Its objective
+merges nested soft operators into single log-sum-exps whose shifts are parameters set per
+start (:func:`l2f_planner.smooth.smooth_robustness_casadi_shifted`): the same value with a
+Hessian about a third as long as ``casadi.logsumexp``'s.
+
+Starts: the first guess is the least-squares spline fit of a path flying straight to the
+regions the mission must visit (:func:`first_guess`); noisy copies are screened by exact
+robustness, and a guess that flies through a no-fly box gets detours round each of its
+faces (:func:`detour_guesses`), tried as the second start by default (:class:`DetourMode`).
 """
 
 from __future__ import annotations
