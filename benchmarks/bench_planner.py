@@ -82,6 +82,7 @@ def _stats(values) -> dict:
     if v.size == 0:
         return {}
     return {
+        "min": float(v.min()),
         "mean": float(v.mean()),
         "p50": float(np.median(v)),
         "p99": float(np.percentile(v, 99)),
