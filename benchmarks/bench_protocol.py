@@ -35,6 +35,7 @@ import re
 import sys
 import time
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -101,8 +102,8 @@ def converge(n: int, seed: int) -> dict[int, PlanSpec]:
     return plans
 
 
-def _min_pair(run, ids) -> float:
-    return min(run.pair_min_separation(a, b) for a in ids for b in ids if a < b)
+def _min_pair(run, ids, between_samples: bool = False) -> float:
+    return min(run.pair_min_separation(a, b, between_samples) for a in ids for b in ids if a < b)
 
 
 def bench_core(pairs: int, seed: int) -> dict:
@@ -128,18 +129,25 @@ def bench_core(pairs: int, seed: int) -> dict:
     }
 
 
-def bench_multi(ns, seeds: int, policy: str) -> dict:
-    base = ProtocolConfig(uas_id=1, priority=1, delta=DELTA)
+def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=None) -> dict:
+    """Fleets of n UAS crossing one point.
+
+    ``settings``: ProtocolConfig fields (with ``segment_separation`` the separation is
+    measured between samples too); ``rho``: every tube (default the fleet's 0.06 + 0.01 i).
+    """
+    base = ProtocolConfig(uas_id=1, priority=1, delta=DELTA, **(settings or {}))
+    between = base.segment_separation
     out = {}
     for n in ns:
         ok, seps, runtimes, counts = [], [], [], Counter()
         for seed in range(seeds):
             t = time.perf_counter()
-            run = run_fleet(
-                converge(n, seed), base, FleetSimConfig(duration_s=10.0, policy=policy)
-            )
+            plans = converge(n, seed)
+            if rho is not None:
+                plans = {u: replace(p, rho=rho) for u, p in plans.items()}
+            run = run_fleet(plans, base, FleetSimConfig(duration_s=10.0, policy=policy))
             runtimes.append(time.perf_counter() - t)
-            m = _min_pair(run, range(1, n + 1))
+            m = _min_pair(run, range(1, n + 1), between)
             seps.append(m)
             ok.append(m >= DELTA)
             counts.update(e.code.value for _, _, e in run.events)
@@ -275,6 +283,12 @@ def main(argv=None) -> int:
         help="DDS run with a scenario's CA-MPC settings (e.g. headon_2uas); default: paper",
     )
     ap.add_argument("--dds-only", action="store_true", help="skip the in-process benches")
+    ap.add_argument(
+        "--multi-shipped",
+        action="store_true",
+        help="also the multi bench with the shipped scenario settings (tubes 0.19 m), "
+        "with and without avoid_others",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
     args = ap.parse_args(argv)
@@ -292,6 +306,15 @@ def main(argv=None) -> int:
         result["multi_greedy"] = bench_multi(sizes, args.seeds, "greedy")
         if args.milp_multi:
             result["multi_milp"] = bench_multi(sizes, min(args.seeds, 4), "milp")
+        if args.multi_shipped:
+            from l2f_sim.scenario import load_scenario
+
+            shipped = load_scenario("circle_swap").deconfliction.ca_mpc_parameters()
+            shipped.pop("smooth_inputs")  # a CA-MPC setting, not a protocol one
+            result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
+            result["multi_shipped_pairwise"] = bench_multi(
+                sizes, args.seeds, "greedy", {**shipped, "avoid_others": 0}, 0.19
+            )
     if args.dds or args.dds_only:
         ca_mpc = None
         if args.scenario_settings:
@@ -310,7 +333,7 @@ def main(argv=None) -> int:
             f"(n {core['exchange_cycle']['n']}); separated {core['separated_rate']:.3f}"
         )
     print(f"{'fleet':>12} {'n':>3} {'all sep':>8} {'exch/run':>9} {'rej/run':>8} {'runtime':>8}")
-    for key in ("multi_greedy", "multi_milp"):
+    for key in ("multi_greedy", "multi_milp", "multi_shipped", "multi_shipped_pairwise"):
         for n, r in result.get(key, {}).items():
             print(
                 f"{key:>12} {n:>3} {r['all_pairs_separated_rate']:>8.2f} "

@@ -60,6 +60,23 @@ def test_deconfliction_flies_separated_with_positive_robustness(scenario, tmp_pa
     assert report["ca_mpc_active"] and report["plan"]["conflicts"]
     assert report["metrics"]["event_counts"].get("resolved", 0) >= 1
     _assert_separated(report)
+    _assert_visualisation_recorded(out, report)
+
+
+def _assert_visualisation_recorded(out: Path, report: dict) -> None:
+    """The bag holds what RViz / Foxglove draw: planned and flown paths, tubes, regions."""
+    from l2f_sim.bag import l2f_typestore, read_bag
+
+    store = l2f_typestore()
+    n_steps = report["plan"]["n_steps"]
+    planned = [m.msg for m in read_bag(out / "bag", store, ["/uas_1/path/planned"])]
+    assert planned and len(planned[-1].poses) == n_steps + 1
+    flown = [m.msg for m in read_bag(out / "bag", store, ["/uas_2/path/flown"])]
+    assert flown and len(flown[-1].poses) > 10
+    markers = [m.msg for m in read_bag(out / "bag", store, ["/l2f/markers"])][-1].markers
+    tubes = [m for m in markers if m.ns == "tubes"]
+    assert len(tubes) == len(report["plan"]["uas_ids"]) and all(m.points for m in tubes)
+    assert any(m.ns == "regions" for m in markers)
 
 
 def test_case_study_without_deconfliction_violates_delta(tmp_path, ros_env):

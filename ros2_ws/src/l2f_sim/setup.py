@@ -29,6 +29,7 @@ setup(
             "simulator_node = l2f_sim.nodes.simulator_node:main",
             "plan_follower_node = l2f_sim.nodes.plan_follower_node:main",
             "bag_recorder = l2f_sim.nodes.bag_recorder:main",
+            "viz_node = l2f_sim.nodes.viz_node:main",
         ]
     },
 )

@@ -20,6 +20,7 @@ CA_MPC = ("l2f_deconflict", "ca_mpc_node")
 """Package and executable of the CA-MPC node (Algorithm 1's per-UAS side)."""
 PLAN_FOLLOWER = ("l2f_sim", "plan_follower_node")
 SIMULATOR = ("l2f_sim", "simulator_node")
+VIZ = ("l2f_sim", "viz_node")
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,10 @@ class FleetConfig:
         Include the conflict-resolution service and the trajectory-broadcast nodes.
     ca_mpc_parameters : dict
         Further parameters of every CA-MPC node (margins, ``smooth_inputs``, ...).
+    visualization : bool
+        Add the visualisation node (paths and markers for RViz / Foxglove).
+    mission_file : str
+        Mission YAML whose regions the visualisation node draws (optional).
     """
 
     policy: str = "greedy"
@@ -57,6 +62,8 @@ class FleetConfig:
     use_sim_time: bool = False
     conflict_detection: bool = True
     ca_mpc_parameters: dict = field(default_factory=dict)
+    visualization: bool = False
+    mission_file: str = ""
 
     def __post_init__(self) -> None:
         if not self.delta > 0.0:
@@ -146,6 +153,11 @@ def fleet_node_specs(
             )
         elif config.follow_plans:
             specs.append(NodeSpec(*PLAN_FOLLOWER, ns, {"uas_id": uas, **sim}))
+    if config.visualization:
+        viz = {"uas_ids": ids, **sim}
+        if config.mission_file:
+            viz["mission_file"] = config.mission_file
+        specs.append(NodeSpec(*VIZ, "", viz, required=False))  # drawing only
     return specs
 
 

@@ -306,6 +306,8 @@ def run_node_specs(
         use_sim_time=True,
         conflict_detection=conflict_detection,
         ca_mpc_parameters=ca_mpc,
+        visualization=True,
+        mission_file=str(out / "mission.yaml") if (out / "mission.yaml").is_file() else "",
     )
     return [simulator_node_spec(str(sim_params))] + fleet_node_specs(
         str(out / "plan.npz"), sc.uas_ids, config

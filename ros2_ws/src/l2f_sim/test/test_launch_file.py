@@ -80,6 +80,7 @@ def test_scenario_launch_plans_and_starts_what_l2f_sim_starts(monkeypatch, tmp_p
         ("l2f_planner", "planner_node", "/uas_2"),
         ("l2f_deconflict", "trajectory_broadcast_node", "/uas_2"),
         ("l2f_deconflict", "ca_mpc_node", "/uas_2"),
+        ("l2f_sim", "viz_node", None),
         ("l2f_sim", "bag_recorder", None),
     ]
     assert (tmp_path / "plan.npz").is_file()
