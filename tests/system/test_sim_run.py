@@ -4,7 +4,8 @@
   falls below delta and the collision is reported; the bag replayed over DDS into a second
   recorder gives the same metrics;
 * a node that dies stops the run with a message naming it, and the bag is still readable;
-* Ctrl-C stops everything: no process of the run is left;
+* Ctrl-C stops everything: no process of the run is left; nor when the launcher itself is
+  killed outright (SIGKILL);
 * head-on with deconfliction (the CA-MPC nodes, when installed): separated, no collision.
 """
 
@@ -234,8 +235,8 @@ def test_ctrl_c_stops_every_process(tmp_path, ros_env):
         ros_env,
     )
     try:
-        _, kids = _wait_for_nodes(proc, expected=8)
-        assert len(kids) == 8  # simulator, service, 2 x (planner, broadcast, follower)
+        _, kids = _wait_for_nodes(proc, expected=9)
+        assert len(kids) == 9  # simulator, service, viz, 2 x (planner, broadcast, follower)
         _wait_for_flight(out)
         time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
@@ -249,6 +250,29 @@ def test_ctrl_c_stops_every_process(tmp_path, ros_env):
     report = json.loads((out / "report.json").read_text())
     assert report["outcome"] == "interrupted" and report["orphans"] == []
     assert (out / "bag" / "metadata.yaml").is_file()
+
+
+def test_launcher_killed_outright_takes_every_node_with_it(tmp_path, ros_env):
+    # SIGKILL gives the launcher no clean-up at all: the nodes must go by themselves
+    # (PR_SET_PDEATHSIG), not stay behind as orphans flying nothing.
+    out = tmp_path / "run"
+    proc = _start(
+        ["crossing_2uas", "--no-deconfliction", "--real-time-factor", "1", "--out", str(out)],
+        ros_env,
+    )
+    try:
+        _, kids = _wait_for_nodes(proc, expected=9)
+        assert len(kids) == 9
+        _wait_for_flight(out)
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 10.0
+        while _alive(kids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not _alive(kids), [_cmdline(p) for p in _alive(kids)]
 
 
 @pytest.mark.slow

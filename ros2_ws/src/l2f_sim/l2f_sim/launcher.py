@@ -9,6 +9,8 @@ them dies unexpectedly (``check()``), leaving no orphans.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import signal
 import subprocess
@@ -17,6 +19,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+_PR_SET_PDEATHSIG = 1
+try:  # looked up here, not in the forked child (no dynamic loading between fork and exec)
+    _prctl = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: the parent's clean-up is all there is
+    _prctl = None
+
+
+def _die_with_parent(parent: int):
+    """``preexec_fn``: SIGTERM this child when the launcher dies, even by SIGKILL (Linux).
+
+    The children run in their own sessions (so a Ctrl-C reaches them through the
+    launcher's orderly shutdown only); without this, a launcher killed outright would
+    leave every node running. Linux ties the signal to the thread that started the
+    child: start processes from a thread that lives as long as the group (the main one).
+    """
+
+    def arm() -> None:
+        if _prctl is not None:
+            _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        if os.getppid() != parent:  # the launcher died before the line above
+            os._exit(1)
+
+    return arm
 
 
 def resolve_executable(package: str, executable: str) -> Path:
@@ -107,6 +133,7 @@ class ProcessGroup:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=_die_with_parent(os.getpid()),
         )
         if out is not subprocess.DEVNULL:
             out.close()
