@@ -264,6 +264,7 @@ def test_launcher_killed_outright_takes_every_node_with_it(tmp_path, ros_env):
         _, kids = _wait_for_nodes(proc, expected=9)
         assert len(kids) == 9
         _wait_for_flight(out)
+        time.sleep(2.5)  # the recorder puts its messages on disk every second
         proc.kill()
         proc.wait(timeout=10)
         deadline = time.monotonic() + 10.0
@@ -273,6 +274,11 @@ def test_launcher_killed_outright_takes_every_node_with_it(tmp_path, ros_env):
         if proc.poll() is None:
             proc.kill()
     assert not _alive(kids), [_cmdline(p) for p in _alive(kids)]
+    # The recorder died with the launcher: its bag is recovered up to the last flush.
+    from l2f_sim.bag import recover_bag
+
+    counts = recover_bag(out / "bag", tmp_path / "recovered")
+    assert counts.get("/uas_1/odom", 0) > 20 and counts.get("/clock", 0) > 20
 
 
 @pytest.mark.slow

@@ -4,10 +4,17 @@ The layout is the one ``ros2 bag info/play`` reads on a native install; here the
 ``rosbags`` library writes it. Messages arrive already CDR-serialised (an rclpy subscription
 with ``raw=True``), so recording copies bytes and never deserialises. The project's own
 message definitions are registered from the ``.msg`` files l2f_interfaces installs.
+
+Crashes. The MCAP writer keeps up to 1 MiB of messages in memory and writes the summary
+and metadata.yaml when closed. :meth:`BagWriter.flush` (the recorder calls it every
+second) puts everything received so far on disk as complete chunks; a bag whose recorder
+died without closing is turned back into a readable one by :func:`recover_bag`
+(``./l2f bag recover BAG``), which scans the chunks, as ``ros2 bag reindex`` would.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,6 +105,15 @@ class BagWriter:
         self._writer.write(self._connections[topic], int(stamp_ns), bytes(data))
         self.counts[topic] += 1
 
+    def flush(self) -> None:
+        """Write the messages received so far to disk as a complete MCAP chunk."""
+        storage = getattr(self._writer, "storage", None) if self._writer is not None else None
+        # rosbags' MCAP writer (pinned version) keeps a pending chunk in memory.
+        if storage is not None and getattr(storage, "chunk", None) is not None:
+            if storage.chunk.bio.tell():
+                storage.close_chunk()
+            storage.bio.flush()
+
     def close(self) -> None:
         """Finish the file and write metadata.yaml."""
         if self._writer is not None:
@@ -166,3 +182,72 @@ def read_bag_raw(path: Path | str, topics: list[str] | None = None) -> Iterator[
             return
         for conn, stamp, raw in reader.messages(connections=conns):
             yield RawMessage(conn.topic, conn.msgtype, stamp, bytes(raw))
+
+
+# ------------------------------------------------------------------------------ recovery
+
+
+def _mcap_records(buf: memoryview, start: int = 0) -> Iterator[tuple[int, memoryview]]:
+    """(opcode, body) of the complete MCAP records of ``buf`` from ``start``."""
+    pos = start
+    while pos + 9 <= len(buf):
+        op = buf[pos]
+        (length,) = struct.unpack_from("<Q", buf, pos + 1)
+        end = pos + 9 + length
+        if end > len(buf):
+            return  # a record cut short by the crash
+        yield op, buf[pos + 9 : end]
+        pos = end
+
+
+def _string(body: memoryview, pos: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from("<I", body, pos)
+    return bytes(body[pos + 4 : pos + 4 + n]).decode(), pos + 4 + n
+
+
+def recover_bag(src: Path | str, dst: Path | str, typestore=None) -> dict[str, int]:
+    """Rewrite the complete chunks of a bag left unclosed by a crash as a new bag ``dst``.
+
+    Only uncompressed chunks (what :class:`BagWriter` writes) are read; messages of a
+    chunk cut short are lost. Returns the messages recovered per topic.
+    """
+    src, dst = Path(src), Path(dst)
+    files = sorted(src.glob("*.mcap"))
+    if not files:
+        raise ValueError(f"{src}: no .mcap file to recover")
+    store = typestore if typestore is not None else l2f_typestore()
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    for f in files:
+        data = memoryview(f.read_bytes())
+        if bytes(data[:8]) != b"\x89MCAP0\r\n":
+            raise ValueError(f"{f}: not an MCAP file")
+        for op, body in _mcap_records(data, 8):
+            if op != 0x06:  # chunks hold everything BagWriter writes
+                continue
+            pos = 28
+            compression, pos = _string(body, pos)
+            if compression:
+                raise ValueError(f"{f}: compressed chunk ({compression}) not supported")
+            (size,) = struct.unpack_from("<Q", body, pos)
+            for rop, rec in _mcap_records(body[pos + 8 : pos + 8 + size]):
+                if rop == 0x03:
+                    (sid,) = struct.unpack_from("<H", rec, 0)
+                    schemas[sid], _ = _string(rec, 2)
+                elif rop == 0x04:
+                    cid, sid = struct.unpack_from("<HH", rec, 0)
+                    topic, _ = _string(rec, 4)
+                    channels[cid] = (topic, schemas[sid])
+                elif rop == 0x05:
+                    cid, _, log_time, _ = struct.unpack_from("<HIQQ", rec, 0)
+                    messages.append((cid, log_time, bytes(rec[22:])))
+    counts: dict[str, int] = {}
+    with BagWriter(dst, store) as out:
+        for _, (topic, msgtype) in sorted(channels.items()):
+            out.add_topic(topic, msgtype)
+        for cid, stamp, raw in sorted(messages, key=lambda m: m[1]):
+            topic = channels[cid][0]
+            out.write(topic, stamp, raw)
+            counts[topic] = counts.get(topic, 0) + 1
+    return counts

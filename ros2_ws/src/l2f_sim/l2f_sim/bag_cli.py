@@ -1,10 +1,12 @@
-"""``l2f bag analyze BAG`` / ``l2f bag replay BAG``: metrics of a run, or its replay over DDS.
+"""``l2f bag analyze|replay|recover BAG``: metrics of a run, its replay over DDS, or a repair.
 
 * ``analyze BAG [--delta D] [--mission FILE] [--out JSON]`` prints the metrics of
   :mod:`l2f_sim.analysis` and writes them as JSON (default ``BAG/../analysis.json``).
 * ``replay BAG [--rate R] [--topics T ...] [--wait-subscribers N] [--wait-timeout S]``
   republishes every message over DDS on the current ROS domain with its recorded timing
   (divided by ``--rate``), optionally waiting first until every topic has N subscribers.
+* ``recover BAG [--out DIR]`` writes a readable bag (default ``BAG-recovered``) from one
+  whose recorder died before closing it (every chunk flushed to disk, about one a second).
 
 Exit status: 0 done, 1 replay found no subscribers in time (``--wait-subscribers``), 2
 invalid input. Run as ``python -m l2f_sim.bag_cli``.
@@ -28,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--delta", type=float, default=None, help="separation [m] (default: run's)")
     a.add_argument("--mission", type=Path, default=None, help="mission file for robustness")
     a.add_argument("--out", type=Path, default=None, help="JSON to write")
+    c = sub.add_parser("recover", help="a readable bag from one whose recorder crashed")
+    c.add_argument("bag", type=Path)
+    c.add_argument("--out", type=Path, default=None, help="new bag (default BAG-recovered)")
     r = sub.add_parser("replay", help="republish a bag over DDS")
     r.add_argument("bag", type=Path)
     r.add_argument("--rate", type=float, default=1.0, help="replay speed factor (2: twice)")
@@ -45,6 +50,16 @@ def _parser() -> argparse.ArgumentParser:
 def _check_bag(path: Path) -> None:
     if not (path / "metadata.yaml").is_file():
         raise ValueError(f"{path} is not a rosbag2 directory (no metadata.yaml)")
+
+
+def recover(args) -> int:
+    """``recover``: rewrite the complete chunks of an unclosed bag."""
+    from l2f_sim.bag import recover_bag
+
+    out = args.out if args.out is not None else args.bag.with_name(args.bag.name + "-recovered")
+    counts = recover_bag(args.bag, out)
+    print(f"recovered {sum(counts.values())} messages on {len(counts)} topics into {out}")
+    return 0
 
 
 def analyze(args) -> int:
@@ -110,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``l2f bag``; returns the exit status (see the module docstring)."""
     args = _parser().parse_args(argv)
     try:
+        if args.action == "recover":
+            return recover(args)
         _check_bag(args.bag)
         return analyze(args) if args.action == "analyze" else replay(args)
     except (OSError, ValueError) as exc:

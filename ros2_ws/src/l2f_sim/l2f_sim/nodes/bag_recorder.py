@@ -62,8 +62,16 @@ class BagRecorder(Node):
         self._store = l2f_typestore()
         self._bag = BagWriter(path.value, self._store)
         self._subs = {}
+        flush = self.declare_parameter(
+            "flush_period_s",
+            1.0,
+            desc(description="messages are put on disk this often (crash safety) [s]"),
+        ).value
+        if not flush > 0.0:
+            raise ValueError(f"parameter flush_period_s must be > 0, got {flush}")
         self._discover()
         self.create_timer(float(period), self._discover)
+        self.create_timer(float(flush), self._bag.flush)
 
     @property
     def counts(self) -> dict[str, int]:
