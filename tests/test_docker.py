@@ -14,8 +14,11 @@ DOCKERFILE = ROOT / "docker" / "Dockerfile"
 
 
 def test_dockerfile_passes_hadolint():
-    out = subprocess.run([str(Path(sys.executable).parent / "hadolint"), str(DOCKERFILE)],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [str(Path(sys.executable).parent / "hadolint"), str(DOCKERFILE)],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
 
 

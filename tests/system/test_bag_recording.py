@@ -28,14 +28,14 @@ def test_recorder_writes_a_bag_readable_with_the_right_content(tmp_path, rclpy_c
     executor.add_node(recorder)
     deadline = time.monotonic() + 15.0
     sent = 0
+
     def done():
         counts = recorder.counts
         return counts.get("/l2f/events", 0) >= 5 and counts.get("/uas_3/plan", 0) >= 1
 
     while time.monotonic() < deadline and not done():
         if "/l2f/events" in recorder.counts:
-            events.publish(Event(uas_id=1, peer_id=2, code="conflict_detected",
-                                 value=float(sent)))
+            events.publish(Event(uas_id=1, peer_id=2, code="conflict_detected", value=float(sent)))
             sent += 1
         executor.spin_once(timeout_sec=0.05)
     recorder.destroy_node()

@@ -43,9 +43,12 @@ def _headon_plan(path) -> dict:
     p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
     p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
     plan = dict(
-        dt=np.float64(DT), uas_ids=np.array([1, 2], dtype=np.int64),
-        positions=np.stack([p1, p2]), velocities=np.stack([v1, v2]),
-        rho=np.array([0.06, 0.07]), plan_time_s=np.zeros(2),
+        dt=np.float64(DT),
+        uas_ids=np.array([1, 2], dtype=np.int64),
+        positions=np.stack([p1, p2]),
+        velocities=np.stack([v1, v2]),
+        rho=np.array([0.06, 0.07]),
+        plan_time_s=np.zeros(2),
     )
     np.savez(path, **plan)
     return plan
@@ -62,18 +65,25 @@ def _spin_until(executor, predicate, timeout_s: float) -> bool:
 
 def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_context):
     plan = _headon_plan(tmp_path / "plan.npz")
-    specs = fleet_node_specs(str(tmp_path / "plan.npz"), [1, 2],
-                             FleetConfig(policy="greedy", delta=DELTA, start_delay_s=3.0))
+    specs = fleet_node_specs(
+        str(tmp_path / "plan.npz"),
+        [1, 2],
+        FleetConfig(policy="greedy", delta=DELTA, start_delay_s=3.0),
+    )
     assert {s.executable for s in specs} == {
-        "conflict_resolution_server", "planner_node", "trajectory_broadcast_node"}
+        "conflict_resolution_server",
+        "planner_node",
+        "trajectory_broadcast_node",
+    }
 
     node = Node("system_test_probe", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     lookaheads: dict[int, LookAhead] = {}
     events: list[Event] = []
-    node.create_subscription(LookAhead, "/l2f/lookahead",
-                             lambda m: lookaheads.__setitem__(m.uas_id, m), LOOKAHEAD_QOS)
+    node.create_subscription(
+        LookAhead, "/l2f/lookahead", lambda m: lookaheads.__setitem__(m.uas_id, m), LOOKAHEAD_QOS
+    )
     node.create_subscription(Event, "/l2f/events", events.append, PROTOCOL_QOS)
     client = node.create_client(ResolveConflict, "/l2f/resolve_conflict")
 
@@ -93,13 +103,14 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
             assert msg.rho == pytest.approx(plan["rho"][row])
             assert msg.dt == pytest.approx(DT)
             k0 = int(np.argmin(np.abs(plan["positions"][row][:, 0] - states[0, 0])))
-            np.testing.assert_allclose(states[:, 0:3], plan["positions"][row][k0:k0 + 41],
-                                       atol=1e-12)
+            np.testing.assert_allclose(
+                states[:, 0:3], plan["positions"][row][k0 : k0 + 41], atol=1e-12
+            )
 
         # The broadcast nodes see the head-on conflict; only UAS 1 (lower priority) asks.
-        assert _spin_until(
-            executor, lambda: any(e.code == "decisions" for e in events), 30.0
-        ), f"events: {[(e.uas_id, e.code, e.detail) for e in events]}"
+        assert _spin_until(executor, lambda: any(e.code == "decisions" for e in events), 30.0), (
+            f"events: {[(e.uas_id, e.code, e.detail) for e in events]}"
+        )
         detected = [e for e in events if e.code == "conflict_detected"]
         assert detected and all((e.uas_id, e.peer_id) == (1, 2) for e in detected)
         assert all(e.value < DELTA for e in detected)
@@ -110,13 +121,23 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
         high_states = resample(
             Window(time_to_seconds(high.t0), high.dt, lookahead_states(high), 0), t0, DT, 40
         )
-        common = dict(sequence=0, source=0, t0=t0, dt=DT, validity=0.5, tube_centers=None,
-                      frame_id="map", stamp=low.header.stamp)
+        common = dict(
+            sequence=0,
+            source=0,
+            t0=t0,
+            dt=DT,
+            validity=0.5,
+            tube_centers=None,
+            frame_id="map",
+            stamp=low.header.stamp,
+        )
         request = ResolveConflict.Request(delta=DELTA, policy="greedy")
-        request.low = make_lookahead(uas_id=1, priority=1, rho=low.rho,
-                                     states=lookahead_states(low), **common)
-        request.high = make_lookahead(uas_id=2, priority=2, rho=high.rho,
-                                      states=high_states, **common)
+        request.low = make_lookahead(
+            uas_id=1, priority=1, rho=low.rho, states=lookahead_states(low), **common
+        )
+        request.high = make_lookahead(
+            uas_id=2, priority=2, rho=high.rho, states=high_states, **common
+        )
         future = client.call_async(request)
         assert _spin_until(executor, future.done, 10.0)
         response = future.result()
@@ -128,8 +149,9 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
         assert list(response.decisions) == [int(d) for d in expected]
 
         # A malformed request is refused with the field named, and the server keeps serving.
-        bad = ResolveConflict.Request(delta=DELTA, low=copy.deepcopy(request.low),
-                                      high=request.high)
+        bad = ResolveConflict.Request(
+            delta=DELTA, low=copy.deepcopy(request.low), high=request.high
+        )
         bad.low.positions[3].y = float("nan")
         future = client.call_async(bad)
         assert _spin_until(executor, future.done, 10.0)

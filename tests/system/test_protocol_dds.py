@@ -224,8 +224,11 @@ def test_two_uas_resolve_headon_conflict_over_dds(tmp_path, ros_env, rclpy_conte
     # The first exchange must resolve the conflict. Later re-check exchanges may end in
     # Algorithm 1's Fail (it is not complete; the pair then keeps its least-slack revision
     # and retries): what must hold throughout is the flown separation, checked in _check_bag.
-    ends = [(e.code, e.detail) for e in got["events"]
-            if e.uas_id == 1 and e.code in ("resolved", "resolution_failed")]
+    ends = [
+        (e.code, e.detail)
+        for e in got["events"]
+        if e.uas_id == 1 and e.code in ("resolved", "resolution_failed")
+    ]
     assert ends and ends[0][0] == "resolved", ends
 
 

@@ -27,8 +27,7 @@ PLAN_QOS = QoSProfile(
 def load_plan_row(path: str, uas_id: int) -> dict:
     """The plan of ``uas_id`` from a plan file: dt, positions, velocities, rho, plan time."""
     with np.load(path, allow_pickle=False) as data:
-        missing = [k for k in ("dt", "uas_ids", "positions", "velocities", "rho")
-                   if k not in data]
+        missing = [k for k in ("dt", "uas_ids", "positions", "velocities", "rho") if k not in data]
         if missing:
             raise ValueError(f"plan file {path} lacks key(s) {missing}")
         ids = [int(i) for i in data["uas_ids"]]
@@ -57,8 +56,11 @@ class PlannerNode(Node):
         desc = ParameterDescriptor
         self._uas_id = int(self.declare_parameter("uas_id", 1, desc(description="id")).value)
         plan_file = self.declare_parameter("plan_file", "", desc(description="plan .npz")).value
-        delay = float(self.declare_parameter(
-            "start_delay_s", 2.0, desc(description="step 0 at start + delay [s]")).value)
+        delay = float(
+            self.declare_parameter(
+                "start_delay_s", 2.0, desc(description="step 0 at start + delay [s]")
+            ).value
+        )
         frame = self.declare_parameter("frame_id", "map", desc(description="world frame")).value
         if not plan_file:
             raise ValueError("parameter plan_file is empty: give the plan .npz to publish")
