@@ -73,7 +73,16 @@ More than two UAS
     re-checked with the new look-aheads (a resolution with one peer may create a
     conflict with a third, which the next cycle resolves). The priority order is total,
     so the highest-priority UAS of any set is never busy as a low and no cycle of waiting
-    forms. Measured in ``benchmarks/bench_protocol.py`` (scenario ``converge``).
+    forms. With ``avoid_others`` each CA-MPC of an exchange also keeps apart from the
+    nearest further peers (greedy faces, own slacks), so that resolving one pair is less
+    likely to create the next conflict. Measured in ``benchmarks/bench_protocol.py``
+    (scenario ``converge``, ``--multi-shipped``).
+
+Flying it (improvements beside the paper, all off by default; see :class:`ProtocolConfig`)
+    ``separation_margin`` / ``tube_margin`` budget the vehicles' tracking error;
+    ``segment_separation`` keeps the separation between the samples (bridged decisions,
+    segment rows in the CA-MPC, checks along the ZOH trajectories and, where CA-MPC_1
+    alone cannot separate, the ``greedy-plus-seq`` repairs on the low side).
 """
 
 from __future__ import annotations
