@@ -55,21 +55,23 @@ def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0) -> dict:
     t0 = time.perf_counter()
     done = subprocess.run(argv, capture_output=True, text=True, timeout=900)
     wall = time.perf_counter() - t0
-    if done.returncode != 0:
+    if not (out / "report.json").is_file():
         raise RuntimeError(f"n={n}: exit {done.returncode}\n{done.stdout}\n{done.stderr}")
-    report = json.loads((out / "report.json").read_text())
+    report = json.loads((out / "report.json").read_text())  # also for a run that timed out
     sim = report["metrics"]["timing"]["simulator"]
     log = (out / "logs" / "simulator.log").read_text(errors="replace")
     started = re.search(r"clock started after ([0-9.]+) s", log)
     return {
         "n": n,
+        "outcome": report["outcome"],
         "nodes": len(report["nodes"]),
         "command_wall_s": wall,
         "plan_wall_s": report["plan"].get("wall_time_s"),
         "clock_start_wait_s": float(started.group(1)) if started else None,
         "flight_wall_s": sim.get("wall_time_s"),
         "sim_time_s": sim.get("sim_time_s"),
-        "real_time_factor": sim.get("real_time_factor"),
+        "real_time_factor": sim.get("real_time_factor")
+        or report["metrics"]["timing"].get("real_time_factor"),
         "late_steps": sim.get("late_steps"),
         "collisions": len(report["metrics"]["collisions"]),
         "min_separation_m": report["metrics"]["min_separation_m"],
