@@ -702,6 +702,8 @@ class ProtocolAgent:
         self._sequence = 0
         self._changed_since_seq = 0
         self._odom: tuple[float, np.ndarray] | None = None
+        self._intent_version = 0  # bumped whenever the intended trajectory changes
+        self._checks: dict[int, tuple] = {}  # peer -> (key, _check_peer answer)
         self.stats = ProtocolStats()
         self.adoptions: list[Adoption] = []
 
@@ -742,6 +744,7 @@ class ProtocolAgent:
     def set_plan(self, t0: float, dt: float, states: np.ndarray, rho: float) -> Actions:
         """Adopt a mission plan (a new plan replaces the intention and any revision)."""
         self.intended = IntendedTrajectory(PlanGrid(t0, dt, states, rho, self.config.dt))
+        self._intent_version += 1
         self._changed_since_seq = self._sequence + 1
         return self._events(
             ProtocolEvent(
@@ -886,22 +889,16 @@ class ProtocolAgent:
                 continue
             if la.t0 < self._blocked.get(uid, -np.inf) - 1e-9:
                 continue  # its newest look-ahead predates our last exchange's adoption
-            theirs = peer_states(la, ks, cfg.dt)
-            gap = separation_inf(mine[:, 0:3], theirs[:, 0:3])
-            if gap[0] > cfg.comm_range:
-                continue
-            if cfg.segment_separation:
-                fine = continuous_separation(mine, theirs, cfg.dt, _SUBSTEPS)
-                if np.min(fine) >= cfg.resolve_delta:
-                    continue
-                first = int(np.argmax(fine < cfg.resolve_delta)) // _SUBSTEPS
-                gap = fine
-            elif np.min(gap) >= cfg.resolve_delta:
-                continue
-            else:
-                first = int(np.argmax(gap < cfg.resolve_delta))
-            if best is None or first < best[0]:
-                best = (first, uid, theirs, float(np.min(gap)))
+            # Within one step and for unchanged trajectories the answer is the same: a
+            # look-ahead of one peer then costs one check, not one per peer.
+            key = (la.sequence, la.t0, k_a, self._intent_version)
+            cached = self._checks.get(uid)
+            if cached is None or cached[0] != key:
+                cached = (key, self._check_peer(mine, la, ks))
+                self._checks[uid] = cached
+            hit = cached[1]
+            if hit is not None and (best is None or hit[0] < best[0]):
+                best = (hit[0], uid, hit[1], hit[2])
         if best is None:
             return None
         first, uid, theirs, gap = best
@@ -1351,8 +1348,25 @@ class ProtocolAgent:
         """Minimum separation of two state arrays, between samples too if configured."""
         return min_separation(a, b, self.config.dt if self.config.segment_separation else None)
 
+    def _check_peer(self, mine: np.ndarray, la: LookAheadData, ks: np.ndarray):
+        """(first conflict step, peer states, min gap) of one peer's window, or None."""
+        cfg = self.config
+        theirs = peer_states(la, ks, cfg.dt)
+        gap = separation_inf(mine[:, 0:3], theirs[:, 0:3])
+        if gap[0] > cfg.comm_range:
+            return None
+        if cfg.segment_separation:
+            gap = continuous_separation(mine, theirs, cfg.dt, _SUBSTEPS)
+            if np.min(gap) >= cfg.resolve_delta:
+                return None
+            return int(np.argmax(gap < cfg.resolve_delta)) // _SUBSTEPS, theirs, float(gap.min())
+        if np.min(gap) >= cfg.resolve_delta:
+            return None
+        return int(np.argmax(gap < cfg.resolve_delta)), theirs, float(gap.min())
+
     def _adopt(self, k_a: int, states: np.ndarray) -> None:
         self.intended.adopt(k_a, states)
+        self._intent_version += 1
         self._changed_since_seq = self._sequence + 1
 
     def _remember(self, key: tuple[int, int]) -> None:
