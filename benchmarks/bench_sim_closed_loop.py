@@ -36,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0) -> dict:
+def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0, compose=False) -> dict:
     out = work / f"n{n}-{time.monotonic_ns()}"
     argv = [
         sys.executable,
@@ -52,6 +52,8 @@ def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0) -> dict:
     ]
     if not deconfliction:
         argv.append("--no-deconfliction")
+    if compose:
+        argv.append("--compose")
     t0 = time.perf_counter()
     done = subprocess.run(argv, capture_output=True, text=True, timeout=900)
     wall = time.perf_counter() - t0
@@ -99,6 +101,7 @@ def main(argv=None) -> int:
     p.add_argument("--n", type=int, nargs="+", default=[2, 4], help="fleet sizes")
     p.add_argument("--repeats", type=int, default=1)
     p.add_argument("--deconfliction", action="store_true", help="with the CA-MPC nodes")
+    p.add_argument("--compose", action="store_true", help="one process per UAS (uas_host)")
     p.add_argument(
         "--real-time-factor",
         type=float,
@@ -111,7 +114,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="l2f-bench-sim-") as tmp:
         for n in args.n:
             for _ in range(args.repeats):
-                rows.append(_one(n, args.deconfliction, Path(tmp), args.real_time_factor))
+                rows.append(
+                    _one(n, args.deconfliction, Path(tmp), args.real_time_factor, args.compose)
+                )
     summary = {}
     for n in args.n:
         mine = [r for r in rows if r["n"] == n]
@@ -135,6 +140,7 @@ def main(argv=None) -> int:
         "benchmark": "sim_closed_loop",
         "deconfliction": args.deconfliction,
         "real_time_factor_requested": args.real_time_factor,
+        "compose": args.compose,
         "host": platform.node(),
         "python": platform.python_version(),
         "runs": rows,

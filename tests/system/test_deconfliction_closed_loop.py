@@ -6,7 +6,8 @@
   no collision, every mission's robustness on the flown trajectory > 0;
 * the case study without deconfliction violates delta (so the test above can fail);
 * the conflict-resolution service killed mid-run: the CA-MPC nodes fall back to their
-  local policy (events in the bag) and the fleet still separates.
+  local policy (events in the bag) and the fleet still separates;
+* the same per-UAS nodes composed into one ``uas_host`` process per UAS separate too.
 """
 
 from __future__ import annotations
@@ -77,6 +78,20 @@ def _assert_visualisation_recorded(out: Path, report: dict) -> None:
     tubes = [m for m in markers if m.ns == "tubes"]
     assert len(tubes) == len(report["plan"]["uas_ids"]) and all(m.points for m in tubes)
     assert any(m.ns == "regions" for m in markers)
+
+
+def test_composed_uas_hosts_fly_the_same_protocol(tmp_path, ros_env):
+    # --compose: each UAS' three nodes in one uas_host process (the fleet-scaling option).
+    _need_ca_mpc()
+    out = tmp_path / "run"
+    done = _sim(
+        ["headon_2uas", "--compose", "--real-time-factor", "1", "--out", str(out)], ros_env
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = _report(out)
+    assert sum("uas_host" in n for n in report["nodes"]) == 2
+    assert report["metrics"]["event_counts"].get("resolved", 0) >= 1
+    _assert_separated(report)
 
 
 def test_case_study_without_deconfliction_violates_delta(tmp_path, ros_env):

@@ -30,6 +30,7 @@ setup(
             "plan_follower_node = l2f_sim.nodes.plan_follower_node:main",
             "bag_recorder = l2f_sim.nodes.bag_recorder:main",
             "viz_node = l2f_sim.nodes.viz_node:main",
+            "uas_host = l2f_sim.nodes.uas_host:main",
         ]
     },
 )

@@ -21,6 +21,7 @@ CA_MPC = ("l2f_deconflict", "ca_mpc_node")
 PLAN_FOLLOWER = ("l2f_sim", "plan_follower_node")
 SIMULATOR = ("l2f_sim", "simulator_node")
 VIZ = ("l2f_sim", "viz_node")
+UAS_HOST = ("l2f_sim", "uas_host")
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,9 @@ class FleetConfig:
         Add the visualisation node (paths and markers for RViz / Foxglove).
     mission_file : str
         Mission YAML whose regions the visualisation node draws (optional).
+    compose_uas : bool
+        With the CA-MPC nodes, run each UAS' planner, broadcast and CA-MPC nodes in one
+        process (``uas_host``) instead of three (same nodes, fewer interpreters).
     """
 
     policy: str = "greedy"
@@ -64,6 +68,7 @@ class FleetConfig:
     ca_mpc_parameters: dict = field(default_factory=dict)
     visualization: bool = False
     mission_file: str = ""
+    compose_uas: bool = False
 
     def __post_init__(self) -> None:
         if not self.delta > 0.0:
@@ -110,6 +115,24 @@ def fleet_node_specs(
         )
     for uas in ids:
         ns = uas_namespace(uas)
+        if ca_mpc and config.compose_uas and config.conflict_detection:
+            specs.append(
+                NodeSpec(
+                    *UAS_HOST,
+                    ns,
+                    {
+                        "uas_id": uas,
+                        "plan_file": plan_file,
+                        "start_delay_s": config.start_delay_s,
+                        "delta": config.delta,
+                        "horizon_steps": config.horizon_steps,
+                        "policy": config.policy,
+                        **config.ca_mpc_parameters,
+                        **sim,
+                    },
+                )
+            )
+            continue
         specs.append(
             NodeSpec(
                 "l2f_planner",

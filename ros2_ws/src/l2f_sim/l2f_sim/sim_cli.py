@@ -88,6 +88,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--separation-margin", type=float, default=None, help="override [m]")
     p.add_argument("--tube-margin", type=float, default=None, help="override [m]")
     p.add_argument("--avoid-others", type=int, default=None, help="override (0: paper)")
+    p.add_argument(
+        "--compose",
+        action="store_true",
+        help="one process per UAS (uas_host) instead of one per node",
+    )
     for flag, what in (
         ("smooth-inputs", "the CA-MPC's input objective"),
         ("segment-separation", "separation between samples"),
@@ -285,6 +290,7 @@ def run_node_specs(
     ca_mpc: dict,
     run_info: dict,
     conflict_detection: bool = True,
+    compose: bool = False,
 ) -> list:
     """Every node of a planned scenario run (``out/plan.npz``): simulator first.
 
@@ -307,6 +313,7 @@ def run_node_specs(
         conflict_detection=conflict_detection,
         ca_mpc_parameters=ca_mpc,
         visualization=True,
+        compose_uas=compose,
         mission_file=str(out / "mission.yaml") if (out / "mission.yaml").is_file() else "",
     )
     return [simulator_node_spec(str(sim_params))] + fleet_node_specs(
@@ -345,6 +352,7 @@ def fly(
         ca_mpc,
         run_info,
         not args.no_conflict_detection,
+        args.compose,
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:

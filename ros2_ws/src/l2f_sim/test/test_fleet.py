@@ -78,3 +78,31 @@ def test_no_conflict_detection_and_the_simulator_spec(tmp_path):
     ]
     with pytest.raises(ValueError, match="uas_ids must be distinct positive ids"):
         fleet_node_specs("p.npz", [1, 1])
+
+
+def test_compose_runs_each_uas_in_one_host_process(monkeypatch):
+    monkeypatch.setattr(fleet, "executable_installed", lambda pkg, exe: True)
+    config = FleetConfig(
+        deconfliction=True,
+        follow_plans=True,
+        use_sim_time=True,
+        compose_uas=True,
+        ca_mpc_parameters={"segment_separation": True},
+    )
+    specs = fleet_node_specs("p.npz", [1, 2], config)
+    assert _names(specs) == [
+        ("/l2f", "conflict_resolution_server"),
+        ("/uas_1", "uas_host"),
+        ("/uas_2", "uas_host"),
+    ]
+    # The host gets what its three nodes would get one by one.
+    assert specs[2].parameters == {
+        "uas_id": 2,
+        "plan_file": "p.npz",
+        "start_delay_s": 3.0,
+        "delta": 0.1,
+        "horizon_steps": 40,
+        "policy": "greedy",
+        "segment_separation": True,
+        "use_sim_time": True,
+    }
