@@ -1,6 +1,11 @@
-# One container per UAS plus the conflict-resolution service and the simulator.
+# One container per UAS (its planner, trajectory-broadcast and CA-MPC nodes composed in one
+# uas_host process) plus the conflict-resolution service: the onboard stack deployed the
+# way it would fly, each vehicle on its own host. The plan file comes first, e.g.
+#   ./l2f plan ros2_ws/src/l2f_planner/missions/headon_2uas.yaml --out runs/plan.npz
 #   docker compose -f docker/compose.yaml up --build
-# Containers share a bridge network; DDS discovery stays on that subnet.
+# Setpoints go to /uas_<id>/setpoint (a vehicle driver or the simulator subscribes);
+# without /clock every node runs on wall time. Containers share a bridge network; DDS
+# discovery stays on that subnet. The CA-MPC settings are those of the shipped scenarios.
 x-l2f: &l2f
   build:
     context: ..
@@ -22,13 +27,15 @@ services:
   uas-1:
     <<: *l2f
     command: >-
-      bash -c "ros2 run l2f_planner planner_node --ros-args -r __ns:=/uas_1
-      -p uas_id:=1 -p plan_file:=/opt/l2f/runs/plan.npz &
-      ros2 run l2f_deconflict trajectory_broadcast_node --ros-args -r __ns:=/uas_1 -p uas_id:=1"
+      ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_1 -p uas_id:=1
+      -p plan_file:=/opt/l2f/runs/plan.npz -p start_delay_s:=5.0
+      -p separation_margin:=0.04 -p tube_margin:=0.02 -p smooth_inputs:=true
+      -p segment_separation:=true -p avoid_others:=3
 
   uas-2:
     <<: *l2f
     command: >-
-      bash -c "ros2 run l2f_planner planner_node --ros-args -r __ns:=/uas_2
-      -p uas_id:=2 -p plan_file:=/opt/l2f/runs/plan.npz &
-      ros2 run l2f_deconflict trajectory_broadcast_node --ros-args -r __ns:=/uas_2 -p uas_id:=2"
+      ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_2 -p uas_id:=2
+      -p plan_file:=/opt/l2f/runs/plan.npz -p start_delay_s:=5.0
+      -p separation_margin:=0.04 -p tube_margin:=0.02 -p smooth_inputs:=true
+      -p segment_separation:=true -p avoid_others:=3
