@@ -51,8 +51,8 @@ def _param(node: Node, name: str, default, text: str):
 class TrajectoryBroadcastNode(Node):
     """Per-UAS look-ahead broadcaster and conflict detector (run in namespace ``/uas_<id>``)."""
 
-    def __init__(self) -> None:
-        super().__init__("trajectory_broadcast")
+    def __init__(self, **node_options) -> None:
+        super().__init__("trajectory_broadcast", **node_options)
         self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
         if self._uas_id <= 0:
             raise ValueError(f"parameter uas_id must be > 0, got {self._uas_id}")

@@ -1,0 +1,27 @@
+# Onboard deconfliction parameters of one UAS, as the shipped scenarios fly them.
+#   ros2 run l2f_deconflict ca_mpc_node --ros-args -r __ns:=/uas_1 -p uas_id:=1 \
+#     --params-file $(ros2 pkg prefix l2f_deconflict)/share/l2f_deconflict/config/onboard.yaml
+# (the same file serves trajectory_broadcast_node and l2f_sim's uas_host; uas_id, and
+# plan_file for the planner, are per vehicle). config/paper.yaml holds the paper's settings.
+/**/ca_mpc:
+  ros__parameters:
+    delta: 0.1                  # minimum separation, inf-norm [m]
+    horizon_steps: 40           # look-ahead / CA-MPC steps N
+    dt: 0.1                     # grid step [s]
+    rate_hz: 10.0               # cycle rate [Hz]
+    lead_steps: 2               # apply_at this many step boundaries ahead
+    validity_s: 0.5             # look-ahead validity [s]
+    service_timeout_s: 0.05     # wait for the conflict-resolution service [s]
+    fallback_policy: greedy     # decided locally when the service is missing or late
+    backend: highs              # CA-MPC LP solver
+    separation_margin: 0.04     # resolve against delta + this [m]: tracking budget of both
+    tube_margin: 0.02           # CA-MPC tubes shrunk by this [m]
+    smooth_inputs: true         # CA-MPC inputs close to the plan's
+    segment_separation: true    # separation between the samples too
+    avoid_others: 3             # also keep apart from this many further UAS
+/**/trajectory_broadcast:
+  ros__parameters:
+    delta: 0.1
+    horizon_steps: 40
+    rate_hz: 10.0
+    validity_s: 0.5

@@ -1,0 +1,27 @@
+# Onboard deconfliction parameters of one UAS, as the paper has them (Algorithm 1 as published).
+#   ros2 run l2f_deconflict ca_mpc_node --ros-args -r __ns:=/uas_1 -p uas_id:=1 \
+#     --params-file $(ros2 pkg prefix l2f_deconflict)/share/l2f_deconflict/config/paper.yaml
+# (the same file serves trajectory_broadcast_node and l2f_sim's uas_host; uas_id, and
+# plan_file for the planner, are per vehicle). config/onboard.yaml holds the shipped settings.
+/**/ca_mpc:
+  ros__parameters:
+    delta: 0.1                  # minimum separation, inf-norm [m]
+    horizon_steps: 40           # look-ahead / CA-MPC steps N
+    dt: 0.1                     # grid step [s]
+    rate_hz: 10.0               # cycle rate [Hz]
+    lead_steps: 2               # apply_at this many step boundaries ahead
+    validity_s: 0.5             # look-ahead validity [s]
+    service_timeout_s: 0.05     # wait for the conflict-resolution service [s]
+    fallback_policy: greedy     # decided locally when the service is missing or late
+    backend: highs              # CA-MPC LP solver
+    separation_margin: 0.0      # the paper: none
+    tube_margin: 0.0
+    smooth_inputs: false        # the pure-slack LP
+    segment_separation: false   # constraints at the samples only
+    avoid_others: 0             # pairwise CA-MPCs
+/**/trajectory_broadcast:
+  ros__parameters:
+    delta: 0.1
+    horizon_steps: 40
+    rate_hz: 10.0
+    validity_s: 0.5
