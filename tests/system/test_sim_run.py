@@ -185,6 +185,19 @@ def test_headon_without_deconfliction_conflicts_and_replays(tmp_path, ros_env, r
     original = analyze_bag(out / "bag", typestore=store)
     replayed = analyze_bag(tmp_path / "replayed", typestore=store)
     assert replayed.comparable() == original.comparable()
+    # ./l2f bag analyze on the replayed bag: the same metrics as JSON, and the figure.
+    done = subprocess.run(
+        [sys.executable, "-m", "l2f_sim.bag_cli", "analyze", str(tmp_path / "replayed")],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    written = json.loads((tmp_path / "analysis.json").read_text())
+    assert written["min_separation_m"] == original.min_separation_m
+    png = (tmp_path / "analysis.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
 
 
 def test_a_node_crash_stops_the_run_naming_it(tmp_path, ros_env):

@@ -79,60 +79,6 @@ def resolve_pairs(plans: dict, delta: float, policy: str) -> list[dict]:
     return out
 
 
-def _odometry(bag: Path) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """(times [s], positions [m]) of every UAS' odometry in the bag."""
-    from l2f_sim.bag import l2f_typestore, read_bag
-
-    tracks: dict[int, list] = {}
-    for m in read_bag(bag, l2f_typestore()):
-        if m.msgtype != "nav_msgs/msg/Odometry":
-            continue
-        uas = int(m.topic.split("/")[1].removeprefix("uas_"))
-        stamp = m.msg.header.stamp
-        p = m.msg.pose.pose.position
-        tracks.setdefault(uas, []).append((stamp.sec + 1e-9 * stamp.nanosec, p.x, p.y, p.z))
-    out = {}
-    for uas, rows in sorted(tracks.items()):
-        arr = np.array(sorted(rows))
-        out[uas] = (arr[:, 0], arr[:, 1:])
-    return out
-
-
-def figure(path: Path, bag: Path, plans: dict, delta: float) -> None:
-    """Top view (plans dashed, flown solid) and pairwise flown separation over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    tracks = _odometry(bag)
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for j, uas in enumerate(plans["uas_ids"]):
-        (line,) = ax0.plot(*plans["positions"][j][:, :2].T, "--", lw=1, label=f"UAS {uas}")
-        if int(uas) in tracks:
-            ax0.plot(*tracks[int(uas)][1][:, :2].T, "-", color=line.get_color(), lw=1.5)
-    ax0.set(xlabel="x east [m]", ylabel="y north [m]", title="plans (dashed) and flown (solid)")
-    ax0.axis("equal")
-    ax0.legend(fontsize=7)
-    for a, b in itertools.combinations(sorted(tracks), 2):
-        (ta, pa), (tb, pb) = tracks[a], tracks[b]
-        t = np.intersect1d(np.round(ta, 4), np.round(tb, 4))
-        ia = np.searchsorted(np.round(ta, 4), t)
-        ib = np.searchsorted(np.round(tb, 4), t)
-        ax1.plot(t, np.max(np.abs(pa[ia] - pb[ib]), axis=1), lw=1, label=f"{a}-{b}")
-    ax1.axhline(delta, color="r", ls=":", label="delta")
-    ax1.set(
-        xlabel="simulated time [s]",
-        ylabel="inf-norm separation [m]",
-        ylim=(0, 1.0),
-        title="flown pairwise separation",
-    )
-    ax1.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def main(argv=None) -> int:
     """Run the demo; the run directory is printed on the last line."""
     args = _parse(argv)
@@ -155,7 +101,9 @@ def main(argv=None) -> int:
         "policy": args.policy,
         "pairs": resolve_pairs(plans, delta, args.policy),
     }
-    figure(out / "flight.png", out / "bag", plans, delta)
+    from l2f_sim.analysis_plot import plot_run
+
+    plot_run(out / "flight.png", out / "bag", delta)
     report["figures"] = ["flight.png"]
     report_path.write_text(json.dumps(report, indent=2, default=str))
 

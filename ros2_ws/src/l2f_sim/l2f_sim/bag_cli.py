@@ -1,7 +1,8 @@
 """``l2f bag analyze|replay|recover BAG``: metrics of a run, its replay over DDS, or a repair.
 
 * ``analyze BAG [--delta D] [--mission FILE] [--out JSON]`` prints the metrics of
-  :mod:`l2f_sim.analysis` and writes them as JSON (default ``BAG/../analysis.json``).
+  :mod:`l2f_sim.analysis`, writes them as JSON (default ``BAG/../analysis.json``) and the
+  figure of :mod:`l2f_sim.analysis_plot` beside it (same name, ``.png``).
 * ``replay BAG [--rate R] [--topics T ...] [--wait-subscribers N] [--wait-timeout S]``
   republishes every message over DDS on the current ROS domain with its recorded timing
   (divided by ``--rate``), optionally waiting first until every topic has N subscribers.
@@ -65,11 +66,14 @@ def recover(args) -> int:
 def analyze(args) -> int:
     """``analyze``: print and write the metrics."""
     from l2f_sim.analysis import analyze_bag, format_metrics
+    from l2f_sim.analysis_plot import plot_run
 
     metrics = analyze_bag(args.bag, delta=args.delta, mission=args.mission)
     out = args.out if args.out is not None else args.bag.parent / "analysis.json"
     out.write_text(json.dumps(metrics.to_dict(), indent=2))
+    png = plot_run(out.with_suffix(".png"), args.bag, metrics.delta)
     print(format_metrics(metrics))
+    print(png)
     print(out)
     return 0
 
