@@ -108,17 +108,22 @@ def test_registry_is_restored_after_the_context():
     assert set(pipeline_names()) == before
 
 
-def _shipped() -> Path:
+def _shipped(name: str = "lstm_paper.pt") -> Path:
     # Not via lstm_policy: importing it at collection would register ``lstm`` for everyone.
     import l2f_deconflict
 
-    return Path(l2f_deconflict.__file__).resolve().parent / "models" / "lstm_paper.pt"
+    return Path(l2f_deconflict.__file__).resolve().parent / "models" / name
 
 
-@pytest.mark.skipif(not _shipped().is_file(), reason="no shipped model in this checkout")
-def test_shipped_model_reproduces_its_recorded_numbers(lp):
-    path = lp.SHIPPED_MODEL
-    assert path == _shipped()
+@pytest.mark.parametrize("name", ["lstm_paper.pt", "lstm_bilstm.pt"])
+def test_shipped_model_reproduces_its_recorded_numbers(lp, name):
+    """Each shipped file has its recorded hash and config, and gives its recorded decisions
+    (hash) and Algorithm 1 separations on the small fixed set of its record."""
+    path = _shipped(name)
+    if not path.is_file():
+        pytest.skip(f"no shipped {name} in this checkout")
+    if name == "lstm_paper.pt":
+        assert lp.SHIPPED_MODEL == path
     card = json.loads(path.with_suffix(".json").read_text())
     assert hashlib.sha256(path.read_bytes()).hexdigest() == card["sha256"]
     net, meta = load_model(path)
