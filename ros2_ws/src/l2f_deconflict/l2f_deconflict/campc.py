@@ -444,6 +444,14 @@ def _cube_offsets(delta) -> np.ndarray:
     return np.full(6, -d)
 
 
+def _total_slack(res: CampcResult) -> float:
+    """Exact slack against ``x_avoid`` and the others together, what the LP minimises.
+
+    The smooth LP may move slack between them without changing the sum, which is allowed.
+    """
+    return res.slack + res.others_slack
+
+
 def _clip_and_simulate(
     model: DoubleIntegrator, x0: np.ndarray, u: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -920,7 +928,7 @@ class CampcSolver:
         if cfg.smooth_method is SmoothMethod.WEIGHTED:
             rw = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
             solves, iters = 1, rw.iterations
-            if rw.status is CampcStatus.OPTIMAL and rw.zero_slack:
+            if rw.status is CampcStatus.OPTIMAL and _total_slack(rw) <= rw.slack_tol:
                 return replace(rw, lp_solves=1, smoothed=True)
         rp = self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
         solves += 1
@@ -933,7 +941,7 @@ class CampcSolver:
             cfg.smooth_method is SmoothMethod.WEIGHTED
             and rw.status is CampcStatus.OPTIMAL
             and rw.lp_objective <= rp.lp_objective + 0.5 * tol
-            and rw.slack <= rp.slack + tol
+            and _total_slack(rw) <= _total_slack(rp) + tol
         ):
             # The weights did not leak: the weighted point has the optimal slack, so it
             # minimises the input terms among the slack-optimal points (same argument).
@@ -949,7 +957,7 @@ class CampcSolver:
         rc = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
         solves += 1
         iters += rc.iterations
-        if rc.status is CampcStatus.OPTIMAL and rc.slack <= rp.slack + tol:
+        if rc.status is CampcStatus.OPTIMAL and _total_slack(rc) <= _total_slack(rp) + tol:
             return replace(rc, lp_solves=solves, iterations=iters, smoothed=True)
         return replace(
             rp, lp_solves=solves, iterations=iters, solve_time_s=time.perf_counter() - ctx[5]

@@ -133,6 +133,8 @@ class Deconfliction:
     smooth_inputs : bool
         The CA-MPC's secondary objective (inputs close to the plan's, same slack optimum;
         off: the paper's LP, whose inputs jump between the bounds every step).
+    input_rate_weight : float
+        With ``smooth_inputs``, also ``w sum_k |u_{k+1} - u_k|_1`` (0: off).
     segment_separation : bool
         Separation between the samples too (off: the paper's sampled constraints, under
         which two vehicles can swap sides within one step, through each other).
@@ -146,6 +148,7 @@ class Deconfliction:
     separation_margin: float = 0.0
     tube_margin: float = 0.0
     smooth_inputs: bool = False
+    input_rate_weight: float = 0.0
     segment_separation: bool = False
     avoid_others: int = 0
 
@@ -155,6 +158,7 @@ class Deconfliction:
             "separation_margin": float(self.separation_margin),
             "tube_margin": float(self.tube_margin),
             "smooth_inputs": bool(self.smooth_inputs),
+            "input_rate_weight": float(self.input_rate_weight),
             "segment_separation": bool(self.segment_separation),
             "avoid_others": int(self.avoid_others),
         }
@@ -526,6 +530,7 @@ def parse_scenario(
             "separation_margin",
             "tube_margin",
             "smooth_inputs",
+            "input_rate_weight",
             "segment_separation",
             "avoid_others",
         },
@@ -537,7 +542,7 @@ def parse_scenario(
     enabled = dec.get("enabled", True)
     margins = {
         k: _number(dec.get(k, 0.0), f"deconfliction.{k}", nonneg=True)
-        for k in ("separation_margin", "tube_margin")
+        for k in ("separation_margin", "tube_margin", "input_rate_weight")
     }
     policy = dec.get("policy", "greedy")
     if policy not in POLICIES:

@@ -223,10 +223,21 @@ class CaMpcNode(Node):
                 "CA-MPC secondary objective: inputs close to the plan's",
             )
         )
+        rate_weight = float(
+            _param(
+                self,
+                "input_rate_weight",
+                0.0,
+                "with smooth_inputs: weight of sum |u_k+1 - u_k| too (0: off; L1 alone "
+                "allows single-step impulses)",
+            )
+        )
+        if not np.isfinite(rate_weight) or rate_weight < 0.0:
+            raise ValueError(f"input_rate_weight must be >= 0, got {rate_weight}")
         self._agent = ProtocolAgent(
             cfg,
             session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
-            campc_config=CampcConfig.smooth() if smooth else None,
+            campc_config=CampcConfig.smooth(input_rate_weight=rate_weight) if smooth else None,
         )
         self._agent.warm_up()
         self._uas_id = uas_id
