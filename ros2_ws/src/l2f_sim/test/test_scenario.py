@@ -47,6 +47,7 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "separation_margin": 0.0,
         "tube_margin": 0.0,
         "smooth_inputs": False,
+        "input_rate_weight": 0.0,
         "segment_separation": False,
         "avoid_others": 0,
     }
