@@ -834,30 +834,15 @@ class CampcSolver:
         x_lo, x_hi = state_bounds(self.model, x_plan, rho, self.config.feas_margin)
         col_lo = np.concatenate([x_lo, self._u_lo, np.zeros(self._nl + self._nm)])
         col_hi = np.concatenate([x_hi, self._u_hi, np.full(self._nl + self._nm, _INF)])
-        hd = self._normals[d]  # (N+1, 3) rows H^{d_k}
         margin = self.config.sep_margin + self._segment_margin
-        rhs = g[d] - margin - self.prty * np.einsum("ki,ki->k", hd, p_avoid)
-        sep_hi = np.full((n + 1, self.n_faces), _INF)
-        sep_hi[self._steps, d] = rhs
-        if self.config.segment_separation:
-            # Step k also keeps the face of segment [k-1, k]: a finite bound on that row.
-            k, dp = self._steps[1:], d[:-1]
-            prev = (
-                g[dp] - margin - self.prty * np.einsum("ki,ki->k", self._normals[dp], p_avoid[1:])
-            )
-            sep_hi[k, dp] = np.minimum(sep_hi[k, dp], prev)
         others = self._check_others(others)
-        blocks = [sep_hi.ravel()]
+        # The other trajectories are seen from this UAS' side: prty -1 (p' - p_other).
+        blocks = [self._row_bounds(d, p_avoid, self.prty, g, margin).ravel()]
         for m in range(self.n_others):
-            hi = np.full((n + 1, self.n_faces), _INF)
             if m < len(others):
-                po, do = others[m]
-                hi[self._steps, do] = g[do] - margin + np.einsum("ki,ki->k", self._normals[do], po)
-                if self.config.segment_separation:
-                    k, dp = self._steps[1:], do[:-1]
-                    prev = g[dp] - margin + np.einsum("ki,ki->k", self._normals[dp], po[1:])
-                    hi[k, dp] = np.minimum(hi[k, dp], prev)
-            blocks.append(hi.ravel())
+                blocks.append(self._row_bounds(others[m][1], others[m][0], -1, g, margin).ravel())
+            else:
+                blocks.append(np.full((n + 1) * self.n_faces, _INF))
         row_hi = np.concatenate([np.zeros(self._n_dyn), *blocks])
         ctx = (x_plan, p_avoid, rho, d, g, t0, others)
         if self._lp_w is None:
@@ -881,6 +866,33 @@ class CampcSolver:
                 obj = self._slack_part(x)
             res = self._finish(status, x, obj, iters + it2, LpBackend.HIGHS, *ctx)
         return res
+
+    def _row_bounds(self, d, p_other, prty: int, g, margin: float) -> np.ndarray:
+        """(N+1, faces) upper bounds of the separation rows against one trajectory.
+
+        Row ``(k, i)`` is ``-prty H^i p'_k - slack_k <= g^i - margin - prty H^i p_other,k``;
+        only the face ``d_k`` (and, with segment separation, ``d_{k-1}``) is bounded.
+        """
+        hi = np.full((self.n_steps + 1, self.n_faces), _INF)
+        hi[self._steps, d] = (
+            g[d] - margin - prty * np.einsum("ki,ki->k", self._normals[d], p_other)
+        )
+        if self.config.segment_separation:
+            # Step k also keeps the face of segment [k-1, k]: a finite bound on that row.
+            k, dp = self._steps[1:], d[:-1]
+            prev = g[dp] - margin - prty * np.einsum("ki,ki->k", self._normals[dp], p_other[1:])
+            hi[k, dp] = np.minimum(hi[k, dp], prev)
+        return hi
+
+    def _exact_slacks(self, d, p_other, p, prty: int, g) -> np.ndarray:
+        """(N+1,) exact slacks of positions ``p`` against ``p_other`` (no margins)."""
+        lam = np.maximum(0.0, prty * np.einsum("ki,ki->k", self._normals[d], p_other - p) - g[d])
+        if self.config.segment_separation:
+            dp = d[:-1]
+            rel = p_other[1:] - p[1:]
+            prev = prty * np.einsum("ki,ki->k", self._normals[dp], rel) - g[dp]
+            lam[1:] = np.maximum(lam[1:], prev)
+        return lam
 
     def _slack_part(self, x: np.ndarray) -> float:
         i = self._nx + self._nu
@@ -987,23 +999,14 @@ class CampcSolver:
         u = x[self._nx : self._nx + self._nu].reshape(n, 3)
         u, states = _clip_and_simulate(model, x_plan[0], u)
         p = states[:, 0:3]
-        hd = self._normals[d]
-        lam = np.maximum(0.0, self.prty * np.einsum("ki,ki->k", hd, p_avoid - p) - g[d])
-        if self.config.segment_separation:
-            dp = d[:-1]
-            rel = p_avoid[1:] - p[1:]
-            prev = self.prty * np.einsum("ki,ki->k", self._normals[dp], rel) - g[dp]
-            lam[1:] = np.maximum(lam[1:], prev)
+        lam = self._exact_slacks(d, p_avoid, p, self.prty, g)
         tube_v = float(np.max(np.abs(p - x_plan[:, 0:3])) - rho)
         vel_v = float(np.max(np.abs(states[1:, 3:6]) - model.v_max))
         if max(tube_v, vel_v) > self.config.feas_tol:
             status = CampcStatus.INACCURATE
         dev = float(np.abs(u - model.plan_inputs(x_plan)).sum())
         tv = float(np.abs(np.diff(u, axis=0)).sum())
-        others_slack = 0.0
-        for po, do in others:
-            mu = np.maximum(0.0, np.einsum("ki,ki->k", self._normals[do], p - po) - g[do])
-            others_slack += float(mu.sum())
+        others_slack = float(sum(self._exact_slacks(do, po, p, -1, g).sum() for po, do in others))
         return CampcResult(
             status=status,
             slack=float(lam.sum()),

@@ -165,6 +165,11 @@ def plan_scenario(sc: Scenario, out: Path, seed: int = 0, starts: int | None = N
     return summary
 
 
+def run_duration(sc: Scenario, plan: dict) -> float:
+    """Simulated time of a run [s]: start delay, the plans' steps, settling."""
+    return sc.timing.start_delay_s + plan["n_steps"] * plan["dt"] + sc.timing.settle_s
+
+
 def simulator_params(sc: Scenario, duration_s: float, rtf: float, run_info: dict) -> dict:
     """The simulator node's parameters for a scenario (a ``--params-file`` mapping)."""
     return {
@@ -225,8 +230,7 @@ def run(args) -> int:
     except ValueError as exc:
         print(f"l2f sim: error: planning {sc.name}: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    flight_s = plan["n_steps"] * plan["dt"]
-    duration = sc.timing.start_delay_s + flight_s + sc.timing.settle_s
+    duration = run_duration(sc, plan)
     report: dict = {
         "scenario": sc.name,
         "scenario_file": str(sc.source),

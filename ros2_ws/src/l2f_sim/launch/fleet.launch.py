@@ -44,7 +44,7 @@ def _launch_node(s) -> Node:
 def _scenario_nodes(context, scenario: str):
     from l2f_sim.launcher import NodeSpec
     from l2f_sim.scenario import Deconfliction, load_scenario
-    from l2f_sim.sim_cli import plan_scenario, run_info_of, run_node_specs
+    from l2f_sim.sim_cli import plan_scenario, run_duration, run_info_of, run_node_specs
 
     sc = load_scenario(scenario)
     out_arg = LaunchConfiguration("out").perform(context)
@@ -56,7 +56,7 @@ def _scenario_nodes(context, scenario: str):
     )
     policy = LaunchConfiguration("policy").perform(context) or sc.deconfliction.policy
     plan = plan_scenario(sc, out)
-    duration = sc.timing.start_delay_s + plan["n_steps"] * plan["dt"] + sc.timing.settle_s
+    duration = run_duration(sc, plan)
     ca_mpc = (sc.deconfliction if deconflict else Deconfliction()).ca_mpc_parameters()
     run_info = run_info_of(sc, out, deconflict, policy)
     specs = run_node_specs(
