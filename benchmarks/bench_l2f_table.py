@@ -25,6 +25,9 @@ Table 1 with the learned rows (the paper's L2F is the ``lstm`` pipeline)::
     python benchmarks/bench_l2f_table.py --families paper --count 5000 --seed 20261213 \
         --policies random,greedy,lstm,lstm-plus,milp --milp-count 300
 
+``--dataset DIR`` adds the test split of a dataset folder (``./l2f dataset``: pairs
+labelled by the MILP, never trained on) as one more table, named ``dataset-<folder>``.
+
 ``--model PATH`` picks the network of the ``lstm*`` pipelines (default
 ``$L2F_LSTM_MODEL``, else the shipped model); the JSON records which file was used.
 """
@@ -48,10 +51,11 @@ for _pkg in ("l2f_planner", "l2f_deconflict"):
         sys.path.insert(0, str(_SRC / _pkg))
 
 import l2f_deconflict.lstm_policy as lstm_policy  # noqa: E402  (registers lstm, lstm-plus)
+from l2f_deconflict.dataset import load_split  # noqa: E402
 from l2f_deconflict.evaluate import sweep  # noqa: E402
 from l2f_deconflict.pipelines import pipeline_names  # noqa: E402
 from l2f_deconflict.report import PAPER_ROW_OF, PAPER_TABLE1  # noqa: E402
-from l2f_deconflict.scenario_io import save_scenarios  # noqa: E402
+from l2f_deconflict.scenario_io import ScenarioSet, save_scenarios  # noqa: E402
 from l2f_deconflict.scenarios import FAMILIES, generate  # noqa: E402
 
 MILP_PIPELINES = ("milp", "milp-central")
@@ -64,7 +68,7 @@ def _csv(text: str) -> list[str]:
 def parse_args(argv=None) -> argparse.Namespace:
     """Command-line options (module docstring)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--families", type=_csv, default=["paper"])
+    p.add_argument("--families", type=_csv, default=["paper"], help="'' for none")
     p.add_argument("--count", type=int, default=2000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policies", type=_csv, default=["random", "greedy", "greedy-plus", "milp"])
@@ -77,6 +81,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", default="runs/bench/bench_l2f_table.json")
     p.add_argument("--table-dir", default="runs/bench/l2f_table")
     p.add_argument("--model", default=None, help="model file of the lstm pipelines")
+    p.add_argument(
+        "--dataset",
+        default=None,
+        help="also (or, with --families '', only) the first --count pairs of this dataset "
+        "folder's test split (./l2f dataset --out): MILP-labelled pairs never trained on",
+    )
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.model is not None:
@@ -90,6 +100,16 @@ def parse_args(argv=None) -> argparse.Namespace:
     if unknown:
         p.error(f"unknown policies {unknown}; known: {list(pipeline_names())}")
     return args
+
+
+def _dataset_cases(root: str, count: int) -> ScenarioSet:
+    """The first ``count`` pairs of a dataset folder's test split, as a ScenarioSet."""
+    data = load_split(root, "test")
+    data = data.subset(slice(0, min(count, data.n_samples)))
+    return ScenarioSet(
+        dt=data.dt, delta=data.delta, x1=data.x1, x2=data.x2, rho1=data.rho1,
+        rho2=data.rho2, extras={"family": data.family},
+    )  # fmt: skip
 
 
 def _print_table(family: str, rows: list[dict], ratios: list[float]) -> None:
@@ -143,9 +163,16 @@ def main(argv=None) -> int:
             "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
         }
     n_dis = 0
-    for family in args.families:
+    sources = [(f, None) for f in args.families]
+    if args.dataset:
+        sources.append((f"dataset-{Path(args.dataset).name}", args.dataset))
+    for family, dataset in sources:
         t0 = time.perf_counter()
-        sset = generate(family, args.count, args.seed)
+        sset = (
+            generate(family, args.count, args.seed)
+            if dataset is None
+            else _dataset_cases(dataset, args.count)
+        )
         gen_s = time.perf_counter() - t0
         table_dir = Path(args.table_dir) / family
         save_scenarios(table_dir / "scenarios.npz", sset)
@@ -155,21 +182,28 @@ def main(argv=None) -> int:
             sset, args.policies, table_dir, ratios=args.ratios, limits=limits,
             seed=args.seed, u_max=args.u_max, v_max=args.v_max,
             progress=not args.no_progress, save_result_files=True,
-            meta={"family": family, "seed": args.seed, "count": args.count,
-                  "milp_count": limits["milp"]},
+            meta={"family": family, "seed": args.seed, "count": sset.n_cases,
+                  "milp_count": limits["milp"], "dataset": dataset},
         )  # fmt: skip
         wall = time.perf_counter() - t0
         table = json.loads(Path(res.files["table_json"]).read_text())
         _print_table(family, table["rows"], args.ratios)
+        acceptance = sset.extras.get("acceptance_rate")
+        acceptance = None if acceptance is None else float(acceptance)
+        origin = (
+            f"generated in {gen_s:.2f} s, acceptance {acceptance:.1%}"
+            if dataset is None
+            else f"test split of {dataset}"
+        )
         print(
-            f"({sset.n_cases} cases, generated in {gen_s:.2f} s, acceptance "
-            f"{float(sset.extras['acceptance_rate']):.1%}; sweep {wall:.0f} s; verifier "
+            f"({sset.n_cases} cases, {origin}; sweep {wall:.0f} s; verifier "
             f"disagreements {res.n_disagreements}; table: {res.files['table_md']})"
         )
         n_dis += res.n_disagreements
         payload["families"][family] = {
             "count": sset.n_cases,
-            "acceptance_rate": float(sset.extras["acceptance_rate"]),
+            "acceptance_rate": acceptance,
+            "dataset": dataset,
             "generate_s": gen_s,
             "sweep_wall_s": wall,
             "verifier_disagreements": res.n_disagreements,

@@ -46,7 +46,7 @@ for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
 
 from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
 from l2f_deconflict.protocol import EventCode, ProtocolConfig  # noqa: E402
-from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, run_fleet  # noqa: E402
+from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet  # noqa: E402
 
 TARGETS = {"lookahead_to_setpoint_p99_ms": 50.0}
 DT = 0.1
@@ -84,21 +84,6 @@ def random_pair(rng) -> dict[int, PlanSpec]:
         p, v = rest_to_rest(c - d * length / 2 + o, c + d * length / 2 + o, dur, DT)
         rho = rng.uniform(0.05, 0.1)
         plans[uid] = PlanSpec(2.0 + rng.uniform(0, 0.1), DT, np.hstack([p, v]), rho, uid)
-    return plans
-
-
-def converge(n: int, seed: int) -> dict[int, PlanSpec]:
-    """Fleet of n UAS on a circle of radius 1.5 m crossing its centre at once (as the tests)."""
-    rng = np.random.default_rng(seed)
-    plans = {}
-    for i in range(n):
-        a = 2 * np.pi * i / n + rng.uniform(-0.05, 0.05)
-        s = np.array([1.5 * np.cos(a), 1.5 * np.sin(a), 1.0])
-        e = np.array([-s[0], -s[1], 1.0]) + np.r_[rng.uniform(-0.02, 0.02, 2), 0.0]
-        p, v = rest_to_rest(s, e, 6.0, DT)
-        plans[i + 1] = PlanSpec(
-            2.0 + rng.uniform(0, 0.1), DT, np.hstack([p, v]), 0.06 + 0.01 * i, i + 1
-        )
     return plans
 
 
@@ -142,7 +127,7 @@ def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=N
         ok, seps, runtimes, counts = [], [], [], Counter()
         for seed in range(seeds):
             t = time.perf_counter()
-            plans = converge(n, seed)
+            plans = converging_fleet(n, seed)
             if rho is not None:
                 plans = {u: replace(p, rho=rho) for u, p in plans.items()}
             run = run_fleet(plans, base, FleetSimConfig(duration_s=10.0, policy=policy))

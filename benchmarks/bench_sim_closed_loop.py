@@ -11,7 +11,8 @@ steps that waited out the lockstep timeout, and the number of node processes.
 Usage::
 
     python benchmarks/bench_sim_closed_loop.py [--n 2 4] [--repeats 1] [--deconfliction]
-        [--real-time-factor 0] [--out runs/bench/sim_closed_loop.json]
+        [--real-time-factor 0] [--compose] [--executor events|single]
+        [--out runs/bench/sim_closed_loop.json]
 
 With ``--deconfliction --real-time-factor 1`` (the protocol has wall-clock timeouts: real
 time) it is the fleet-scaling benchmark of the deconfliction graph: per fleet size also the
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import re
 import subprocess
@@ -36,7 +38,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0, compose=False) -> dict:
+def _one(
+    n: int, deconfliction: bool, work: Path, rtf: float = 0.0, compose=False, executor=None
+) -> dict:
     out = work / f"n{n}-{time.monotonic_ns()}"
     argv = [
         sys.executable,
@@ -54,8 +58,11 @@ def _one(n: int, deconfliction: bool, work: Path, rtf: float = 0.0, compose=Fals
         argv.append("--no-deconfliction")
     if compose:
         argv.append("--compose")
+    env = dict(os.environ)
+    if executor:
+        env["L2F_EXECUTOR"] = executor
     t0 = time.perf_counter()
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=900, env=env)
     wall = time.perf_counter() - t0
     if not (out / "report.json").is_file():
         raise RuntimeError(f"n={n}: exit {done.returncode}\n{done.stdout}\n{done.stderr}")
@@ -108,6 +115,12 @@ def main(argv=None) -> int:
         default=0.0,
         help="0: lockstep as fast as possible; 1: real time (use it with --deconfliction)",
     )
+    p.add_argument(
+        "--executor",
+        choices=("events", "single"),
+        default=None,
+        help="L2F_EXECUTOR of every node (default: the nodes' default, single)",
+    )
     p.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sim_closed_loop.json")
     args = p.parse_args(argv)
     rows = []
@@ -115,7 +128,14 @@ def main(argv=None) -> int:
         for n in args.n:
             for _ in range(args.repeats):
                 rows.append(
-                    _one(n, args.deconfliction, Path(tmp), args.real_time_factor, args.compose)
+                    _one(
+                        n,
+                        args.deconfliction,
+                        Path(tmp),
+                        args.real_time_factor,
+                        args.compose,
+                        args.executor,
+                    )
                 )
     summary = {}
     for n in args.n:
@@ -141,6 +161,7 @@ def main(argv=None) -> int:
         "deconfliction": args.deconfliction,
         "real_time_factor_requested": args.real_time_factor,
         "compose": args.compose,
+        "executor": args.executor or "default (single)",
         "host": platform.node(),
         "python": platform.python_version(),
         "runs": rows,

@@ -152,7 +152,7 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
         bad = ResolveConflict.Request(
             delta=DELTA, low=copy.deepcopy(request.low), high=request.high
         )
-        bad.low.positions[3].y = float("nan")
+        bad.low.positions[3 * 3 + 1] = float("nan")  # step 3, y (flat row-major)
         future = client.call_async(bad)
         assert _spin_until(executor, future.done, 10.0)
         assert not future.result().success

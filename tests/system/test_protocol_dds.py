@@ -73,6 +73,11 @@ def _xyz(points) -> np.ndarray:
     return np.array([[p.x, p.y, p.z] for p in points], dtype=float).reshape(-1, 3)
 
 
+def _steps(flat) -> np.ndarray:
+    """A LookAhead trajectory field (flat row-major float64[]) as (N+1, 3)."""
+    return np.asarray(flat, dtype=float).reshape(-1, 3)
+
+
 def _sec(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
@@ -146,13 +151,15 @@ def _check_bag(bag_path, grids: dict[int, PlanGrid]) -> dict:
         k_a = on_grid(_sec(p.apply_at), DT)
         assert k_a is not None
         ks = np.arange(k_a, k_a + 41)
-        x1, x2 = _xyz(p.revised.positions), _xyz(o.revised.positions)
+        x1, x2 = _steps(p.revised.positions), _steps(o.revised.positions)
         assert x1.shape == x2.shape == (41, 3)
         if o.outcome != 3:  # not FAILED
             assert np.min(separation_inf(x1, x2)) >= DELTA
         for uas, x, la in ((1, x1, p.revised), (2, x2, o.revised)):
             plan = grids[uas]
-            np.testing.assert_allclose(_xyz(la.tube_centers), plan.at_steps(ks)[:, 0:3], atol=1e-9)
+            np.testing.assert_allclose(
+                _steps(la.tube_centers), plan.at_steps(ks)[:, 0:3], atol=1e-9
+            )
             assert np.max(np.abs(x - plan.at_steps(ks)[:, 0:3])) <= plan.rho + TOL
     assert answered >= 1
 
@@ -161,7 +168,7 @@ def _check_bag(bag_path, grids: dict[int, PlanGrid]) -> dict:
     for la in by_topic.get("/l2f/lookahead", []):
         k = on_grid(_sec(la.t0), DT)
         if k is not None and len(la.tube_centers) > 0:
-            flown[la.uas_id][k] = _xyz(la.positions)[0]
+            flown[la.uas_id][k] = _steps(la.positions)[0]
     common = sorted(set(flown[1]) & set(flown[2]))
     last = min(g.k_hi for g in grids.values())
     assert len([k for k in common if k <= last]) > 40, "too few steps flown by both UAS"

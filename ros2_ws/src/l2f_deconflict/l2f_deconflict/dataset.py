@@ -573,6 +573,27 @@ class LabelledSet:
         return LabelledSet(delta=self.delta, dt=self.dt, **f)
 
 
+def concat_sets(sets) -> LabelledSet:
+    """One LabelledSet of several (e.g. the training splits of two dataset folders).
+
+    Raises ``ValueError`` when the sets disagree on ``delta``, ``dt`` or the horizon.
+    """
+    sets = list(sets)
+    if not sets:
+        raise ValueError("concat_sets needs at least one set")
+    first = sets[0]
+    for s in sets[1:]:
+        if (s.delta, s.dt, s.labels.shape[1]) != (first.delta, first.dt, first.labels.shape[1]):
+            raise ValueError(
+                f"cannot join sets with (delta, dt, N+1) = "
+                f"{(s.delta, s.dt, s.labels.shape[1])} and "
+                f"{(first.delta, first.dt, first.labels.shape[1])}"
+            )
+    keys = ("x1", "x2", "labels", "binding", "rho1", "rho2", "family", "status")
+    joined = {k: np.concatenate([getattr(s, k) for s in sets]) for k in keys}
+    return LabelledSet(delta=first.delta, dt=first.dt, **joined)
+
+
 def read_manifest(root: str | Path) -> DatasetConfig:
     """The configuration recorded in ``root/manifest.json``."""
     path = Path(root) / "manifest.json"

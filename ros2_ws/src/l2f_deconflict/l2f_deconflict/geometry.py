@@ -208,6 +208,26 @@ def continuous_separation(x1: np.ndarray, x2: np.ndarray, dt: float, substeps: i
     return np.concatenate([gaps, [np.max(np.abs(a[-1, 0:3]))]])
 
 
+def segment_separation_lower_bound(x1: np.ndarray, x2: np.ndarray, dt: float) -> np.ndarray:
+    """(N,) lower bounds [m] of ``|p1(t) - p2(t)|_inf`` over each ZOH step (cheap test).
+
+    On step k the relative position is ``p_k + v_k s + a_k s^2 / 2`` (s in [0, dt],
+    ``a_k = (v_{k+1} - v_k) / dt``), so its inf-norm is at least
+    ``|p_k| - |v_k| dt - |v_{k+1} - v_k| dt / 2``. Where every bound is >= delta the pair
+    is separated along the whole trajectory and :func:`continuous_separation` need not run.
+    """
+    a = np.asarray(x1, dtype=float) - np.asarray(x2, dtype=float)
+    if a.ndim != 2 or a.shape[1] < 6 or a.shape[0] < 2:
+        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {a.shape}")
+    p, v = a[:-1, 0:3], a[:-1, 3:6]
+    dv = a[1:, 3:6] - v
+    return (
+        np.max(np.abs(p), axis=1)
+        - dt * np.max(np.abs(v), axis=1)
+        - 0.5 * dt * np.max(np.abs(dv), axis=1)
+    )
+
+
 def bridge_opposite_faces(decisions: np.ndarray, z: np.ndarray, delta: float) -> np.ndarray:
     """Decisions without a switch between opposite faces from one step to the next.
 

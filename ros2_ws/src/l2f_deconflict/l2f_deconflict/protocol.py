@@ -100,6 +100,7 @@ from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
     continuous_separation,
+    segment_separation_lower_bound,
     separation_inf,
 )
 from l2f_deconflict.lookahead import yields_to
@@ -1356,6 +1357,11 @@ class ProtocolAgent:
         if gap[0] > cfg.comm_range:
             return None
         if cfg.segment_separation:
+            if (
+                gap[-1] >= cfg.resolve_delta
+                and segment_separation_lower_bound(mine, theirs, cfg.dt).min() >= cfg.resolve_delta
+            ):
+                return None  # far apart on every step: the fine check cannot find one
             gap = continuous_separation(mine, theirs, cfg.dt, _SUBSTEPS)
             if np.min(gap) >= cfg.resolve_delta:
                 return None

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
@@ -40,6 +41,25 @@ class PlanSpec:
     states: np.ndarray
     rho: float
     priority: int
+
+
+def converging_fleet(n: int, seed: int = 0, dt: float = 0.1) -> dict[int, PlanSpec]:
+    """N UAS on a circle of radius 1.5 m crossing its centre at once (a multi-UAS conflict).
+
+    Starts spread evenly (+-0.05 rad jitter), goals opposite (+-2 cm), 6 s rest-to-rest
+    legs from t = 2.0-2.1 s; UAS i+1 has tube 0.06 + 0.01 i m and priority i+1.
+    """
+    rng = np.random.default_rng(seed)
+    plans = {}
+    for i in range(n):
+        a = 2 * np.pi * i / n + rng.uniform(-0.05, 0.05)
+        s = np.array([1.5 * np.cos(a), 1.5 * np.sin(a), 1.0])
+        e = np.array([-s[0], -s[1], 1.0]) + np.r_[rng.uniform(-0.02, 0.02, 2), 0.0]
+        p, v = rest_to_rest(s, e, 6.0, dt)
+        plans[i + 1] = PlanSpec(
+            2.0 + rng.uniform(0, 0.1), dt, np.hstack([p, v]), 0.06 + 0.01 * i, i + 1
+        )
+    return plans
 
 
 @dataclass(frozen=True)

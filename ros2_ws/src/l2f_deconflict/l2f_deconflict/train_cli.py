@@ -22,7 +22,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="l2f train", description="Train the learned conflict resolution on MILP labels."
     )
-    p.add_argument("--data", required=True, help="dataset folder (./l2f dataset --out)")
+    p.add_argument(
+        "--data",
+        required=True,
+        help="dataset folder (./l2f dataset --out), or a comma-separated list of folders "
+        "whose training splits are joined (the test split is the first folder's)",
+    )
     p.add_argument("--arch", default="paper", choices=("paper", "bilstm"), help="network")
     p.add_argument("--out", required=True, help="output folder of the model")
     p.add_argument("--hidden", type=int, default=128, help="LSTM units per layer (128)")
@@ -44,6 +49,25 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="random symmetry augmentation (axis sign flips, x <-> y) of every batch",
     )
+    p.add_argument(
+        "--binding-weight",
+        type=float,
+        default=1.0,
+        help="loss weight of binding steps (1: the paper's equal weights)",
+    )
+    p.add_argument(
+        "--sep-rho",
+        type=float,
+        default=None,
+        help="tube radius [m] of the per-epoch separation check (default: the labelled one)",
+    )
+    p.add_argument(
+        "--flip-weight",
+        type=float,
+        default=0.0,
+        help="penalty on opposite-face switches between steps (0: the paper's loss)",
+    )
+    p.add_argument("--init", default=None, help="start from this model file (fine-tuning)")
     p.add_argument("--limit", type=int, default=None, help="first M training samples only")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument(
@@ -57,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit status."""
     import torch
 
-    from l2f_deconflict.dataset import load_split, read_manifest
+    from l2f_deconflict.dataset import concat_sets, load_split, read_manifest
     from l2f_deconflict.lstm_model import load_model
     from l2f_deconflict.training import TrainConfig, evaluate_labels, json_safe, train
 
@@ -67,8 +91,13 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
-        dcfg = read_manifest(args.data)
-        data = load_split(args.data, "train", allow_partial=args.allow_partial)
+        folders = [f for f in args.data.split(",") if f]
+        if not folders:
+            raise ValueError(f"--data names no folder: {args.data!r}")
+        dcfgs = [read_manifest(f) for f in folders]
+        data = concat_sets(
+            load_split(f, "train", allow_partial=args.allow_partial) for f in folders
+        )
         if args.limit is not None:
             data = data.subset(slice(0, args.limit))
         config = TrainConfig(
@@ -77,14 +106,21 @@ def main(argv: list[str] | None = None) -> int:
             max_time_s=60.0 * args.max_minutes, patience=args.patience,
             val_fraction=args.val_fraction, sep_cases=args.sep_cases,
             sep_every=args.sep_every, threads=args.threads, seed=args.seed,
-            augment=args.augment,
+            augment=args.augment, binding_weight=args.binding_weight,
+            sep_rho=args.sep_rho, flip_weight=args.flip_weight, init_model=args.init,
         )  # fmt: skip
     except ValueError as exc:
         print(f"l2f train: error: {exc}", file=sys.stderr)
         return 2
-    meta = {"dataset": str(args.data), "dataset_config": dcfg.to_dict(),
+    meta = {"dataset": folders[0] if len(folders) == 1 else folders,
+            "dataset_config": dcfgs[0].to_dict() if len(folders) == 1 else
+            [c.to_dict() for c in dcfgs],
             "n_train_samples": data.n_samples, "partial": bool(args.allow_partial)}  # fmt: skip
-    res = train(data, config, args.out, meta=meta, resume=args.resume, progress=not args.quiet)
+    try:
+        res = train(data, config, args.out, meta=meta, resume=args.resume, progress=not args.quiet)
+    except ValueError as exc:
+        print(f"l2f train: error: {exc}", file=sys.stderr)
+        return 2
     summary = {
         "model": str(res.model_path),
         "best_epoch": res.best_epoch,
@@ -95,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         "stop_reason": res.stop_reason,
     }
     try:
-        test = load_split(args.data, "test", allow_partial=args.allow_partial)
+        test = load_split(folders[0], "test", allow_partial=args.allow_partial)
     except ValueError:
         test = None
     if test is not None:

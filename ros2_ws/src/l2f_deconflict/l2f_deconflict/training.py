@@ -57,6 +57,9 @@ from l2f_deconflict.lstm_model import (
     save_model,
 )
 
+_OPPOSITE = [f ^ 1 for f in range(NUM_FACES)]
+"""Opposite face of each face (X_POS <-> X_NEG, ...: geometry.opposite_face)."""
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -92,6 +95,26 @@ class TrainConfig:
         Seeds the weights, the split and the batch order.
     augment : bool
         Random symmetry augmentation of every training batch (module docstring).
+    binding_weight : float
+        Loss weight of the binding steps relative to the others (1: the paper's equal
+        weights). The decision matters only at binding steps, and they are a minority of
+        the 41, so a weight above 1 spends the network's capacity where it counts.
+    sep_rho : float, optional
+        Tube radius [m] of both UAS in the per-epoch separation check (default: the
+        radii the data was labelled with). A radius below the training one (e.g. 0.05 m,
+        rho/delta = 0.5, the hardest column of Table 1) keeps the check discriminating
+        once the network separates every pair at the training radius.
+    flip_weight : float
+        Weight of a penalty on the probability of switching to the opposite face from one
+        step to the next, ``sum_k sum_f p_k(f) p_{k+1}(opposite f)`` per step (0: the
+        paper's plain cross-entropy). Such a switch asks the pair to swap sides on an axis
+        within one 0.1 s step, which the CA-MPC can rarely do; a causal network that is
+        unsure between two opposite faces flips its argmax between them (the failures of
+        the faithful L2F at rho/delta >= 0.95). The network and its argmax decoding are
+        unchanged: only what it learns is.
+    init_model : str, optional
+        Start from this model file's weights and input scale (same arch, width and depth)
+        instead of a fresh initialisation: fine-tuning on more data.
     """
 
     arch: Arch = Arch.PAPER
@@ -108,11 +131,25 @@ class TrainConfig:
     threads: int = 1
     seed: int = 0
     augment: bool = False
+    binding_weight: float = 1.0
+    sep_rho: float | None = None
+    flip_weight: float = 0.0
+    init_model: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "arch", Arch.parse(self.arch))
         if not isinstance(self.augment, bool):
             raise ValueError(f"augment must be a bool, got {self.augment!r}")
+        w = float(self.binding_weight)
+        if not math.isfinite(w) or w <= 0.0:
+            raise ValueError(f"binding_weight must be finite and > 0, got {self.binding_weight!r}")
+        f = float(self.flip_weight)
+        if not math.isfinite(f) or f < 0.0:
+            raise ValueError(f"flip_weight must be finite and >= 0, got {self.flip_weight!r}")
+        if self.sep_rho is not None:
+            r = float(self.sep_rho)
+            if not math.isfinite(r) or r < 0.0:
+                raise ValueError(f"sep_rho must be finite and >= 0, got {self.sep_rho!r}")
         for name in ("hidden", "layers", "batch_size", "max_epochs", "patience",
                      "sep_every", "threads"):  # fmt: skip
             v = getattr(self, name)
@@ -260,14 +297,24 @@ def _augment_batch(xb: torch.Tensor, yb: torch.Tensor, group: SymmetryGroup, gen
 
 
 def train_epoch(
-    net, opt, x: torch.Tensor, y: torch.Tensor, batch_size: int, gen, augment: bool = False
+    net,
+    opt,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    batch_size: int,
+    gen,
+    augment: bool = False,
+    weight: torch.Tensor | None = None,
+    flip_weight: float = 0.0,
 ) -> float:
     """One pass over (x (M, T, 3) scaled, y (M, T) int64) in shuffled batches; mean loss.
 
-    ``augment``: each sequence through a random element of :func:`symmetry_group`.
+    ``augment``: each sequence through a random element of :func:`symmetry_group` (the
+    binding mask is per step, so ``weight`` needs no mapping). ``weight`` (M, T): per-step
+    loss weights (the loss is their weighted mean); None: equal weights. ``flip_weight``:
+    see :class:`TrainConfig`.
     """
     net.train()
-    loss_fn = nn.CrossEntropyLoss()
     perm = torch.randperm(x.shape[0], generator=gen)
     group = symmetry_group() if augment else None
     total, count = 0.0, 0
@@ -277,7 +324,17 @@ def train_epoch(
         if group is not None:
             xb, yb = _augment_batch(xb, yb, group, gen)
         logits = net(xb)
-        loss = loss_fn(logits.reshape(-1, NUM_FACES), yb.reshape(-1))
+        per_step = nn.functional.cross_entropy(
+            logits.reshape(-1, NUM_FACES), yb.reshape(-1), reduction="none"
+        )
+        if weight is None:
+            loss = per_step.mean()
+        else:
+            wb = weight[idx].reshape(-1)
+            loss = (per_step * wb).sum() / wb.sum()
+        if flip_weight > 0.0:
+            p = torch.softmax(logits, dim=-1)
+            loss = loss + flip_weight * (p[:, :-1, :] * p[:, 1:, _OPPOSITE]).sum(-1).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -361,7 +418,8 @@ def plot_curves(log: dict, path: Path) -> Path:
     if g is not None and math.isfinite(g):
         ax[2].axhline(g, color="grey", ls="--", label="greedy")
     ax[2].set(xlabel="epoch", ylabel="separation rate", title="validation, Algorithm 1")
-    ax[2].legend()
+    if ax[2].lines:  # nothing to label when the separation check was off
+        ax[2].legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -401,11 +459,25 @@ def train(
     torch.set_num_threads(config.threads)
     tr_idx, va_idx = split_indices(data.n_samples, config.val_fraction, config.seed)
     tr, va = data.subset(tr_idx), data.subset(va_idx)
-    scale = input_scale_of(tr.z)
-    net = make_net(config, scale, data.labels.shape[1] - 1)
+    if config.init_model is not None:
+        net, _ = load_model(config.init_model)
+        want = (config.arch, config.hidden, config.layers, data.labels.shape[1] - 1)
+        have = (net.config.arch, net.config.hidden, net.config.layers, net.config.n_steps)
+        if have != want:
+            raise ValueError(
+                f"init_model {config.init_model}: (arch, hidden, layers, n_steps) = {have}, "
+                f"the training asks for {want}"
+            )
+        scale = float(net.config.input_scale)
+    else:
+        scale = input_scale_of(tr.z)
+        net = make_net(config, scale, data.labels.shape[1] - 1)
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     gen = torch.Generator().manual_seed(config.seed)
-    xt, yt, _ = _tensors(tr, scale)
+    xt, yt, bt = _tensors(tr, scale)
+    wt = None
+    if config.binding_weight != 1.0:
+        wt = 1.0 + (float(config.binding_weight) - 1.0) * bt.to(torch.float32)
     xv, yv, bv = _tensors(va, scale)
     sep_set = va.subset(slice(0, min(config.sep_cases, va.n_samples)))
     log = {
@@ -434,7 +506,7 @@ def train(
         best_rec = EpochRecord(**log["epochs"][best_ep - 1]) if best_ep else None
         best_key = c["best_key"]
     elif config.sep_cases:
-        log["greedy_sep_rate"] = separation_rate(GreedyPolicy(), sep_set)
+        log["greedy_sep_rate"] = separation_rate(GreedyPolicy(), sep_set, rho=config.sep_rho)
     t0 = time.perf_counter() - wall0
     since_loss = since_sep = 0
     best_loss = min((e["val_loss"] for e in log["epochs"]), default=math.inf)
@@ -443,13 +515,15 @@ def train(
     stop = "max_epochs"
     epoch = start_epoch - 1
     for epoch in range(start_epoch, config.max_epochs + 1):
-        tl = train_epoch(net, opt, xt, yt, config.batch_size, gen, config.augment)
+        tl = train_epoch(
+            net, opt, xt, yt, config.batch_size, gen, config.augment, wt, config.flip_weight
+        )
         vl, acc, acc_b = evaluate_labels(net, xv, yv, bv)
         elapsed = time.perf_counter() - t0
         last = epoch == config.max_epochs or elapsed >= config.max_time_s
         sep = float("nan")
         if config.sep_cases and (epoch % config.sep_every == 0 or last):
-            sep = separation_rate(LstmPolicy(net=net, threads=None), sep_set)
+            sep = separation_rate(LstmPolicy(net=net, threads=None), sep_set, rho=config.sep_rho)
         rec = EpochRecord(epoch, tl, vl, acc, acc_b, sep, time.perf_counter() - t0)
         log["epochs"].append(asdict(rec))
         since_loss = 0 if vl < best_loss - 1e-6 else since_loss + 1

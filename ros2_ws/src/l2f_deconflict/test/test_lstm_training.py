@@ -1,5 +1,6 @@
 """CR-S training: the loop learns, train() writes and selects what it says, resume works."""
 
+import dataclasses
 import importlib.util
 import json
 import sys
@@ -153,3 +154,69 @@ def test_augmented_batches_are_labelled_consistently():
     assert len(used) > 8
     with pytest.raises(ValueError, match="augment"):
         TrainConfig(augment="yes")
+
+
+def _flip_mass(net, x: torch.Tensor) -> float:
+    """Mean probability per step of switching to the opposite face at the next step."""
+    with torch.inference_mode():
+        p = net.probabilities(x)
+    opposite = [f ^ 1 for f in range(6)]
+    return float((p[:, :-1, :] * p[:, 1:, opposite]).sum(-1).mean())
+
+
+def test_flip_penalty_lowers_opposite_face_switches_and_binding_weight_is_used():
+    # Labels that flip between opposite faces every step: plain cross-entropy learns the
+    # flips; the penalty must pull the switching probability down (same seed, same data).
+    torch.set_num_threads(1)
+    g0 = torch.Generator().manual_seed(1)
+    x = torch.randn(8, 41, 3, generator=g0)
+    y = torch.tensor([[4, 5] * 20 + [4]] * 8)
+    masses = {}
+    for flip in (0.0, 5.0):
+        torch.manual_seed(0)
+        net = CrsNet(LstmConfig(Arch.PAPER, 16, 1, 40, 1.0))
+        opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+        g = torch.Generator().manual_seed(0)
+        for _ in range(60):
+            train_epoch(net, opt, x, y, batch_size=4, gen=g, flip_weight=flip)
+        masses[flip] = _flip_mass(net, x)
+    assert masses[0.0] > 0.5 and masses[5.0] < 0.5 * masses[0.0], masses
+    # Per-step weights: an all-zero weight on half the steps gives the loss of the rest.
+    net = CrsNet(LstmConfig(Arch.PAPER, 8, 1, 40, 1.0))
+    opt = torch.optim.SGD(net.parameters(), lr=0.0)
+    w = torch.zeros(8, 41)
+    w[:, :10] = 1.0
+    g = torch.Generator().manual_seed(0)
+    weighted = train_epoch(net, opt, x, y, batch_size=8, gen=g, weight=w)
+    with torch.inference_mode():
+        logits = net(x)
+    first = torch.nn.functional.cross_entropy(logits[:, :10].reshape(-1, 6), y[:, :10].reshape(-1))
+    assert weighted == pytest.approx(float(first), rel=1e-5)
+    for bad in ({"binding_weight": 0.0}, {"flip_weight": -1.0}, {"sep_rho": float("nan")}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            TrainConfig(**bad)
+
+
+def test_training_can_start_from_a_model_file_and_join_datasets(tmp_path):
+    from l2f_deconflict.dataset import concat_sets
+    from l2f_deconflict.lstm_model import save_model
+
+    a = H.greedy_labelled_set("crossing", 10, seed=5)
+    b = H.greedy_labelled_set("head_on", 10, seed=6)
+    data = concat_sets([a, b])
+    assert data.n_samples == 20 and set(data.family) == {"crossing", "head_on"}
+    np.testing.assert_array_equal(data.labels[10:], b.labels)
+    with pytest.raises(ValueError, match="delta"):
+        concat_sets([a, dataclasses.replace(a, delta=0.2)])
+    init = H.tiny_net(hidden=16, seed=3)
+    save_model(tmp_path / "init.pt", init, {"note": "init"})
+    cfg = dict(hidden=16, layers=1, batch_size=8, max_epochs=1, sep_cases=0, threads=1,
+               lr=1e-12, val_fraction=0.25, init_model=str(tmp_path / "init.pt"))  # fmt: skip
+    res = train(data, TrainConfig(**cfg), tmp_path / "out", progress=False)
+    net, _ = load_model(res.model_path)
+    # A vanishing learning rate: the kept weights are the initial model's (and its scale).
+    assert net.config.input_scale == init.config.input_scale
+    for k, v in init.state_dict().items():
+        torch.testing.assert_close(net.state_dict()[k], v, atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match="init_model"):
+        train(data, TrainConfig(**{**cfg, "hidden": 32}), tmp_path / "bad", progress=False)

@@ -9,7 +9,7 @@ import pytest
 
 from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.protocol import EventCode, PlanGrid, ProtocolConfig, min_separation
-from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, run_fleet
+from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet
 
 DT = 0.1
 DELTA = 0.1
@@ -23,21 +23,6 @@ def headon() -> dict[int, PlanSpec]:
         1: PlanSpec(3.037, DT, np.hstack([p1, v1]), 0.06, 1),
         2: PlanSpec(3.371, DT, np.hstack([p2, v2]), 0.07, 2),
     }
-
-
-def converge(n: int, seed: int = 0) -> dict[int, PlanSpec]:
-    """n UAS on a circle of radius 1.5 m crossing its centre at once (a multi-UAS conflict)."""
-    rng = np.random.default_rng(seed)
-    plans = {}
-    for i in range(n):
-        a = 2 * np.pi * i / n + rng.uniform(-0.05, 0.05)
-        s = np.array([1.5 * np.cos(a), 1.5 * np.sin(a), 1.0])
-        e = np.array([-s[0], -s[1], 1.0]) + np.r_[rng.uniform(-0.02, 0.02, 2), 0.0]
-        p, v = rest_to_rest(s, e, 6.0, DT)
-        plans[i + 1] = PlanSpec(
-            2.0 + rng.uniform(0, 0.1), DT, np.hstack([p, v]), 0.06 + 0.01 * i, i + 1
-        )
-    return plans
 
 
 def _codes(run):
@@ -59,7 +44,7 @@ def test_the_plans_alone_conflict():
     ks = np.arange(0, 120)
     assert min_separation(plans[1].at_steps(ks), plans[2].at_steps(ks)) < 0.03
     for n in (3, 4):
-        grids = [PlanGrid(s.t0, s.dt, s.states, s.rho, DT) for s in converge(n).values()]
+        grids = [PlanGrid(s.t0, s.dt, s.states, s.rho, DT) for s in converging_fleet(n).values()]
         assert min_separation(grids[0].at_steps(ks), grids[1].at_steps(ks)) < DELTA
 
 
@@ -80,7 +65,7 @@ def test_margins_and_segments_keep_the_flown_pair_apart_between_samples():
 def test_three_uas_with_shipped_settings_separate_between_samples(seed):
     # Margins, segments and avoid_others (the shipped scenarios' settings), tubes like the
     # shipped missions': three UAS crossing one point fly apart along the whole trajectory.
-    plans = {u: replace(s, rho=0.19) for u, s in converge(3, seed).items()}
+    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(3, seed).items()}
     cfg = replace(
         BASE, separation_margin=0.04, tube_margin=0.02, segment_separation=True, avoid_others=3
     )
@@ -118,7 +103,7 @@ def test_service_down_falls_back_and_still_separates():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_three_uas_conflict_resolved_pairwise_and_rechecked(seed):
-    run = run_fleet(converge(3, seed), BASE, FleetSimConfig(duration_s=10.0))
+    run = run_fleet(converging_fleet(3, seed), BASE, FleetSimConfig(duration_s=10.0))
     _assert_safe(run, (1, 2, 3))
     # Several pairs were resolved, one exchange per low at a time.
     pairs = {(u, e.peer) for _, u, e in run.events if e.code is EventCode.PROPOSAL_SENT}
@@ -130,7 +115,7 @@ def test_four_uas_order_is_deterministic_one_exchange_at_a_time_failures_reporte
     # unseparated (measured in benchmarks/bench_protocol.py; MILP decisions separate these
     # cases); what the protocol guarantees is checked here.
     cfg = FleetSimConfig(duration_s=10.0)
-    run = run_fleet(converge(4), BASE, cfg)
+    run = run_fleet(converging_fleet(4), BASE, cfg)
     pending: dict[int, int] = {}
     for _, u, e in run.events:
         if e.code is EventCode.PROPOSAL_SENT:
@@ -156,7 +141,7 @@ def test_four_uas_order_is_deterministic_one_exchange_at_a_time_failures_reporte
                     e.code is EventCode.RESOLUTION_FAILED and {u, e.peer} == {a, b}
                     for _, u, e in run.events
                 )
-    again = run_fleet(converge(4), BASE, cfg)
+    again = run_fleet(converging_fleet(4), BASE, cfg)
     assert [(t, u, e.code, e.peer) for t, u, e in again.events] == [
         (t, u, e.code, e.peer) for t, u, e in run.events
     ]

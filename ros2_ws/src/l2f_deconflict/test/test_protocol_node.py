@@ -85,9 +85,13 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     rej = dataclass_replace(out, outcome=OutcomeCode.REJECTED, revised=None)
     assert msg_to_outcome(outcome_to_msg(rej, "map", stamp)).revised is None
     bad = data_to_lookahead(prop.revised, "map", stamp)
-    bad.positions[4].z = float("nan")
+    bad.positions[4 * 3 + 2] = float("nan")  # step 4, z (flat row-major)
     with pytest.raises(ValueError, match=r"revised.positions\[4\]"):
         lookahead_to_data(bad, "revised")
+    short = data_to_lookahead(prop.revised, "map", stamp)
+    short.velocities = short.velocities[:-1]  # not 3 values per step
+    with pytest.raises(ValueError, match=r"revised.velocities must hold 3 values per step"):
+        lookahead_to_data(short, "revised")
 
 
 def dataclass_replace(obj, **changes):

@@ -13,6 +13,7 @@ from l2f_deconflict.geometry import (
     continuous_separation,
     opposite_face,
     segment_excursion,
+    segment_separation_lower_bound,
     separation_inf,
 )
 from l2f_deconflict.l2f import final_check
@@ -57,6 +58,23 @@ def test_continuous_separation_is_exact_zoh_and_contains_the_samples():
     y1 = m_fine.simulate(x1[0], np.repeat(u1, 10, axis=0))
     y2 = m_fine.simulate(x2[0], np.repeat(u2, 10, axis=0))
     np.testing.assert_allclose(fine, separation_inf(y1[:, :3], y2[:, :3]), atol=1e-9)
+
+
+def test_segment_lower_bound_never_exceeds_the_true_minimum_of_a_step():
+    rng = np.random.default_rng(5)
+    tight = 0
+    for trial in range(50):
+        u1, u2 = rng.uniform(-5.9, 5.9, (2, 40, 3))
+        x1 = MODEL.simulate(np.r_[rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)], u1)
+        x2 = MODEL.simulate(np.r_[rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)], u2)
+        bound = segment_separation_lower_bound(x1, x2, 0.1)
+        fine = continuous_separation(x1, x2, 0.1, substeps=50)
+        per_step = np.minimum(fine[:-1].reshape(40, 50).min(axis=1), fine[50::50])
+        assert np.all(bound <= per_step + 1e-12), f"trial {trial}"
+        tight += int(np.sum(per_step - bound < 0.05))
+    assert tight > 0  # the bound is not vacuous: it comes within 5 cm on some steps
+    with pytest.raises(ValueError, match=r"shape \(N\+1, 6\)"):
+        segment_separation_lower_bound(np.zeros((1, 6)), np.zeros((1, 6)), 0.1)
 
 
 def test_segment_excursion_bounds_the_parabola_between_samples():

@@ -13,6 +13,10 @@ builtin_interfaces/Time t0 # time of step 0
 float64 dt                 # step [s]
 float64 rho                # robustness-tube radius of the mission plan [m], inf-norm
 float64 validity           # the look-ahead expires this long after t0 [s]
-geometry_msgs/Point[] positions      # (N+1) intended positions [m]
-geometry_msgs/Vector3[] velocities   # (N+1) intended velocities [m/s]
-geometry_msgs/Point[] tube_centers   # (N+1) mission-plan positions the tube is built on; empty = positions
+# Trajectories as flat row-major (N+1) x 3 arrays: x0 y0 z0 x1 y1 z1 ... A look-ahead is
+# sent 10 times a second to every peer; as geometry_msgs/Point[] each step costs a Python
+# object per point in rclpy, which made building and reading look-aheads a third of a
+# composed UAS process' CPU in a 16-UAS fleet. float64[] converts with one memcpy.
+float64[] positions      # (N+1) x 3 intended positions [m]
+float64[] velocities     # (N+1) x 3 intended velocities [m/s]
+float64[] tube_centers   # (N+1) x 3 mission-plan positions the tube is built on; empty = positions

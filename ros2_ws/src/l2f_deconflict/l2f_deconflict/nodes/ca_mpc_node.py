@@ -53,7 +53,6 @@ from l2f_interfaces.srv import ResolveConflict
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from l2f_deconflict.campc import CampcConfig, LpBackend
@@ -68,6 +67,7 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
+from l2f_deconflict.nodes.executors import ServiceClientThread
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.protocol import (
@@ -246,10 +246,9 @@ class CaMpcNode(Node):
         # _try_exchange): the start of the resolution latency the events report.
         self._exchange_wall: dict[int, float] = {}
 
-        # Everything that touches the agent runs in one mutually exclusive group; the
-        # service client has its own, so its answer arrives while the cycle waits for it.
+        # Everything that touches the agent runs in one mutually exclusive group (so the
+        # node stays correct in a user's multi-threaded container too).
         self._group = MutuallyExclusiveCallbackGroup()
-        client_group = MutuallyExclusiveCallbackGroup()
         self._setpoint_pub = self.create_publisher(FullStateSetpoint, "setpoint", STATE_QOS)
         self._intended_pub = self.create_publisher(LookAhead, INTENDED_TOPIC, STATE_QOS)
         self._proposal_pub = self.create_publisher(
@@ -269,8 +268,16 @@ class CaMpcNode(Node):
         self.create_subscription(
             ResolutionOutcome, outcome_topic, self._on_outcome, PROTOCOL_QOS, callback_group=g
         )
-        self._client = self.create_client(ResolveConflict, service, callback_group=client_group)
+        # The cycle waits for the answer (service_timeout_s): the client is spun by a thread
+        # of its own, so the node runs on a single-threaded executor.
+        self._client_thread = ServiceClientThread(self, ResolveConflict, service)
+        self._client = self._client_thread.client
         self.create_timer(1.0 / rate, self._on_cycle, callback_group=g)
+
+    def destroy_node(self) -> None:
+        """Also stop the service client's thread and side node."""
+        self._client_thread.destroy()
+        super().destroy_node()
 
     # --- inputs -------------------------------------------------------------------------
     def _now(self) -> float:
@@ -450,15 +457,9 @@ class CaMpcNode(Node):
             self.get_logger().info(text)
 
 
-def _spin_two_threads(node: Node) -> None:
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node)
-    executor.spin()
-
-
 def main(args=None) -> None:
-    """Run the node until shutdown (two threads: the cycle may wait for the service)."""
-    run_node(CaMpcNode, args, spin=_spin_two_threads)
+    """Run the node until shutdown."""
+    run_node(CaMpcNode, args)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import array
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
@@ -33,6 +35,27 @@ def points_to_array(points, field: str) -> np.ndarray:
     return arr
 
 
+def flat_to_array(values, field: str) -> np.ndarray:
+    """Flat row-major ``float64[]`` field -> (K, 3) array.
+
+    A length that is no multiple of 3, or a non-finite value, raises naming ``field`` (and
+    the step of the first non-finite value).
+    """
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim != 1 or arr.size % 3:
+        raise ValueError(f"{field} must hold 3 values per step, got {arr.size} values")
+    arr = arr.reshape(-1, 3)
+    if not np.all(np.isfinite(arr)):
+        k = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise ValueError(f"{field}[{k}] is not finite: {arr[k].tolist()}")
+    return arr
+
+
+def array_to_flat(arr: np.ndarray) -> array.array:
+    """(K, 3) array -> the flat ``float64[]`` value of a message field (one copy)."""
+    return array.array("d", np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+
+
 def array_to_points(arr: np.ndarray) -> list[Point]:
     """(K, 3) array -> list of Point."""
     return [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in np.asarray(arr)]
@@ -45,8 +68,8 @@ def array_to_vectors(arr: np.ndarray) -> list[Vector3]:
 
 def lookahead_states(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
     """(N+1, 6) intended states of a look-ahead; shape problems raise naming the field."""
-    p = points_to_array(msg.positions, f"{name}.positions")
-    v = points_to_array(msg.velocities, f"{name}.velocities")
+    p = flat_to_array(msg.positions, f"{name}.positions")
+    v = flat_to_array(msg.velocities, f"{name}.velocities")
     if p.shape[0] < 2:
         raise ValueError(f"{name}.positions has {p.shape[0]} steps, need at least 2")
     if v.shape != p.shape:
@@ -58,12 +81,13 @@ def lookahead_states(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
 
 def lookahead_tube_centers(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
     """(N+1, 3) mission-plan positions the tube is built on (positions when empty)."""
+    positions = flat_to_array(msg.positions, f"{name}.positions")
     if len(msg.tube_centers) == 0:
-        return points_to_array(msg.positions, f"{name}.positions")
-    centers = points_to_array(msg.tube_centers, f"{name}.tube_centers")
-    if centers.shape[0] != len(msg.positions):
+        return positions
+    centers = flat_to_array(msg.tube_centers, f"{name}.tube_centers")
+    if centers.shape != positions.shape:
         raise ValueError(
-            f"{name}.tube_centers has {centers.shape[0]} steps, positions {len(msg.positions)}"
+            f"{name}.tube_centers has {centers.shape[0]} steps, positions {positions.shape[0]}"
         )
     return centers
 
@@ -95,9 +119,10 @@ def make_lookahead(
     msg.dt = float(dt)
     msg.rho = float(rho)
     msg.validity = float(validity)
-    msg.positions = array_to_points(states[:, 0:3])
-    msg.velocities = array_to_vectors(states[:, 3:6])
-    msg.tube_centers = [] if tube_centers is None else array_to_points(tube_centers)
+    msg.positions = array_to_flat(states[:, 0:3])
+    msg.velocities = array_to_flat(states[:, 3:6])
+    if tube_centers is not None:
+        msg.tube_centers = array_to_flat(tube_centers)
     return msg
 
 

@@ -28,11 +28,11 @@ from builtin_interfaces.msg import Time
 from l2f_interfaces.msg import Event, FullStateSetpoint
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from l2f_deconflict.nodes.executors import make_executor
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
@@ -420,7 +420,7 @@ class SimulatorNode(Node):
 
 
 def _run(node: SimulatorNode) -> None:
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     node.run(executor)
     if node.finished:  # give subscribers the last messages before the node goes

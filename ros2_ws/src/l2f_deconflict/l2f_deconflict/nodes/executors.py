@@ -1,0 +1,116 @@
+"""The executor every L2F node process spins: single-threaded, one per process.
+
+Why: rclpy's multi-threaded executor rebuilds its wait set in Python on every wake-up and
+hands each callback to a thread pool; in a composed UAS process of an 8-UAS fleet that
+bookkeeping took more CPU than the nodes' own work. Our nodes need no second thread: the
+one callback that waits (the CA-MPC cycle asking the conflict-resolution service) has its
+client on a side node with a thread of its own (:class:`ServiceClientThread`).
+
+``L2F_EXECUTOR=events`` selects ``rclpy.experimental.EventsExecutor`` (C++ dispatch,
+rclpy >= 7.1 on Jazzy) instead. It is not the default: it cost about half the CPU per
+callback here, but in the 4-UAS case study it kept delta in 3 of 8 runs against 6 of 8 with
+the single-threaded executor (it runs each callback the moment its message arrives, which
+changes the order of look-aheads, cycles and exchanges). :func:`spin_until_shutdown`
+spins in short slices until the context shuts down, because ``EventsExecutor.spin()`` of
+rclpy 7.1.5 does not return on SIGINT/SIGTERM (and then keeps a core busy).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import rclpy
+from rclpy.executors import (
+    Executor,
+    ExternalShutdownException,
+    ShutdownException,
+    SingleThreadedExecutor,
+)
+from rclpy.node import Node
+
+EXECUTOR_ENV = "L2F_EXECUTOR"
+"""Environment variable choosing the executor: ``single`` (default) or ``events``."""
+
+_SLICE_S = 0.2
+"""Longest single spin [s]: how soon a shutdown is noticed."""
+
+
+def executor_kind() -> str:
+    """``events`` or ``single``: what :func:`make_executor` builds here."""
+    want = os.environ.get(EXECUTOR_ENV, "single").strip().lower() or "single"
+    if want not in ("events", "single"):
+        raise ValueError(f"{EXECUTOR_ENV} must be 'events' or 'single', got {want!r}")
+    if want == "events":
+        try:
+            from rclpy.experimental import EventsExecutor  # noqa: F401
+        except ImportError:
+            return "single"
+    return want
+
+
+def make_executor(context=None) -> Executor:
+    """A new executor of :func:`executor_kind`."""
+    if executor_kind() == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def spin_until_shutdown(executor: Executor, context=None, stop: threading.Event | None = None):
+    """Spin ``executor`` until its context shuts down or ``stop`` is set.
+
+    Shutdown: Ctrl-C, SIGTERM, or a node's own call (the simulator at its end).
+    """
+    while rclpy.ok(context=context) and not (stop is not None and stop.is_set()):
+        executor.spin_once(timeout_sec=_SLICE_S)
+
+
+def spin_nodes(nodes, context=None) -> None:
+    """Spin ``nodes`` on one executor until shutdown."""
+    executor = make_executor(context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        spin_until_shutdown(executor, context)
+    finally:
+        executor.shutdown()
+
+
+class ServiceClientThread:
+    """A service client on a side node, spun by its own executor on a daemon thread.
+
+    A callback of the main executor may then wait (with a timeout) for the answer of
+    ``call_async`` without blocking the executor that delivers it. The side node is
+    named ``<owner's name>_client`` in the owner's namespace.
+    """
+
+    def __init__(self, owner: Node, srv_type, service: str) -> None:
+        self.node = Node(
+            f"{owner.get_name()}_client",
+            namespace=owner.get_namespace(),
+            context=owner.context,
+            start_parameter_services=False,
+        )
+        self.client = self.node.create_client(srv_type, service)
+        self._stop = threading.Event()
+        self._executor = SingleThreadedExecutor(context=owner.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(
+            target=self._spin, name=f"{owner.get_name()}-client", daemon=True
+        )
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            spin_until_shutdown(self._executor, self.node.context, self._stop)
+        except (ExternalShutdownException, ShutdownException):
+            pass
+
+    def destroy(self) -> None:
+        """Stop the thread and its executor, then destroy the side node."""
+        self._stop.set()
+        self._thread.join(timeout=2.0 * _SLICE_S + 1.0)
+        self._executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
