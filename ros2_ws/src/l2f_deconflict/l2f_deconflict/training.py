@@ -1,9 +1,11 @@
 """Supervised training of the CR-S networks on MILP-labelled pairs (:mod:`l2f_deconflict.dataset`).
 
-Faithful to the paper: categorical cross-entropy over every step of every sequence
-(equal weights), Adam with learning rate 1e-3, mini-batches (the paper: batch 2 K,
-2 K epochs; here batch and epochs are settings, with early stopping and a wall-clock
-budget, because this machine is shared).
+Faithful to the paper by default: categorical cross-entropy over every step of every
+sequence (equal weights), Adam with learning rate 1e-3, mini-batches (the paper: batch
+2 K, 2 K epochs; here batch and epochs are settings, with early stopping and a wall-clock
+budget, because this machine is shared). Off by default and not in the paper (see
+:class:`TrainConfig`): a heavier loss on binding steps, a penalty on opposite-face
+switches between steps, symmetry augmentation, fine-tuning from a model file.
 
 Every epoch is validated on a held-out part of the training split (never the test
 split): the loss; per-step accuracy over all steps and over the *binding* steps only
@@ -46,7 +48,7 @@ import torch
 from torch import nn
 
 from l2f_deconflict.dataset import LabelledSet
-from l2f_deconflict.geometry import NUM_FACES
+from l2f_deconflict.geometry import NUM_FACES, opposite_face
 from l2f_deconflict.lstm_model import (
     Arch,
     CrsNet,
@@ -57,8 +59,8 @@ from l2f_deconflict.lstm_model import (
     save_model,
 )
 
-_OPPOSITE = [f ^ 1 for f in range(NUM_FACES)]
-"""Opposite face of each face (X_POS <-> X_NEG, ...: geometry.opposite_face)."""
+_OPPOSITE = [opposite_face(f) for f in range(NUM_FACES)]
+"""Opposite face of each face (X_POS <-> X_NEG, ...), as an index list."""
 
 
 @dataclass(frozen=True)
