@@ -68,6 +68,11 @@ def _alive(pids) -> list[int]:
     return alive
 
 
+def _run(argv, env, timeout: float) -> subprocess.CompletedProcess:
+    """Run a command to completion, output captured as text."""
+    return subprocess.run(argv, env=env, capture_output=True, text=True, timeout=timeout)
+
+
 def _start(args, env) -> subprocess.Popen:
     return subprocess.Popen(
         SIM + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
@@ -107,13 +112,11 @@ def _wait_for_flight(out: Path, timeout_s: float = 60.0) -> None:
 def test_headon_without_deconfliction_conflicts_and_replays(tmp_path, ros_env, rclpy_context):
     out = tmp_path / "run"
     t0 = time.monotonic()
-    done = subprocess.run(
+    done = _run(
         # Real time: the per-UAS nodes' 10 Hz timers run on /clock and must keep up even on
         # a loaded machine (as fast as possible, they miss look-ahead cycles there).
         SIM + ["headon_2uas", "--no-deconfliction", "--real-time-factor", "1", "--out", str(out)],
-        env=ros_env,
-        capture_output=True,
-        text=True,
+        ros_env,
         timeout=240,
     )
     wall = time.monotonic() - t0
@@ -186,11 +189,9 @@ def test_headon_without_deconfliction_conflicts_and_replays(tmp_path, ros_env, r
     replayed = analyze_bag(tmp_path / "replayed", typestore=store)
     assert replayed.comparable() == original.comparable()
     # ./l2f bag analyze on the replayed bag: the same metrics as JSON, and the figure.
-    done = subprocess.run(
+    done = _run(
         [sys.executable, "-m", "l2f_sim.bag_cli", "analyze", str(tmp_path / "replayed")],
-        env=ros_env,
-        capture_output=True,
-        text=True,
+        ros_env,
         timeout=120,
     )
     assert done.returncode == 0, done.stdout + done.stderr
@@ -301,11 +302,9 @@ def test_headon_with_deconfliction_is_separated(tmp_path, ros_env):
     if not executable_installed(*CA_MPC):
         pytest.skip("l2f_deconflict's ca_mpc_node is not installed")
     out = tmp_path / "run"
-    done = subprocess.run(
+    done = _run(
         SIM + ["headon_2uas", "--real-time-factor", "1", "--out", str(out)],
-        env=ros_env,
-        capture_output=True,
-        text=True,
+        ros_env,
         timeout=240,
     )
     assert done.returncode == 0, done.stdout + done.stderr

@@ -705,6 +705,7 @@ class ProtocolAgent:
         self._odom: tuple[float, np.ndarray] | None = None
         self._intent_version = 0  # bumped whenever the intended trajectory changes
         self._checks: dict[int, tuple] = {}  # peer -> (key, _check_peer answer)
+        self._window: tuple | None = None  # ((k_a, intent version), own states on the window)
         self.stats = ProtocolStats()
         self.adoptions: list[Adoption] = []
 
@@ -880,7 +881,11 @@ class ProtocolAgent:
         cfg = self.config
         k_a = grid_index(now, cfg.dt) + cfg.lead_steps
         ks = np.arange(k_a, k_a + cfg.horizon + 1)
-        mine = self.intended.at_steps(ks)
+        # Called on every peer look-ahead: the own window is built once per step and intent.
+        window_key = (k_a, self._intent_version)
+        if self._window is None or self._window[0] != window_key:
+            self._window = (window_key, self.intended.at_steps(ks))
+        mine = self._window[1]
         best = None
         for uid in sorted(self._peers):
             la = self._peers[uid].la

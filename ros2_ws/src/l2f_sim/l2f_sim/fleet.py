@@ -115,65 +115,21 @@ def fleet_node_specs(
         )
     for uas in ids:
         ns = uas_namespace(uas)
+        planner = {"uas_id": uas, "plan_file": plan_file, "start_delay_s": config.start_delay_s}
+        broadcast = {"uas_id": uas, "delta": config.delta, "horizon_steps": config.horizon_steps}
+        campc = {"uas_id": uas, "delta": config.delta, "policy": config.policy,
+                 **config.ca_mpc_parameters}  # fmt: skip
         if ca_mpc and config.compose_uas and config.conflict_detection:
-            specs.append(
-                NodeSpec(
-                    *UAS_HOST,
-                    ns,
-                    {
-                        "uas_id": uas,
-                        "plan_file": plan_file,
-                        "start_delay_s": config.start_delay_s,
-                        "delta": config.delta,
-                        "horizon_steps": config.horizon_steps,
-                        "policy": config.policy,
-                        **config.ca_mpc_parameters,
-                        **sim,
-                    },
-                )
-            )
+            # One process, the same three nodes: each takes the parameters it declares.
+            specs.append(NodeSpec(*UAS_HOST, ns, {**planner, **broadcast, **campc, **sim}))
             continue
-        specs.append(
-            NodeSpec(
-                "l2f_planner",
-                "planner_node",
-                ns,
-                {
-                    "uas_id": uas,
-                    "plan_file": plan_file,
-                    "start_delay_s": config.start_delay_s,
-                    **sim,
-                },
-            )
-        )
+        specs.append(NodeSpec("l2f_planner", "planner_node", ns, {**planner, **sim}))
         if config.conflict_detection:
             specs.append(
-                NodeSpec(
-                    "l2f_deconflict",
-                    "trajectory_broadcast_node",
-                    ns,
-                    {
-                        "uas_id": uas,
-                        "delta": config.delta,
-                        "horizon_steps": config.horizon_steps,
-                        **sim,
-                    },
-                )
+                NodeSpec("l2f_deconflict", "trajectory_broadcast_node", ns, {**broadcast, **sim})
             )
         if ca_mpc:
-            specs.append(
-                NodeSpec(
-                    *CA_MPC,
-                    ns,
-                    {
-                        "uas_id": uas,
-                        "delta": config.delta,
-                        "policy": config.policy,
-                        **config.ca_mpc_parameters,
-                        **sim,
-                    },
-                )
-            )
+            specs.append(NodeSpec(*CA_MPC, ns, {**campc, **sim}))
         elif config.follow_plans:
             specs.append(NodeSpec(*PLAN_FOLLOWER, ns, {"uas_id": uas, **sim}))
     if config.visualization:

@@ -81,13 +81,13 @@ def lookahead_states(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
 
 def lookahead_tube_centers(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
     """(N+1, 3) mission-plan positions the tube is built on (positions when empty)."""
-    positions = flat_to_array(msg.positions, f"{name}.positions")
     if len(msg.tube_centers) == 0:
-        return positions
+        return flat_to_array(msg.positions, f"{name}.positions")
     centers = flat_to_array(msg.tube_centers, f"{name}.tube_centers")
-    if centers.shape != positions.shape:
+    if len(msg.tube_centers) != len(msg.positions):
         raise ValueError(
-            f"{name}.tube_centers has {centers.shape[0]} steps, positions {positions.shape[0]}"
+            f"{name}.tube_centers has {centers.shape[0]} steps, "
+            f"positions {len(msg.positions) // 3}"
         )
     return centers
 
