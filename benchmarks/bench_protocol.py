@@ -272,7 +272,7 @@ def main(argv=None) -> int:
         "--multi-shipped",
         action="store_true",
         help="also the multi bench with the shipped scenario settings (tubes 0.19 m), "
-        "with and without avoid_others",
+        "without the candidate search, and without it and avoid_others",
     )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
@@ -295,10 +295,18 @@ def main(argv=None) -> int:
             from l2f_sim.scenario import load_scenario
 
             shipped = load_scenario("circle_swap").deconfliction.ca_mpc_parameters()
-            shipped.pop("smooth_inputs")  # a CA-MPC setting, not a protocol one
+            for key in ("smooth_inputs", "input_rate_weight"):
+                shipped.pop(key)  # CA-MPC settings, not protocol ones
             result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
+            result["multi_shipped_no_search"] = bench_multi(
+                sizes, args.seeds, "greedy", {**shipped, "candidate_search": 0}, 0.19
+            )
             result["multi_shipped_pairwise"] = bench_multi(
-                sizes, args.seeds, "greedy", {**shipped, "avoid_others": 0}, 0.19
+                sizes,
+                args.seeds,
+                "greedy",
+                {**shipped, "avoid_others": 0, "candidate_search": 0},
+                0.19,
             )
     if args.dds or args.dds_only:
         ca_mpc = None
@@ -317,11 +325,12 @@ def main(argv=None) -> int:
             f"p99 {core['exchange_cycle'].get('p99_ms', float('nan')):.2f} ms "
             f"(n {core['exchange_cycle']['n']}); separated {core['separated_rate']:.3f}"
         )
-    print(f"{'fleet':>12} {'n':>3} {'all sep':>8} {'exch/run':>9} {'rej/run':>8} {'runtime':>8}")
-    for key in ("multi_greedy", "multi_milp", "multi_shipped", "multi_shipped_pairwise"):
+    print(f"{'fleet':>24} {'n':>3} {'all sep':>8} {'exch/run':>9} {'rej/run':>8} {'runtime':>8}")
+    multi = ("multi_greedy", "multi_milp", "multi_shipped", "multi_shipped_no_search")
+    for key in (*multi, "multi_shipped_pairwise"):
         for n, r in result.get(key, {}).items():
             print(
-                f"{key:>12} {n:>3} {r['all_pairs_separated_rate']:>8.2f} "
+                f"{key:>24} {n:>3} {r['all_pairs_separated_rate']:>8.2f} "
                 f"{r['exchanges_per_run']:>9.1f} {r['busy_or_stale_rejections_per_run']:>8.1f}"
                 f" {r['runtime_s_p50']:>7.2f}s"
             )

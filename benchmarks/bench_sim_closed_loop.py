@@ -11,7 +11,7 @@ steps that waited out the lockstep timeout, and the number of node processes.
 Usage::
 
     python benchmarks/bench_sim_closed_loop.py [--n 2 4] [--repeats 1] [--deconfliction]
-        [--real-time-factor 0] [--compose] [--executor events|single]
+        [--real-time-factor 0] [--compose [--uas-per-host K]] [--executor events|single]
         [--out runs/bench/sim_closed_loop.json]
 
 With ``--deconfliction --real-time-factor 1`` (the protocol has wall-clock timeouts: real
@@ -39,7 +39,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _one(
-    n: int, deconfliction: bool, work: Path, rtf: float = 0.0, compose=False, executor=None
+    n: int,
+    deconfliction: bool,
+    work: Path,
+    rtf: float = 0.0,
+    compose=False,
+    executor=None,
+    uas_per_host: int = 1,
 ) -> dict:
     out = work / f"n{n}-{time.monotonic_ns()}"
     argv = [
@@ -57,7 +63,7 @@ def _one(
     if not deconfliction:
         argv.append("--no-deconfliction")
     if compose:
-        argv.append("--compose")
+        argv += ["--compose", "--uas-per-host", str(uas_per_host)]
     env = dict(os.environ)
     if executor:
         env["L2F_EXECUTOR"] = executor
@@ -110,6 +116,12 @@ def main(argv=None) -> int:
     p.add_argument("--deconfliction", action="store_true", help="with the CA-MPC nodes")
     p.add_argument("--compose", action="store_true", help="one process per UAS (uas_host)")
     p.add_argument(
+        "--uas-per-host",
+        type=int,
+        default=1,
+        help="with --compose: UAS per uas_host process (shared look-ahead and /clock)",
+    )
+    p.add_argument(
         "--real-time-factor",
         type=float,
         default=0.0,
@@ -135,6 +147,7 @@ def main(argv=None) -> int:
                         args.real_time_factor,
                         args.compose,
                         args.executor,
+                        args.uas_per_host,
                     )
                 )
     summary = {}
@@ -161,6 +174,7 @@ def main(argv=None) -> int:
         "deconfliction": args.deconfliction,
         "real_time_factor_requested": args.real_time_factor,
         "compose": args.compose,
+        "uas_per_host": args.uas_per_host if args.compose else None,
         "executor": args.executor or "default (single)",
         "host": platform.node(),
         "python": platform.python_version(),

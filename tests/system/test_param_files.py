@@ -45,4 +45,5 @@ def test_parameter_files_set_declared_parameters(name, rclpy_context):
         "smooth_inputs",
         "segment_separation",
         "avoid_others",
+        "candidate_search",
     }

@@ -31,7 +31,11 @@ def _parse(argv):
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / f"demo-{stamp}")
     parser.add_argument("--scenario", default="case_study_4uas")
-    parser.add_argument("--policy", default="greedy", help="conflict-resolution policy")
+    parser.add_argument(
+        "--policy",
+        default="",
+        help="conflict-resolution policy (default: the scenario's; the case study's is lstm)",
+    )
     return parser.parse_args(argv)
 
 
@@ -41,6 +45,9 @@ def resolve_pairs(plans: dict, delta: float, policy: str) -> list[dict]:
     from l2f_deconflict.geometry import in_conflict, separation_inf
     from l2f_deconflict.model import DoubleIntegrator
     from l2f_deconflict.pipelines import make_pipeline
+
+    if policy.startswith("lstm"):
+        import l2f_deconflict.lstm_policy  # noqa: F401 -- registers the lstm pipelines
 
     dt = float(plans["dt"])
     model = DoubleIntegrator(dt=dt)
@@ -87,7 +94,8 @@ def main(argv=None) -> int:
 
     sim_log = io.StringIO()
     with contextlib.redirect_stdout(sim_log):
-        code = sim_cli.main([args.scenario, "--out", str(out), "--policy", args.policy])
+        policy = ["--policy", args.policy] if args.policy else []
+        code = sim_cli.main([args.scenario, "--out", str(out), *policy])
     print(sim_log.getvalue().rstrip().rsplit("\n", 1)[0])
     report_path = out / "report.json"
     if not report_path.is_file():
@@ -97,10 +105,8 @@ def main(argv=None) -> int:
     delta = float(report["delta_m"])
     with np.load(out / "plan.npz") as data:
         plans = {k: data[k] for k in data.files}
-    report["offline_algorithm1"] = {
-        "policy": args.policy,
-        "pairs": resolve_pairs(plans, delta, args.policy),
-    }
+    policy = report["deconfliction"]["policy"]  # what the closed loop flew
+    report["offline_algorithm1"] = {"policy": policy, "pairs": resolve_pairs(plans, delta, policy)}
     from l2f_sim.analysis_plot import plot_run
 
     plot_run(out / "flight.png", out / "bag", delta)
@@ -119,7 +125,7 @@ def main(argv=None) -> int:
     )
     print(
         f"conflicting pairs in the independent plans: {len(pairs)}; offline Algorithm 1 "
-        f"({args.policy}) separates {sum(p['separated'] for p in pairs)} of them"
+        f"({policy}) separates {sum(p['separated'] for p in pairs)} of them"
     )
     print(
         f"closed loop over DDS: conflicts detected {events.get('conflict_detected', 0)}, "

@@ -19,6 +19,7 @@
     smooth_inputs: true         # CA-MPC inputs close to the plan's
     segment_separation: true    # separation between the samples too
     avoid_others: 3             # also keep apart from this many further UAS
+    candidate_search: 4         # other decisions tried when the policy's leave slack
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

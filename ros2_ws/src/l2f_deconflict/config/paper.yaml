@@ -19,6 +19,7 @@
     smooth_inputs: false        # the pure-slack LP
     segment_separation: false   # constraints at the samples only
     avoid_others: 0             # pairwise CA-MPCs
+    candidate_search: 0         # the policy's decisions only
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

@@ -16,7 +16,8 @@ Time grid
 
 Intended trajectory
     One state per grid step: the plan, overwritten from step ``k_a`` on by each adopted
-    revision (N+1 states; afterwards the previous intention resumes). Before the plan
+    revision (N+1 states; afterwards the plan resumes, through a blend of up to 1 s that
+    stays in the CA-MPC's tube). Before the plan
     starts and after it ends the UAS hovers. A setpoint at time t is the exact ZOH
     evaluation between steps ``floor(t/dt)`` and the next (position, velocity,
     acceleration feed-forward ``(v_{k+1} - v_k) / dt``).
@@ -75,14 +76,17 @@ More than two UAS
     so the highest-priority UAS of any set is never busy as a low and no cycle of waiting
     forms. With ``avoid_others`` each CA-MPC of an exchange also keeps apart from the
     nearest further peers (greedy faces, own slacks), so that resolving one pair is less
-    likely to create the next conflict. Measured in ``benchmarks/bench_protocol.py``
-    (scenario ``converge``, ``--multi-shipped``).
+    likely to create the next conflict. With ``candidate_search`` the low does not
+    keep proposing decisions that fail: it emulates the exchange (its CA-MPC_1, the
+    peer's CA-MPC_2, both with their further peers) for a few alternatives and proposes
+    the best. Measured in ``benchmarks/bench_protocol.py`` (``--multi-shipped``).
 
 Flying it (improvements beside the paper, all off by default; see :class:`ProtocolConfig`)
     ``separation_margin`` / ``tube_margin`` budget the vehicles' tracking error;
     ``segment_separation`` keeps the separation between the samples (bridged decisions,
     segment rows in the CA-MPC, checks along the ZOH trajectories and, where CA-MPC_1
-    alone cannot separate, the ``greedy-plus-seq`` repairs on the low side).
+    alone cannot separate, the ``greedy-plus-seq`` repairs on the low side);
+    ``avoid_others`` and ``candidate_search`` are for more than two UAS (above).
 """
 
 from __future__ import annotations
@@ -105,13 +109,17 @@ from l2f_deconflict.geometry import (
 )
 from l2f_deconflict.lookahead import yields_to
 from l2f_deconflict.model import DoubleIntegrator
-from l2f_deconflict.pipelines import PlusPipeline
+from l2f_deconflict.pipelines import PlusPipeline, window_candidates
 from l2f_deconflict.policies import greedy_decisions, make_policy
 
 _SUBSTEPS = 20
 """Evaluation points per step of the between-samples separation checks."""
 _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
+_BLEND_STEPS = 10
+"""Longest return from the end of a revision to the plan [steps]."""
+_SLACK_TOL = 1e-6
+"""Slack [m] below which an emulated exchange of the candidate search counts as clean."""
 
 
 class Source(IntEnum):
@@ -218,6 +226,17 @@ class ProtocolConfig:
         resolve_delta`` of this UAS' trajectory in the window), on the faces greedy
         picks for each, with their own slacks (``CampcSolver(n_others=...)``); 0: the
         paper's pairwise CA-MPC, which may resolve one pair into a conflict with a third.
+    candidate_search : int
+        When CA-MPC_1 with the policy's decisions leaves slack, the low also tries up to
+        this many other decision sequences (one face held over the conflict window, best
+        planned margin first, bridged with ``segment_separation``) and proposes the one
+        whose emulated exchange does best: its CA-MPC_1, then the peer's CA-MPC_2 as the
+        peer will solve it (its tube and, with ``avoid_others``, its further peers as this
+        UAS hears them), ranked by separation reached, then by the slack left in total,
+        the further peers' included. It replaces the pair repair of
+        ``segment_separation``. 0: the paper (the policy's decisions only). Without it,
+        a policy whose decisions fail keeps proposing them cycle after cycle (e.g.
+        greedy's face along an axis two UAS must cross on).
     """
 
     uas_id: int
@@ -237,6 +256,7 @@ class ProtocolConfig:
     tube_margin: float = 0.0
     segment_separation: bool = False
     avoid_others: int = 0
+    candidate_search: int = 0
 
     @property
     def resolve_delta(self) -> float:
@@ -254,8 +274,10 @@ class ProtocolConfig:
             raise ValueError(f"horizon must be >= 1, got {self.horizon!r}")
         if int(self.lead_steps) < 1:
             raise ValueError(f"lead_steps must be >= 1, got {self.lead_steps!r}")
-        if int(self.avoid_others) != self.avoid_others or self.avoid_others < 0:
-            raise ValueError(f"avoid_others must be an int >= 0, got {self.avoid_others!r}")
+        for name in ("avoid_others", "candidate_search"):
+            v = getattr(self, name)
+            if int(v) != v or v < 0:
+                raise ValueError(f"{name} must be an int >= 0, got {v!r}")
         for name in (
             "dt",
             "delta",
@@ -540,16 +562,32 @@ class IntendedTrajectory:
         """(len(ks), 6) intended states at grid indices ``ks``."""
         return _held(self._states, self._k0, ks)
 
-    def adopt(self, k_a: int, states: np.ndarray) -> None:
-        """Fly ``states`` (N+1, 6) at steps ``k_a..k_a+N`` (the rest is unchanged)."""
+    def adopt(self, k_a: int, states: np.ndarray, tube_radius: float | None = None) -> None:
+        """Fly ``states`` (N+1, 6) at steps ``k_a..k_a+N``, then blend back (see below).
+
+        After the revision's last step the plan resumes through a blend of up to
+        ``_BLEND_STEPS`` steps (:func:`return_blend`, within ``tube_radius`` of the plan,
+        default its rho), which replaces whatever older revision was there: a jump back
+        would ask the vehicle for a step of up to a tube radius, which it tracks with an
+        overshoot.
+        """
         n1 = states.shape[0]
+        end = k_a + n1 - 1
+        ks_after = np.arange(end + 1, end + 1 + _BLEND_STEPS)
+        after = self.plan.at_steps(ks_after)
+        limit = self.plan.rho if tube_radius is None else tube_radius
+        blend = return_blend(
+            states[-1], self.plan.at_steps(np.r_[end, ks_after]), self.plan.dt, limit
+        )
+        after[: blend.shape[0]] = blend
         lo = min(self._k0, k_a)
-        hi = max(self._k0 + self._states.shape[0] - 1, k_a + n1 - 1)
+        hi = max(self._k0 + self._states.shape[0] - 1, ks_after[-1])
         if lo < self._k0 or hi > self._k0 + self._states.shape[0] - 1:
             self._states = self.at_steps(np.arange(lo, hi + 1))
             self._k0 = lo
-        self._states[k_a - self._k0 : k_a - self._k0 + n1] = states
-        self.revised_until = max(self.revised_until, k_a + n1 - 1)
+        self._states[k_a - self._k0 : end + 1 - self._k0] = states
+        self._states[end + 1 - self._k0 : ks_after[-1] + 1 - self._k0] = after
+        self.revised_until = max(self.revised_until, end + blend.shape[0])
 
     def setpoint(self, t: float) -> Setpoint:
         """Exact ZOH evaluation between the grid steps around ``t``."""
@@ -560,6 +598,37 @@ class IntendedTrajectory:
         u = (x1[3:6] - x0[3:6]) / dt
         p = x0[0:3] + x0[3:6] * tau + 0.5 * u * tau**2
         return Setpoint(t, p, x0[3:6] + u * tau, u)
+
+
+def return_blend(last: np.ndarray, base: np.ndarray, dt: float, limit: float = 0.0) -> np.ndarray:
+    """States that take a revision's ``last`` state (6,) back onto ``base`` (M+1, 6).
+
+    ``base`` holds the trajectory to return to at the revision's last step and the M
+    steps after it. The offset ``last - base[0]`` (position and velocity) decays to zero
+    along a cubic Hermite curve over T steps, the longest T <= M along which the offset
+    stays within ``max(|last_p - base_p|_inf, limit)`` [m]: the blend strays from the
+    trajectory it returns to (the plan) no farther than the tube ``limit`` or the
+    revision itself. Returns the (T-1, 6) states strictly between (empty: the plain
+    jump, when even a short blend would stray).
+
+    The tube comes first: a revision that ends moving fast away from the plan gets a
+    short blend, whose accelerations can exceed the vehicle's (measured once in the case
+    study: 16.9 m/s^2 asked, 0.46 m tracking error, the mission still met).
+    """
+    dp = last[0:3] - base[0, 0:3]
+    dv = last[3:6] - base[0, 3:6]
+    bound = max(float(np.max(np.abs(dp))), float(limit)) + 1e-9
+    for t_steps in range(base.shape[0] - 1, 1, -1):
+        span = t_steps * dt
+        s = np.arange(1, t_steps) / t_steps
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        d00, d10 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1
+        off_p = np.outer(h00, dp) + np.outer(h10 * span, dv)
+        if np.max(np.abs(off_p)) > bound:
+            continue
+        off_v = np.outer(d00 / span, dp) + np.outer(d10, dv)
+        return base[1:t_steps] + np.hstack([off_p, off_v])
+    return np.empty((0, 6))
 
 
 def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
@@ -689,7 +758,7 @@ class ProtocolAgent:
                 max_repairs=2,
                 joint=False,
             )
-            if config.segment_separation
+            if config.segment_separation and not config.candidate_search
             else None
         )
         self._session = int(session) & 0xFFFFFFFF
@@ -874,8 +943,14 @@ class ProtocolAgent:
         sp = self.intended.setpoint(t_m)
         return x + (x_m - np.concatenate([sp.position, sp.velocity]))
 
-    def conflict_request(self, now: float) -> DecisionRequest | None:
-        """The conflict this (lower-priority) UAS resolves now, if any (step 1)."""
+    def conflict_request(self, now: float, peer: int | None = None) -> DecisionRequest | None:
+        """The conflict this (lower-priority) UAS resolves now, if any (step 1).
+
+        ``peer``: the UAS whose look-ahead just arrived. Only a conflict with it can be
+        new, so unless it has one the answer is None at the cost of one check (the
+        others were answered on their own arrival or at the cycle); with one, every peer
+        is compared as at the cycle, so the earliest conflict is still the one resolved.
+        """
         if self.intended is None or self._pending is not None:
             return None
         cfg = self.config
@@ -886,23 +961,11 @@ class ProtocolAgent:
         if self._window is None or self._window[0] != window_key:
             self._window = (window_key, self.intended.at_steps(ks))
         mine = self._window[1]
+        if peer is not None and self._peer_hit(peer, now, k_a, ks, mine) is None:
+            return None
         best = None
         for uid in sorted(self._peers):
-            la = self._peers[uid].la
-            if self._peers[uid].expires_at < now or not yields_to(
-                cfg.priority, self.uas_id, la.priority, uid
-            ):
-                continue
-            if la.t0 < self._blocked.get(uid, -np.inf) - 1e-9:
-                continue  # its newest look-ahead predates our last exchange's adoption
-            # Within one step and for unchanged trajectories the answer is the same: a
-            # look-ahead of one peer then costs one check, not one per peer.
-            key = (la.sequence, la.t0, k_a, self._intent_version)
-            cached = self._checks.get(uid)
-            if cached is None or cached[0] != key:
-                cached = (key, self._check_peer(mine, la, ks))
-                self._checks[uid] = cached
-            hit = cached[1]
+            hit = self._peer_hit(uid, now, k_a, ks, mine)
             if hit is not None and (best is None or hit[0] < best[0]):
                 best = (hit[0], uid, hit[1], hit[2])
         if best is None:
@@ -941,6 +1004,27 @@ class ProtocolAgent:
         return DecisionRequest(
             uid, k_a, first, gap, low, high, case, now, self._peers[uid].received_at
         )
+
+    def _peer_hit(self, uid: int, now: float, k_a: int, ks: np.ndarray, mine: np.ndarray):
+        """:meth:`_check_peer` of a live peer this UAS yields to, cached (else None)."""
+        view = self._peers.get(uid)
+        if view is None:
+            return None
+        la = view.la
+        if view.expires_at < now or not yields_to(
+            self.config.priority, self.uas_id, la.priority, uid
+        ):
+            return None
+        if la.t0 < self._blocked.get(uid, -np.inf) - 1e-9:
+            return None  # its newest look-ahead predates our last exchange's adoption
+        # Within one step and for unchanged trajectories the answer is the same: a
+        # look-ahead of one peer then costs one check, not one per peer.
+        key = (la.sequence, la.t0, k_a, self._intent_version)
+        cached = self._checks.get(uid)
+        if cached is None or cached[0] != key:
+            cached = (key, self._check_peer(mine, la, ks))
+            self._checks[uid] = cached
+        return cached[1]
 
     def begin_exchange(
         self,
@@ -1013,12 +1097,28 @@ class ProtocolAgent:
         res = self._solvers[-1].solve(
             x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
         )
-        if self._cascade is not None and not (res.status.has_solution and res.zero_slack):
-            repaired = self._repair_for_segments(request, x_plan, d, events)
-            if repaired is not None:
-                d = repaired
-                res = self._solvers[-1].solve(
-                    x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
+        if not (res.status.has_solution and res.zero_slack):
+            t = time.perf_counter()
+            if cfg.candidate_search > 0:
+                label, d2, res2 = self._search_candidates(request, x_plan, d, res, others, now)
+            else:
+                label, d2, res2 = "", d, res
+                repaired = self._repair_for_segments(request, x_plan, d)
+                if repaired is not None:
+                    d2, label = repaired
+                    res2 = self._solvers[-1].solve(
+                        x_plan, request.high.states, request.low.rho, d2, cfg.resolve_delta, others
+                    )
+            if label:
+                d, res = d2, res2
+                events.append(
+                    ProtocolEvent(
+                        EventCode.DECISIONS,
+                        Level.INFO,
+                        request.peer,
+                        f"{label}: decisions={','.join(str(int(v)) for v in d)}",
+                        time.perf_counter() - t,
+                    )
                 )
         if not res.status.has_solution:
             events.append(
@@ -1290,15 +1390,17 @@ class ProtocolAgent:
 
     # --- helpers -----------------------------------------------------------------------
     def _repair_for_segments(
-        self, request: DecisionRequest, x_plan: np.ndarray, d: np.ndarray, events: list
-    ) -> np.ndarray | None:
-        """Other decisions when CA-MPC_1 alone cannot separate with ``d`` (None: keep ``d``).
+        self, request: DecisionRequest, x_plan: np.ndarray, d: np.ndarray
+    ) -> tuple[np.ndarray, str] | None:
+        """(decisions, label) when CA-MPC_1 alone cannot separate with ``d`` (None: keep ``d``).
 
-        Algorithm 1 on (own tube, the peer's look-ahead) runs through the
-        ``greedy-plus-seq`` cascade (``d`` itself, repairs, bridges, one face over the
-        window); its first decisions that separate between samples are returned, if they
-        differ from ``d``.
+        Only with ``segment_separation``: Algorithm 1 on (own tube, the peer's look-ahead)
+        runs through the ``greedy-plus-seq`` cascade (``d`` itself, repairs, bridges, one
+        face over the window); its first decisions that separate between samples are
+        returned, if they differ from ``d``.
         """
+        if self._cascade is None:
+            return None
         cfg = self.config
         case = ConflictCase(
             x_plan,
@@ -1309,22 +1411,73 @@ class ProtocolAgent:
             cfg.dt,
             between_samples=True,
         )
-        t = time.perf_counter()
         self._given.decisions = d
         r = self._cascade.resolve(case)
         if r.separated and not np.array_equal(r.decisions, d):
-            events.append(
-                ProtocolEvent(
-                    EventCode.DECISIONS,
-                    Level.INFO,
-                    request.peer,
-                    f"repaired for separation between samples ({r.notes[-1]}): "
-                    f"decisions={','.join(str(int(v)) for v in r.decisions)}",
-                    time.perf_counter() - t,
-                )
-            )
-            return np.asarray(r.decisions, dtype=np.int64)
+            label = f"repaired for separation between samples ({r.notes[-1]})"
+            return np.asarray(r.decisions, dtype=np.int64), label
         return None
+
+    def _search_candidates(
+        self,
+        request: DecisionRequest,
+        x_plan: np.ndarray,
+        d: np.ndarray,
+        res,
+        others: list,
+        now: float,
+    ):
+        """(label, decisions, CA-MPC_1 result) of the best emulated exchange.
+
+        See :attr:`ProtocolConfig.candidate_search`. The candidates hold one face over
+        the conflict window, best planned margin first. The pair repair of
+        :meth:`_repair_for_segments` is not one: tried first or last, it separated
+        fleets of 5-8 UAS crossing one point no more often (59 and 53 of 80 runs, against
+        60 without it) and costs a cascade of Algorithm 1 runs. Label is "" when the
+        policy's own decisions ``d`` (CA-MPC_1 result ``res``) stay the best.
+        """
+        cfg = self.config
+        high = request.high
+        x_plan_high = np.hstack([high.tube_centers, high.states[:, 3:6]])
+        x_plan_high[0] = high.states[0]
+        others_high = self._others(high.uas_id, request.first_step, high.states, now)
+
+        def score(r1, dc) -> tuple[int, float]:
+            # (0 separated | 1 not | 2 no solution, slack left in total)
+            if not r1.status.has_solution:
+                return 2, np.inf
+            if r1.zero_slack:
+                return 0, float(r1.others_slack)  # the peer keeps its trajectory
+            r2 = self._solvers[1].solve(
+                x_plan_high, r1.states, high.rho, dc, cfg.resolve_delta, others_high
+            )
+            if not r2.status.has_solution:
+                return 2, np.inf
+            apart = self._separation(r1.states, r2.states) >= cfg.resolve_delta
+            rest = float(r1.others_slack + r2.others_slack)
+            return (0, rest) if apart else (1, rest + float(r2.slack))
+
+        def candidates():
+            for face, dc in window_candidates(request.case, self.model, d):
+                if cfg.segment_separation:
+                    dc = bridge_opposite_faces(dc, request.case.z, cfg.resolve_delta)
+                yield f"window face {face}", dc
+
+        best = (score(res, d), "", d, res)
+        tried = [d]
+        for label, dc in candidates():
+            if (best[0][0] == 0 and best[0][1] <= _SLACK_TOL) or len(tried) > cfg.candidate_search:
+                break  # separated with no slack left anywhere: nothing to improve
+            if any(np.array_equal(dc, t) for t in tried):
+                continue
+            tried.append(dc)
+            r1 = self._solvers[-1].solve(
+                x_plan, high.states, request.low.rho, dc, cfg.resolve_delta, others
+            )
+            sc = score(r1, dc)
+            if sc < best[0]:
+                best = (sc, f"{label}, chosen by emulated exchange", dc, r1)
+        return best[1], best[2], best[3]
 
     def _others(self, pair_peer: int, k_a: int, mine: np.ndarray, now: float) -> list:
         """Further peers a CA-MPC keeps apart from (``avoid_others``): (positions, faces)."""
@@ -1376,7 +1529,7 @@ class ProtocolAgent:
         return int(np.argmax(gap < cfg.resolve_delta)), theirs, float(gap.min())
 
     def _adopt(self, k_a: int, states: np.ndarray) -> None:
-        self.intended.adopt(k_a, states)
+        self.intended.adopt(k_a, states, self.config.tube_radius(self.intended.plan.rho))
         self._intent_version += 1
         self._changed_since_seq = self._sequence + 1
 

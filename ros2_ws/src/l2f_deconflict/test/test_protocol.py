@@ -13,6 +13,7 @@ from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     EventCode,
+    IntendedTrajectory,
     OutcomeCode,
     PlanGrid,
     ProtocolAgent,
@@ -21,6 +22,7 @@ from l2f_deconflict.protocol import (
     grid_index,
     min_separation,
     on_grid,
+    return_blend,
 )
 
 DT = 0.1
@@ -155,6 +157,39 @@ def test_full_exchange_both_adopt_at_apply_at_separated_and_in_tubes():
     # Both advertise the revision from then on.
     assert agents[1].lookahead(prop.apply_at).source is Source.REVISED
     assert agents[2].lookahead(prop.apply_at).source is Source.REVISED
+
+
+@pytest.mark.parametrize("dv", [0.0, 0.2, -0.2])
+def test_revision_end_blends_back_to_the_plan_without_straying_from_it(dv):
+    p, v = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.0, 1.0], 6.0, DT)
+    plan = PlanGrid(0.0, DT, np.hstack([p, v]), 0.1, DT)
+    intended = IntendedTrajectory(plan)
+    ks = np.arange(10, 51)
+    revised = plan.at_steps(ks)
+    revised[:, 1] += 0.06 * np.linspace(0.0, 1.0, ks.size)  # ends 6 cm off the plan ...
+    revised[:, 4] += dv  # ... drifting away from it, towards it or neither
+    intended.adopt(10, revised)
+    after = np.arange(50, 63)
+    x, ref = intended.at_steps(after), plan.at_steps(after)
+    off = np.max(np.abs(x[:, 0:3] - ref[:, 0:3]), axis=1)
+    assert off[0] == pytest.approx(0.06)
+    assert np.all(off <= plan.rho + 1e-9)  # the return stays in the tube
+    assert np.all(np.diff(off[2:]) <= 1e-9)  # and, past any overshoot, only comes back
+    np.testing.assert_allclose(x[-3:], ref[-3:], atol=1e-12)  # back on the plan
+    assert np.max(np.abs(np.diff(x[:, 1]))) < 0.03  # no step back: at most 3 cm a step
+    assert intended.revised_until > 50  # look-aheads over the return are revisions
+
+
+def test_return_blend_is_a_jump_when_every_blend_would_stray():
+    base = np.zeros((11, 6))
+    last = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    blend = return_blend(last, base, DT)
+    assert blend.shape == (9, 6) and np.all(np.diff(blend[:, 0]) < 0)  # monotone return
+    away = np.array([0.1, 0.0, 0.0, 5.0, 0.0, 0.0])  # moving fast away from the base
+    assert return_blend(away, base, DT, limit=0.15).shape == (0, 6)
+    slow = np.array([0.1, 0.0, 0.0, 0.2, 0.0, 0.0])
+    assert return_blend(slow, base, DT).shape[0] < 9  # shortened: 0.1 m is the bound
+    assert return_blend(slow, base, DT, limit=0.15).shape[0] == 9  # the tube allows it all
 
 
 def test_duplicates_stale_and_misaddressed_messages_are_never_applied():

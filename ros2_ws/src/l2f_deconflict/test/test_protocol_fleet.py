@@ -9,11 +9,25 @@ import pytest
 
 from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.protocol import EventCode, PlanGrid, ProtocolConfig, min_separation
-from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet
+from l2f_deconflict.protocol_sim import (
+    FleetSimConfig,
+    PlanSpec,
+    converging_fleet,
+    make_agents,
+    run_fleet,
+)
 
 DT = 0.1
 DELTA = 0.1
 BASE = ProtocolConfig(uas_id=1, priority=1, delta=DELTA)
+SHIPPED = dict(
+    separation_margin=0.04,
+    tube_margin=0.02,
+    segment_separation=True,
+    avoid_others=3,
+    candidate_search=4,
+)
+"""The ProtocolConfig fields of the shipped scenarios (config/onboard.yaml)."""
 
 
 def headon() -> dict[int, PlanSpec]:
@@ -63,15 +77,49 @@ def test_margins_and_segments_keep_the_flown_pair_apart_between_samples():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_three_uas_with_shipped_settings_separate_between_samples(seed):
-    # Margins, segments and avoid_others (the shipped scenarios' settings), tubes like the
-    # shipped missions': three UAS crossing one point fly apart along the whole trajectory.
+    # Margins, segments, avoid_others and the candidate search (the shipped scenarios'
+    # settings), tubes like the shipped missions': three UAS crossing one point fly apart
+    # along the whole trajectory.
     plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(3, seed).items()}
-    cfg = replace(
-        BASE, separation_margin=0.04, tube_margin=0.02, segment_separation=True, avoid_others=3
-    )
+    cfg = replace(BASE, **SHIPPED)
     run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0))
     for a, b in ((1, 2), (1, 3), (2, 3)):
         assert run.pair_min_separation(a, b, between_samples=True) >= DELTA, (a, b)
+
+
+def test_lookahead_triggered_request_checks_only_the_arriving_peer():
+    agents = make_agents(converging_fleet(3, 0), BASE)
+    now = 2.3  # the crossing (about 5 s) is in the window of everyone
+    las = {u: a.lookahead(now) for u, a in agents.items()}
+    low = agents[1]
+    for u in (2, 3):
+        low.on_lookahead(las[u], now)
+    full = low.conflict_request(now)
+    assert full is not None
+    for u in (2, 3):  # each arrival that reveals a conflict asks the cycle's question
+        assert low.conflict_request(now, u).peer == full.peer
+    # A peer that arrives without a conflict with us starts nothing.
+    far = replace(las[3], states=las[3].states + np.array([0, 0, 5.0, 0, 0, 0]), sequence=99)
+    low.on_lookahead(far, now)
+    assert low.conflict_request(now, 3) is None
+    assert low.conflict_request(now).peer == 2
+
+
+def test_candidate_search_separates_six_uas_crossing_one_point():
+    # Six UAS converging on one point: with the policy's decisions only, greedy keeps
+    # proposing faces the pair cannot fly (failed exchanges cycle after cycle); the
+    # emulated candidate search separates every pair along the whole trajectory.
+    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 0).items()}
+    pairs = [(a, b) for a in plans for b in plans if a < b]
+    with_search = run_fleet(plans, replace(BASE, **SHIPPED), FleetSimConfig(duration_s=10.0))
+    without = run_fleet(
+        plans, replace(BASE, **{**SHIPPED, "candidate_search": 0}), FleetSimConfig(duration_s=10.0)
+    )
+    sep = min(with_search.pair_min_separation(a, b, True) for a, b in pairs)
+    sep0 = min(without.pair_min_separation(a, b, True) for a, b in pairs)
+    assert sep >= DELTA > sep0
+    for u in plans:
+        assert with_search.tube_excess(u) <= -SHIPPED["tube_margin"] + 1e-6
 
 
 @pytest.mark.parametrize("latency", [0.0, 0.02])

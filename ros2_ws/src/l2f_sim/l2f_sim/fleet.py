@@ -55,6 +55,11 @@ class FleetConfig:
     compose_uas : bool
         With the CA-MPC nodes, run each UAS' planner, broadcast and CA-MPC nodes in one
         process (``uas_host``) instead of three (same nodes, fewer interpreters).
+    uas_per_host : int
+        With ``compose_uas``, host this many UAS per process (``uas_host --uas-ids``: one
+        look-ahead subscription and one ``/clock`` subscription per process, lean nodes:
+        see :mod:`l2f_deconflict.nodes.hosting`; INFO events on the events topic and in
+        the bag, not in the log); 1: one process per UAS.
     """
 
     policy: str = "greedy"
@@ -69,8 +74,11 @@ class FleetConfig:
     visualization: bool = False
     mission_file: str = ""
     compose_uas: bool = False
+    uas_per_host: int = 1
 
     def __post_init__(self) -> None:
+        if int(self.uas_per_host) != self.uas_per_host or self.uas_per_host < 1:
+            raise ValueError(f"uas_per_host must be an int >= 1, got {self.uas_per_host!r}")
         if not self.delta > 0.0:
             raise ValueError(f"delta must be > 0, got {self.delta!r}")
         if self.horizon_steps < 1:
@@ -103,6 +111,7 @@ def fleet_node_specs(
     sim = {"use_sim_time": True} if config.use_sim_time else {}
     ca_mpc = config.deconfliction and executable_installed(*CA_MPC)
     specs = []
+    composed = ca_mpc and config.compose_uas and config.conflict_detection
     if config.conflict_detection:
         specs.append(
             NodeSpec(
@@ -113,13 +122,31 @@ def fleet_node_specs(
                 required=False,  # the CA-MPC nodes fall back to a local policy
             )
         )
-    for uas in ids:
+    shared = {  # per node kind, the parameters every UAS' node gets
+        "planner": {"plan_file": plan_file, "start_delay_s": config.start_delay_s},
+        "broadcast": {"delta": config.delta, "horizon_steps": config.horizon_steps},
+        "campc": {"delta": config.delta, "policy": config.policy, **config.ca_mpc_parameters},
+    }
+    hosts = config.uas_per_host if composed else 1
+    if hosts > 1:
+        # Several UAS per process: their namespaces and uas_ids come from --uas-ids.
+        for i in range(0, len(ids), hosts):
+            chunk = ids[i : i + hosts]
+            specs.append(
+                NodeSpec(
+                    *UAS_HOST,
+                    "",
+                    {k: v for kind in shared.values() for k, v in kind.items()}
+                    | {"lean_uas_nodes": True, "log_info_events": False}
+                    | sim,
+                    name=f"uas_host_{chunk[0]}",
+                    arguments=("--uas-ids", ",".join(map(str, chunk))),
+                )
+            )
+    for uas in ids if hosts == 1 else []:
         ns = uas_namespace(uas)
-        planner = {"uas_id": uas, "plan_file": plan_file, "start_delay_s": config.start_delay_s}
-        broadcast = {"uas_id": uas, "delta": config.delta, "horizon_steps": config.horizon_steps}
-        campc = {"uas_id": uas, "delta": config.delta, "policy": config.policy,
-                 **config.ca_mpc_parameters}  # fmt: skip
-        if ca_mpc and config.compose_uas and config.conflict_detection:
+        planner, broadcast, campc = ({"uas_id": uas, **shared[k]} for k in shared)
+        if composed:
             # One process, the same three nodes: each takes the parameters it declares.
             specs.append(NodeSpec(*UAS_HOST, ns, {**planner, **broadcast, **campc, **sim}))
             continue

@@ -79,6 +79,8 @@ class NodeSpec:
         Optional ``--params-file`` path.
     name : str
         Label for logs; defaults to ``namespace/executable``.
+    arguments : tuple of str
+        Arguments of the executable itself, before ``--ros-args``.
     required : bool
         The run cannot go on without it (a watcher stops everything when it exits). The
         conflict-resolution service is not required: without it the CA-MPC nodes fall
@@ -92,6 +94,7 @@ class NodeSpec:
     params_file: str = ""
     name: str = ""
     required: bool = True
+    arguments: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -100,7 +103,8 @@ class NodeSpec:
 
     def command(self) -> list[str]:
         """Argv of the process."""
-        argv = [str(resolve_executable(self.package, self.executable)), "--ros-args"]
+        argv = [str(resolve_executable(self.package, self.executable)), *self.arguments]
+        argv.append("--ros-args")
         if self.namespace:
             argv += ["-r", f"__ns:={self.namespace}"]
         if self.params_file:

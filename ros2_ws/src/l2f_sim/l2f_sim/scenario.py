@@ -141,6 +141,10 @@ class Deconfliction:
     avoid_others : int
         Each CA-MPC of an exchange also keeps apart from this many further nearby UAS
         (0: the paper's pairwise CA-MPC).
+    candidate_search : int
+        When the policy's decisions leave slack, the lower-priority UAS tries up to this
+        many other decision sequences on an emulated exchange and proposes the best (0:
+        the paper, the policy's decisions only).
     """
 
     enabled: bool = True
@@ -151,6 +155,7 @@ class Deconfliction:
     input_rate_weight: float = 0.0
     segment_separation: bool = False
     avoid_others: int = 0
+    candidate_search: int = 0
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -161,6 +166,7 @@ class Deconfliction:
             "input_rate_weight": float(self.input_rate_weight),
             "segment_separation": bool(self.segment_separation),
             "avoid_others": int(self.avoid_others),
+            "candidate_search": int(self.candidate_search),
         }
 
 
@@ -533,6 +539,7 @@ def parse_scenario(
             "input_rate_weight",
             "segment_separation",
             "avoid_others",
+            "candidate_search",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -609,6 +616,9 @@ def parse_scenario(
             **{f: dec.get(f, False) for f in flags},
             **margins,
             avoid_others=_integer(dec.get("avoid_others", 0), "deconfliction.avoid_others", 0),
+            candidate_search=_integer(
+                dec.get("candidate_search", 0), "deconfliction.candidate_search", 0
+            ),
         ),
         timing=timing,
         rates=rates,

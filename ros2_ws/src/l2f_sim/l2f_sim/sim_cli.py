@@ -52,10 +52,12 @@ def _ca_mpc_parameters(sc, args) -> dict:
             if not np.isfinite(value) or value < 0.0:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
             params[key] = float(value)
-    if args.avoid_others is not None:
-        if args.avoid_others < 0:
-            raise ValueError(f"--avoid-others must be >= 0, got {args.avoid_others}")
-        params["avoid_others"] = int(args.avoid_others)
+    for key in ("avoid_others", "candidate_search"):
+        value = getattr(args, key)
+        if value is not None:
+            if value < 0:
+                raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
+            params[key] = int(value)
     for key in ("smooth_inputs", "segment_separation"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key) == "on"
@@ -88,10 +90,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--separation-margin", type=float, default=None, help="override [m]")
     p.add_argument("--tube-margin", type=float, default=None, help="override [m]")
     p.add_argument("--avoid-others", type=int, default=None, help="override (0: paper)")
+    p.add_argument("--candidate-search", type=int, default=None, help="override (0: paper)")
     p.add_argument(
         "--compose",
         action="store_true",
         help="one process per UAS (uas_host) instead of one per node",
+    )
+    p.add_argument(
+        "--uas-per-host",
+        type=int,
+        default=1,
+        metavar="K",
+        help="with --compose: K UAS per process (one look-ahead and /clock subscription each)",
     )
     for flag, what in (
         ("smooth-inputs", "the CA-MPC's input objective"),
@@ -295,6 +305,7 @@ def run_node_specs(
     run_info: dict,
     conflict_detection: bool = True,
     compose: bool = False,
+    uas_per_host: int = 1,
 ) -> list:
     """Every node of a planned scenario run (``out/plan.npz``): simulator first.
 
@@ -318,6 +329,7 @@ def run_node_specs(
         ca_mpc_parameters=ca_mpc,
         visualization=True,
         compose_uas=compose,
+        uas_per_host=uas_per_host,
         mission_file=str(out / "mission.yaml") if (out / "mission.yaml").is_file() else "",
     )
     return [simulator_node_spec(str(sim_params))] + fleet_node_specs(
@@ -357,6 +369,7 @@ def fly(
         run_info,
         not args.no_conflict_detection,
         args.compose,
+        args.uas_per_host,
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:

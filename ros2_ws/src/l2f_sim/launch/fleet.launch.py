@@ -37,6 +37,7 @@ def _launch_node(s) -> Node:
         executable=s.executable,
         namespace=s.namespace or None,
         parameters=[p for p in (s.params_file, s.parameters) if p],
+        arguments=list(s.arguments),
         output="screen",
     )
 

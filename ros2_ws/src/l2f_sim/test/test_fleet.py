@@ -106,3 +106,25 @@ def test_compose_runs_each_uas_in_one_host_process(monkeypatch):
         "segment_separation": True,
         "use_sim_time": True,
     }
+
+
+def test_several_uas_per_host_share_one_process_per_chunk(monkeypatch):
+    monkeypatch.setattr(fleet, "executable_installed", lambda pkg, exe: True)
+    config = FleetConfig(deconfliction=True, use_sim_time=True, compose_uas=True, uas_per_host=2)
+    specs = fleet_node_specs("p.npz", [1, 2, 3, 4, 5], config)
+    hosts = specs[1:]
+    assert [(s.namespace, s.executable) for s in hosts] == [("", "uas_host")] * 3
+    # Ids in order, two per process, the last one alone; no per-UAS id or namespace.
+    assert [s.arguments for s in hosts] == [
+        ("--uas-ids", "1,2"),
+        ("--uas-ids", "3,4"),
+        ("--uas-ids", "5"),
+    ]
+    assert [s.label for s in hosts] == ["uas_host_1", "uas_host_3", "uas_host_5"]
+    assert "uas_id" not in hosts[0].parameters
+    assert hosts[0].parameters["plan_file"] == "p.npz" and hosts[0].parameters["use_sim_time"]
+    assert hosts[0].parameters["lean_uas_nodes"] is True
+    argv = hosts[1].command()
+    assert argv[1:4] == ["--uas-ids", "3,4", "--ros-args"] and "__ns:=" not in " ".join(argv)
+    with pytest.raises(ValueError, match="uas_per_host"):
+        FleetConfig(uas_per_host=0)

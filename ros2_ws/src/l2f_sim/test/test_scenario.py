@@ -50,6 +50,7 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "input_rate_weight": 0.0,
         "segment_separation": False,
         "avoid_others": 0,
+        "candidate_search": 0,
     }
 
 

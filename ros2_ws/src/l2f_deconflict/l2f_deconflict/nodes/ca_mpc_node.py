@@ -58,6 +58,7 @@ from rclpy.node import Node
 from l2f_deconflict.campc import CampcConfig, LpBackend
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
+    lookahead_name,
     lookahead_to_data,
     msg_to_outcome,
     msg_to_proposal,
@@ -68,6 +69,8 @@ from l2f_deconflict.nodes.conversions import (
     time_to_seconds,
 )
 from l2f_deconflict.nodes.executors import ServiceClientThread
+from l2f_deconflict.nodes.hosting import HostableNode
+from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.protocol import (
@@ -106,10 +109,15 @@ def odometry_state(msg: Odometry) -> np.ndarray:
     return np.array([p.x, p.y, p.z, *v], dtype=float)
 
 
-class CaMpcNode(Node):
+class CaMpcNode(HostableNode):
     """Per-UAS CA-MPC and protocol node (run in namespace ``/uas_<id>``)."""
 
-    def __init__(self, **node_options) -> None:
+    def __init__(self, *, lookahead_hub: LookAheadHub | None = None, **node_options) -> None:
+        """Build the node.
+
+        ``lookahead_hub``: take the peers' look-aheads from the host's hub (one
+        subscription for every UAS of a process) instead of a subscription of its own.
+        """
         super().__init__("ca_mpc", **node_options)
         uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
         cfg = ProtocolConfig(
@@ -182,6 +190,15 @@ class CaMpcNode(Node):
                     "CA-MPCs also keep apart from this many further peers (0: the paper)",
                 )
             ),
+            candidate_search=int(
+                _param(
+                    self,
+                    "candidate_search",
+                    0,
+                    "decision sequences tried on an emulated exchange when the policy's "
+                    "leave slack (0: the paper)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
@@ -198,6 +215,15 @@ class CaMpcNode(Node):
         self._service_down_until = -np.inf  # wall clock (time.monotonic)
         self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
         self._frame = str(_param(self, "frame_id", "map", "world frame"))
+        self._log_info = bool(
+            _param(
+                self,
+                "log_info_events",
+                True,
+                "log INFO events too (false: warnings only; every event still goes to the "
+                "events topic, i.e. the bag)",
+            )
+        )
         lookahead_topic = _param(self, "lookahead_topic", "/l2f/lookahead", "shared look-aheads")
         proposal_topic = _param(
             self, "proposal_topic", "/l2f/resolution/proposal", "shared ResolutionProposal topic"
@@ -259,9 +285,13 @@ class CaMpcNode(Node):
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, callback_group=g)
-        self.create_subscription(
-            LookAhead, lookahead_topic, self._on_lookahead, LOOKAHEAD_QOS, callback_group=g
-        )
+        if lookahead_hub is None:
+            self.create_subscription(
+                LookAhead, lookahead_topic, self._on_lookahead, LOOKAHEAD_QOS, callback_group=g
+            )
+        else:
+            lookahead_hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
+            lookahead_hub.add_decoded(self._on_peer_lookahead)
         self.create_subscription(
             ResolutionProposal, proposal_topic, self._on_proposal, PROTOCOL_QOS, callback_group=g
         )
@@ -303,9 +333,18 @@ class CaMpcNode(Node):
         if msg.uas_id == self._uas_id:
             return
         try:
-            data = lookahead_to_data(msg, f"lookahead[uas {msg.uas_id}]")
+            data = lookahead_to_data(msg, lookahead_name(msg))
         except ValueError as exc:
-            self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, str(exc)))
+            self._on_peer_lookahead(msg, None, str(exc))
+            return
+        self._on_peer_lookahead(msg, data, "")
+
+    def _on_peer_lookahead(self, msg: LookAhead, data, error: str) -> None:
+        """A peer's look-ahead, decoded (``data``) or not (``error`` says why)."""
+        if msg.uas_id == self._uas_id:
+            return
+        if data is None:
+            self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, error))
             return
         received = time.monotonic()
         now = self._now()
@@ -313,7 +352,7 @@ class CaMpcNode(Node):
         if msg.priority > self._agent.config.priority or (
             msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id
         ):
-            self._try_exchange(now, received)  # a peer we may yield to: react now
+            self._try_exchange(now, received, msg.uas_id)  # a peer we may yield to: react now
 
     def _on_proposal(self, msg: ResolutionProposal) -> None:
         if msg.to_uas != self._uas_id:
@@ -365,14 +404,14 @@ class CaMpcNode(Node):
         if la is not None:
             self._intended_pub.publish(data_to_lookahead(la, self._frame, stamp))
 
-    def _try_exchange(self, now: float, trigger_wall: float) -> None:
+    def _try_exchange(self, now: float, trigger_wall: float, peer: int | None = None) -> None:
         """Start an exchange if this UAS must yield in a conflict (steps 1-2).
 
         ``trigger_wall`` (time.monotonic) is when the callback that found the conflict
-        began: the reception of the look-ahead that revealed it, or the cycle's start
-        when time moved the conflict into the window: the latency's start.
+        began: the reception of the look-ahead that revealed it (of ``peer``), or the
+        cycle's start when time moved the conflict into the window: the latency's start.
         """
-        request = self._agent.conflict_request(now)
+        request = self._agent.conflict_request(now, peer)
         if request is not None:
             decisions, policy, why = self._ask_service(request)
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
@@ -453,7 +492,7 @@ class CaMpcNode(Node):
         # rclpy ties a severity to each call site: one call per severity.
         if e.level >= Level.WARN:
             self.get_logger().warning(text)
-        else:
+        elif self._log_info:
             self.get_logger().info(text)
 
 

@@ -159,6 +159,11 @@ def plan_arrays(msg: MissionPlan) -> tuple[float, float, np.ndarray]:
 # --- the pairwise protocol (l2f_deconflict.protocol) ------------------------------------
 
 
+def lookahead_name(msg: LookAhead) -> str:
+    """How errors about a peer's look-ahead name it."""
+    return f"lookahead[uas {msg.uas_id}]"
+
+
 def lookahead_to_data(msg: LookAhead, name: str = "lookahead") -> LookAheadData:
     """LookAhead -> :class:`LookAheadData`; shape or value problems raise naming the field."""
     states = lookahead_states(msg, name)

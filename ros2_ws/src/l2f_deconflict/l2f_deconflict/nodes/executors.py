@@ -28,6 +28,7 @@ from rclpy.executors import (
     SingleThreadedExecutor,
 )
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 EXECUTOR_ENV = "L2F_EXECUTOR"
 """Environment variable choosing the executor: ``single`` (default) or ``events``."""
@@ -92,6 +93,9 @@ class ServiceClientThread:
             namespace=owner.get_namespace(),
             context=owner.context,
             start_parameter_services=False,
+            # A client needs no clock: without this, a global use_sim_time gives the side
+            # node a /clock subscription (40 Hz of wake-ups for nothing).
+            parameter_overrides=[Parameter("use_sim_time", value=False)],
         )
         self.client = self.node.create_client(srv_type, service)
         self._stop = threading.Event()

@@ -37,6 +37,8 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
+from l2f_deconflict.nodes.hosting import HostableNode
+from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
 
@@ -48,10 +50,15 @@ def _param(node: Node, name: str, default, text: str):
     return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
 
 
-class TrajectoryBroadcastNode(Node):
+class TrajectoryBroadcastNode(HostableNode):
     """Per-UAS look-ahead broadcaster and conflict detector (run in namespace ``/uas_<id>``)."""
 
-    def __init__(self, **node_options) -> None:
+    def __init__(self, *, lookahead_hub: LookAheadHub | None = None, **node_options) -> None:
+        """Build the node.
+
+        ``lookahead_hub``: hear the peers through the host's hub (one subscription for
+        every UAS of a process) instead of a subscription of its own.
+        """
         super().__init__("trajectory_broadcast", **node_options)
         self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
         if self._uas_id <= 0:
@@ -88,9 +95,13 @@ class TrajectoryBroadcastNode(Node):
         self.create_subscription(LookAhead, INTENDED_TOPIC, self._on_intended, STATE_QOS)
         # Raw: in relay mode peers are the CA-MPC node's business, and a look-ahead costs
         # ~0.2 ms to deserialise; it is decoded only in monitor mode.
-        self.create_subscription(
-            LookAhead, lookahead_topic, self._on_lookahead_raw, LOOKAHEAD_QOS, raw=True
-        )
+        if lookahead_hub is None:
+            self.create_subscription(
+                LookAhead, lookahead_topic, self._on_lookahead_raw, LOOKAHEAD_QOS, raw=True
+            )
+        else:
+            lookahead_hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
+            lookahead_hub.add_raw(self._on_lookahead_raw)
         self._client = self.create_client(ResolveConflict, service)
         self.create_timer(1.0 / rate, self._on_cycle)
 

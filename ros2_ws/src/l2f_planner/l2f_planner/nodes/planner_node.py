@@ -13,9 +13,9 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 from l2f_interfaces.msg import MissionPlan
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.node_main import run_node
 
 PLAN_QOS = QoSProfile(
@@ -48,11 +48,11 @@ def load_plan_row(path: str, uas_id: int) -> dict:
     return plan
 
 
-class PlannerNode(Node):
+class PlannerNode(HostableNode):
     """Publishes ``plan`` (l2f_interfaces/MissionPlan) for one UAS."""
 
-    def __init__(self) -> None:
-        super().__init__("planner")
+    def __init__(self, **node_options) -> None:
+        super().__init__("planner", **node_options)
         desc = ParameterDescriptor
         self._uas_id = int(self.declare_parameter("uas_id", 1, desc(description="id")).value)
         plan_file = self.declare_parameter("plan_file", "", desc(description="plan .npz")).value
