@@ -58,13 +58,13 @@ def _sim(args, env, timeout=300) -> subprocess.CompletedProcess:
     return subprocess.run(SIM + args, env=env, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.parametrize(("scenario", "tries"), [("crossing_2uas", 1), ("case_study_4uas", 3)])
+@pytest.mark.parametrize(("scenario", "tries"), [("crossing_2uas", 1), ("case_study_4uas", 2)])
 def test_deconfliction_flies_separated_with_positive_robustness(
     scenario, tries, tmp_path, ros_env
 ):
-    # The 4-UAS case study does not separate in every run (about 1 in 4 to 1 in 3 runs here
-    # fell below delta: README, "Closed loop"); the claim tested is that it does in one
-    # of three runs, and every run completes with its conflicts resolved and recorded.
+    # The 4-UAS case study separated in all 28 demo runs of session 4 (README, "Closed
+    # loop"), but it is a real-time run of 15 processes on a shared machine: a second run
+    # is allowed, and every run must complete with its conflicts resolved and recorded.
     _need_ca_mpc()
     failures = []
     for attempt in range(tries):
