@@ -1457,17 +1457,13 @@ class ProtocolAgent:
             rest = float(r1.others_slack + r2.others_slack)
             return (0, rest) if apart else (1, rest + float(r2.slack))
 
-        def candidates():
-            for face, dc in window_candidates(request.case, self.model, d):
-                if cfg.segment_separation:
-                    dc = bridge_opposite_faces(dc, request.case.z, cfg.resolve_delta)
-                yield f"window face {face}", dc
-
         best = (score(res, d), "", d, res)
         tried = [d]
-        for label, dc in candidates():
+        for face, dc in window_candidates(request.case, self.model, d):
             if (best[0][0] == 0 and best[0][1] <= _SLACK_TOL) or len(tried) > cfg.candidate_search:
                 break  # separated with no slack left anywhere: nothing to improve
+            if cfg.segment_separation:
+                dc = bridge_opposite_faces(dc, request.case.z, cfg.resolve_delta)
             if any(np.array_equal(dc, t) for t in tried):
                 continue
             tried.append(dc)
@@ -1476,7 +1472,7 @@ class ProtocolAgent:
             )
             sc = score(r1, dc)
             if sc < best[0]:
-                best = (sc, f"{label}, chosen by emulated exchange", dc, r1)
+                best = (sc, f"window face {face}, chosen by emulated exchange", dc, r1)
         return best[1], best[2], best[3]
 
     def _others(self, pair_peer: int, k_a: int, mine: np.ndarray, now: float) -> list:

@@ -49,7 +49,10 @@ def parse_uas_ids(text: str) -> list[int]:
 
 
 def _uas_nodes(ids: list[int] | None):
-    """The nodes of one UAS (ids None: namespace and uas_id from the command line)."""
+    """Every node of the process: one UAS' three, or the host node and three per UAS.
+
+    ``ids`` None: one UAS, namespace and uas_id from the command line.
+    """
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -63,7 +66,11 @@ def _uas_nodes(ids: list[int] | None):
     if ids is None:
         return [PlannerNode(), TrajectoryBroadcastNode(), CaMpcNode()]
     host = Node(f"uas_host_{ids[0]}", namespace="/l2f_hosts")
-    topic = host.declare_parameter("lookahead_topic", "/l2f/lookahead").value
+    topic = host.declare_parameter(
+        "lookahead_topic",
+        "/l2f/lookahead",
+        ParameterDescriptor(description="shared look-ahead topic, subscribed once for all"),
+    ).value
     lean = host.declare_parameter(
         "lean_uas_nodes",
         False,
