@@ -10,6 +10,12 @@ Measures
 * ``multi``: n UAS crossing one point at once (n = 2..5), greedy decisions (and MILP
   decisions with ``--milp-multi``): rate of runs whose every pair stayed >= delta apart,
   exchanges, rejections (busy / stale) and runtime.
+* ``scenario`` (with ``--scenario NAME [--set key=value]``): a shipped scenario's plans
+  (planned here, as ``./l2f sim`` plans them) flown in process by the protocol agents with
+  the scenario's deconfliction settings: perfect tracking and no CPU limit, so what fails
+  is the protocol; each of ``--seeds`` runs draws the agents' cycle phases and a message
+  latency of 10-20 ms. Rate of runs whose every pair stayed >= delta apart between
+  samples, and the minimum separations.
 * ``dds`` (with ``--dds``, needs the built workspace: ``source <(./l2f env)``): the real
   node processes (planner, broadcast, ca_mpc per UAS, the conflict-resolution service)
   on two UAS shuttling head-on; per exchange, the low's time from the reception of the
@@ -23,6 +29,7 @@ revised setpoint p99 < 50 ms.
 Usage::
 
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
+        [--scenario circle_swap --set n=16 [--scenario-only]]
 """
 
 from __future__ import annotations
@@ -151,6 +158,62 @@ def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=N
     return out
 
 
+def bench_scenario(name: str, overrides: list[str], seeds: int, workdir: Path) -> dict:
+    """A shipped scenario's plans flown in process (module docstring, ``scenario``)."""
+    import itertools
+
+    from l2f_sim.scenario import load_scenario, parse_override
+    from l2f_sim.sim_cli import plan_scenario
+
+    sc = load_scenario(name, dict(parse_override(o) for o in overrides))
+    workdir.mkdir(parents=True, exist_ok=True)
+    plan_scenario(sc, workdir)
+    with np.load(workdir / "plan.npz") as z:
+        ids = [int(u) for u in z["uas_ids"]]
+        plans = {
+            u: PlanSpec(
+                sc.timing.start_delay_s,
+                float(z["dt"]),
+                np.hstack([z["positions"][i], z["velocities"][i]]),
+                float(z["rho"][i]),
+                u,
+            )
+            for i, u in enumerate(ids)
+        }
+    settings = sc.deconfliction.ca_mpc_parameters()
+    for key in ("smooth_inputs", "input_rate_weight"):
+        settings.pop(key)  # CA-MPC settings, not protocol ones
+    base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
+    n_states = plans[ids[0]].states.shape[0]
+    duration = sc.timing.start_delay_s + n_states * DT + 1.0
+    seps, counts = [], Counter()
+    for seed in range(seeds):
+        rng = np.random.default_rng(seed)
+        sim = FleetSimConfig(
+            duration_s=duration,
+            phases={u: float(rng.uniform(0.0, DT)) for u in ids},
+            latency_s=float(0.01 + 0.01 * rng.uniform()),
+            policy=sc.deconfliction.policy,
+        )
+        run = run_fleet(plans, base, sim)
+        seps.append(
+            min(run.pair_min_separation(a, b, True) for a, b in itertools.combinations(ids, 2))
+        )
+        counts.update(e.code.value for _, _, e in run.events)
+    return {
+        "scenario": name,
+        "overrides": overrides,
+        "uas": len(ids),
+        "plan_states": n_states,
+        "settings": settings,
+        "policy": sc.deconfliction.policy,
+        "runs": seeds,
+        "separated_rate": float(np.mean([s >= sc.delta for s in seps])),
+        "min_separation_m": [round(float(s), 4) for s in seps],
+        "events_per_run": {k: v / seeds for k, v in sorted(counts.items())},
+    }
+
+
 def _shuttle_plan(path: Path, legs: int, leg_s: float, rho=(0.06, 0.07)) -> None:
     """Two UAS shuttling head-on between x = 0 and x = 2 m: a conflict every leg."""
     rows = []
@@ -274,6 +337,15 @@ def main(argv=None) -> int:
         help="also the multi bench with the shipped scenario settings (tubes 0.19 m), "
         "without the candidate search, and without it and avoid_others",
     )
+    ap.add_argument(
+        "--scenario",
+        default="",
+        help="also fly this shipped scenario's plans in process (e.g. circle_swap)",
+    )
+    ap.add_argument(
+        "--set", action="append", default=[], help="scenario override key=value (n=16)"
+    )
+    ap.add_argument("--scenario-only", action="store_true", help="only the --scenario bench")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
     args = ap.parse_args(argv)
@@ -285,7 +357,9 @@ def main(argv=None) -> int:
         "argv": sys.argv[1:] if argv is None else argv,
     }
     t = time.perf_counter()
-    if not args.dds_only:
+    if args.scenario_only:
+        args.dds_only = False
+    if not (args.dds_only or args.scenario_only):
         result["core"] = bench_core(args.pairs, args.seed)
         sizes = [int(s) for s in args.sizes.split(",")]
         result["multi_greedy"] = bench_multi(sizes, args.seeds, "greedy")
@@ -308,7 +382,11 @@ def main(argv=None) -> int:
                 {**shipped, "avoid_others": 0, "candidate_search": 0},
                 0.19,
             )
-    if args.dds or args.dds_only:
+    if args.scenario:
+        result["scenario"] = bench_scenario(
+            args.scenario, args.set, args.seeds, ROOT / "runs" / "bench" / "protocol_scenario"
+        )
+    if (args.dds or args.dds_only) and not args.scenario_only:
         ca_mpc = None
         if args.scenario_settings:
             from l2f_sim.scenario import load_scenario
@@ -334,6 +412,13 @@ def main(argv=None) -> int:
                 f"{r['exchanges_per_run']:>9.1f} {r['busy_or_stale_rejections_per_run']:>8.1f}"
                 f" {r['runtime_s_p50']:>7.2f}s"
             )
+    if "scenario" in result:
+        r = result["scenario"]
+        print(
+            f"scenario {r['scenario']} {' '.join(r['overrides'])} ({r['uas']} UAS, in process): "
+            f"separated in {r['separated_rate'] * r['runs']:.0f}/{r['runs']} runs, "
+            f"min separation {r['min_separation_m']} m"
+        )
     if "dds" in result:
         d = result["dds"]
         for k in ("lookahead_to_setpoint", "cycle_to_setpoint", "lookahead_to_adoption_wall"):
