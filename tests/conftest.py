@@ -1,9 +1,10 @@
-"""Shared fixtures: an isolated ROS domain per test, and a private rclpy context."""
+"""Shared fixtures: an isolated ROS domain per test, a private rclpy context, a spin helper."""
 
 from __future__ import annotations
 
 import itertools
 import os
+import time
 
 import pytest
 
@@ -40,3 +41,19 @@ def rclpy_context(ros_domain_id: int):
         yield context
     finally:
         context.try_shutdown()
+
+
+def _spin_until(executor, predicate, timeout_s: float = 10.0, period_s: float = 0.05) -> bool:
+    """Spin ``executor`` until ``predicate()`` holds (True) or ``timeout_s`` passes (False)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=period_s)
+        if predicate():
+            return True
+    return False
+
+
+@pytest.fixture
+def spin_until():
+    """``spin_until(executor, predicate, timeout_s=10, period_s=0.05) -> bool``."""
+    return _spin_until

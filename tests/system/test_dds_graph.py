@@ -9,7 +9,6 @@ the ResolveConflict service, asserting on the content received.
 from __future__ import annotations
 
 import copy
-import time
 
 import numpy as np
 import pytest
@@ -54,16 +53,7 @@ def _headon_plan(path) -> dict:
     return plan
 
 
-def _spin_until(executor, predicate, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
-
-
-def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_context):
+def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_context, spin_until):
     plan = _headon_plan(tmp_path / "plan.npz")
     specs = fleet_node_specs(
         str(tmp_path / "plan.npz"),
@@ -90,7 +80,7 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
     with ProcessGroup(env=ros_env, log_dir=tmp_path / "logs") as group:
         for spec in specs:
             group.start(spec)
-        assert _spin_until(executor, lambda: len(lookaheads) == 2, 30.0), (
+        assert spin_until(executor, lambda: len(lookaheads) == 2, 30.0), (
             f"look-aheads heard from {sorted(lookaheads)}; exited: {group.check()}"
         )
         assert client.wait_for_service(timeout_sec=20.0)
@@ -108,7 +98,7 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
             )
 
         # The broadcast nodes see the head-on conflict; only UAS 1 (lower priority) asks.
-        assert _spin_until(executor, lambda: any(e.code == "decisions" for e in events), 30.0), (
+        assert spin_until(executor, lambda: any(e.code == "decisions" for e in events), 30.0), (
             f"events: {[(e.uas_id, e.code, e.detail) for e in events]}"
         )
         detected = [e for e in events if e.code == "conflict_detected"]
@@ -139,7 +129,7 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
             uas_id=2, priority=2, rho=high.rho, states=high_states, **common
         )
         future = client.call_async(request)
-        assert _spin_until(executor, future.done, 10.0)
+        assert spin_until(executor, future.done, 10.0)
         response = future.result()
         assert response.success, response.message
         assert response.policy == "greedy"
@@ -154,11 +144,11 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
         )
         bad.low.positions[3 * 3 + 1] = float("nan")  # step 3, y (flat row-major)
         future = client.call_async(bad)
-        assert _spin_until(executor, future.done, 10.0)
+        assert spin_until(executor, future.done, 10.0)
         assert not future.result().success
         assert "low.positions[3]" in future.result().message
         future = client.call_async(request)
-        assert _spin_until(executor, future.done, 10.0)
+        assert spin_until(executor, future.done, 10.0)
         assert future.result().success
 
         assert group.check() == [], "a node process died during the test"

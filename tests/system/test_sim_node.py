@@ -5,7 +5,6 @@ odometry / clock / events out; a NaN setpoint is logged, counted, reported and i
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -23,15 +22,6 @@ from l2f_sim.nodes.simulator_node import CLOCK_QOS, SimulatorNode
 pytestmark = pytest.mark.system
 
 
-def _spin_until(executor, predicate, timeout_s=10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return False
-
-
 def _setpoint(p, yaw=0.0, a=(0.0, 0.0, 0.0)) -> FullStateSetpoint:
     msg = FullStateSetpoint()
     msg.header.frame_id = "map"
@@ -41,7 +31,12 @@ def _setpoint(p, yaw=0.0, a=(0.0, 0.0, 0.0)) -> FullStateSetpoint:
     return msg
 
 
-def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(rclpy_context, capfd):
+def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(
+    rclpy_context, capfd, spin_until
+):
+    def _spin_until(executor, predicate, timeout_s=10.0):
+        return spin_until(executor, predicate, timeout_s, period_s=0.02)
+
     yaw = math.pi / 2  # body x points north: the twist (child frame) differs from world
     sim = SimulatorNode(
         context=rclpy_context,

@@ -14,8 +14,6 @@ this test process through the DDS graph and the messages received:
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from l2f_interfaces.msg import LookAhead, MissionPlan
@@ -48,17 +46,8 @@ def _plan_file(path) -> None:
     )
 
 
-def _spin_until(executor, predicate, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
-
-
 def test_one_host_process_flies_three_uas_on_shared_subscriptions(
-    tmp_path, ros_env, rclpy_context
+    tmp_path, ros_env, rclpy_context, spin_until
 ):
     _plan_file(tmp_path / "plan.npz")
     spec = NodeSpec(
@@ -93,7 +82,7 @@ def test_one_host_process_flies_three_uas_on_shared_subscriptions(
     try:
         with ProcessGroup(env=ros_env, log_dir=tmp_path / "logs") as group:
             group.start(spec)
-            assert _spin_until(executor, lambda: len(plans) == 3, 60.0), group.check()
+            assert spin_until(executor, lambda: len(plans) == 3, 60.0), group.check()
             for uas, msg in plans.items():
                 assert msg.uas_id == uas
                 assert time_to_seconds(msg.t0) == pytest.approx(START_DELAY)  # sim time
@@ -108,7 +97,7 @@ def test_one_host_process_flies_three_uas_on_shared_subscriptions(
                 names.update(probe.get_node_names_and_namespaces())
                 return wanted <= names
 
-            assert _spin_until(executor, discovered, 30.0), wanted - names
+            assert spin_until(executor, discovered, 30.0), wanted - names
             # The clock moves: every CA-MPC, on the host's time source, broadcasts on it.
             tick = Clock()
             tick.clock.sec = 1
@@ -119,7 +108,7 @@ def test_one_host_process_flies_three_uas_on_shared_subscriptions(
                     time_to_seconds(m.t0) >= 1.0 for m in lookaheads.values()
                 )
 
-            assert _spin_until(executor, publish_and_check, 30.0), lookaheads
+            assert spin_until(executor, publish_and_check, 30.0), lookaheads
             host = ("uas_host_1", "/l2f_hosts")
             assert host in names
             la_subs = probe.get_subscriptions_info_by_topic("/l2f/lookahead")

@@ -58,8 +58,6 @@ from rclpy.node import Node
 from l2f_deconflict.campc import CampcConfig, LpBackend
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
-    lookahead_name,
-    lookahead_to_data,
     msg_to_outcome,
     msg_to_proposal,
     outcome_to_msg,
@@ -72,7 +70,7 @@ from l2f_deconflict.nodes.executors import ServiceClientThread
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.protocol import (
     Actions,
     DecisionRequest,
@@ -116,7 +114,7 @@ class CaMpcNode(HostableNode):
         """Build the node.
 
         ``lookahead_hub``: take the peers' look-aheads from the host's hub (one
-        subscription for every UAS of a process) instead of a subscription of its own.
+        subscription for every UAS of a process) instead of a hub of its own.
         """
         super().__init__("ca_mpc", **node_options)
         uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
@@ -285,13 +283,9 @@ class CaMpcNode(HostableNode):
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, callback_group=g)
-        if lookahead_hub is None:
-            self.create_subscription(
-                LookAhead, lookahead_topic, self._on_lookahead, LOOKAHEAD_QOS, callback_group=g
-            )
-        else:
-            lookahead_hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
-            lookahead_hub.add_decoded(self._on_peer_lookahead)
+        hub = lookahead_hub or LookAheadHub(self, lookahead_topic, callback_group=g)
+        hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
+        hub.add_decoded(self._on_peer_lookahead)
         self.create_subscription(
             ResolutionProposal, proposal_topic, self._on_proposal, PROTOCOL_QOS, callback_group=g
         )
@@ -328,16 +322,6 @@ class CaMpcNode(HostableNode):
         except ValueError as exc:
             self._count("bad_odom")
             self.get_logger().warning(f"odometry rejected: {exc}", throttle_duration_sec=5.0)
-
-    def _on_lookahead(self, msg: LookAhead) -> None:
-        if msg.uas_id == self._uas_id:
-            return
-        try:
-            data = lookahead_to_data(msg, lookahead_name(msg))
-        except ValueError as exc:
-            self._on_peer_lookahead(msg, None, str(exc))
-            return
-        self._on_peer_lookahead(msg, data, "")
 
     def _on_peer_lookahead(self, msg: LookAhead, data, error: str) -> None:
         """A peer's look-ahead, decoded (``data``) or not (``error`` says why)."""

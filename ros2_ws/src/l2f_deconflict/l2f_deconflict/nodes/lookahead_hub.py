@@ -7,8 +7,8 @@ A host of several UAS (``l2f_sim``'s ``uas_host --uas-ids``) instead gives its C
 trajectory-broadcast nodes one :class:`LookAheadHub`: the process takes each message
 once, deserialises it and converts it to arrays once (read-only, shared by every
 handler), and hands it to every node in turn, in the executor thread that runs those
-nodes' callbacks anyway (so nothing changes for their locking). A node built without a
-hub subscribes as before.
+nodes' callbacks anyway. A node started alone builds a hub of its own, so both ways
+share one code path.
 """
 
 from __future__ import annotations
@@ -33,16 +33,18 @@ class LookAheadHub:
         nodes).
     topic : str
         The shared look-ahead topic.
+    callback_group : CallbackGroup, optional
+        Of the subscription (a node's own hub: the group of its other callbacks).
     """
 
-    def __init__(self, node: Node, topic: str = "/l2f/lookahead") -> None:
+    def __init__(self, node: Node, topic: str = "/l2f/lookahead", callback_group=None) -> None:
         self.topic = topic
         self._node = node
         self._raw: list[Callable[[bytes], None]] = []
         self._decoded: list[Callable] = []
-        self.delivered = 0
-        """Messages taken from the topic."""
-        node.create_subscription(LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, raw=True)
+        node.create_subscription(
+            LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
+        )
 
     def add_raw(self, handler: Callable[[bytes], None]) -> None:
         """Call ``handler(serialized bytes)`` for every message (decoding is its business)."""
@@ -64,7 +66,6 @@ class LookAheadHub:
             )
 
     def _on_raw(self, data: bytes) -> None:
-        self.delivered += 1
         for handler in self._raw:
             handler(data)
         if not self._decoded:

@@ -57,7 +57,7 @@ class TrajectoryBroadcastNode(HostableNode):
         """Build the node.
 
         ``lookahead_hub``: hear the peers through the host's hub (one subscription for
-        every UAS of a process) instead of a subscription of its own.
+        every UAS of a process) instead of a hub of its own.
         """
         super().__init__("trajectory_broadcast", **node_options)
         self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
@@ -95,13 +95,9 @@ class TrajectoryBroadcastNode(HostableNode):
         self.create_subscription(LookAhead, INTENDED_TOPIC, self._on_intended, STATE_QOS)
         # Raw: in relay mode peers are the CA-MPC node's business, and a look-ahead costs
         # ~0.2 ms to deserialise; it is decoded only in monitor mode.
-        if lookahead_hub is None:
-            self.create_subscription(
-                LookAhead, lookahead_topic, self._on_lookahead_raw, LOOKAHEAD_QOS, raw=True
-            )
-        else:
-            lookahead_hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
-            lookahead_hub.add_raw(self._on_lookahead_raw)
+        hub = lookahead_hub or LookAheadHub(self, lookahead_topic)
+        hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
+        hub.add_raw(self._on_lookahead_raw)
         self._client = self.create_client(ResolveConflict, service)
         self.create_timer(1.0 / rate, self._on_cycle)
 
