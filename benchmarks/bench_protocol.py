@@ -158,8 +158,13 @@ def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=N
     return out
 
 
-def bench_scenario(name: str, overrides: list[str], seeds: int, workdir: Path) -> dict:
-    """A shipped scenario's plans flown in process (module docstring, ``scenario``)."""
+def bench_scenario(
+    name: str, overrides: list[str], seeds: int, workdir: Path, terminal_margin=None
+) -> dict:
+    """A shipped scenario's plans flown in process (module docstring, ``scenario``).
+
+    ``terminal_margin`` [m], if given, replaces the scenario's.
+    """
     import itertools
 
     from l2f_sim.scenario import load_scenario, parse_override
@@ -183,6 +188,8 @@ def bench_scenario(name: str, overrides: list[str], seeds: int, workdir: Path) -
     settings = sc.deconfliction.ca_mpc_parameters()
     for key in ("smooth_inputs", "input_rate_weight"):
         settings.pop(key)  # CA-MPC settings, not protocol ones
+    if terminal_margin is not None:
+        settings["terminal_margin"] = float(terminal_margin)
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     n_states = plans[ids[0]].states.shape[0]
     duration = sc.timing.start_delay_s + n_states * DT + 1.0
@@ -335,7 +342,8 @@ def main(argv=None) -> int:
         "--multi-shipped",
         action="store_true",
         help="also the multi bench with the shipped scenario settings (tubes 0.19 m), "
-        "without the candidate search, and without it and avoid_others",
+        "without the terminal margin, without the candidate search, and without it and "
+        "avoid_others",
     )
     ap.add_argument(
         "--scenario",
@@ -346,6 +354,12 @@ def main(argv=None) -> int:
         "--set", action="append", default=[], help="scenario override key=value (n=16)"
     )
     ap.add_argument("--scenario-only", action="store_true", help="only the --scenario bench")
+    ap.add_argument(
+        "--terminal-margin",
+        type=float,
+        default=None,
+        help="--scenario bench: this terminal margin instead of the scenario's [m]",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
     args = ap.parse_args(argv)
@@ -372,6 +386,9 @@ def main(argv=None) -> int:
             for key in ("smooth_inputs", "input_rate_weight"):
                 shipped.pop(key)  # CA-MPC settings, not protocol ones
             result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
+            result["multi_shipped_no_terminal"] = bench_multi(
+                sizes, args.seeds, "greedy", {**shipped, "terminal_margin": 0.0}, 0.19
+            )
             result["multi_shipped_no_search"] = bench_multi(
                 sizes, args.seeds, "greedy", {**shipped, "candidate_search": 0}, 0.19
             )
@@ -384,7 +401,11 @@ def main(argv=None) -> int:
             )
     if args.scenario:
         result["scenario"] = bench_scenario(
-            args.scenario, args.set, args.seeds, ROOT / "runs" / "bench" / "protocol_scenario"
+            args.scenario,
+            args.set,
+            args.seeds,
+            ROOT / "runs" / "bench" / "protocol_scenario",
+            args.terminal_margin,
         )
     if (args.dds or args.dds_only) and not args.scenario_only:
         ca_mpc = None
@@ -404,7 +425,13 @@ def main(argv=None) -> int:
             f"(n {core['exchange_cycle']['n']}); separated {core['separated_rate']:.3f}"
         )
     print(f"{'fleet':>24} {'n':>3} {'all sep':>8} {'exch/run':>9} {'rej/run':>8} {'runtime':>8}")
-    multi = ("multi_greedy", "multi_milp", "multi_shipped", "multi_shipped_no_search")
+    multi = (
+        "multi_greedy",
+        "multi_milp",
+        "multi_shipped",
+        "multi_shipped_no_terminal",
+        "multi_shipped_no_search",
+    )
     for key in (*multi, "multi_shipped_pairwise"):
         for n, r in result.get(key, {}).items():
             print(

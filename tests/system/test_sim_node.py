@@ -99,3 +99,51 @@ def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(
         peer.destroy_node()
     logged = capfd.readouterr()
     assert "uas 1: non-finite setpoint ignored (#1)" in logged.err + logged.out
+
+
+def test_the_clock_waits_for_the_named_service(rclpy_context):
+    """With ``wait_for_service`` the simulated clock stays at 0 until a server of that
+    service exists (a client alone does not count): the first conflicts of a flight must
+    not fall back because the conflict-resolution service is still loading its model."""
+    import threading
+    import time
+
+    from l2f_interfaces.srv import ResolveConflict
+
+    sim = SimulatorNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("vehicle_ids", value=[1]),
+            Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
+            Parameter("initial_yaws", value=[0.0]),
+            Parameter("lockstep", value=False),
+            Parameter("real_time_factor", value=0.0),
+            Parameter("duration_s", value=0.2),
+            Parameter("wait_for_service", value="/l2f/wait_test"),
+        ],
+    )
+    peer = Node("peer", context=rclpy_context)
+    pub = peer.create_publisher(FullStateSetpoint, "/uas_1/setpoint", STATE_QOS)
+    peer.create_client(ResolveConflict, "/l2f/wait_test")
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim)
+    runner = threading.Thread(target=sim.run, args=(executor,), daemon=True)
+    runner.start()
+    server_node = None
+    try:
+        deadline = time.monotonic() + 10.0
+        while sim.received[0] == 0 and time.monotonic() < deadline:
+            pub.publish(_setpoint((0.0, 0.0, 1.0)))
+            time.sleep(0.1)
+        assert sim.received[0] > 0, "the simulator heard no setpoint"
+        time.sleep(1.0)  # streams ready, a client but no server: still waiting
+        assert not sim.started
+        server_node = Node("server", context=rclpy_context)
+        server_node.create_service(ResolveConflict, "/l2f/wait_test", lambda req, res: res)
+        runner.join(timeout=10.0)
+        assert sim.started and sim.finished
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (sim, peer, server_node):
+            if n is not None:
+                n.destroy_node()

@@ -20,6 +20,7 @@
     segment_separation: false   # constraints at the samples only
     avoid_others: 0             # pairwise CA-MPCs
     candidate_search: 0         # the policy's decisions only
+    terminal_margin: 0.0        # no terminal constraint
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

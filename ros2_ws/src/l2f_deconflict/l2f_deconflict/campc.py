@@ -195,6 +195,17 @@ class CampcConfig:
         sampled constraints let two UAS swap sides of an axis within one step (faces
         X_NEG then X_POS: through each other); here that costs slack. Decisions with
         such switches are repaired by :func:`~l2f_deconflict.geometry.bridge_opposite_faces`.
+    terminal_margin : float
+        At the last step N the position must lie ``terminal_margin`` inside the tube and
+        the velocity within ``terminal_margin`` per second of ``x_plan[N, 3:6]`` (the
+        plan's) [m] (an improvement beside the paper, 0: off), whenever that leaves no more
+        slack than the LP without it: a preference, never a cost in separation (see
+        :meth:`CampcSolver._solve_smooth`; without an input objective, the LP is solved
+        with the margin and, if that leaves slack, again without it). After
+        a revision its UAS returns to the plan through a blend of up to 1 s inside the
+        tube; without this a revision tends to end at the tube's edge moving outwards,
+        and the blend that fits in the tube is then short and steep (measured in the
+        4-UAS case study: 24 of 26 blends 0.3 s long, asking about 16 m/s^2).
     lex_tol : float
         Slack tolerance [m] of the lexicographic phase: it solves with ``sum lambda <=
         optimum + lex_tol / 2`` and its answer is kept only if its exact slack is within
@@ -219,6 +230,7 @@ class CampcConfig:
     smooth_method: SmoothMethod = SmoothMethod.WEIGHTED
     lex_tol: float = 1e-7
     segment_separation: bool = False
+    terminal_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.backend, LpBackend):
@@ -238,6 +250,7 @@ class CampcConfig:
             "feas_tol",
             "input_weight",
             "input_rate_weight",
+            "terminal_margin",
         ):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0.0:
@@ -845,9 +858,40 @@ class CampcSolver:
                 blocks.append(np.full((n + 1) * self.n_faces, _INF))
         row_hi = np.concatenate([np.zeros(self._n_dyn), *blocks])
         ctx = (x_plan, p_avoid, rho, d, g, t0, others)
-        if self._lp_w is None:
+        ended = None  # the column bounds with the terminal margin's
+        if self.config.terminal_margin > 0.0:
+            ended = (col_lo.copy(), col_hi.copy())
+            self._bound_terminal(*ended, x_plan, rho)
+        if self._lp_w is not None:
+            return self._solve_smooth(col_lo, col_hi, row_hi, ctx, ended)
+        if ended is None:
             return self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
-        return self._solve_smooth(col_lo, col_hi, row_hi, ctx)
+        # The faithful LP with the margin: kept unless the LP without it has less slack.
+        kept = self._solve_lp(self._lp, *ended, self._row_lo, row_hi, ctx)
+        if kept.zero_slack:
+            return kept
+        free = self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
+        iters = kept.iterations + free.iterations
+        if free.status.has_solution and (
+            not kept.status.has_solution or free.slack < kept.slack - free.slack_tol
+        ):
+            return replace(free, lp_solves=2, iterations=iters)
+        return replace(kept, lp_solves=2, iterations=iters, solve_time_s=free.solve_time_s)
+
+    def _bound_terminal(self, lo, hi, x_plan, rho: float) -> None:
+        """Tighten the step-N state columns' bounds in place (:attr:`CampcConfig.terminal_margin`).
+
+        The velocity to end near is ``x_plan[N, 3:6]``: the caller puts the plan's there.
+        """
+        m = self.config.terminal_margin
+        v = x_plan[-1, 3:6]
+        i = 6 * self.n_steps  # the states come first, step-major
+        r = max(rho - self.config.feas_margin - m, 0.0)
+        lo[i : i + 3] = x_plan[-1, 0:3] - r
+        hi[i : i + 3] = x_plan[-1, 0:3] + r
+        v_hi = np.minimum(hi[i + 3 : i + 6], v + m)
+        lo[i + 3 : i + 6] = np.minimum(np.maximum(lo[i + 3 : i + 6], v - m), v_hi)
+        hi[i + 3 : i + 6] = v_hi
 
     def _solve_lp(self, lp, col_lo, col_hi, row_lo, row_hi, ctx, slack_part=False):
         """One LP solve, re-simulated; an OSQP point failing the check goes to HiGHS."""
@@ -914,8 +958,13 @@ class CampcSolver:
             out.append((po[:, 0:3], check_decisions(dec, self.n_steps, self.n_faces)))
         return out
 
-    def _solve_smooth(self, col_lo, col_hi, row_hi, ctx) -> CampcResult:
+    def _solve_smooth(self, col_lo, col_hi, row_hi, ctx, ended=None) -> CampcResult:
         """Slack optimum of the faithful LP, then the input objective (exactly, see below).
+
+        ``ended``: the column bounds with the terminal margin
+        (:attr:`CampcConfig.terminal_margin`), or None. The weighted LPs below try them
+        first and the faithful one never uses them, so the margin is kept wherever a
+        slack-optimal point meets it (one more LP where none does) and costs no slack.
 
         ``WEIGHTED``: the weighted LP first. Its solution is accepted when its exact
         slack is zero: no trajectory has less slack, and among the zero-slack ones it
@@ -932,13 +981,20 @@ class CampcSolver:
         cfg = self.config
         x_plan = ctx[0]
         u_plan = self.model.plan_inputs(x_plan).ravel()
-        cl = np.concatenate([col_lo, np.zeros(self._n_aux)])
-        ch = np.concatenate([col_hi, np.full(self._n_aux, _INF)])
+
+        def with_aux(lo, hi):
+            return (
+                np.concatenate([lo, np.zeros(self._n_aux)]),
+                np.concatenate([hi, np.full(self._n_aux, _INF)]),
+            )
+
+        free = with_aux(col_lo, col_hi)
+        bounds = [with_aux(*ended), free] if ended is not None else [free]
         rl = np.concatenate([self._row_lo, u_plan[: self._n_dev], np.zeros(self._n_rate), [-_INF]])
         rh = np.concatenate([row_hi, u_plan[: self._n_dev], np.zeros(self._n_rate), [_INF]])
         solves, iters = 0, 0
         if cfg.smooth_method is SmoothMethod.WEIGHTED:
-            rw = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
+            rw = self._solve_lp(self._lp_w, *bounds[0], rl, rh, ctx, slack_part=True)
             solves, iters = 1, rw.iterations
             if rw.status is CampcStatus.OPTIMAL and _total_slack(rw) <= rw.slack_tol:
                 return replace(rw, lp_solves=1, smoothed=True)
@@ -966,11 +1022,12 @@ class CampcSolver:
             )
         # Half the allowance for the LP, half for round-off of the exact slacks.
         rh[-1] = rp.lp_objective + 0.5 * tol
-        rc = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
-        solves += 1
-        iters += rc.iterations
-        if rc.status is CampcStatus.OPTIMAL and _total_slack(rc) <= _total_slack(rp) + tol:
-            return replace(rc, lp_solves=solves, iterations=iters, smoothed=True)
+        for cl, ch in bounds:
+            rc = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
+            solves += 1
+            iters += rc.iterations
+            if rc.status is CampcStatus.OPTIMAL and _total_slack(rc) <= _total_slack(rp) + tol:
+                return replace(rc, lp_solves=solves, iterations=iters, smoothed=True)
         return replace(
             rp, lp_solves=solves, iterations=iters, solve_time_s=time.perf_counter() - ctx[5]
         )

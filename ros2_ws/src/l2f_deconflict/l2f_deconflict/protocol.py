@@ -237,6 +237,11 @@ class ProtocolConfig:
         ``segment_separation``. 0: the paper (the policy's decisions only). Without it,
         a policy whose decisions fail keeps proposing them cycle after cycle (e.g.
         greedy's face along an axis two UAS must cross on).
+    terminal_margin : float
+        Each CA-MPC ends its revision ``terminal_margin`` inside the tube with a velocity
+        within ``terminal_margin`` per second of the plan's [m]
+        (:attr:`CampcConfig.terminal_margin`), so that the return blend after it is long
+        and gentle. 0: the paper (no terminal constraint).
     """
 
     uas_id: int
@@ -257,6 +262,7 @@ class ProtocolConfig:
     segment_separation: bool = False
     avoid_others: int = 0
     candidate_search: int = 0
+    terminal_margin: float = 0.0
 
     @property
     def resolve_delta(self) -> float:
@@ -290,7 +296,7 @@ class ProtocolConfig:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
-        for name in ("separation_margin", "tube_margin"):
+        for name in ("separation_margin", "tube_margin", "terminal_margin"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0.0:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
@@ -738,6 +744,7 @@ class ProtocolAgent:
                 **cc.__dict__,
                 "backend": config.backend,
                 "segment_separation": bool(config.segment_separation),
+                "terminal_margin": float(config.terminal_margin),
             }
         )
         self._solvers = {
@@ -1093,6 +1100,7 @@ class ProtocolAgent:
         tube = request.low.tube_centers
         x_plan = np.hstack([tube, request.low.states[:, 3:6]])
         x_plan[0] = request.low.states[0]
+        self._end_at_plan_velocity(x_plan, request.first_step)
         others = self._others(request.peer, request.first_step, request.low.states, now)
         res = self._solvers[-1].solve(
             x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
@@ -1267,6 +1275,7 @@ class ProtocolAgent:
         else:
             x_plan = np.hstack([tube, current[:, 3:6]])
             x_plan[0] = self._start_state(k_a)
+            self._end_at_plan_velocity(x_plan, k_a)
             others = self._others(p.from_uas, k_a, current, now)
             res = self._solvers[1].solve(
                 x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta, others
@@ -1440,6 +1449,8 @@ class ProtocolAgent:
         high = request.high
         x_plan_high = np.hstack([high.tube_centers, high.states[:, 3:6]])
         x_plan_high[0] = high.states[0]
+        if cfg.terminal_margin > 0.0:  # the peer's plan velocity at N, as its tube shows it
+            x_plan_high[-1, 3:6] = (high.tube_centers[-1] - high.tube_centers[-2]) / cfg.dt
         others_high = self._others(high.uas_id, request.first_step, high.states, now)
 
         def score(r1, dc) -> tuple[int, float]:
@@ -1498,6 +1509,16 @@ class ProtocolAgent:
                 d = bridge_opposite_faces(d, z, cfg.resolve_delta)
             out.append((theirs[:, 0:3], d))
         return out
+
+    def _end_at_plan_velocity(self, x_plan: np.ndarray, k_a: int) -> None:
+        """With ``terminal_margin``, put the plan's velocity at the window's last step.
+
+        Into ``x_plan[-1, 3:6]``: the CA-MPC ends near it (the other rows hold the
+        intended trajectory's velocities, which the CA-MPC does not constrain).
+        """
+        if self.config.terminal_margin > 0.0:
+            k_end = np.array([k_a + x_plan.shape[0] - 1])
+            x_plan[-1, 3:6] = self.intended.plan.at_steps(k_end)[0, 3:6]
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""

@@ -12,6 +12,7 @@ import numpy as np
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import in_conflict
 from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_deconflict.scenarios import generate
 
 T = 4.0
 DT = 0.1
@@ -69,4 +70,15 @@ def sample_cases(
             and np.max(np.abs(x1[0, :3] - x2[0, :3])) > delta
         ):
             out.append(ConflictCase(x1, x2, rho, rho, delta, DT))
+    return out
+
+
+def sampled_cases(per_family: int, rho: float, seed: int) -> list[ConflictCase]:
+    """``per_family`` generated conflicts of each of the paper, head-on and crossing
+    families (seeds ``seed``, ``seed + 1``, ``seed + 2``), both tubes ``rho`` [m]."""
+    out = []
+    for i, fam in enumerate(("paper", "head_on", "crossing")):
+        s = generate(fam, per_family, seed + i)
+        for k in range(s.x1.shape[0]):
+            out.append(ConflictCase(s.x1[k], s.x2[k], rho, rho, s.delta, s.dt))
     return out

@@ -1,5 +1,8 @@
 """CA-MPC with a secondary input objective: same slack optimum, far smoother inputs."""
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.optimize import linprog
@@ -11,27 +14,22 @@ from l2f_deconflict.campc import (
     CampcStatus,
     SmoothMethod,
 )
-from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import SeparationFaces
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import make_pipeline
 from l2f_deconflict.policies import greedy_decisions
-from l2f_deconflict.scenarios import generate
+
+_spec = importlib.util.spec_from_file_location(
+    "l2f_core_cases", Path(__file__).with_name("l2f_core_cases.py")
+)
+cases_mod = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(cases_mod)
 
 MODEL = DoubleIntegrator()
 U_MAX = float(MODEL.u_max[0])
 
 
-def _cases(per_family=5, rho=0.05, seed=100):
-    out = []
-    for i, fam in enumerate(("paper", "head_on", "crossing")):
-        s = generate(fam, per_family, seed + i)
-        for k in range(s.x1.shape[0]):
-            out.append(ConflictCase(s.x1[k], s.x2[k], rho, rho, s.delta, s.dt))
-    return out
-
-
-CASES = _cases()
+CASES = cases_mod.sampled_cases(per_family=5, rho=0.05, seed=100)
 N = CASES[0].n_steps
 
 

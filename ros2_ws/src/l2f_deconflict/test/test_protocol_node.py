@@ -109,18 +109,16 @@ def _plan_msg(t0: float) -> MissionPlan:
     return msg
 
 
-def test_node_follows_sim_time_falls_back_without_service_and_times_out():
+def _uas_1_node(**params) -> tuple[Context, CaMpcNode]:
+    """A fresh context and UAS 1's CA-MPC node in it, with these parameters."""
     context = Context()
     rclpy.init(context=context, domain_id=150 + os.getpid() % 50)
-    node = CaMpcNode(
-        context=context,
-        namespace="/uas_1",
-        parameter_overrides=[
-            Parameter("use_sim_time", value=True),
-            Parameter("uas_id", value=1),
-            Parameter("resolve_service", value="/l2f/no_such_service"),
-        ],
-    )
+    overrides = [Parameter(k, value=v) for k, v in {"uas_id": 1, **params}.items()]
+    return context, CaMpcNode(context=context, namespace="/uas_1", parameter_overrides=overrides)
+
+
+def test_node_follows_sim_time_falls_back_without_service_and_times_out():
+    context, node = _uas_1_node(use_sim_time=True, resolve_service="/l2f/no_such_service")
     probe = Node("probe", context=context)
     clock = probe.create_publisher(Clock, "/clock", 10)
     plan_pub = probe.create_publisher(MissionPlan, "/uas_1/plan", LATCHED_QOS)
@@ -202,5 +200,77 @@ def test_node_follows_sim_time_falls_back_without_service_and_times_out():
         executor.shutdown(timeout_sec=1.0)
         for n in (node, probe):
             executor.remove_node(n)
+            n.destroy_node()
+        context.try_shutdown()
+
+
+def test_a_late_answer_ends_the_fallback_wait_and_a_missing_one_does_not():
+    """Several UAS meeting conflicts at once queue at the one server: an answer that
+    arrives after ``service_timeout_s`` shows the service busy, not down, so the next
+    conflict asks it again; an answer that never comes keeps the fallback for
+    ``service_retry_s``."""
+    import threading
+    import time
+    from types import SimpleNamespace
+
+    from l2f_interfaces.srv import ResolveConflict
+
+    context, node = _uas_1_node(
+        resolve_service="/l2f/slow_service", service_timeout_s=0.05, service_retry_s=5.0
+    )
+    delay = {"s": 0.15}
+
+    def answer(request, response):
+        time.sleep(delay["s"])
+        response.success = True
+        response.decisions = [0] * 41
+        response.policy = "slow"
+        return response
+
+    server = Node("slow_server", context=context)
+    server.create_service(ResolveConflict, "/l2f/slow_service", answer)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(server)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    ts = DT * np.arange(41)
+    states = np.column_stack([ts, 0 * ts, 1 + 0 * ts, 1 + 0 * ts, 0 * ts, 0 * ts])
+    data = lookahead_to_data(
+        make_lookahead(
+            uas_id=1,
+            priority=1,
+            sequence=1,
+            source=0,
+            t0=0.0,
+            dt=DT,
+            rho=0.1,
+            validity=0.5,
+            states=states,
+            tube_centers=states[:, 0:3],
+            frame_id="map",
+            stamp=Time(),
+        )
+    )
+    request = SimpleNamespace(low=data, high=data)
+    try:
+        deadline = time.monotonic() + 10.0
+        while not node._client.service_is_ready() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        decisions, _, why = node._ask_service(request)
+        assert decisions is None and "no answer within" in why
+        time.sleep(0.4)  # the late answer arrives
+        delay["s"] = 0.0
+        decisions, policy, why = node._ask_service(request)
+        assert policy == "slow" and decisions is not None and decisions.shape == (41,), why
+        delay["s"] = 1.5  # quiet for longer than we look
+        decisions, _, why = node._ask_service(request)
+        assert decisions is None and "no answer within" in why
+        time.sleep(0.4)
+        decisions, _, why = node._ask_service(request)
+        assert decisions is None and "failed recently" in why
+    finally:
+        executor.shutdown(timeout_sec=3.0)
+        spinner.join(timeout=5.0)  # the slow answer is sent before its node goes
+        for n in (node, server):
             n.destroy_node()
         context.try_shutdown()

@@ -8,7 +8,9 @@ with the mission (its STL formulas), the robustness of the flown trajectory samp
 plan's steps and the largest deviation from the plan (Corollary 1: a flown trajectory that
 stays within ``rho`` of its plan at every step satisfies the mission); counts of
 look-aheads per UAS and of messages per topic; from the setpoints (``/uas_<id>/setpoint``,
-simulated-time stamps) the share of 10 Hz cycles that sent none; from the
+simulated-time stamps) the share of 10 Hz cycles that sent none, the largest commanded
+acceleration and the largest distance between a setpoint and the flown position at its
+stamp (how well the vehicle could follow what the CA-MPC asked); from the
 ``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: from the
 look-ahead or cycle that revealed a conflict to the lower-priority UAS' adoption of the
 revision) their p50 / p99.
@@ -74,6 +76,12 @@ class VehicleMetrics:
     """``max_deviation_m <= rho_plan``."""
     min_altitude_m: float
     """Lowest flown altitude [m] (about 0.013 m: on the ground, e.g. after a crash)."""
+    max_setpoint_accel: float | None = None
+    """Largest feed-forward acceleration of the setpoints, inf-norm [m/s^2] (None: no
+    setpoints); the CA-MPC's input bound is 5.9 per axis."""
+    max_tracking_error_m: float | None = None
+    """Largest inf-norm distance setpoint position - flown position at the setpoint's
+    stamp [m] (None: no setpoint within the odometry)."""
 
 
 @dataclass(frozen=True)
@@ -117,6 +125,22 @@ def _flown_at(times: np.ndarray, pos: np.ndarray, t: np.ndarray) -> np.ndarray |
     return np.column_stack([np.interp(t, times, pos[:, i]) for i in range(3)])
 
 
+def _setpoint_figures(sent: dict, stamps: np.ndarray, pos: np.ndarray):
+    """(largest setpoint acceleration, largest setpoint - flown distance) of one UAS."""
+    if not sent:
+        return None, None
+    t = np.array(sorted(sent), dtype=np.int64)
+    sp = np.array([sent[k] for k in t], dtype=float)
+    accel = float(np.abs(sp[:, 3:6]).max())
+    covered = (t >= stamps[0]) & (t <= stamps[-1])
+    if not covered.any():
+        return accel, None
+    flown = np.column_stack(
+        [np.interp(t[covered] * 1e-9, stamps * 1e-9, pos[:, i]) for i in range(3)]
+    )
+    return accel, float(np.abs(flown - sp[covered, 0:3]).max())
+
+
 def _load_mission(mission):
     if mission is None or hasattr(mission, "uas"):
         return mission
@@ -145,7 +169,8 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
     odom: dict[int, dict[int, tuple]] = defaultdict(dict)
     plans: dict[int, object] = {}
     events: list = []
-    setpoints: dict[int, set] = defaultdict(set)
+    # per UAS: stamp [ns] -> (position, acceleration) of the setpoint
+    setpoints: dict[int, dict[int, tuple]] = defaultdict(dict)
     lookaheads: Counter = Counter()
     topics: Counter = Counter()
     first_rx = last_rx = None
@@ -159,7 +184,10 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         elif (hit := _PLAN.match(m.topic)) is not None:
             plans[int(hit.group(1))] = m.msg
         elif (hit := _SETPOINT.match(m.topic)) is not None:
-            setpoints[int(hit.group(1))].add(_stamp_ns(m.msg.header.stamp))
+            p, a = m.msg.position, m.msg.acceleration
+            setpoints[int(hit.group(1))].setdefault(
+                _stamp_ns(m.msg.header.stamp), (p.x, p.y, p.z, a.x, a.y, a.z)
+            )
         elif m.topic == "/l2f/events":
             events.append(m.msg)
         elif m.topic == "/l2f/lookahead":
@@ -236,6 +264,7 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
                 dev,
                 inside,
                 float(pos[:, 2].min()),
+                *_setpoint_figures(setpoints.get(uas, {}), stamps, pos),
             )
         )
 
@@ -253,8 +282,8 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
     sim_end = max((v.last_s for v in vehicles), default=None)
     wall = (last_rx - first_rx) * 1e-9 if first_rx is not None else None
     missed = {}
-    for uas, stamps in sorted(setpoints.items()):
-        t = np.array(sorted(stamps), dtype=float) * 1e-9
+    for uas, sent in sorted(setpoints.items()):
+        t = np.array(sorted(sent), dtype=float) * 1e-9
         gaps = np.round(np.diff(t) / CYCLE_S)
         lost = int(np.sum(np.where(np.diff(t) > 1.5 * CYCLE_S, gaps - 1, 0)))
         cycles = int(round((t[-1] - t[0]) / CYCLE_S)) + 1 if t.size else 0
@@ -309,11 +338,16 @@ def format_metrics(m: BagMetrics) -> str:
         rho = "n/a" if v.rho_flown is None else f"{v.rho_flown:.3f}"
         dev = "n/a" if v.max_deviation_m is None else f"{v.max_deviation_m:.3f}"
         plan = "n/a" if v.rho_plan is None else f"{v.rho_plan:.3f}"
-        lines.append(
+        line = (
             f"  uas {v.uas_id}: {v.odom_samples} odom samples, rho plan {plan} m, rho flown "
             f"{rho} m, max deviation from the plan {dev} m, lowest altitude "
             f"{v.min_altitude_m:.3f} m"
         )
+        if v.max_setpoint_accel is not None:
+            line += f", max setpoint accel {v.max_setpoint_accel:.1f} m/s^2"
+        if v.max_tracking_error_m is not None:
+            line += f", max tracking error {v.max_tracking_error_m:.3f} m"
+        lines.append(line)
     lines.append(f"collisions: {len(m.collisions)}; events: {m.event_counts}")
     lines.append(f"look-aheads per uas: {m.lookahead_counts}")
     if m.missed_cycles:

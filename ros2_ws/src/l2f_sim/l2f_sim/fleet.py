@@ -22,6 +22,8 @@ PLAN_FOLLOWER = ("l2f_sim", "plan_follower_node")
 SIMULATOR = ("l2f_sim", "simulator_node")
 VIZ = ("l2f_sim", "viz_node")
 UAS_HOST = ("l2f_sim", "uas_host")
+RESOLVE_SERVICE = "/l2f/resolve_conflict"
+"""The conflict-resolution service as the fleet runs it (the server in namespace /l2f)."""
 
 
 @dataclass(frozen=True)

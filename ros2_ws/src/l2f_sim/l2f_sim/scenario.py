@@ -145,6 +145,10 @@ class Deconfliction:
         When the policy's decisions leave slack, the lower-priority UAS tries up to this
         many other decision sequences on an emulated exchange and proposes the best (0:
         the paper, the policy's decisions only).
+    terminal_margin : float
+        Each CA-MPC ends its revision this far inside the tube, its velocity within this
+        per second of the plan's [m], so that the return to the plan is gentle (0: the
+        paper, no terminal constraint).
     """
 
     enabled: bool = True
@@ -156,6 +160,7 @@ class Deconfliction:
     segment_separation: bool = False
     avoid_others: int = 0
     candidate_search: int = 0
+    terminal_margin: float = 0.0
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -167,6 +172,7 @@ class Deconfliction:
             "segment_separation": bool(self.segment_separation),
             "avoid_others": int(self.avoid_others),
             "candidate_search": int(self.candidate_search),
+            "terminal_margin": float(self.terminal_margin),
         }
 
 
@@ -540,6 +546,7 @@ def parse_scenario(
             "segment_separation",
             "avoid_others",
             "candidate_search",
+            "terminal_margin",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -549,7 +556,7 @@ def parse_scenario(
     enabled = dec.get("enabled", True)
     margins = {
         k: _number(dec.get(k, 0.0), f"deconfliction.{k}", nonneg=True)
-        for k in ("separation_margin", "tube_margin", "input_rate_weight")
+        for k in ("separation_margin", "tube_margin", "input_rate_weight", "terminal_margin")
     }
     policy = dec.get("policy", "greedy")
     if policy not in POLICIES:

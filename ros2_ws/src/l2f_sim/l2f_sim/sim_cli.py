@@ -46,7 +46,7 @@ class _TerminatedError(Exception):
 def _ca_mpc_parameters(sc, args) -> dict:
     """CA-MPC node parameters of the run: the scenario's, or the paper's with --paper-campc."""
     params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
-    for key in ("separation_margin", "tube_margin"):
+    for key in ("separation_margin", "tube_margin", "terminal_margin"):
         value = getattr(args, key)
         if value is not None:
             if not np.isfinite(value) or value < 0.0:
@@ -89,6 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--separation-margin", type=float, default=None, help="override [m]")
     p.add_argument("--tube-margin", type=float, default=None, help="override [m]")
+    p.add_argument("--terminal-margin", type=float, default=None, help="override [m]")
     p.add_argument("--avoid-others", type=int, default=None, help="override (0: paper)")
     p.add_argument("--candidate-search", type=int, default=None, help="override (0: paper)")
     p.add_argument(
@@ -180,8 +181,13 @@ def run_duration(sc: Scenario, plan: dict) -> float:
     return sc.timing.start_delay_s + plan["n_steps"] * plan["dt"] + sc.timing.settle_s
 
 
-def simulator_params(sc: Scenario, duration_s: float, rtf: float, run_info: dict) -> dict:
-    """The simulator node's parameters for a scenario (a ``--params-file`` mapping)."""
+def simulator_params(
+    sc: Scenario, duration_s: float, rtf: float, run_info: dict, wait_for_service: str = ""
+) -> dict:
+    """The simulator node's parameters for a scenario (a ``--params-file`` mapping).
+
+    ``wait_for_service``: a service the clock waits for at t=0 (empty: none).
+    """
     return {
         "/**": {
             "ros__parameters": {
@@ -196,6 +202,7 @@ def simulator_params(sc: Scenario, duration_s: float, rtf: float, run_info: dict
                 "real_time_factor": float(rtf),
                 "duration_s": float(duration_s),
                 "wait_for_recorder": True,
+                "wait_for_service": wait_for_service,
                 "run_info": json.dumps(run_info),
             }
         }
@@ -312,12 +319,15 @@ def run_node_specs(
     Writes the simulator's parameter file ``out/params/simulator.yaml``. Used by
     ``./l2f sim`` (processes) and by ``fleet.launch.py scenario:=...`` (launch).
     """
-    from l2f_sim.fleet import FleetConfig, fleet_node_specs, simulator_node_spec
+    from l2f_sim.fleet import RESOLVE_SERVICE, FleetConfig, fleet_node_specs, simulator_node_spec
 
     params_dir = out / "params"
     params_dir.mkdir(exist_ok=True)
     sim_params = params_dir / "simulator.yaml"
-    sim_params.write_text(yaml.safe_dump(simulator_params(sc, duration, rtf, run_info)))
+    # Without deconfliction nobody asks the service; with it, flying before the LSTM is
+    # loaded would turn the first decisions into fallbacks.
+    service = RESOLVE_SERVICE if deconflict and conflict_detection else ""
+    sim_params.write_text(yaml.safe_dump(simulator_params(sc, duration, rtf, run_info, service)))
     config = FleetConfig(
         policy=policy,
         delta=sc.delta,

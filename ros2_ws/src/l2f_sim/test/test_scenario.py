@@ -51,6 +51,7 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "segment_separation": False,
         "avoid_others": 0,
         "candidate_search": 0,
+        "terminal_margin": 0.0,
     }
 
 

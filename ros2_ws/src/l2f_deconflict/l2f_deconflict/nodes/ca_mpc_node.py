@@ -197,6 +197,15 @@ class CaMpcNode(HostableNode):
                     "leave slack (0: the paper)",
                 )
             ),
+            terminal_margin=float(
+                _param(
+                    self,
+                    "terminal_margin",
+                    0.0,
+                    "revisions end this far inside the tube, velocity within this per s of "
+                    "the plan's [m] (0: the paper)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
@@ -207,10 +216,12 @@ class CaMpcNode(HostableNode):
                 self,
                 "service_retry_s",
                 1.0,
-                "after a late or failed answer, use the fallback without waiting this long [s]",
+                "after a failed answer, or none, use the fallback without waiting this long "
+                "[s] (an answer arriving late ends the wait: the service is busy, not down)",
             )
         )
         self._service_down_until = -np.inf  # wall clock (time.monotonic)
+        self._late_future = None  # the last request that timed out, until it is answered
         self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
         self._frame = str(_param(self, "frame_id", "map", "world frame"))
         self._log_info = bool(
@@ -266,9 +277,10 @@ class CaMpcNode(HostableNode):
         self._agent.warm_up()
         self._uas_id = uas_id
         self.counts: dict[str, int] = {}
-        # Wall clock (time.monotonic) of the trigger of each of our exchanges (see
-        # _try_exchange): the start of the resolution latency the events report.
-        self._exchange_wall: dict[int, float] = {}
+        # Per exchange of ours (see _try_exchange), wall clock (time.monotonic): the
+        # trigger (the start of the resolution latency the events report), the service's
+        # answer and the proposal sent.
+        self._exchange_wall: dict[int, tuple[float, float, float]] = {}
 
         # Everything that touches the agent runs in one mutually exclusive group (so the
         # node stays correct in a user's multi-threaded container too).
@@ -398,9 +410,10 @@ class CaMpcNode(HostableNode):
         request = self._agent.conflict_request(now, peer)
         if request is not None:
             decisions, policy, why = self._ask_service(request)
+            answered = time.monotonic()
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
             for p in actions.proposals:
-                self._exchange_wall[p.exchange_id] = trigger_wall
+                self._exchange_wall[p.exchange_id] = (trigger_wall, answered, time.monotonic())
             self._emit(actions)
 
     def _ask_service(self, request: DecisionRequest):
@@ -416,12 +429,18 @@ class CaMpcNode(HostableNode):
         srv.high = data_to_lookahead(request.high, self._frame, stamp)
         srv.delta = self._agent.config.resolve_delta
         srv.policy = self._policy
+        if self._late_future is not None:  # never answered: drop it (one pending at most)
+            self._client.remove_pending_request(self._late_future)
+            self._late_future = None
         done = threading.Event()
         future = self._client.call_async(srv)
         future.add_done_callback(lambda _f: done.set())
         if not done.wait(self._service_timeout):
-            self._client.remove_pending_request(future)
+            # Several UAS meeting a conflict at once queue at the one server: an answer
+            # that comes late shows it busy, and the next conflict asks it again.
+            self._late_future = future
             self._service_down_until = time.monotonic() + self._service_retry
+            future.add_done_callback(self._on_late_answer)
             return None, "", f"no answer within {self._service_timeout:.3f} s"
         response = future.result()
         if response is None or not response.success:
@@ -429,12 +448,22 @@ class CaMpcNode(HostableNode):
             return None, "", f"service failed: {'' if response is None else response.message}"
         return np.array(list(response.decisions), dtype=np.int64), response.policy, ""
 
+    def _on_late_answer(self, future) -> None:
+        # Runs on the client's thread; plain attribute stores only.
+        if future is self._late_future:
+            self._late_future = None
+            response = future.result()
+            if response is not None and response.success:
+                self._service_down_until = -np.inf
+
     # --- outputs ------------------------------------------------------------------------
     def _emit(self, actions: Actions) -> None:
         for a in actions.adoptions:
-            start = self._exchange_wall.pop(a.exchange_id, None)
-            if a.role == "low" and start is not None and not a.timed_out:
-                latency = time.monotonic() - start
+            marks = self._exchange_wall.pop(a.exchange_id, None)
+            if a.role == "low" and marks is not None and not a.timed_out:
+                start, answered, proposed = marks
+                end = time.monotonic()
+                latency = end - start
                 actions = actions + Actions(
                     events=(
                         ProtocolEvent(
@@ -443,7 +472,9 @@ class CaMpcNode(HostableNode):
                             a.peer,
                             f"exchange {a.exchange_id:#x}: {latency * 1e3:.1f} ms from the "
                             "look-ahead or cycle that revealed the conflict to the adopted "
-                            "revision",
+                            f"revision (decisions {(answered - start) * 1e3:.1f} ms, CA-MPC_1 "
+                            f"{(proposed - answered) * 1e3:.1f} ms, peer's answer "
+                            f"{(end - proposed) * 1e3:.1f} ms)",
                             latency,
                         ),
                     )

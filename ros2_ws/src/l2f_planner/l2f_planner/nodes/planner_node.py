@@ -13,6 +13,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 from l2f_interfaces.msg import MissionPlan
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from l2f_deconflict.nodes.hosting import HostableNode
@@ -80,6 +81,10 @@ class PlannerNode(HostableNode):
         msg.velocities = [Vector3(x=a, y=b, z=c) for a, b, c in plan["velocities"].tolist()]
         self._pub = self.create_publisher(MissionPlan, "plan", PLAN_QOS)
         self._pub.publish(msg)
+        if self.get_parameter("use_sim_time").value:
+            # t0 is fixed and the plan latched: the node needs no /clock from now on (its
+            # 40 Hz wake-ups cost this idle node about 4 % of a core).
+            self.set_parameters([Parameter("use_sim_time", value=False)])
         self.get_logger().info(
             f"published plan of uas {self._uas_id}: {len(msg.positions)} states, "
             f"rho {msg.rho:.3f} m"

@@ -129,6 +129,15 @@ class SimulatorNode(Node):
                 "also wait at t=0 for a subscriber of the events topic",
             )
         )
+        self._wait_service = str(
+            _param(
+                self,
+                "wait_for_service",
+                "",
+                "also wait at t=0 until this service is offered (e.g. the conflict-"
+                "resolution service, whose model takes seconds to load); empty: none",
+            )
+        )
         self._grace = float(
             _param(
                 self,
@@ -355,6 +364,12 @@ class SimulatorNode(Node):
     def _recorder_ready(self) -> bool:
         return not self._wait_subs or self._events.get_subscription_count() > 0
 
+    def _service_ready(self) -> bool:
+        if not self._wait_service:
+            return True
+        # A server, not a client: the graph lists a service for its clients too.
+        return self.count_services(self._wait_service) > 0
+
     def _spin_for(self, executor, seconds: float) -> None:
         executor.spin_once(timeout_sec=max(0.0, seconds))
 
@@ -364,7 +379,11 @@ class SimulatorNode(Node):
         t_wait = time.monotonic()
         last_pub = 0.0
         published_since: dict[int, float] = {}
-        while ok() and not (self._streams_ready(published_since) and self._recorder_ready()):
+        while ok() and not (
+            self._streams_ready(published_since)
+            and self._recorder_ready()
+            and self._service_ready()
+        ):
             if time.monotonic() - last_pub > 0.1:  # keep t = 0 visible to late joiners
                 self.publish_state()
                 last_pub = time.monotonic()
@@ -372,7 +391,8 @@ class SimulatorNode(Node):
                 missing = [i for i, h in zip(self.vehicle_ids, self._heard) if not h]
                 self.get_logger().warning(
                     f"starting without setpoints from uas {missing} "
-                    f"(recorder ready: {self._recorder_ready()})"
+                    f"(recorder ready: {self._recorder_ready()}, service "
+                    f"{self._wait_service or '-'} ready: {self._service_ready()})"
                 )
                 break
             if self._start_timeout <= 0:
