@@ -342,7 +342,7 @@ def main(argv=None) -> int:
         "--multi-shipped",
         action="store_true",
         help="also the multi bench with the shipped scenario settings (tubes 0.19 m), "
-        "without the terminal margin, without the candidate search, and without it and "
+        "with a terminal margin of 0.05 m, without the candidate search, and without it and "
         "avoid_others",
     )
     ap.add_argument(
@@ -386,8 +386,8 @@ def main(argv=None) -> int:
             for key in ("smooth_inputs", "input_rate_weight"):
                 shipped.pop(key)  # CA-MPC settings, not protocol ones
             result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
-            result["multi_shipped_no_terminal"] = bench_multi(
-                sizes, args.seeds, "greedy", {**shipped, "terminal_margin": 0.0}, 0.19
+            result["multi_shipped_terminal"] = bench_multi(
+                sizes, args.seeds, "greedy", {**shipped, "terminal_margin": 0.05}, 0.19
             )
             result["multi_shipped_no_search"] = bench_multi(
                 sizes, args.seeds, "greedy", {**shipped, "candidate_search": 0}, 0.19
@@ -429,7 +429,7 @@ def main(argv=None) -> int:
         "multi_greedy",
         "multi_milp",
         "multi_shipped",
-        "multi_shipped_no_terminal",
+        "multi_shipped_terminal",
         "multi_shipped_no_search",
     )
     for key in (*multi, "multi_shipped_pairwise"):

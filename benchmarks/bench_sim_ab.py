@@ -11,7 +11,7 @@ the real-time factor the simulator reached.
 Usage::
 
     python benchmarks/bench_sim_ab.py case_study_4uas --runs 4
-        --variant "no-terminal=--terminal-margin 0" --variant "shipped="
+        --variant "shipped=" --variant "terminal=--terminal-margin 0.05"
         [--out runs/bench/sim_ab.json] [--keep runs/ab]
 """
 

@@ -46,5 +46,4 @@ def test_parameter_files_set_declared_parameters(name, rclpy_context):
         "segment_separation",
         "avoid_others",
         "candidate_search",
-        "terminal_margin",
     }

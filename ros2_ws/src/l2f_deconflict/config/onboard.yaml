@@ -20,7 +20,7 @@
     segment_separation: true    # separation between the samples too
     avoid_others: 3             # also keep apart from this many further UAS
     candidate_search: 4         # other decisions tried when the policy's leave slack
-    terminal_margin: 0.05       # revisions end this far inside the tube, near the plan's velocity [m]
+    terminal_margin: 0.0        # e.g. 0.05: revisions end inside the tube near the plan's velocity (opt-in)
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

@@ -87,6 +87,10 @@ def test_circle_swap_scales_from_the_command_line():
         ),
         (_doc(deconfliction={"tube_margin": "big"}), r"deconfliction.tube_margin"),
         (
+            _doc(deconfliction={"terminal_margin": -0.05}),
+            r"deconfliction.terminal_margin: must be >= 0",
+        ),
+        (
             _doc(deconfliction={"segment_separation": "yes"}),
             r"deconfliction.segment_separation: must be true or false",
         ),
