@@ -133,11 +133,9 @@ def _setpoint_figures(sent: dict, stamps: np.ndarray, pos: np.ndarray):
     sp = np.array([sent[k] for k in t], dtype=float)
     accel = float(np.abs(sp[:, 3:6]).max())
     covered = (t >= stamps[0]) & (t <= stamps[-1])
-    if not covered.any():
+    flown = _flown_at(stamps * 1e-9, pos, t[covered] * 1e-9) if covered.any() else None
+    if flown is None:
         return accel, None
-    flown = np.column_stack(
-        [np.interp(t[covered] * 1e-9, stamps * 1e-9, pos[:, i]) for i in range(3)]
-    )
     return accel, float(np.abs(flown - sp[covered, 0:3]).max())
 
 
