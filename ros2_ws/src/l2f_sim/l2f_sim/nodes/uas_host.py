@@ -112,6 +112,7 @@ def main(args=None) -> None:
     from rclpy.utilities import remove_ros_args
 
     from l2f_deconflict.nodes.executors import spin_nodes
+    from l2f_deconflict.nodes.node_main import exit_if_stuck
 
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(prog="uas_host", description=__doc__.splitlines()[0])
@@ -134,9 +135,10 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with exit_if_stuck():
+            for node in reversed(nodes):
+                node.destroy_node()
+            rclpy.try_shutdown()
 
 
 if __name__ == "__main__":
