@@ -9,6 +9,7 @@ the ResolveConflict service, asserting on the content received.
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -58,7 +59,7 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
     specs = fleet_node_specs(
         str(tmp_path / "plan.npz"),
         [1, 2],
-        FleetConfig(policy="greedy", delta=DELTA, start_delay_s=3.0),
+        FleetConfig(policy="greedy", delta=DELTA),
     )
     assert {s.executable for s in specs} == {
         "conflict_resolution_server",
@@ -69,24 +70,39 @@ def test_lookaheads_conflicts_and_service_over_dds(tmp_path, ros_env, rclpy_cont
     node = Node("system_test_probe", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
-    lookaheads: dict[int, LookAhead] = {}
+    lookaheads: dict[int, LookAhead] = {}  # the latest of each UAS
+    first: dict[int, LookAhead] = {}
+
+    def on_lookahead(msg: LookAhead) -> None:
+        lookaheads[msg.uas_id] = msg
+        first.setdefault(msg.uas_id, msg)
+
     events: list[Event] = []
-    node.create_subscription(
-        LookAhead, "/l2f/lookahead", lambda m: lookaheads.__setitem__(m.uas_id, m), LOOKAHEAD_QOS
-    )
+    node.create_subscription(LookAhead, "/l2f/lookahead", on_lookahead, LOOKAHEAD_QOS)
     node.create_subscription(Event, "/l2f/events", events.append, PROTOCOL_QOS)
     client = node.create_client(ResolveConflict, "/l2f/resolve_conflict")
 
+    planners = [s for s in specs if s.executable == "planner_node"]
     with ProcessGroup(env=ros_env, log_dir=tmp_path / "logs") as group:
+        # The planners last, with one start time: slow start-ups must not eat the lead.
         for spec in specs:
-            group.start(spec)
+            if spec not in planners:
+                group.start(spec)
+        assert client.wait_for_service(timeout_sec=60.0), f"exited: {group.check()}"
+        assert spin_until(
+            executor,
+            lambda: all(node.count_subscribers(f"/uas_{u}/plan") == 1 for u in (1, 2)),
+            60.0,
+        ), f"exited: {group.check()}"
+        start = node.get_clock().now().nanoseconds * 1e-9 + 3.0
+        for spec in planners:
+            group.start(replace(spec, parameters={**spec.parameters, "start_time_s": start}))
         assert spin_until(executor, lambda: len(lookaheads) == 2, 30.0), (
             f"look-aheads heard from {sorted(lookaheads)}; exited: {group.check()}"
         )
-        assert client.wait_for_service(timeout_sec=20.0)
 
         # Content of a look-ahead: the plan's states from its first step on, N = 40 steps.
-        for uas, msg in lookaheads.items():
+        for uas, msg in first.items():
             row = uas - 1
             states = lookahead_states(msg)
             assert states.shape == (41, 6)

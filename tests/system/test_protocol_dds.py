@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -52,10 +53,8 @@ def _headon_plan(path) -> None:
     )
 
 
-def _specs(plan_file: str, start_delay_s: float) -> list[NodeSpec]:
-    specs = fleet_node_specs(
-        plan_file, [1, 2], FleetConfig(policy="greedy", delta=DELTA, start_delay_s=start_delay_s)
-    )
+def _specs(plan_file: str) -> list[NodeSpec]:
+    specs = fleet_node_specs(plan_file, [1, 2], FleetConfig(policy="greedy", delta=DELTA))
     specs = [s for s in specs if s.executable != "ca_mpc_node"]  # ours, with our settings
     for uas in (1, 2):
         specs.append(
@@ -106,6 +105,20 @@ class _Probe:
         if on_grid(_sec(msg.t0), DT) is not None and len(msg.tube_centers) > 0:
             self.relayed.add(msg.uas_id)  # a CA-MPC node's look-ahead, forwarded
 
+    def fleet_up(self) -> bool:
+        """Every node but the planners is on the graph and its outputs are recorded."""
+        n = self.node
+        return (
+            n.count_services("/l2f/resolve_conflict") == 1
+            and n.count_subscribers("/uas_1/plan") == n.count_subscribers("/uas_2/plan") == 3
+            and self.recorder.matched_publishers("/l2f/resolution/proposal") == 2
+            and self.recorder.matched_publishers("/l2f/resolution/outcome") == 2
+            and self.recorder.matched_publishers("/l2f/events") >= 4
+        )
+
+    def now(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
     def spin_until(self, predicate, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -136,7 +149,9 @@ def _check_bag(bag_path, grids: dict[int, PlanGrid]) -> dict:
         (o.from_uas, o.exchange_id): o for o in by_topic.get("/l2f/resolution/outcome", [])
     }
     events = by_topic.get("/l2f/events", [])
-    assert proposals, f"no proposal recorded; events: {[(e.uas_id, e.code) for e in events]}"
+    assert proposals, "no proposal recorded; events: " + str(
+        [(round(_sec(e.header.stamp), 2), e.uas_id, e.code, e.detail) for e in events]
+    )
 
     # Every exchange: low 1 -> high 2 (the priority rule), and the adopted pair (the low's
     # revision, the high's answer) is separated at every step and inside both tubes.
@@ -188,17 +203,26 @@ def _check_bag(bag_path, grids: dict[int, PlanGrid]) -> dict:
     return {"events": events, "proposals": proposals, "outcomes": outcomes}
 
 
-def _fly(tmp_path, ros_env, rclpy_context, start_delay_s: float, kill_service: bool):
+def _fly(tmp_path, ros_env, rclpy_context, lead_s: float, kill_service: bool):
+    """Start every node but the planners, wait until they are up, then the planners with
+    one start time ``lead_s`` ahead (slow process start-up must not eat the lead)."""
     _headon_plan(tmp_path / "plan.npz")
-    specs = _specs(str(tmp_path / "plan.npz"), start_delay_s)
+    specs = _specs(str(tmp_path / "plan.npz"))
+    planners = [s for s in specs if s.executable == "planner_node"]
     probe = _Probe(rclpy_context, tmp_path / "bag")
     killed_at = None
     try:
         with ProcessGroup(env=ros_env, log_dir=tmp_path / "logs") as group:
-            procs = {s.executable + s.namespace: group.start(s) for s in specs}
+            others = [s for s in specs if s not in planners]
+            procs = {s.executable + s.namespace: group.start(s) for s in others}
+            assert probe.spin_until(probe.fleet_up, 60.0), f"exited {group.check()}"
+            start = probe.now() + lead_s
+            for s in planners:
+                group.start(replace(s, parameters={**s.parameters, "start_time_s": start}))
             assert probe.spin_until(
                 lambda: len(probe.plans) == 2 and probe.relayed == {1, 2}, 40.0
             ), f"plans {sorted(probe.plans)}, relayed {probe.relayed}; exited {group.check()}"
+            assert all(_sec(m.t0) == pytest.approx(start) for m in probe.plans.values())
             grids = {u: _plan_grid(m) for u, m in probe.plans.items()}
             if kill_service:
                 assert probe.recorder.counts.get("/l2f/resolution/proposal", 0) == 0, (
@@ -207,12 +231,9 @@ def _fly(tmp_path, ros_env, rclpy_context, start_delay_s: float, kill_service: b
                 server = procs["conflict_resolution_server/l2f"]
                 os.killpg(server.pid, signal.SIGKILL)  # a crash, not a clean shutdown
                 server.wait(timeout=5.0)
-                killed_at = probe.node.get_clock().now().nanoseconds * 1e-9
+                killed_at = probe.now()
             end = max(g.k_hi for g in grids.values()) * DT + 1.0
-            now = probe.node.get_clock().now().nanoseconds * 1e-9
-            assert probe.spin_until(
-                lambda: probe.node.get_clock().now().nanoseconds * 1e-9 > end, end - now + 5.0
-            )
+            assert probe.spin_until(lambda: probe.now() > end, end - probe.now() + 5.0)
             exited = group.check()
             expected = (
                 [("l2f/conflict_resolution_server", -signal.SIGKILL)] if kill_service else []
@@ -224,7 +245,7 @@ def _fly(tmp_path, ros_env, rclpy_context, start_delay_s: float, kill_service: b
 
 
 def test_two_uas_resolve_headon_conflict_over_dds(tmp_path, ros_env, rclpy_context):
-    got, _ = _fly(tmp_path, ros_env, rclpy_context, start_delay_s=6.0, kill_service=False)
+    got, _ = _fly(tmp_path, ros_env, rclpy_context, lead_s=5.0, kill_service=False)
     codes = [(e.uas_id, e.code) for e in got["events"]]
     assert (1, "proposal_sent") in codes and (2, "resolved") in codes and (1, "resolved") in codes
     assert (1, "decisions") in codes or (1, "fallback_policy") in codes
@@ -240,7 +261,7 @@ def test_two_uas_resolve_headon_conflict_over_dds(tmp_path, ros_env, rclpy_conte
 
 
 def test_killed_service_falls_back_and_still_separates(tmp_path, ros_env, rclpy_context):
-    got, killed_at = _fly(tmp_path, ros_env, rclpy_context, start_delay_s=8.0, kill_service=True)
+    got, killed_at = _fly(tmp_path, ros_env, rclpy_context, lead_s=6.0, kill_service=True)
     # (Before the CA-MPC nodes relay, the broadcast nodes may have asked the live service
     # for decisions in monitor mode: only what came after the kill counts here.)
     events = [e for e in got["events"] if _sec(e.header.stamp) > killed_at]

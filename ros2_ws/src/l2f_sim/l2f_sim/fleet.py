@@ -38,6 +38,9 @@ class FleetConfig:
         Minimum separation [m], inf-norm.
     start_delay_s : float
         Step 0 of every plan is flown this long after its planner node starts [s].
+    start_time_s : float
+        When > 0, step 0 of every plan is flown at this ROS time instead [s] (one
+        departure for a wall-clock fleet whose planners start at different moments).
     horizon_steps : int
         Look-ahead length N.
     deconfliction : bool
@@ -67,6 +70,7 @@ class FleetConfig:
     policy: str = "greedy"
     delta: float = 0.1
     start_delay_s: float = 3.0
+    start_time_s: float = 0.0
     horizon_steps: int = 40
     deconfliction: bool = False
     follow_plans: bool = False
@@ -87,6 +91,8 @@ class FleetConfig:
             raise ValueError(f"horizon_steps must be >= 1, got {self.horizon_steps!r}")
         if self.start_delay_s < 0.0:
             raise ValueError(f"start_delay_s must be >= 0, got {self.start_delay_s!r}")
+        if not self.start_time_s >= 0.0:
+            raise ValueError(f"start_time_s must be >= 0, got {self.start_time_s!r}")
 
 
 def uas_namespace(uas_id: int) -> str:
@@ -125,7 +131,11 @@ def fleet_node_specs(
             )
         )
     shared = {  # per node kind, the parameters every UAS' node gets
-        "planner": {"plan_file": plan_file, "start_delay_s": config.start_delay_s},
+        "planner": {
+            "plan_file": plan_file,
+            "start_delay_s": config.start_delay_s,
+            **({"start_time_s": config.start_time_s} if config.start_time_s > 0.0 else {}),
+        },
         "broadcast": {"delta": config.delta, "horizon_steps": config.horizon_steps},
         "campc": {"delta": config.delta, "policy": config.policy, **config.ca_mpc_parameters},
     }

@@ -128,3 +128,13 @@ def test_several_uas_per_host_share_one_process_per_chunk(monkeypatch):
     assert argv[1:4] == ["--uas-ids", "3,4", "--ros-args"] and "__ns:=" not in " ".join(argv)
     with pytest.raises(ValueError, match="uas_per_host"):
         FleetConfig(uas_per_host=0)
+
+
+def test_a_common_start_time_reaches_every_planner_and_is_validated():
+    specs = fleet_node_specs("p.npz", [1, 2], FleetConfig(start_time_s=1234.5))
+    planners = [s for s in specs if s.executable == "planner_node"]
+    assert [s.parameters["start_time_s"] for s in planners] == [1234.5, 1234.5]
+    with pytest.raises(ValueError, match="start_time_s"):
+        FleetConfig(start_time_s=-1.0)
+    with pytest.raises(ValueError, match="start_time_s"):
+        FleetConfig(start_time_s=float("nan"))

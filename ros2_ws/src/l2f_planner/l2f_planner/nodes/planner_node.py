@@ -3,7 +3,9 @@
 The plan comes from a plan file (``./l2f plan MISSION.yaml --out PLAN.npz``, format in the
 README); the row of this node's ``uas_id`` is published on ``plan`` with TRANSIENT_LOCAL
 durability, so nodes that start later still receive it. Step 0 of the plan is flown at
-node start + ``start_delay_s``.
+``start_time_s`` (ROS time) when it is set, else at node start + ``start_delay_s``: a
+wall-clock fleet whose planners start at different moments gives them all one
+``start_time_s``, so the plans keep the timing they were planned with.
 """
 
 from __future__ import annotations
@@ -62,11 +64,25 @@ class PlannerNode(HostableNode):
                 "start_delay_s", 2.0, desc(description="step 0 at start + delay [s]")
             ).value
         )
+        start = float(
+            self.declare_parameter(
+                "start_time_s",
+                0.0,
+                desc(description="ROS time of step 0 [s]; 0: node start + start_delay_s"),
+            ).value
+        )
         frame = self.declare_parameter("frame_id", "map", desc(description="world frame")).value
         if not plan_file:
             raise ValueError("parameter plan_file is empty: give the plan .npz to publish")
+        if not (np.isfinite(delay) and delay >= 0.0):
+            raise ValueError(f"parameter start_delay_s must be finite and >= 0, got {delay}")
+        if not (np.isfinite(start) and start >= 0.0):
+            raise ValueError(f"parameter start_time_s must be finite and >= 0, got {start}")
         plan = load_plan_row(plan_file, self._uas_id)
-        t0 = self.get_clock().now().nanoseconds + int(delay * 1e9)
+        if start > 0.0:
+            t0 = round(start * 1e9)
+        else:
+            t0 = self.get_clock().now().nanoseconds + round(delay * 1e9)
         msg = MissionPlan()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = frame

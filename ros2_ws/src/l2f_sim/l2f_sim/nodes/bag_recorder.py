@@ -78,6 +78,11 @@ class BagRecorder(Node):
         """Messages written per topic."""
         return dict(self._bag.counts)
 
+    def matched_publishers(self, topic: str) -> int:
+        """Publishers the recording subscription of ``topic`` is matched with (0: none yet)."""
+        sub = self._subs.get(topic)
+        return 0 if sub is None else sub.get_publisher_count()
+
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or not topic.startswith(self._prefixes):
