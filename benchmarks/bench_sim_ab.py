@@ -74,6 +74,9 @@ def _fly(scenario: str, extra: list[str], out: Path) -> dict:
         "missed_cycles": sum(c["missed"] for c in metrics["missed_cycles"].values()),
         "real_time_factor": metrics["timing"]["simulator"].get("real_time_factor"),
         "latency_s": metrics["resolution_latency_s"],
+        "conflict_duration_s": metrics.get("conflict_duration_s") or {},
+        "rejected": events.get("exchange_rejected", 0),
+        "timeouts": events.get("exchange_timeout", 0),
     }
 
 
@@ -136,6 +139,13 @@ def main(argv=None) -> int:
             "latency_p99_s_median": float(
                 np.median([r["latency_s"]["p99"] for r in good if r["latency_s"]] or [np.nan])
             ),
+            "conflict_duration_p99_s_median": float(
+                np.median(
+                    [d["p99"] for r in good if (d := r.get("conflict_duration_s"))] or [np.nan]
+                )
+            ),
+            "rejected": sum(r.get("rejected", 0) for r in good),
+            "timeouts": sum(r.get("timeouts", 0) for r in good),
         }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(
@@ -152,16 +162,19 @@ def main(argv=None) -> int:
     )
     print(
         "| variant | separated | missions met | accel <= 5.9 | min sep [m] | lowest rho [m] "
-        "| max accel | max tracking [m] | fallbacks | RTF |"
+        "| max accel | max tracking [m] | fallbacks | rejected | latency p99 [ms] "
+        "| conflict duration p99 [ms] | RTF |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, rs in rows.items():
         s = summary[name]
         print(
             f"| {name} | {s['separated']}/{s['runs']} | {s['missions_met']}/{s['runs']} | "
             f"{s['accel_within_u_max']}/{s['runs']} | {_range(rs, 'min_separation_m')} | "
             f"{_range(rs, 'lowest_rho_flown_m')} | {_range(rs, 'max_setpoint_accel')} | "
-            f"{_range(rs, 'max_tracking_error_m')} | {s['fallbacks']} | "
+            f"{_range(rs, 'max_tracking_error_m')} | {s['fallbacks']} | {s['rejected']} | "
+            f"{s['latency_p99_s_median'] * 1e3:.0f} | "
+            f"{s['conflict_duration_p99_s_median'] * 1e3:.0f} | "
             f"{_range(rs, 'real_time_factor')} |"
         )
     print(f"wrote {args.out}")

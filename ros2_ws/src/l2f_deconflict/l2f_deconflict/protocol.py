@@ -168,6 +168,10 @@ class EventCode(StrEnum):
     RESOLUTION_LATENCY = "resolution_latency"
     """Emitted by the node (wall clock) [s]: from the look-ahead reception (or the cycle)
     that revealed the conflict to the low's adoption of the revision."""
+    CONFLICT_DURATION = "conflict_duration"
+    """Emitted by the node (wall clock) [s]: from the first exchange of a run of exchanges
+    with one peer (rejected ones retried within ``CONFLICT_RUN_GAP_S``) to the adoption
+    that ends it: what a conflict costs when the peer is contended."""
 
 
 @dataclass(frozen=True)
@@ -1185,14 +1189,22 @@ class ProtocolAgent:
                 Level.INFO,
                 request.peer,
                 f"exchange {xid:#x} apply_at {t_a:.3f} s slack {res.slack:.4g} m "
-                f"({res.status.value}, {res.solve_time_s * 1e3:.2f} ms)",
+                f"({res.status.value}, {res.solve_time_s * 1e3:.2f} ms"
+                f"{self._unsmoothed(-1, res)})",
                 float(res.slack),
             )
         )
         return Actions(proposals=(prop,)) + self._events(*events)
 
     # --- high side -----------------------------------------------------------------------
-    def _reject(self, p: Proposal, why: str, code: EventCode = EventCode.STALE) -> Actions:
+    def _reject(
+        self,
+        p: Proposal,
+        why: str,
+        code: EventCode = EventCode.STALE,
+        current: LookAheadData | None = None,
+    ) -> Actions:
+        """REJECTED outcome; ``current``: this UAS' newest look-ahead, for the retry."""
         out = Outcome(
             self.uas_id,
             p.from_uas,
@@ -1201,7 +1213,7 @@ class ProtocolAgent:
             OutcomeCode.REJECTED,
             0.0,
             float("nan"),
-            None,
+            current,
         )
         ev = ProtocolEvent(
             code, Level.WARN, p.from_uas, f"proposal {p.exchange_id:#x} rejected: {why}"
@@ -1241,11 +1253,16 @@ class ProtocolAgent:
             self.stats.counts["proposal_late"] += 1
             return self._reject(p, f"apply_at {p.apply_at:.3f} s already passed ({now:.3f} s)")
         if p.to_lookahead_sequence < self._changed_since_seq:
+            # Its CA-MPC_1 aimed at a trajectory this UAS has since left: the low retries
+            # at once on the current look-ahead, sent along. (Adopting such a revision
+            # when it still clears the current trajectory was tried: at 16 UAS it
+            # separated fewer runs, 3/10 against 6/10.)
             self.stats.counts["proposal_stale"] += 1
             return self._reject(
                 p,
                 f"built on look-ahead {p.to_lookahead_sequence}, trajectory changed at "
                 f"{self._changed_since_seq}",
+                current=self.lookahead(now),
             )
         if self._pending is not None:
             self.stats.counts["proposal_busy"] += 1
@@ -1270,6 +1287,7 @@ class ProtocolAgent:
         current = self.intended.at_steps(ks)
         tube = self.intended.plan.at_steps(ks)[:, 0:3]
         sep0 = self._separation(x1, current)
+        unsmoothed = ""
         if not p.needs_peer and sep0 >= cfg.resolve_delta:
             code, mine, slack, sep = OutcomeCode.KEPT_PLAN, current, 0.0, sep0
         else:
@@ -1280,6 +1298,7 @@ class ProtocolAgent:
             res = self._solvers[1].solve(
                 x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta, others
             )
+            unsmoothed = self._unsmoothed(1, res)
             if not res.status.has_solution:
                 code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
             else:
@@ -1314,7 +1333,7 @@ class ProtocolAgent:
             EventCode.RESOLVED if ok else EventCode.RESOLUTION_FAILED,
             Level.INFO if ok else Level.WARN,
             p.from_uas,
-            f"exchange {p.exchange_id:#x} as high: {code.name} (slack {slack:.4g} m)",
+            f"exchange {p.exchange_id:#x} as high: {code.name} (slack {slack:.4g} m{unsmoothed})",
             sep,
         )
         return Actions(outcomes=(out,), adoptions=(adoption,)) + self._events(ev)
@@ -1364,6 +1383,8 @@ class ProtocolAgent:
         code = OutcomeCode(o.outcome)
         if code is OutcomeCode.REJECTED:
             self._pending = None
+            if o.revised is not None and o.revised.uas_id == o.from_uas:
+                self.on_lookahead(o.revised, now)  # the peer's newest: retry on it
             return self._events(
                 ProtocolEvent(
                     EventCode.EXCHANGE_REJECTED,
@@ -1519,6 +1540,17 @@ class ProtocolAgent:
         if self.config.terminal_margin > 0.0:
             k_end = np.array([k_a + x_plan.shape[0] - 1])
             x_plan[-1, 3:6] = self.intended.plan.at_steps(k_end)[0, 3:6]
+
+    def _unsmoothed(self, priority: int, res) -> str:
+        """The events' note when a smooth CA-MPC returned the faithful LP's point, else "".
+
+        That point's bang-bang inputs are what the vehicle tracks worst.
+        """
+        solver = self._solvers[priority]
+        if solver.config.has_input_objective and res.status.has_solution and not res.smoothed:
+            self.stats.counts["campc_unsmoothed"] += 1
+            return ", unsmoothed"
+        return ""
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""

@@ -219,11 +219,48 @@ def test_duplicates_stale_and_misaddressed_messages_are_never_applied():
     assert again.adoptions == () and EventCode.DUPLICATE in _codes(again)
     assert len(agents[1].adoptions) == 1
 
-    # A proposal built on a look-ahead older than the high's latest change is rejected.
-    replay = dataclasses.replace(prop, exchange_id=prop.exchange_id + 100)
-    rej = agents[2].on_proposal(replay, NOW + 0.05)
-    assert rej.outcomes[0].outcome is OutcomeCode.REJECTED
+    # A proposal built on a look-ahead older than the high's latest change, whose revision
+    # does not clear the high's current trajectory, is rejected; the outcome carries the
+    # high's current look-ahead for the retry.
+    ks = np.arange(on_grid(prop.apply_at, DT), on_grid(prop.apply_at, DT) + 41)
+    current = agents[2].intended.at_steps(ks)
+    onto = dataclasses.replace(prop.revised, states=current)  # on top of the high
+    replay = dataclasses.replace(prop, exchange_id=prop.exchange_id + 100, revised=onto)
+    rej = agents[2].on_proposal(replay, NOW + 0.05).outcomes[0]
+    assert rej.outcome is OutcomeCode.REJECTED
     assert agents[2].stats["proposal_stale"] == 1 and len(agents[2].adoptions) == n_high
+    assert rej.revised.uas_id == 2 and rej.revised.sequence == agents[2].sequence
+    k0 = on_grid(rej.revised.t0, DT)
+    np.testing.assert_allclose(
+        rej.revised.states, agents[2].intended.at_steps(np.arange(k0, k0 + 41))
+    )
+
+
+def _stale_setup():
+    """UAS 1's proposal, built before UAS 2 took a new intention (the same plan again, as
+    after a revision with a third UAS): stale."""
+    agents = _agents()
+    _share(agents, NOW)
+    req, prop = _propose(agents, 1, NOW)
+    t0, states, rho = _headon()[2]
+    agents[2].set_plan(t0, DT, states, rho)
+    return agents, req, prop, NOW
+
+
+def test_a_stale_rejection_hands_the_low_the_current_look_ahead_for_its_retry():
+    agents, _, prop, later = _stale_setup()
+    out = agents[2].on_proposal(prop, later + 0.01).outcomes[0]
+    assert out.outcome is OutcomeCode.REJECTED and out.revised is not None
+    assert EventCode.EXCHANGE_REJECTED in _codes(agents[1].on_outcome(out, later + 0.02))
+    # The retry, at once, is built on the attached look-ahead and is not stale.
+    retry_req = agents[1].conflict_request(later + 0.02, peer=2)
+    assert retry_req is not None
+    assert retry_req.high.sequence == out.revised.sequence
+    d = make_policy("greedy", DoubleIntegrator(dt=DT)).decide(retry_req.case)
+    retry = agents[1].begin_exchange(retry_req, d, "greedy", later + 0.02).proposals[0]
+    answer = agents[2].on_proposal(retry, later + 0.03).outcomes[0]
+    assert answer.outcome is not OutcomeCode.REJECTED
+    assert agents[2].stats["proposal_stale"] == 1
 
 
 def test_late_proposal_and_wrong_priority_are_rejected():

@@ -16,6 +16,7 @@ from l2f_interfaces.msg import (  # noqa: E402
     FullStateSetpoint,
     LookAhead,
     MissionPlan,
+    ResolutionOutcome,
     ResolutionProposal,
 )
 from rclpy.context import Context  # noqa: E402
@@ -37,6 +38,7 @@ from l2f_deconflict.nodes.conversions import (  # noqa: E402
     outcome_to_msg,
     proposal_to_msg,
     seconds_to_time,
+    time_to_seconds,
 )
 from l2f_deconflict.nodes.qos import (  # noqa: E402
     LATCHED_QOS,
@@ -45,6 +47,7 @@ from l2f_deconflict.nodes.qos import (  # noqa: E402
     STATE_QOS,
 )
 from l2f_deconflict.protocol import (  # noqa: E402
+    Outcome,
     OutcomeCode,
     ProtocolAgent,
     ProtocolConfig,
@@ -81,9 +84,13 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     assert out_back.outcome is out.outcome and out_back.exchange_id == out.exchange_id
     np.testing.assert_array_equal(out_back.revised.states, out.revised.states)
     assert len(agents[1].on_outcome(out_back, now + 0.02).adoptions) == 1
-    # A REJECTED outcome carries no trajectory, and a NaN in a look-ahead names its field.
+    # A REJECTED outcome carries the high's look-ahead or none; a NaN in a look-ahead
+    # names its field.
     rej = dataclass_replace(out, outcome=OutcomeCode.REJECTED, revised=None)
     assert msg_to_outcome(outcome_to_msg(rej, "map", stamp)).revised is None
+    rej = dataclass_replace(out, outcome=OutcomeCode.REJECTED)
+    back_rej = msg_to_outcome(outcome_to_msg(rej, "map", stamp))
+    np.testing.assert_array_equal(back_rej.revised.states, out.revised.states)
     bad = data_to_lookahead(prop.revised, "map", stamp)
     bad.positions[4 * 3 + 2] = float("nan")  # step 4, z (flat row-major)
     with pytest.raises(ValueError, match=r"revised.positions\[4\]"):
@@ -115,6 +122,28 @@ def _uas_1_node(**params) -> tuple[Context, CaMpcNode]:
     rclpy.init(context=context, domain_id=150 + os.getpid() % 50)
     overrides = [Parameter(k, value=v) for k, v in {"uas_id": 1, **params}.items()]
     return context, CaMpcNode(context=context, namespace="/uas_1", parameter_overrides=overrides)
+
+
+def _peer_lookahead(seq: int, t_sim: float) -> LookAhead:
+    """UAS 2 (priority 2) flying at UAS 1's plan along -x, from the step of ``t_sim``."""
+    k = int(np.floor(t_sim / DT + 1e-6))
+    ts = DT * np.arange(41)
+    x = 2.0 - 0.5 * ts
+    states = np.column_stack([x, 0.01 + 0 * ts, 1 + 0 * ts, -0.5 + 0 * ts, 0 * ts, 0 * ts])
+    return make_lookahead(
+        uas_id=2,
+        priority=2,
+        sequence=seq,
+        source=0,
+        t0=k * DT,
+        dt=DT,
+        rho=0.07,
+        validity=0.5,
+        states=states,
+        tube_centers=states[:, 0:3],
+        frame_id="map",
+        stamp=Time(sec=int(t_sim)),
+    )
 
 
 def test_node_follows_sim_time_falls_back_without_service_and_times_out():
@@ -159,31 +188,11 @@ def test_node_follows_sim_time_falls_back_without_service_and_times_out():
 
         # A higher-priority peer heading at our plan: we yield, the service is missing, the
         # local fallback answers in the same cycle and a proposal goes out.
-        def peer_lookahead(seq):
-            k = int(np.floor(t_sim / DT + 1e-6))
-            ts = DT * np.arange(41)
-            x = 2.0 - 0.5 * ts
-            states = np.column_stack([x, 0.01 + 0 * ts, 1 + 0 * ts, -0.5 + 0 * ts, 0 * ts, 0 * ts])
-            return make_lookahead(
-                uas_id=2,
-                priority=2,
-                sequence=seq,
-                source=0,
-                t0=k * DT,
-                dt=DT,
-                rho=0.07,
-                validity=0.5,
-                states=states,
-                tube_centers=states[:, 0:3],
-                frame_id="map",
-                stamp=Time(sec=int(t_sim)),
-            )
-
         seq = [0]
 
         def send_peer():
             seq[0] += 1
-            peer_pub.publish(peer_lookahead(seq[0]))
+            peer_pub.publish(_peer_lookahead(seq[0], t_sim))
             return bool(got["prop"]) and any(e.code == "proposal_sent" for e in got["ev"])
 
         assert advance(3.0, send_peer), [e.code for e in got["ev"]]
@@ -196,6 +205,68 @@ def test_node_follows_sim_time_falls_back_without_service_and_times_out():
         apply_at = prop.apply_at.sec + prop.apply_at.nanosec * 1e-9
         assert advance(1.0, lambda: got["la"][-1].source == LookAhead.SOURCE_REVISED)
         assert t_sim >= apply_at
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (node, probe):
+            executor.remove_node(n)
+            n.destroy_node()
+        context.try_shutdown()
+
+
+def test_a_rejection_with_the_peers_look_ahead_is_retried_at_once_and_timed():
+    """The high rejects a stale proposal and sends its current look-ahead: the node
+    proposes again on it in the same instant (no cycle waited), and the adoption that
+    ends the conflict reports its duration over both exchanges."""
+    context, node = _uas_1_node(use_sim_time=True, resolve_service="/l2f/no_such_service")
+    probe = Node("probe", context=context)
+    clock = probe.create_publisher(Clock, "/clock", 10)
+    plan_pub = probe.create_publisher(MissionPlan, "/uas_1/plan", LATCHED_QOS)
+    peer_pub = probe.create_publisher(LookAhead, "/l2f/lookahead", LOOKAHEAD_QOS)
+    outcome_pub = probe.create_publisher(
+        ResolutionOutcome, "/l2f/resolution/outcome", PROTOCOL_QOS
+    )
+    events, props = [], []
+    probe.create_subscription(Event, "/l2f/events", events.append, PROTOCOL_QOS)
+    probe.create_subscription(
+        ResolutionProposal, "/l2f/resolution/proposal", props.append, PROTOCOL_QOS
+    )
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    t_sim = 100.0
+    plan_pub.publish(_plan_msg(t0=101.0))
+
+    def spin(until, rounds=400) -> bool:
+        for _ in range(rounds):
+            executor.spin_once(timeout_sec=0.005)
+            if until():
+                return True
+        return False
+
+    def answer(prop, code, seq):
+        peer = lookahead_to_data(_peer_lookahead(seq, t_sim))
+        out = Outcome(2, 1, prop.exchange_id, time_to_seconds(prop.apply_at), code, 0.0, 0.2, peer)
+        outcome_pub.publish(outcome_to_msg(out, "map", seconds_to_time(t_sim)))
+
+    try:
+        seq = 0
+        while not props and t_sim < 110.0:  # the clock runs until UAS 1 proposes
+            t_sim += 0.02
+            seq += 1
+            clock.publish(Clock(clock=seconds_to_time(t_sim)))
+            peer_pub.publish(_peer_lookahead(seq, t_sim))
+            spin(lambda: bool(props), rounds=3)
+        assert props, [e.code for e in events]
+        answer(props[0], OutcomeCode.REJECTED, seq=1000)
+        assert spin(lambda: len(props) >= 2), [e.code for e in events]
+        retry = props[1]
+        assert retry.to_lookahead_sequence == 1000  # built on the look-ahead sent along
+        assert time_to_seconds(retry.header.stamp) == pytest.approx(t_sim)  # no cycle later
+        answer(retry, OutcomeCode.KEPT_PLAN, seq=1001)
+        assert spin(lambda: any(e.code == "conflict_duration" for e in events))
+        done = [e for e in events if e.code == "conflict_duration"]
+        assert len(done) == 1 and "over 2 exchange(s)" in done[0].detail, done[0].detail
+        assert done[0].value > 0.0
     finally:
         executor.shutdown(timeout_sec=1.0)
         for n in (node, probe):

@@ -14,4 +14,6 @@ builtin_interfaces/Time apply_at
 uint8 outcome
 float64 slack                        # sum of the higher-priority CA-MPC's slack [m]
 float64 min_separation               # smallest inf-norm distance of the two outcome trajectories [m]
-LookAhead revised                    # the higher-priority UAS' trajectory after the exchange
+LookAhead revised                    # the higher-priority UAS' trajectory after the exchange;
+                                     # REJECTED as stale: its current look-ahead (retry on it),
+                                     # otherwise empty

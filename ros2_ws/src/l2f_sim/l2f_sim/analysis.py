@@ -13,7 +13,8 @@ acceleration and the largest distance between a setpoint and the flown position 
 stamp (how well the vehicle could follow what the CA-MPC asked); from the
 ``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: from the
 look-ahead or cycle that revealed a conflict to the lower-priority UAS' adoption of the
-revision) their p50 / p99.
+revision) their p50 / p99, and likewise of the ``conflict_duration`` events (from the
+first of a run of exchanges with one peer, rejected ones retried, to the adoption).
 
 Everything is computed from message contents and simulated-time stamps, never from the
 recorder's receive times, so a bag replayed over DDS and recorded again gives the same
@@ -106,6 +107,9 @@ class BagMetrics:
     resolution_latency_s: dict
     """``count``, ``p50``, ``p99``, ``max`` of the recorded ``resolution_latency`` events
     [s, wall clock]; empty without any."""
+    conflict_duration_s: dict
+    """The same of the ``conflict_duration`` events (a conflict's exchanges, retries
+    included) [s, wall clock]."""
 
     def to_dict(self) -> dict:
         """JSON-ready mapping."""
@@ -290,17 +294,8 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
             "missed": lost,
             "share": lost / cycles if cycles else 0.0,
         }
-    lat = np.array([e.value for e in events if e.code == "resolution_latency"], dtype=float)
-    latency = (
-        {
-            "count": int(lat.size),
-            "p50": float(np.percentile(lat, 50)),
-            "p99": float(np.percentile(lat, 99)),
-            "max": float(lat.max()),
-        }
-        if lat.size
-        else {}
-    )
+    latency = _percentiles([e.value for e in events if e.code == "resolution_latency"])
+    duration = _percentiles([e.value for e in events if e.code == "conflict_duration"])
     return BagMetrics(
         delta=float(delta),
         vehicles=tuple(vehicles),
@@ -320,7 +315,21 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         },
         missed_cycles=missed,
         resolution_latency_s=latency,
+        conflict_duration_s=duration,
     )
+
+
+def _percentiles(values) -> dict:
+    """``count``, ``p50``, ``p99``, ``max`` of ``values`` (empty when there are none)."""
+    a = np.asarray(values, dtype=float)
+    if not a.size:
+        return {}
+    return {
+        "count": int(a.size),
+        "p50": float(np.percentile(a, 50)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
 
 
 def format_metrics(m: BagMetrics) -> str:
@@ -357,5 +366,11 @@ def format_metrics(m: BagMetrics) -> str:
         lines.append(
             f"resolution latency (conflict revealed -> revision adopted, wall clock): "
             f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over {lat['count']}"
+        )
+    if m.conflict_duration_s:
+        dur = m.conflict_duration_s
+        lines.append(
+            f"conflict duration (first exchange -> adoption, retries included, wall clock): "
+            f"p50 {dur['p50'] * 1e3:.1f} ms, p99 {dur['p99'] * 1e3:.1f} ms over {dur['count']}"
         )
     return "\n".join(lines)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from l2f_sim.analysis import analyze_bag
+from l2f_sim.analysis import analyze_bag, format_metrics
 from l2f_sim.bag import BagWriter, l2f_typestore
 from l2f_sim.scenario import SCENARIO_DIR
 
@@ -102,6 +102,10 @@ def _write(store, path, rx_offset_ns=0, with_info=True):
                 put("/uas_2/odom", ns, _odom(store, ns, 2, (-x, 0.05, 1.0)))
         put("/l2f/events", 3 * NS, _event(store, 3 * NS, "collision", 1, 2, 0.002))
         put("/l2f/events", 3 * NS, _event(store, 3 * NS, "conflict_detected", 1, 2))
+        for value in (0.02, 0.04, 0.03):  # exchanges; the last conflict took two
+            put("/l2f/events", 3 * NS, _event(store, 3 * NS, "resolution_latency", 1, 2, value))
+        for value in (0.02, 0.09):
+            put("/l2f/events", 3 * NS, _event(store, 3 * NS, "conflict_duration", 1, 2, value))
 
 
 def test_metrics_of_an_analytic_head_on(tmp_path, store):
@@ -117,7 +121,18 @@ def test_metrics_of_an_analytic_head_on(tmp_path, store):
     assert pair.samples_below_delta == 5
     assert m.separation_below_delta is True
     assert m.collisions == ({"time_s": 3.0, "uas_a": 1, "uas_b": 2, "penetration_m": 0.002},)
-    assert m.event_counts == {"collision": 1, "conflict_detected": 1, "sim_started": 1}
+    assert m.event_counts == {
+        "collision": 1,
+        "conflict_detected": 1,
+        "conflict_duration": 2,
+        "resolution_latency": 3,
+        "sim_started": 1,
+    }
+    lat, dur = m.resolution_latency_s, m.conflict_duration_s
+    assert lat["count"] == 3 and lat["p50"] == pytest.approx(0.03) and lat["max"] == 0.04
+    assert lat["p99"] == pytest.approx(np.percentile([0.02, 0.03, 0.04], 99))
+    assert dur["count"] == 2 and dur["p50"] == pytest.approx(0.055) and dur["max"] == 0.09
+    assert "conflict duration" in format_metrics(m) and "p50 55.0 ms" in format_metrics(m)
     v1, v2 = m.vehicles
     # Flown = plan: no deviation; reach goal_east (centre x = 1.5): rho = goal half width 0.2
     # (the arena is farther away than that all along).

@@ -17,7 +17,13 @@ converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
    feed-forward of the intended trajectory now) and ``intended`` (LookAhead).
 
 Proposals and outcomes of every UAS share two RELIABLE topics; each node answers only
-what is addressed to it (high side: CA-MPC_2 and the ``ResolutionOutcome``).
+what is addressed to it (high side: CA-MPC_2 and the ``ResolutionOutcome``). A proposal
+built on a look-ahead older than the high's latest change is rejected with the high's
+current look-ahead attached, and the low proposes again on it at once (where several UAS
+yield to one, each adoption of the high makes the others' proposals stale: without the
+attachment each retry waited for the high's next broadcast look-ahead). Per adoption the
+node reports ``resolution_latency`` (that exchange) and ``conflict_duration`` (from the
+first of the exchanges the conflict took, rejected ones included).
 
 Hand-over to the trajectory-broadcast node: ``intended`` (relative, so
 ``/uas_<id>/intended``; BEST_EFFORT, newest only) carries this UAS' complete look-ahead:
@@ -76,6 +82,7 @@ from l2f_deconflict.protocol import (
     DecisionRequest,
     EventCode,
     Level,
+    OutcomeCode,
     ProtocolAgent,
     ProtocolConfig,
     ProtocolEvent,
@@ -83,6 +90,9 @@ from l2f_deconflict.protocol import (
 
 INTENDED_TOPIC = "intended"
 """Relative topic of the hand-over to the trajectory-broadcast node."""
+
+CONFLICT_RUN_GAP_S = 1.0
+"""Exchanges with one peer this close (wall clock [s]) count as one conflict's retries."""
 
 
 def _param(node: Node, name: str, default, text: str):
@@ -281,6 +291,8 @@ class CaMpcNode(HostableNode):
         # trigger (the start of the resolution latency the events report), the service's
         # answer and the proposal sent.
         self._exchange_wall: dict[int, tuple[float, float, float]] = {}
+        # Per peer: (first trigger, exchanges, last trigger) of the conflict being resolved.
+        self._conflict_runs: dict[int, tuple[float, int, float]] = {}
 
         # Everything that touches the agent runs in one mutually exclusive group (so the
         # node stays correct in a user's multi-threaded container too).
@@ -376,7 +388,11 @@ class CaMpcNode(HostableNode):
                 )
             )
             return
-        self._emit(self._agent.on_outcome(outcome, self._now()))
+        received = time.monotonic()
+        now = self._now()
+        self._emit(self._agent.on_outcome(outcome, now))
+        if outcome.outcome == OutcomeCode.REJECTED and outcome.revised is not None:
+            self._try_exchange(now, received, outcome.from_uas)  # on its newest look-ahead
 
     # --- cycle --------------------------------------------------------------------------
     def _on_cycle(self) -> None:
@@ -414,6 +430,10 @@ class CaMpcNode(HostableNode):
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
             for p in actions.proposals:
                 self._exchange_wall[p.exchange_id] = (trigger_wall, answered, time.monotonic())
+                first, n, last = self._conflict_runs.get(p.to_uas, (trigger_wall, 0, -np.inf))
+                if trigger_wall - last > CONFLICT_RUN_GAP_S:
+                    first, n = trigger_wall, 0
+                self._conflict_runs[p.to_uas] = (first, n + 1, trigger_wall)
             self._emit(actions)
 
     def _ask_service(self, request: DecisionRequest):
@@ -460,6 +480,21 @@ class CaMpcNode(HostableNode):
     def _emit(self, actions: Actions) -> None:
         for a in actions.adoptions:
             marks = self._exchange_wall.pop(a.exchange_id, None)
+            run = self._conflict_runs.pop(a.peer, None) if a.role == "low" else None
+            if run is not None:
+                duration = time.monotonic() - run[0]
+                actions = actions + Actions(
+                    events=(
+                        ProtocolEvent(
+                            EventCode.CONFLICT_DURATION,
+                            Level.INFO,
+                            a.peer,
+                            f"{duration * 1e3:.1f} ms over {run[1]} exchange(s), ended by "
+                            f"{a.exchange_id:#x}" + (" (timed out)" if a.timed_out else ""),
+                            duration,
+                        ),
+                    )
+                )
             if a.role == "low" and marks is not None and not a.timed_out:
                 start, answered, proposed = marks
                 end = time.monotonic()
