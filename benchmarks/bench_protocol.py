@@ -12,7 +12,9 @@ Measures
   exchanges, rejections (busy / stale) and runtime.
 * ``scenario`` (with ``--scenario NAME [--set key=value]``): a shipped scenario's plans
   (planned here, as ``./l2f sim`` plans them) flown in process by the protocol agents with
-  the scenario's deconfliction settings: perfect tracking and no CPU limit, so what fails
+  the scenario's deconfliction settings (``smooth_inputs`` included: the CA-MPC the nodes
+  build, session 7; before, these agents solved the paper's LP whatever the scenario
+  said): perfect tracking and no CPU limit, so what fails
   is the protocol; each of ``--seeds`` runs draws the agents' cycle phases and a message
   latency of 10-20 ms. Rate of runs whose every pair stayed >= delta apart between
   samples, and the minimum separations.
@@ -51,6 +53,7 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
+from l2f_deconflict.campc import CampcConfig  # noqa: E402
 from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
 from l2f_deconflict.protocol import EventCode, ProtocolConfig  # noqa: E402
 from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet  # noqa: E402
@@ -121,13 +124,26 @@ def bench_core(pairs: int, seed: int) -> dict:
     }
 
 
+def _campc_config(settings: dict) -> CampcConfig | None:
+    """The CA-MPC settings the nodes build from a scenario's deconfliction settings.
+
+    Pops their CA-MPC keys (``smooth_inputs``, ``input_rate_weight``); None: the paper's LP.
+    """
+    smooth = settings.pop("smooth_inputs", False)
+    rate = settings.pop("input_rate_weight", 0.0)
+    return CampcConfig.smooth(input_rate_weight=rate) if smooth else None
+
+
 def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=None) -> dict:
     """Fleets of n UAS crossing one point.
 
-    ``settings``: ProtocolConfig fields (with ``segment_separation`` the separation is
-    measured between samples too); ``rho``: every tube (default the fleet's 0.06 + 0.01 i).
+    ``settings``: ProtocolConfig fields and the CA-MPC keys of :func:`_campc_config` (with
+    ``segment_separation`` the separation is measured between samples too); ``rho``:
+    every tube (default the fleet's 0.06 + 0.01 i).
     """
-    base = ProtocolConfig(uas_id=1, priority=1, delta=DELTA, **(settings or {}))
+    settings = dict(settings or {})
+    campc = _campc_config(settings)
+    base = ProtocolConfig(uas_id=1, priority=1, delta=DELTA, **settings)
     between = base.segment_separation
     out = {}
     for n in ns:
@@ -137,7 +153,7 @@ def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=N
             plans = converging_fleet(n, seed)
             if rho is not None:
                 plans = {u: replace(p, rho=rho) for u, p in plans.items()}
-            run = run_fleet(plans, base, FleetSimConfig(duration_s=10.0, policy=policy))
+            run = run_fleet(plans, base, FleetSimConfig(duration_s=10.0, policy=policy), campc)
             runtimes.append(time.perf_counter() - t)
             m = _min_pair(run, range(1, n + 1), between)
             seps.append(m)
@@ -186,8 +202,7 @@ def bench_scenario(
             for i, u in enumerate(ids)
         }
     settings = sc.deconfliction.ca_mpc_parameters()
-    for key in ("smooth_inputs", "input_rate_weight"):
-        settings.pop(key)  # CA-MPC settings, not protocol ones
+    campc = _campc_config(settings)
     if terminal_margin is not None:
         settings["terminal_margin"] = float(terminal_margin)
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
@@ -202,7 +217,7 @@ def bench_scenario(
             latency_s=float(0.01 + 0.01 * rng.uniform()),
             policy=sc.deconfliction.policy,
         )
-        run = run_fleet(plans, base, sim)
+        run = run_fleet(plans, base, sim, campc)
         seps.append(
             min(run.pair_min_separation(a, b, True) for a, b in itertools.combinations(ids, 2))
         )
@@ -212,7 +227,7 @@ def bench_scenario(
         "overrides": overrides,
         "uas": len(ids),
         "plan_states": n_states,
-        "settings": settings,
+        "settings": {**settings, "smooth_inputs": campc is not None},
         "policy": sc.deconfliction.policy,
         "runs": seeds,
         "separated_rate": float(np.mean([s >= sc.delta for s in seps])),
@@ -383,8 +398,6 @@ def main(argv=None) -> int:
             from l2f_sim.scenario import load_scenario
 
             shipped = load_scenario("circle_swap").deconfliction.ca_mpc_parameters()
-            for key in ("smooth_inputs", "input_rate_weight"):
-                shipped.pop(key)  # CA-MPC settings, not protocol ones
             result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
             result["multi_shipped_terminal"] = bench_multi(
                 sizes, args.seeds, "greedy", {**shipped, "terminal_margin": 0.05}, 0.19

@@ -48,10 +48,11 @@ solutions of least slack, one minimising ``w_u sum_k |u_k - u_plan,k|_1 + w_du s
 |u_{k+1} - u_k|_1``, with ``u_plan = model.plan_inputs(x_plan)``; still LPs, on a second
 persistent model. The slack optimum is kept exactly (within ``lex_tol``), not by trusting
 the weights to be small: a weighted solve is accepted only when its exact slack is zero
-or matches the faithful LP's optimum, else the lexicographic pair (faithful LP, then the
-input terms under ``sum lambda <= optimum + lex_tol / 2``) is solved. (The exact slack
-``sum_k max(0, lambda_k - sep_margin)`` of LP-optimal points is not unique, for the
-faithful LP too: it can differ by up to ``sep_margin`` per step with slack.) See
+or its LP slack matches the faithful LP's optimum, else the lexicographic pair (faithful
+LP, then the input terms under ``sum lambda <= optimum + lex_tol / 2``) is solved. (The
+exact slack of LP-optimal points is not unique, for the faithful LP too: it can differ by
+up to the row tightening, ``sep_margin`` plus the segment margin, per step with slack; a
+smooth point keeps the faithful one's zero slack against ``x_avoid``.) See
 :class:`SmoothMethod` and
 ``benchmarks/bench_campc_smooth.py``: on 300 generated conflicts with greedy decisions,
 weighted-then-verified needed 1.16 LP solves per call, 1.6-2.0 ms p50 against 1.5-1.6
@@ -208,7 +209,7 @@ class CampcConfig:
         4-UAS case study: 24 of 26 blends 0.3 s long, asking about 16 m/s^2).
     lex_tol : float
         Slack tolerance [m] of the lexicographic phase: it solves with ``sum lambda <=
-        optimum + lex_tol / 2`` and its answer is kept only if its exact slack is within
+        optimum + lex_tol / 2`` and its answer is kept only if its LP slack is within
         ``lex_tol`` of the faithful LP's (1e-7: HiGHS's primal feasibility tolerance;
         ``max(lex_tol, osqp_gap_tol)`` where OSQP solved the faithful LP).
     """
@@ -455,6 +456,23 @@ def _cube_offsets(delta) -> np.ndarray:
     if not np.isfinite(d) or d <= 0.0:
         raise ValueError(f"delta must be finite and > 0, got {delta!r}")
     return np.full(6, -d)
+
+
+def _slack_optimal(res: CampcResult, faithful: CampcResult, tol: float) -> bool:
+    """Whether ``res`` is as slack-optimal as the faithful LP's ``faithful`` answer.
+
+    Its LP slack (the objective the LP proves optimal) within ``tol``, and zero exact
+    slack against ``x_avoid`` wherever the faithful answer has it. The exact slacks of
+    LP-optimal points are not unique: the rows are tightened by ``sep_margin`` and the
+    segment margin (15 mm at 5.9 m/s^2 and 0.1 s), and the exact slack can differ by up to
+    that per step with slack. Asking the smooth point for the faithful vertex's exact
+    total as well (session 6 and before) rejected it for a few mm of slack against the
+    further UAS and flew the vertex's bang-bang inputs instead: in the 4-UAS case study
+    those revisions were the ones the vehicle tracked 0.25-0.38 m off.
+    """
+    return res.lp_objective <= faithful.lp_objective + tol and (
+        res.zero_slack or not faithful.zero_slack
+    )
 
 
 def _total_slack(res: CampcResult) -> float:
@@ -973,8 +991,8 @@ class CampcSolver:
         faithful LP gives the optimum ``S*`` (a weighted point already within the
         tolerance of ``S*`` is accepted then); the weighted LP with ``sum lambda <= S* +
         lex_tol / 2`` then minimises the input terms over the slack-optimal set. Its answer
-        is kept only if its exact slack is within ``lex_tol`` of the faithful one (the
-        margins can redistribute slack between LP-optimal points); else the faithful
+        is kept if it is slack-optimal as :func:`_slack_optimal` says (LP slack within
+        ``lex_tol``, zero exact slack against ``x_avoid`` kept); else the faithful
         solution is returned (``smoothed=False``). A smooth answer is only ever taken
         with status OPTIMAL (re-simulation inside tube and bounds).
         """
@@ -1008,8 +1026,7 @@ class CampcSolver:
         if (
             cfg.smooth_method is SmoothMethod.WEIGHTED
             and rw.status is CampcStatus.OPTIMAL
-            and rw.lp_objective <= rp.lp_objective + 0.5 * tol
-            and _total_slack(rw) <= _total_slack(rp) + tol
+            and _slack_optimal(rw, rp, 0.5 * tol)
         ):
             # The weights did not leak: the weighted point has the optimal slack, so it
             # minimises the input terms among the slack-optimal points (same argument).
@@ -1026,7 +1043,7 @@ class CampcSolver:
             rc = self._solve_lp(self._lp_w, cl, ch, rl, rh, ctx, slack_part=True)
             solves += 1
             iters += rc.iterations
-            if rc.status is CampcStatus.OPTIMAL and _total_slack(rc) <= _total_slack(rp) + tol:
+            if rc.status is CampcStatus.OPTIMAL and _slack_optimal(rc, rp, tol):
                 return replace(rc, lp_solves=solves, iterations=iters, smoothed=True)
         return replace(
             rp, lp_solves=solves, iterations=iters, solve_time_s=time.perf_counter() - ctx[5]

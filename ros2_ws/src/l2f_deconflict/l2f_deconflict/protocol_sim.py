@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from l2f_deconflict.campc import CampcConfig
 from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import make_policy
@@ -150,21 +151,33 @@ class FleetRun:
         return [a for ag in self.agents.values() for a in ag.adoptions]
 
 
-def make_agents(plans: Mapping[int, PlanSpec], base: ProtocolConfig) -> dict[int, ProtocolAgent]:
-    """One agent per plan, sharing ``base``'s settings except id and priority."""
+def make_agents(
+    plans: Mapping[int, PlanSpec], base: ProtocolConfig, campc: CampcConfig | None = None
+) -> dict[int, ProtocolAgent]:
+    """One agent per plan, sharing ``base``'s settings except id and priority.
+
+    ``campc``: the CA-MPC settings of every agent (``CampcConfig.smooth()`` for the
+    nodes' ``smooth_inputs``); None: the paper's LP.
+    """
     agents = {}
     for uid, spec in sorted(plans.items()):
         cfg = ProtocolConfig(**{**base.__dict__, "uas_id": uid, "priority": spec.priority})
-        agents[uid] = ProtocolAgent(cfg, session=uid)
+        agents[uid] = ProtocolAgent(cfg, session=uid, campc_config=campc)
         agents[uid].set_plan(spec.t0, spec.dt, spec.states, spec.rho)
     return agents
 
 
 def run_fleet(
-    plans: Mapping[int, PlanSpec], base: ProtocolConfig, sim: FleetSimConfig = FleetSimConfig()
+    plans: Mapping[int, PlanSpec],
+    base: ProtocolConfig,
+    sim: FleetSimConfig = FleetSimConfig(),
+    campc: CampcConfig | None = None,
 ) -> FleetRun:
-    """Fly the protocol of a fleet in simulated time (see the module docstring)."""
-    agents = make_agents(plans, base)
+    """Fly the protocol of a fleet in simulated time (see the module docstring).
+
+    ``campc``: as :func:`make_agents`.
+    """
+    agents = make_agents(plans, base, campc)
     ids = sorted(agents)
     phases = sim.phases or {u: sim.cycle_s * i / len(ids) for i, u in enumerate(ids)}
     policy = make_policy(sim.policy, DoubleIntegrator(dt=base.dt), seed=0)

@@ -14,7 +14,7 @@ from l2f_deconflict.campc import (
     CampcStatus,
     SmoothMethod,
 )
-from l2f_deconflict.geometry import SeparationFaces
+from l2f_deconflict.geometry import SeparationFaces, segment_excursion
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import make_pipeline
 from l2f_deconflict.policies import greedy_decisions
@@ -295,3 +295,44 @@ def test_osqp_backend_reaches_the_same_slack():
 def test_invalid_input_objective_settings_raise(field, value):
     with pytest.raises(ValueError, match=field):
         CampcConfig(**{field: value})
+
+
+def _recorded_cases():
+    """CA-MPC problems recorded in closed-loop case-study runs (segment separation, two
+    further UAS or none, both priorities) where the faithful vertex's exact slack was a
+    few mm below every smooth point's, from the row tightening alone."""
+    data = np.load(Path(__file__).with_name("data") / "smooth_vertex_cases.npz")
+    j = 0
+    while f"c{j}_x_plan" in data:
+        others = []
+        m = 0
+        while f"c{j}_other{m}_positions" in data:
+            others.append((data[f"c{j}_other{m}_positions"], data[f"c{j}_other{m}_decisions"]))
+            m += 1
+        yield j, {k[len(f"c{j}_") :]: data[k] for k in data if k.startswith(f"c{j}_")}, others
+        j += 1
+
+
+def test_smooth_answer_is_kept_where_exact_slacks_differ_by_the_row_tightening():
+    cfg = CampcConfig.smooth(segment_separation=True)
+    faithful_cfg = CampcConfig(segment_separation=True)
+    seen = 0
+    for j, c, others in _recorded_cases():
+        prty, n_others = int(c["prty"]), int(c["n_others"])
+        args = (c["x_plan"], c["x_avoid"], float(c["rho"]), c["decisions"], float(c["delta"]))
+        rf = CampcSolver(MODEL, N, prty, config=faithful_cfg, n_others=n_others).solve(
+            *args, others
+        )
+        rs = CampcSolver(MODEL, N, prty, config=cfg, n_others=n_others).solve(*args, others)
+        assert rf.status is CampcStatus.OPTIMAL and rs.status is CampcStatus.OPTIMAL, j
+        assert rs.smoothed, j
+        assert rs.lp_objective <= rf.lp_objective + cfg.lex_tol, j  # the LP's optimum
+        assert rs.zero_slack or not rf.zero_slack, j  # separation from x_avoid kept
+        # Within the tightening: sep_margin plus the segment margin, per step and row.
+        rows = (1 + len(others)) * (N + 1)
+        tightening = cfg.sep_margin + segment_excursion(MODEL.u_max, MODEL.dt)
+        total = rs.slack + rs.others_slack
+        assert total <= rf.slack + rf.others_slack + rows * tightening, j
+        assert rs.input_variation < 0.25 * rf.input_variation, j  # the vertex chatters
+        seen += total > rf.slack + rf.others_slack + 1e-6  # the case the old rule refused
+    assert seen == j + 1
