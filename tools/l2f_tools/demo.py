@@ -149,6 +149,11 @@ def main(argv=None) -> int:
             if lat
             else "no exchange completed"
         )
+        + (
+            f"; longest conflict (its exchanges, retries included) {dur['max'] * 1e3:.1f} ms"
+            if (dur := metrics.get("conflict_duration_s"))
+            else ""
+        )
         + f"; 10 Hz setpoint cycles missed: {missed} of {total}"
     )
     print(out)
