@@ -1255,8 +1255,8 @@ class ProtocolAgent:
         if p.to_lookahead_sequence < self._changed_since_seq:
             # Its CA-MPC_1 aimed at a trajectory this UAS has since left: the low retries
             # at once on the current look-ahead, sent along. (Adopting such a revision
-            # when it still clears the current trajectory was tried: at 16 UAS it
-            # separated fewer runs, 3/10 against 6/10.)
+            # when it still clears the current trajectory was tried: the 16-UAS circle
+            # swap in process, paper LP, separated 3/10 seeds against 6/10.)
             self.stats.counts["proposal_stale"] += 1
             return self._reject(
                 p,
