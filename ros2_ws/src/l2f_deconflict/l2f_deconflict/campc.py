@@ -465,10 +465,9 @@ def _slack_optimal(res: CampcResult, faithful: CampcResult, tol: float) -> bool:
     slack against ``x_avoid`` wherever the faithful answer has it. The exact slacks of
     LP-optimal points are not unique: the rows are tightened by ``sep_margin`` and the
     segment margin (15 mm at 5.9 m/s^2 and 0.1 s), and the exact slack can differ by up to
-    that per step with slack. Asking the smooth point for the faithful vertex's exact
-    total as well (session 6 and before) rejected it for a few mm of slack against the
-    further UAS and flew the vertex's bang-bang inputs instead: in the 4-UAS case study
-    those revisions were the ones the vehicle tracked 0.25-0.38 m off.
+    that per step with slack. Asking also for the vertex's exact total refused smooth
+    points over a few mm and flew the vertex's bang-bang inputs, which the vehicle
+    tracked 0.25-0.38 m off in the 4-UAS case study.
     """
     return res.lp_objective <= faithful.lp_objective + tol and (
         res.zero_slack or not faithful.zero_slack

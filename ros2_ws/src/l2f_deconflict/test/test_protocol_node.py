@@ -146,43 +146,71 @@ def _peer_lookahead(seq: int, t_sim: float) -> LookAhead:
     )
 
 
-def test_node_follows_sim_time_falls_back_without_service_and_times_out():
-    context, node = _uas_1_node(use_sim_time=True, resolve_service="/l2f/no_such_service")
-    probe = Node("probe", context=context)
-    clock = probe.create_publisher(Clock, "/clock", 10)
-    plan_pub = probe.create_publisher(MissionPlan, "/uas_1/plan", LATCHED_QOS)
-    peer_pub = probe.create_publisher(LookAhead, "/l2f/lookahead", LOOKAHEAD_QOS)
-    got = {"sp": [], "la": [], "ev": [], "prop": []}
-    probe.create_subscription(FullStateSetpoint, "/uas_1/setpoint", got["sp"].append, STATE_QOS)
-    probe.create_subscription(LookAhead, "/uas_1/intended", got["la"].append, STATE_QOS)
-    probe.create_subscription(Event, "/l2f/events", got["ev"].append, PROTOCOL_QOS)
-    probe.create_subscription(
-        ResolutionProposal, "/l2f/resolution/proposal", got["prop"].append, PROTOCOL_QOS
-    )
-    # The service is absent (never waited for), so one thread suffices here.
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    t_sim = 100.0
-    plan_pub.publish(_plan_msg(t0=101.0))
+class _SimTimeRig:
+    """UAS 1's CA-MPC node on ``/clock`` with no service (the fallback decides), and a
+    probe that drives the clock from 100 s, publishes the plan (t0 101 s) and collects
+    events and proposals. The service is absent (never waited for), so one thread
+    suffices."""
 
-    def advance(seconds: float, until=lambda: False) -> bool:
-        nonlocal t_sim
+    def __init__(self) -> None:
+        self.context, self.node = _uas_1_node(
+            use_sim_time=True, resolve_service="/l2f/no_such_service"
+        )
+        self.probe = Node("probe", context=self.context)
+        self._clock = self.probe.create_publisher(Clock, "/clock", 10)
+        plan_pub = self.probe.create_publisher(MissionPlan, "/uas_1/plan", LATCHED_QOS)
+        self.peer_pub = self.probe.create_publisher(LookAhead, "/l2f/lookahead", LOOKAHEAD_QOS)
+        self.events, self.proposals = [], []
+        self.probe.create_subscription(Event, "/l2f/events", self.events.append, PROTOCOL_QOS)
+        self.probe.create_subscription(
+            ResolutionProposal, "/l2f/resolution/proposal", self.proposals.append, PROTOCOL_QOS
+        )
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        self.t_sim = 100.0
+        plan_pub.publish(_plan_msg(t0=101.0))
+
+    def advance(self, seconds: float, until=lambda: False) -> bool:
+        """Step the clock by 20 ms (3 spins each) until ``until()`` or ``seconds`` pass."""
         for _ in range(int(round(seconds / 0.02))):
-            t_sim += 0.02
-            clock.publish(Clock(clock=seconds_to_time(t_sim)))
+            self.t_sim += 0.02
+            self._clock.publish(Clock(clock=seconds_to_time(self.t_sim)))
             for _ in range(3):
-                executor.spin_once(timeout_sec=0.005)
+                self.executor.spin_once(timeout_sec=0.005)
             if until():
                 return True
         return False
 
-    try:
-        assert advance(20.0, lambda: len(got["la"]) >= 3), "no intended look-ahead"
-        la = got["la"][-1]
+    def spin(self, until, rounds: int = 400) -> bool:
+        """Spin with the clock held until ``until()`` (False after ``rounds`` spins)."""
+        for _ in range(rounds):
+            self.executor.spin_once(timeout_sec=0.005)
+            if until():
+                return True
+        return False
+
+    def __enter__(self) -> _SimTimeRig:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        for n in (self.node, self.probe):
+            self.executor.remove_node(n)
+            n.destroy_node()
+        self.context.try_shutdown()
+
+
+def test_node_follows_sim_time_falls_back_without_service_and_times_out():
+    with _SimTimeRig() as rig:
+        sps, las = [], []
+        rig.probe.create_subscription(FullStateSetpoint, "/uas_1/setpoint", sps.append, STATE_QOS)
+        rig.probe.create_subscription(LookAhead, "/uas_1/intended", las.append, STATE_QOS)
+        assert rig.advance(20.0, lambda: len(las) >= 3), "no intended look-ahead"
+        la = las[-1]
         t0 = la.t0.sec + la.t0.nanosec * 1e-9
         assert 100.0 < t0 < 110.0 and on_grid(t0, DT) is not None  # sim time, on the grid
-        sp = got["sp"][-1]
+        sp = sps[-1]
         assert 100.0 < sp.header.stamp.sec + sp.header.stamp.nanosec * 1e-9 < 110.0
         assert abs(sp.position.x) < 1e-3 and sp.position.z == pytest.approx(1.0, abs=1e-3)
 
@@ -192,87 +220,55 @@ def test_node_follows_sim_time_falls_back_without_service_and_times_out():
 
         def send_peer():
             seq[0] += 1
-            peer_pub.publish(_peer_lookahead(seq[0], t_sim))
-            return bool(got["prop"]) and any(e.code == "proposal_sent" for e in got["ev"])
+            rig.peer_pub.publish(_peer_lookahead(seq[0], rig.t_sim))
+            return bool(rig.proposals) and any(e.code == "proposal_sent" for e in rig.events)
 
-        assert advance(3.0, send_peer), [e.code for e in got["ev"]]
-        prop = got["prop"][0]
+        assert rig.advance(3.0, send_peer), [e.code for e in rig.events]
+        prop = rig.proposals[0]
         assert (prop.from_uas, prop.to_uas, prop.policy) == (1, 2, "greedy")
-        codes = [e.code for e in got["ev"]]
+        codes = [e.code for e in rig.events]
         assert "fallback_policy" in codes and "decisions" not in codes
         # Nobody answers: at apply_at the node resolves alone and flies its revision.
-        assert advance(1.0, lambda: any(e.code == "exchange_timeout" for e in got["ev"]))
+        assert rig.advance(1.0, lambda: any(e.code == "exchange_timeout" for e in rig.events))
         apply_at = prop.apply_at.sec + prop.apply_at.nanosec * 1e-9
-        assert advance(1.0, lambda: got["la"][-1].source == LookAhead.SOURCE_REVISED)
-        assert t_sim >= apply_at
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        for n in (node, probe):
-            executor.remove_node(n)
-            n.destroy_node()
-        context.try_shutdown()
+        assert rig.advance(1.0, lambda: las[-1].source == LookAhead.SOURCE_REVISED)
+        assert rig.t_sim >= apply_at
 
 
 def test_a_rejection_with_the_peers_look_ahead_is_retried_at_once_and_timed():
     """The high rejects a stale proposal and sends its current look-ahead: the node
     proposes again on it in the same instant (no cycle waited), and the adoption that
     ends the conflict reports its duration over both exchanges."""
-    context, node = _uas_1_node(use_sim_time=True, resolve_service="/l2f/no_such_service")
-    probe = Node("probe", context=context)
-    clock = probe.create_publisher(Clock, "/clock", 10)
-    plan_pub = probe.create_publisher(MissionPlan, "/uas_1/plan", LATCHED_QOS)
-    peer_pub = probe.create_publisher(LookAhead, "/l2f/lookahead", LOOKAHEAD_QOS)
-    outcome_pub = probe.create_publisher(
-        ResolutionOutcome, "/l2f/resolution/outcome", PROTOCOL_QOS
-    )
-    events, props = [], []
-    probe.create_subscription(Event, "/l2f/events", events.append, PROTOCOL_QOS)
-    probe.create_subscription(
-        ResolutionProposal, "/l2f/resolution/proposal", props.append, PROTOCOL_QOS
-    )
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    t_sim = 100.0
-    plan_pub.publish(_plan_msg(t0=101.0))
+    with _SimTimeRig() as rig:
+        outcome_pub = rig.probe.create_publisher(
+            ResolutionOutcome, "/l2f/resolution/outcome", PROTOCOL_QOS
+        )
+        events, props = rig.events, rig.proposals
 
-    def spin(until, rounds=400) -> bool:
-        for _ in range(rounds):
-            executor.spin_once(timeout_sec=0.005)
-            if until():
-                return True
-        return False
+        def answer(prop, code, seq):
+            peer = lookahead_to_data(_peer_lookahead(seq, rig.t_sim))
+            at = time_to_seconds(prop.apply_at)
+            out = Outcome(2, 1, prop.exchange_id, at, code, 0.0, 0.2, peer)
+            outcome_pub.publish(outcome_to_msg(out, "map", seconds_to_time(rig.t_sim)))
 
-    def answer(prop, code, seq):
-        peer = lookahead_to_data(_peer_lookahead(seq, t_sim))
-        out = Outcome(2, 1, prop.exchange_id, time_to_seconds(prop.apply_at), code, 0.0, 0.2, peer)
-        outcome_pub.publish(outcome_to_msg(out, "map", seconds_to_time(t_sim)))
+        seq = [0]
 
-    try:
-        seq = 0
-        while not props and t_sim < 110.0:  # the clock runs until UAS 1 proposes
-            t_sim += 0.02
-            seq += 1
-            clock.publish(Clock(clock=seconds_to_time(t_sim)))
-            peer_pub.publish(_peer_lookahead(seq, t_sim))
-            spin(lambda: bool(props), rounds=3)
-        assert props, [e.code for e in events]
+        def send_peer():  # the clock runs until UAS 1 proposes
+            seq[0] += 1
+            rig.peer_pub.publish(_peer_lookahead(seq[0], rig.t_sim))
+            return bool(props)
+
+        assert rig.advance(10.0, send_peer), [e.code for e in events]
         answer(props[0], OutcomeCode.REJECTED, seq=1000)
-        assert spin(lambda: len(props) >= 2), [e.code for e in events]
+        assert rig.spin(lambda: len(props) >= 2), [e.code for e in events]
         retry = props[1]
         assert retry.to_lookahead_sequence == 1000  # built on the look-ahead sent along
-        assert time_to_seconds(retry.header.stamp) == pytest.approx(t_sim)  # no cycle later
+        assert time_to_seconds(retry.header.stamp) == pytest.approx(rig.t_sim)  # no cycle later
         answer(retry, OutcomeCode.KEPT_PLAN, seq=1001)
-        assert spin(lambda: any(e.code == "conflict_duration" for e in events))
+        assert rig.spin(lambda: any(e.code == "conflict_duration" for e in events))
         done = [e for e in events if e.code == "conflict_duration"]
         assert len(done) == 1 and "over 2 exchange(s)" in done[0].detail, done[0].detail
         assert done[0].value > 0.0
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        for n in (node, probe):
-            executor.remove_node(n)
-            n.destroy_node()
-        context.try_shutdown()
 
 
 def test_a_late_answer_ends_the_fallback_wait_and_a_missing_one_does_not():
