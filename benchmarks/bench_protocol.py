@@ -175,11 +175,16 @@ def bench_multi(ns, seeds: int, policy: str, settings: dict | None = None, rho=N
 
 
 def bench_scenario(
-    name: str, overrides: list[str], seeds: int, workdir: Path, terminal_margin=None
+    name: str,
+    overrides: list[str],
+    seeds: int,
+    workdir: Path,
+    terminal_margin=None,
+    avoid_others=None,
 ) -> dict:
     """A shipped scenario's plans flown in process (module docstring, ``scenario``).
 
-    ``terminal_margin`` [m], if given, replaces the scenario's.
+    ``terminal_margin`` [m] and ``avoid_others``, if given, replace the scenario's.
     """
     import itertools
 
@@ -205,6 +210,8 @@ def bench_scenario(
     campc = _campc_config(settings)
     if terminal_margin is not None:
         settings["terminal_margin"] = float(terminal_margin)
+    if avoid_others is not None:
+        settings["avoid_others"] = int(avoid_others)
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     n_states = plans[ids[0]].states.shape[0]
     duration = sc.timing.start_delay_s + n_states * DT + 1.0
@@ -375,6 +382,12 @@ def main(argv=None) -> int:
         default=None,
         help="--scenario bench: this terminal margin instead of the scenario's [m]",
     )
+    ap.add_argument(
+        "--avoid-others",
+        type=int,
+        default=None,
+        help="--scenario bench: this avoid_others instead of the scenario's",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
     args = ap.parse_args(argv)
@@ -419,6 +432,7 @@ def main(argv=None) -> int:
             args.seeds,
             ROOT / "runs" / "bench" / "protocol_scenario",
             args.terminal_margin,
+            args.avoid_others,
         )
     if (args.dds or args.dds_only) and not args.scenario_only:
         ca_mpc = None

@@ -12,6 +12,7 @@ Usage::
 
     python benchmarks/bench_sim_closed_loop.py [--n 2 4] [--repeats 1] [--deconfliction]
         [--real-time-factor 0] [--compose [--uas-per-host K]] [--executor events|single]
+        [--sim-arg=--avoid-others=16 ...]
         [--out runs/bench/sim_closed_loop.json]
 
 With ``--deconfliction --real-time-factor 1`` (the protocol has wall-clock timeouts: real
@@ -46,6 +47,7 @@ def _one(
     compose=False,
     executor=None,
     uas_per_host: int = 1,
+    sim_args: tuple[str, ...] = (),
 ) -> dict:
     out = work / f"n{n}-{time.monotonic_ns()}"
     argv = [
@@ -64,6 +66,7 @@ def _one(
         argv.append("--no-deconfliction")
     if compose:
         argv += ["--compose", "--uas-per-host", str(uas_per_host)]
+    argv += list(sim_args)
     env = dict(os.environ)
     if executor:
         env["L2F_EXECUTOR"] = executor
@@ -133,6 +136,12 @@ def main(argv=None) -> int:
         default=None,
         help="L2F_EXECUTOR of every node (default: the nodes' default, single)",
     )
+    p.add_argument(
+        "--sim-arg",
+        action="append",
+        default=[],
+        help="passed on to l2f sim, e.g. --sim-arg=--avoid-others=16 (repeatable)",
+    )
     p.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sim_closed_loop.json")
     args = p.parse_args(argv)
     rows = []
@@ -148,6 +157,7 @@ def main(argv=None) -> int:
                         args.compose,
                         args.executor,
                         args.uas_per_host,
+                        tuple(args.sim_arg),
                     )
                 )
     summary = {}
@@ -176,6 +186,7 @@ def main(argv=None) -> int:
         "compose": args.compose,
         "uas_per_host": args.uas_per_host if args.compose else None,
         "executor": args.executor or "default (single)",
+        "sim_args": args.sim_arg,
         "host": platform.node(),
         "python": platform.python_version(),
         "runs": rows,

@@ -18,7 +18,7 @@
     tube_margin: 0.02           # CA-MPC tubes shrunk by this [m]
     smooth_inputs: true         # CA-MPC inputs close to the plan's
     segment_separation: true    # separation between the samples too
-    avoid_others: 3             # also keep apart from this many further UAS
+    avoid_others: 16            # also keep apart from up to this many further UAS (dense fleets)
     candidate_search: 4         # other decisions tried when the policy's leave slack
     terminal_margin: 0.0        # e.g. 0.05: revisions end inside the tube near the plan's velocity (opt-in)
 /**/trajectory_broadcast:

@@ -228,6 +228,39 @@ def segment_separation_lower_bound(x1: np.ndarray, x2: np.ndarray, dt: float) ->
     )
 
 
+def first_continuous_conflict(
+    x1: np.ndarray, x2: np.ndarray, dt: float, delta: float, substeps: int = 20
+) -> tuple[int, float] | None:
+    """First step whose ZOH segment comes closer than ``delta``, and the minimum gap [m].
+
+    The same answer as ``continuous_separation(x1, x2, dt, substeps)`` (first index below
+    ``delta`` // ``substeps``, minimum), or None where no gap is below ``delta``, at a
+    fraction of its cost: only the steps whose
+    :func:`segment_separation_lower_bound` is below ``delta`` are evaluated finely (the
+    others cannot hold the first conflict nor, when there is one, the minimum). A receiver
+    runs this for every peer look-ahead, so a 32-UAS fleet runs it about 5000 times a
+    second.
+    """
+    a = np.asarray(x1, dtype=float) - np.asarray(x2, dtype=float)
+    if a.ndim != 2 or a.shape[1] < 6 or a.shape[0] < 2:
+        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {a.shape}")
+    p, v = a[:-1, 0:3], a[:-1, 3:6]
+    dv = a[1:, 3:6] - v
+    bound = np.abs(p).max(axis=1) - dt * np.abs(v).max(axis=1) - 0.5 * dt * np.abs(dv).max(axis=1)
+    end = float(np.abs(a[-1, 0:3]).max())
+    near = np.flatnonzero(bound < delta)
+    if near.size == 0:
+        return None if end >= delta else (a.shape[0] - 1, end)
+    s = (np.arange(substeps) * (dt / substeps))[None, :, None]
+    pos = p[near, None, :] + v[near, None, :] * s + (0.5 / dt) * dv[near, None, :] * s * s
+    step_min = np.abs(pos).max(axis=-1).min(axis=1)
+    gap = min(float(step_min.min()), end)
+    hit = near[step_min < delta]
+    if hit.size:
+        return int(hit[0]), gap
+    return (a.shape[0] - 1, gap) if end < delta else None
+
+
 def bridge_opposite_faces(decisions: np.ndarray, z: np.ndarray, delta: float) -> np.ndarray:
     """Decisions without a switch between opposite faces from one step to the next.
 

@@ -104,7 +104,7 @@ from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
     continuous_separation,
-    segment_separation_lower_bound,
+    first_continuous_conflict,
     separation_inf,
 )
 from l2f_deconflict.lookahead import yields_to
@@ -114,6 +114,8 @@ from l2f_deconflict.policies import greedy_decisions, make_policy
 
 _SUBSTEPS = 20
 """Evaluation points per step of the between-samples separation checks."""
+_OTHERS_TIERS = (3, 8, 16, 32, 64)
+"""Sizes of the CA-MPCs built for ``avoid_others`` (at most it; it is always one)."""
 _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 _BLEND_STEPS = 10
@@ -228,8 +230,11 @@ class ProtocolConfig:
         With more than two UAS, each CA-MPC of an exchange also keeps apart from up to
         this many further peers (the nearest whose look-ahead comes within ``2
         resolve_delta`` of this UAS' trajectory in the window), on the faces greedy
-        picks for each, with their own slacks (``CampcSolver(n_others=...)``); 0: the
+        picks for each, with their own slacks (``CampcSolver(n_others=...)``, built in
+        sizes 3, 8, 16, ... up to this; a solve takes the smallest that holds them); 0: the
         paper's pairwise CA-MPC, which may resolve one pair into a conflict with a third.
+        Dense crossings need many: a UAS among several higher-priority ones otherwise
+        revises into one conflict after the other (README, session 8).
     candidate_search : int
         When CA-MPC_1 with the policy's decisions leaves slack, the low also tries up to
         this many other decision sequences (one face held over the conflict window, best
@@ -647,10 +652,14 @@ def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
     On the common grid the samples are taken exactly; a peer on another step is
     interpolated linearly in time.
     """
-    t = dt * np.asarray(ks, dtype=float)
+    ks = np.asarray(ks)
     n = la.states.shape[0]
-    if abs(la.dt - dt) < 1e-12 and on_grid(la.t0, dt) is not None:
-        idx = np.asarray(ks, dtype=np.int64) - on_grid(la.t0, dt)
+    k0 = on_grid(la.t0, dt) if abs(la.dt - dt) < 1e-12 else None
+    if k0 is not None and len(ks) and ks[0] >= k0 and ks[-1] - k0 < n and _consecutive(ks):
+        return la.states[ks[0] - k0 : ks[-1] - k0 + 1].copy()  # a window inside it
+    t = dt * np.asarray(ks, dtype=float)
+    if k0 is not None:
+        idx = np.asarray(ks, dtype=np.int64) - k0
         out = la.states[np.clip(idx, 0, n - 1)].copy()
     else:
         ts = la.t0 + la.dt * np.arange(n)
@@ -660,6 +669,11 @@ def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
     out[late, 0:3] = la.states[-1, 0:3] + np.outer(t[late] - t_end, la.states[-1, 3:6])
     out[late, 3:6] = la.states[-1, 3:6]
     return out
+
+
+def _consecutive(ks: np.ndarray) -> bool:
+    """True if ``ks`` (integers) are consecutive and increasing."""
+    return bool(ks[-1] - ks[0] == len(ks) - 1 and np.all(np.diff(ks) == 1))
 
 
 def min_separation(a: np.ndarray, b: np.ndarray, dt: float | None = None) -> float:
@@ -751,12 +765,13 @@ class ProtocolAgent:
                 "terminal_margin": float(config.terminal_margin),
             }
         )
-        self._solvers = {
-            prty: CampcSolver(
-                self.model, config.horizon, prty, config=cc, n_others=int(config.avoid_others)
-            )
-            for prty in (-1, 1)
-        }
+        # One solver per side and size: a CA-MPC pays for every further-peer row block it
+        # holds, used or not (16 blocks double the solve time of 3), so a solve takes the
+        # smallest that fits (:meth:`_solver`).
+        ao = int(config.avoid_others)
+        self._others_tiers = sorted({min(ao, t) for t in _OTHERS_TIERS} | {ao})
+        self._campc_config = cc
+        self._solvers: dict[tuple[int, int], CampcSolver] = {}
         self._fallback = make_policy(config.fallback_policy, self.model, seed=0)
         self._given = _GivenDecisions()
         self._cascade = (
@@ -799,13 +814,25 @@ class ProtocolAgent:
         hover = np.zeros((n + 1, 6))
         far = hover + np.array([10.0, 0, 0, 0, 0, 0])
         d = np.zeros(n + 1, dtype=np.int64)
-        for solver in self._solvers.values():
-            solver.solve(hover, far, 0.1, d, self.config.resolve_delta)
+        for prty in (-1, 1):
+            for size in self._others_tiers:
+                self._solver(prty, size).solve(hover, far, 0.1, d, self.config.resolve_delta)
         if self._cascade is not None:
             self._given.decisions = d
             self._cascade.resolve(
                 ConflictCase(hover, far, 0.1, 0.1, self.config.resolve_delta, self.config.dt)
             )
+
+    def _solver(self, priority: int, n_others: int) -> CampcSolver:
+        """The CA-MPC of one side (-1 low, +1 high) with room for ``n_others`` peers."""
+        size = next(t for t in self._others_tiers if t >= n_others)
+        solver = self._solvers.get((priority, size))
+        if solver is None:
+            solver = CampcSolver(
+                self.model, self.config.horizon, priority, config=self._campc_config, n_others=size
+            )
+            self._solvers[(priority, size)] = solver
+        return solver
 
     # --- inputs ------------------------------------------------------------------------
     @property
@@ -1106,7 +1133,7 @@ class ProtocolAgent:
         x_plan[0] = request.low.states[0]
         self._end_at_plan_velocity(x_plan, request.first_step)
         others = self._others(request.peer, request.first_step, request.low.states, now)
-        res = self._solvers[-1].solve(
+        res = self._solver(-1, len(others)).solve(
             x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
         )
         if not (res.status.has_solution and res.zero_slack):
@@ -1118,7 +1145,7 @@ class ProtocolAgent:
                 repaired = self._repair_for_segments(request, x_plan, d)
                 if repaired is not None:
                     d2, label = repaired
-                    res2 = self._solvers[-1].solve(
+                    res2 = self._solver(-1, len(others)).solve(
                         x_plan, request.high.states, request.low.rho, d2, cfg.resolve_delta, others
                     )
             if label:
@@ -1190,7 +1217,7 @@ class ProtocolAgent:
                 request.peer,
                 f"exchange {xid:#x} apply_at {t_a:.3f} s slack {res.slack:.4g} m "
                 f"({res.status.value}, {res.solve_time_s * 1e3:.2f} ms"
-                f"{self._unsmoothed(-1, res)})",
+                f"{self._unsmoothed(res)})",
                 float(res.slack),
             )
         )
@@ -1295,10 +1322,10 @@ class ProtocolAgent:
             x_plan[0] = self._start_state(k_a)
             self._end_at_plan_velocity(x_plan, k_a)
             others = self._others(p.from_uas, k_a, current, now)
-            res = self._solvers[1].solve(
+            res = self._solver(1, len(others)).solve(
                 x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta, others
             )
-            unsmoothed = self._unsmoothed(1, res)
+            unsmoothed = self._unsmoothed(res)
             if not res.status.has_solution:
                 code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
             else:
@@ -1480,7 +1507,7 @@ class ProtocolAgent:
                 return 2, np.inf
             if r1.zero_slack:
                 return 0, float(r1.others_slack)  # the peer keeps its trajectory
-            r2 = self._solvers[1].solve(
+            r2 = self._solver(1, len(others_high)).solve(
                 x_plan_high, r1.states, high.rho, dc, cfg.resolve_delta, others_high
             )
             if not r2.status.has_solution:
@@ -1499,7 +1526,7 @@ class ProtocolAgent:
             if any(np.array_equal(dc, t) for t in tried):
                 continue
             tried.append(dc)
-            r1 = self._solvers[-1].solve(
+            r1 = self._solver(-1, len(others)).solve(
                 x_plan, high.states, request.low.rho, dc, cfg.resolve_delta, others
             )
             sc = score(r1, dc)
@@ -1519,8 +1546,8 @@ class ProtocolAgent:
             if uid == pair_peer or view.expires_at < now:
                 continue
             theirs = peer_states(view.la, ks, cfg.dt)
-            gap = self._separation(mine, theirs)
-            if gap < 2.0 * cfg.resolve_delta:
+            gap = self._gap_below(mine, theirs, 2.0 * cfg.resolve_delta)
+            if gap is not None:
                 near.append((gap, uid, theirs))
         out = []
         for _, _, theirs in sorted(near)[: cfg.avoid_others]:
@@ -1541,16 +1568,23 @@ class ProtocolAgent:
             k_end = np.array([k_a + x_plan.shape[0] - 1])
             x_plan[-1, 3:6] = self.intended.plan.at_steps(k_end)[0, 3:6]
 
-    def _unsmoothed(self, priority: int, res) -> str:
+    def _unsmoothed(self, res) -> str:
         """The events' note when a smooth CA-MPC returned the faithful LP's point, else "".
 
         That point's bang-bang inputs are what the vehicle tracks worst.
         """
-        solver = self._solvers[priority]
-        if solver.config.has_input_objective and res.status.has_solution and not res.smoothed:
+        if self._campc_config.has_input_objective and res.status.has_solution and not res.smoothed:
             self.stats.counts["campc_unsmoothed"] += 1
             return ", unsmoothed"
         return ""
+
+    def _gap_below(self, a: np.ndarray, b: np.ndarray, limit: float) -> float | None:
+        """:meth:`_separation` of two state arrays if it is below ``limit``, else None."""
+        if self.config.segment_separation:
+            hit = first_continuous_conflict(a, b, self.config.dt, limit, _SUBSTEPS)
+            return None if hit is None else hit[1]
+        gap = min_separation(a, b)
+        return gap if gap < limit else None
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""
@@ -1564,15 +1598,8 @@ class ProtocolAgent:
         if gap[0] > cfg.comm_range:
             return None
         if cfg.segment_separation:
-            if (
-                gap[-1] >= cfg.resolve_delta
-                and segment_separation_lower_bound(mine, theirs, cfg.dt).min() >= cfg.resolve_delta
-            ):
-                return None  # far apart on every step: the fine check cannot find one
-            gap = continuous_separation(mine, theirs, cfg.dt, _SUBSTEPS)
-            if np.min(gap) >= cfg.resolve_delta:
-                return None
-            return int(np.argmax(gap < cfg.resolve_delta)) // _SUBSTEPS, theirs, float(gap.min())
+            hit = first_continuous_conflict(mine, theirs, cfg.dt, cfg.resolve_delta, _SUBSTEPS)
+            return None if hit is None else (hit[0], theirs, hit[1])
         if np.min(gap) >= cfg.resolve_delta:
             return None
         return int(np.argmax(gap < cfg.resolve_delta)), theirs, float(gap.min())

@@ -11,6 +11,7 @@ from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
     continuous_separation,
+    first_continuous_conflict,
     opposite_face,
     segment_excursion,
     segment_separation_lower_bound,
@@ -75,6 +76,33 @@ def test_segment_lower_bound_never_exceeds_the_true_minimum_of_a_step():
     assert tight > 0  # the bound is not vacuous: it comes within 5 cm on some steps
     with pytest.raises(ValueError, match=r"shape \(N\+1, 6\)"):
         segment_separation_lower_bound(np.zeros((1, 6)), np.zeros((1, 6)), 0.1)
+
+
+def test_first_continuous_conflict_matches_the_full_fine_check():
+    # The receivers' conflict check evaluates finely only the steps the lower bound cannot
+    # clear: first conflict step and minimum gap must be those of the full check.
+    rng = np.random.default_rng(11)
+    found = {"none": 0, "step": 0, "end": 0}
+    for trial in range(400):
+        u1, u2 = rng.uniform(-5.9, 5.9, (2, 40, 3))
+        x1 = MODEL.simulate(np.r_[rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)], u1)
+        x2 = MODEL.simulate(np.r_[rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)], u2)
+        if trial % 4 == 0:  # also pairs that only meet at the last sample
+            x2[-1, 0:3] = x1[-1, 0:3] + 0.05
+        delta = float(rng.choice([0.1, 0.3, 0.6]))
+        fine = continuous_separation(x1, x2, 0.1, substeps=20)
+        got = first_continuous_conflict(x1, x2, 0.1, delta, substeps=20)
+        if np.min(fine) >= delta:
+            assert got is None, f"trial {trial}"
+            found["none"] += 1
+            continue
+        first = int(np.argmax(fine < delta)) // 20
+        assert got is not None and got[0] == first, f"trial {trial}: {got} vs {first}"
+        assert got[1] == pytest.approx(float(np.min(fine)), abs=1e-12), f"trial {trial}"
+        found["end" if first == 40 else "step"] += 1
+    assert min(found.values()) > 0, found  # every branch exercised
+    with pytest.raises(ValueError, match=r"shape \(N\+1, 6\)"):
+        first_continuous_conflict(np.zeros((1, 6)), np.zeros((1, 6)), 0.1, 0.1)
 
 
 def test_segment_excursion_bounds_the_parabola_between_samples():
