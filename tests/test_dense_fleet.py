@@ -3,7 +3,7 @@
 The plans come from the planner (``l2f sim``'s planning step), the protocol agents fly the
 scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
 (``benchmarks/bench_protocol.py --scenario circle_swap --set n=24`` flies 10 such seeds:
-6/10 separated with ``avoid_others: 3``, 9/10 with 16). Seed 2 is one that the narrow
+6/10 separated with ``avoid_others: 3``, 8/10 with 16). Seed 2 is one that the narrow
 setting loses.
 """
 
