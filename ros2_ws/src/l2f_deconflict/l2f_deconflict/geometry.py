@@ -197,11 +197,8 @@ def continuous_separation(x1: np.ndarray, x2: np.ndarray, dt: float, substeps: i
     -------
     (N * substeps + 1,) array of separations at ``t_0 + j dt / substeps``.
     """
-    a = np.asarray(x1, dtype=float) - np.asarray(x2, dtype=float)
-    if a.ndim != 2 or a.shape[1] < 6 or a.shape[0] < 2:
-        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {a.shape}")
-    p, v = a[:-1, 0:3], a[:-1, 3:6]
-    acc = (a[1:, 3:6] - v) / dt
+    a, p, v, dv = _zoh_difference(x1, x2)
+    acc = dv / dt
     s = (np.arange(substeps) * (dt / substeps))[None, :, None]
     pos = p[:, None, :] + v[:, None, :] * s + 0.5 * acc[:, None, :] * s * s
     gaps = np.max(np.abs(pos), axis=-1).ravel()
@@ -216,11 +213,21 @@ def segment_separation_lower_bound(x1: np.ndarray, x2: np.ndarray, dt: float) ->
     ``|p_k| - |v_k| dt - |v_{k+1} - v_k| dt / 2``. Where every bound is >= delta the pair
     is separated along the whole trajectory and :func:`continuous_separation` need not run.
     """
+    _, p, v, dv = _zoh_difference(x1, x2)
+    return _step_lower_bound(p, v, dv, dt)
+
+
+def _zoh_difference(x1: np.ndarray, x2: np.ndarray):
+    """``a = x1 - x2`` and its per-step ``p_k, v_k, v_{k+1} - v_k`` (shapes checked)."""
     a = np.asarray(x1, dtype=float) - np.asarray(x2, dtype=float)
     if a.ndim != 2 or a.shape[1] < 6 or a.shape[0] < 2:
         raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {a.shape}")
     p, v = a[:-1, 0:3], a[:-1, 3:6]
-    dv = a[1:, 3:6] - v
+    return a, p, v, a[1:, 3:6] - v
+
+
+def _step_lower_bound(p: np.ndarray, v: np.ndarray, dv: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`segment_separation_lower_bound` from the parts of :func:`_zoh_difference`."""
     return (
         np.max(np.abs(p), axis=1)
         - dt * np.max(np.abs(v), axis=1)
@@ -241,12 +248,8 @@ def first_continuous_conflict(
     runs this for every peer look-ahead, so a 32-UAS fleet runs it about 5000 times a
     second.
     """
-    a = np.asarray(x1, dtype=float) - np.asarray(x2, dtype=float)
-    if a.ndim != 2 or a.shape[1] < 6 or a.shape[0] < 2:
-        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {a.shape}")
-    p, v = a[:-1, 0:3], a[:-1, 3:6]
-    dv = a[1:, 3:6] - v
-    bound = np.abs(p).max(axis=1) - dt * np.abs(v).max(axis=1) - 0.5 * dt * np.abs(dv).max(axis=1)
+    a, p, v, dv = _zoh_difference(x1, x2)
+    bound = _step_lower_bound(p, v, dv, dt)
     end = float(np.abs(a[-1, 0:3]).max())
     near = np.flatnonzero(bound < delta)
     if near.size == 0:

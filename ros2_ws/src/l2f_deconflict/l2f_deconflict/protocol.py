@@ -115,7 +115,8 @@ from l2f_deconflict.policies import greedy_decisions, make_policy
 _SUBSTEPS = 20
 """Evaluation points per step of the between-samples separation checks."""
 _OTHERS_TIERS = (3, 8, 16, 32, 64)
-"""Sizes of the CA-MPCs built for ``avoid_others`` (at most it; it is always one)."""
+"""Further-peer capacities of the CA-MPCs an agent builds: those below ``avoid_others``,
+and ``avoid_others`` itself."""
 _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 _BLEND_STEPS = 10
@@ -1546,9 +1547,9 @@ class ProtocolAgent:
             if uid == pair_peer or view.expires_at < now:
                 continue
             theirs = peer_states(view.la, ks, cfg.dt)
-            gap = self._gap_below(mine, theirs, 2.0 * cfg.resolve_delta)
-            if gap is not None:
-                near.append((gap, uid, theirs))
+            hit = self._first_conflict(mine, theirs, 2.0 * cfg.resolve_delta)
+            if hit is not None:
+                near.append((hit[1], uid, theirs))
         out = []
         for _, _, theirs in sorted(near)[: cfg.avoid_others]:
             z = mine[:, 0:3] - theirs[:, 0:3]
@@ -1578,13 +1579,17 @@ class ProtocolAgent:
             return ", unsmoothed"
         return ""
 
-    def _gap_below(self, a: np.ndarray, b: np.ndarray, limit: float) -> float | None:
-        """:meth:`_separation` of two state arrays if it is below ``limit``, else None."""
+    def _first_conflict(self, a: np.ndarray, b: np.ndarray, limit: float):
+        """(first step closer than ``limit``, minimum gap) of two state arrays, or None.
+
+        Between samples too if configured (as :meth:`_separation`).
+        """
         if self.config.segment_separation:
-            hit = first_continuous_conflict(a, b, self.config.dt, limit, _SUBSTEPS)
-            return None if hit is None else hit[1]
-        gap = min_separation(a, b)
-        return gap if gap < limit else None
+            return first_continuous_conflict(a, b, self.config.dt, limit, _SUBSTEPS)
+        gap = separation_inf(a[:, 0:3], b[:, 0:3])
+        if np.min(gap) >= limit:
+            return None
+        return int(np.argmax(gap < limit)), float(gap.min())
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""
@@ -1594,15 +1599,10 @@ class ProtocolAgent:
         """(first conflict step, peer states, min gap) of one peer's window, or None."""
         cfg = self.config
         theirs = peer_states(la, ks, cfg.dt)
-        gap = separation_inf(mine[:, 0:3], theirs[:, 0:3])
-        if gap[0] > cfg.comm_range:
+        if np.max(np.abs(mine[0, 0:3] - theirs[0, 0:3])) > cfg.comm_range:
             return None
-        if cfg.segment_separation:
-            hit = first_continuous_conflict(mine, theirs, cfg.dt, cfg.resolve_delta, _SUBSTEPS)
-            return None if hit is None else (hit[0], theirs, hit[1])
-        if np.min(gap) >= cfg.resolve_delta:
-            return None
-        return int(np.argmax(gap < cfg.resolve_delta)), theirs, float(gap.min())
+        hit = self._first_conflict(mine, theirs, cfg.resolve_delta)
+        return None if hit is None else (hit[0], theirs, hit[1])
 
     def _adopt(self, k_a: int, states: np.ndarray) -> None:
         self.intended.adopt(k_a, states, self.config.tube_radius(self.intended.plan.rho))
