@@ -31,7 +31,8 @@ revised setpoint p99 < 50 ms.
 Usage::
 
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
-        [--scenario circle_swap --set n=16 [--scenario-only]]
+        [--scenario circle_swap --set n=16 [--scenario-only] [--candidate-scoring lp|flown]
+         [--first-seed K]]
 """
 
 from __future__ import annotations
@@ -181,10 +182,16 @@ def bench_scenario(
     workdir: Path,
     terminal_margin=None,
     avoid_others=None,
+    candidate_scoring=None,
+    first_seed: int = 0,
 ) -> dict:
     """A shipped scenario's plans flown in process (module docstring, ``scenario``).
 
-    ``terminal_margin`` [m] and ``avoid_others``, if given, replace the scenario's.
+    ``terminal_margin`` [m], ``avoid_others`` and ``candidate_scoring``, if given, replace
+    the scenario's. Seeds ``first_seed`` .. ``first_seed + seeds - 1``. The agents warm
+    their CA-MPCs up first, as the nodes do. Per run also the LP solves per proposal and
+    the protocol's CPU time in flight (process time, one process: every agent's conflict
+    checks and CA-MPCs).
     """
     import itertools
 
@@ -212,23 +219,29 @@ def bench_scenario(
         settings["terminal_margin"] = float(terminal_margin)
     if avoid_others is not None:
         settings["avoid_others"] = int(avoid_others)
+    if candidate_scoring is not None:
+        settings["candidate_scoring"] = str(candidate_scoring)
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     n_states = plans[ids[0]].states.shape[0]
     duration = sc.timing.start_delay_s + n_states * DT + 1.0
-    seps, counts = [], Counter()
-    for seed in range(seeds):
+    seps, counts, cpu = [], Counter(), []
+    for seed in range(first_seed, first_seed + seeds):
         rng = np.random.default_rng(seed)
         sim = FleetSimConfig(
             duration_s=duration,
             phases={u: float(rng.uniform(0.0, DT)) for u in ids},
             latency_s=float(0.01 + 0.01 * rng.uniform()),
             policy=sc.deconfliction.policy,
+            warm_up=True,
         )
         run = run_fleet(plans, base, sim, campc)
+        cpu.append(run.flight_cpu_s)
         seps.append(
             min(run.pair_min_separation(a, b, True) for a, b in itertools.combinations(ids, 2))
         )
         counts.update(e.code.value for _, _, e in run.events)
+        for agent in run.agents.values():
+            counts["lp_solves"] += agent.stats["lp_solves"]
     return {
         "scenario": name,
         "overrides": overrides,
@@ -237,7 +250,12 @@ def bench_scenario(
         "settings": {**settings, "smooth_inputs": campc is not None},
         "policy": sc.deconfliction.policy,
         "runs": seeds,
+        "first_seed": first_seed,
         "separated_rate": float(np.mean([s >= sc.delta for s in seps])),
+        "cpu_s_per_run": round(float(np.mean(cpu)), 2),
+        "lp_solves_per_proposal": round(
+            counts["lp_solves"] / max(1, counts[EventCode.PROPOSAL_SENT.value]), 2
+        ),
         "min_separation_m": [round(float(s), 4) for s in seps],
         "events_per_run": {k: v / seeds for k, v in sorted(counts.items())},
     }
@@ -388,6 +406,13 @@ def main(argv=None) -> int:
         default=None,
         help="--scenario bench: this avoid_others instead of the scenario's",
     )
+    ap.add_argument(
+        "--candidate-scoring",
+        choices=("lp", "flown"),
+        default=None,
+        help="--scenario bench: this candidate_scoring instead of the scenario's",
+    )
+    ap.add_argument("--first-seed", type=int, default=0, help="--scenario bench: seeds start here")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
     args = ap.parse_args(argv)
@@ -433,6 +458,8 @@ def main(argv=None) -> int:
             ROOT / "runs" / "bench" / "protocol_scenario",
             args.terminal_margin,
             args.avoid_others,
+            args.candidate_scoring,
+            args.first_seed,
         )
     if (args.dds or args.dds_only) and not args.scenario_only:
         ca_mpc = None
@@ -471,7 +498,10 @@ def main(argv=None) -> int:
         print(
             f"scenario {r['scenario']} {' '.join(r['overrides'])} ({r['uas']} UAS, in process): "
             f"separated in {r['separated_rate'] * r['runs']:.0f}/{r['runs']} runs, "
-            f"min separation {r['min_separation_m']} m"
+            f"min separation {r['min_separation_m']} m; "
+            f"{r['events_per_run'].get('proposal_sent', 0):.1f} proposals a run, "
+            f"{r['lp_solves_per_proposal']:.2f} LP solves a proposal, "
+            f"protocol CPU {r['cpu_s_per_run']:.2f} s a run"
         )
     if "dds" in result:
         d = result["dds"]

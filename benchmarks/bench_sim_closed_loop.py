@@ -12,7 +12,7 @@ Usage::
 
     python benchmarks/bench_sim_closed_loop.py [--n 2 4] [--repeats 1] [--deconfliction]
         [--real-time-factor 0] [--compose [--uas-per-host K]] [--executor events|single]
-        [--sim-arg=--avoid-others=16 ...]
+        [--sim-arg=--avoid-others=16 ...] [--scenario circle_swap]
         [--out runs/bench/sim_closed_loop.json]
 
 With ``--deconfliction --real-time-factor 1`` (the protocol has wall-clock timeouts: real
@@ -48,13 +48,14 @@ def _one(
     executor=None,
     uas_per_host: int = 1,
     sim_args: tuple[str, ...] = (),
+    scenario: str = "circle_swap",
 ) -> dict:
     out = work / f"n{n}-{time.monotonic_ns()}"
     argv = [
         sys.executable,
         "-m",
         "l2f_sim.sim_cli",
-        "circle_swap",
+        scenario,
         "--set",
         f"n={n}",
         "--real-time-factor",
@@ -142,6 +143,12 @@ def main(argv=None) -> int:
         default=[],
         help="passed on to l2f sim, e.g. --sim-arg=--avoid-others=16 (repeatable)",
     )
+    p.add_argument(
+        "--scenario",
+        default="circle_swap",
+        help="a generator scenario taking --set n=N (name or file, e.g. a copy with other "
+        "settings)",
+    )
     p.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sim_closed_loop.json")
     args = p.parse_args(argv)
     rows = []
@@ -158,6 +165,7 @@ def main(argv=None) -> int:
                         args.executor,
                         args.uas_per_host,
                         tuple(args.sim_arg),
+                        args.scenario,
                     )
                 )
     summary = {}
@@ -187,6 +195,7 @@ def main(argv=None) -> int:
         "uas_per_host": args.uas_per_host if args.compose else None,
         "executor": args.executor or "default (single)",
         "sim_args": args.sim_arg,
+        "scenario": args.scenario,
         "host": platform.node(),
         "python": platform.python_version(),
         "runs": rows,

@@ -101,6 +101,52 @@ def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(
     assert "uas 1: non-finite setpoint ignored (#1)" in logged.err + logged.out
 
 
+def test_clock_ticks_at_its_own_rate_and_odometry_at_its_own(rclpy_context, spin_until):
+    """/clock at ``clock_rate_hz`` (10), odometry at ``odom_rate_hz`` (40): every node on
+    sim time wakes for each /clock message, and its 10 Hz timers need no more."""
+    sim = SimulatorNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("vehicle_ids", value=[1]),
+            Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
+            Parameter("lockstep", value=False),
+            Parameter("odom_rate_hz", value=40),
+            Parameter("clock_rate_hz", value=10),
+        ],
+    )
+    peer = Node("peer", context=rclpy_context)
+    odoms, clocks = [], []
+    deep = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+    peer.create_subscription(Odometry, "/uas_1/odom", odoms.append, deep)
+    peer.create_subscription(Clock, "/clock", clocks.append, deep)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim)
+    executor.add_node(peer)
+    try:
+        assert spin_until(
+            executor,
+            lambda: (
+                sim.count_subscribers("/clock") > 0 and sim.count_subscribers("/uas_1/odom") > 0
+            ),
+        )
+        for _ in range(40):  # 1 s of simulated time
+            sim.step()
+            executor.spin_once(timeout_sec=0.01)
+        assert spin_until(executor, lambda: len(odoms) >= 40, 5.0)
+        clock_ns = [c.clock.sec * 10**9 + c.clock.nanosec for c in clocks]
+        assert clock_ns == [k * 100_000_000 for k in range(1, 11)]
+        odom_ns = [o.header.stamp.sec * 10**9 + o.header.stamp.nanosec for o in odoms]
+        assert odom_ns == [k * 25_000_000 for k in range(1, 41)]
+    finally:
+        sim.destroy_node()
+        peer.destroy_node()
+    bad = [Parameter("vehicle_ids", value=[1]), Parameter("initial_positions", value=[0.0] * 3)]
+    with pytest.raises(ValueError, match="clock_rate_hz 15 must be > 0 and divide odom_rate"):
+        SimulatorNode(
+            context=rclpy_context, parameter_overrides=[*bad, Parameter("clock_rate_hz", value=15)]
+        )
+
+
 def test_the_clock_waits_for_the_named_service(rclpy_context):
     """With ``wait_for_service`` the simulated clock stays at 0 until a server of that
     service exists (a client alone does not count): the first conflicts of a flight must

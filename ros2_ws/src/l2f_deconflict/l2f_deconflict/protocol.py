@@ -93,13 +93,19 @@ from __future__ import annotations
 
 import time
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum, StrEnum
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from l2f_deconflict.campc import CampcConfig, CampcSolver, LpBackend, check_decisions
+from l2f_deconflict.campc import (
+    CampcConfig,
+    CampcResult,
+    CampcSolver,
+    LpBackend,
+    check_decisions,
+)
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
@@ -252,6 +258,14 @@ class ProtocolConfig:
         within ``terminal_margin`` per second of the plan's [m]
         (:attr:`CampcConfig.terminal_margin`), so that the return blend after it is long
         and gentle. 0: the paper (no terminal constraint).
+    candidate_scoring : str
+        How the candidate search solves its emulated exchanges when the flown CA-MPC has
+        an input objective (``smooth_inputs``). ``"lp"``: every emulated CA-MPC (the
+        policy's decisions and each candidate, both sides) is the paper's LP, one solve,
+        and the flown CA-MPC solves only the decisions proposed (the slack, which ranks
+        them, is the same: the smooth CA-MPC keeps the LP's optimal slack); ``"flown"``:
+        every one with the flown CA-MPC (sessions 7-8: up to three LP solves each; in the
+        case study 12.2 LP solves a proposal against 8.1).
     """
 
     uas_id: int
@@ -273,6 +287,7 @@ class ProtocolConfig:
     avoid_others: int = 0
     candidate_search: int = 0
     terminal_margin: float = 0.0
+    candidate_scoring: str = "lp"
 
     @property
     def resolve_delta(self) -> float:
@@ -312,6 +327,10 @@ class ProtocolConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.backend, LpBackend):
             object.__setattr__(self, "backend", LpBackend(self.backend))
+        if self.candidate_scoring not in ("lp", "flown"):
+            raise ValueError(
+                f"candidate_scoring must be 'lp' or 'flown', got {self.candidate_scoring!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -772,7 +791,14 @@ class ProtocolAgent:
         ao = int(config.avoid_others)
         self._others_tiers = sorted({min(ao, t) for t in _OTHERS_TIERS} | {ao})
         self._campc_config = cc
-        self._solvers: dict[tuple[int, int], CampcSolver] = {}
+        # The paper's LP with the same margins, for the candidate search (None: it scores
+        # with the flown CA-MPC).
+        self._scoring_config = (
+            replace(cc, input_weight=0.0, input_rate_weight=0.0)
+            if cc.has_input_objective and config.candidate_scoring == "lp"
+            else None
+        )
+        self._solvers: dict[tuple[int, int, bool], CampcSolver] = {}
         self._fallback = make_policy(config.fallback_policy, self.model, seed=0)
         self._given = _GivenDecisions()
         self._cascade = (
@@ -815,24 +841,45 @@ class ProtocolAgent:
         hover = np.zeros((n + 1, 6))
         far = hover + np.array([10.0, 0, 0, 0, 0, 0])
         d = np.zeros(n + 1, dtype=np.int64)
+        scoring = (False, True) if self._scoring_config is not None else (False,)
         for prty in (-1, 1):
             for size in self._others_tiers:
-                self._solver(prty, size).solve(hover, far, 0.1, d, self.config.resolve_delta)
+                for lp in scoring:
+                    self._solver(prty, size, lp).solve(
+                        hover, far, 0.1, d, self.config.resolve_delta
+                    )
         if self._cascade is not None:
             self._given.decisions = d
             self._cascade.resolve(
                 ConflictCase(hover, far, 0.1, 0.1, self.config.resolve_delta, self.config.dt)
             )
 
-    def _solver(self, priority: int, n_others: int) -> CampcSolver:
-        """The CA-MPC of one side (-1 low, +1 high) with room for ``n_others`` peers."""
+    def _solve(self, priority, others, x_plan, x_avoid, rho, d, scoring=False) -> CampcResult:
+        """The CA-MPC of one side (:meth:`_solver`) against ``x_avoid`` with decisions ``d``.
+
+        Its LP solves are counted in ``stats["lp_solves"]``.
+        """
+        res = self._solver(priority, len(others), scoring).solve(
+            x_plan, x_avoid, rho, d, self.config.resolve_delta, others
+        )
+        self.stats.counts["lp_solves"] += res.lp_solves
+        return res
+
+    def _solver(self, priority: int, n_others: int, scoring: bool = False) -> CampcSolver:
+        """The CA-MPC of one side (-1 low, +1 high) with room for ``n_others`` peers.
+
+        ``scoring``: the one the candidate search scores with
+        (:attr:`ProtocolConfig.candidate_scoring`).
+        """
         size = next(t for t in self._others_tiers if t >= n_others)
-        solver = self._solvers.get((priority, size))
+        lp = scoring and self._scoring_config is not None
+        solver = self._solvers.get((priority, size, lp))
         if solver is None:
+            cc = self._scoring_config if lp else self._campc_config
             solver = CampcSolver(
-                self.model, self.config.horizon, priority, config=self._campc_config, n_others=size
+                self.model, self.config.horizon, priority, config=cc, n_others=size
             )
-            self._solvers[(priority, size)] = solver
+            self._solvers[(priority, size, lp)] = solver
         return solver
 
     # --- inputs ------------------------------------------------------------------------
@@ -1134,9 +1181,10 @@ class ProtocolAgent:
         x_plan[0] = request.low.states[0]
         self._end_at_plan_velocity(x_plan, request.first_step)
         others = self._others(request.peer, request.first_step, request.low.states, now)
-        res = self._solver(-1, len(others)).solve(
-            x_plan, request.high.states, request.low.rho, d, cfg.resolve_delta, others
-        )
+        # With candidate_scoring "lp" every emulated solve is the LP's, and the flown
+        # CA-MPC solves only what is proposed (below).
+        scoring = cfg.candidate_search > 0 and self._scoring_config is not None
+        res = self._solve(-1, others, x_plan, request.high.states, request.low.rho, d, scoring)
         if not (res.status.has_solution and res.zero_slack):
             t = time.perf_counter()
             if cfg.candidate_search > 0:
@@ -1146,9 +1194,8 @@ class ProtocolAgent:
                 repaired = self._repair_for_segments(request, x_plan, d)
                 if repaired is not None:
                     d2, label = repaired
-                    res2 = self._solver(-1, len(others)).solve(
-                        x_plan, request.high.states, request.low.rho, d2, cfg.resolve_delta, others
-                    )
+                    high = request.high.states
+                    res2 = self._solve(-1, others, x_plan, high, request.low.rho, d2)
             if label:
                 d, res = d2, res2
                 events.append(
@@ -1160,6 +1207,8 @@ class ProtocolAgent:
                         time.perf_counter() - t,
                     )
                 )
+        if scoring and res.status.has_solution:
+            res = self._solve(-1, others, x_plan, request.high.states, request.low.rho, d)
         if not res.status.has_solution:
             events.append(
                 ProtocolEvent(
@@ -1323,9 +1372,7 @@ class ProtocolAgent:
             x_plan[0] = self._start_state(k_a)
             self._end_at_plan_velocity(x_plan, k_a)
             others = self._others(p.from_uas, k_a, current, now)
-            res = self._solver(1, len(others)).solve(
-                x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d, cfg.resolve_delta, others
-            )
+            res = self._solve(1, others, x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d)
             unsmoothed = self._unsmoothed(res)
             if not res.status.has_solution:
                 code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
@@ -1485,7 +1532,7 @@ class ProtocolAgent:
         others: list,
         now: float,
     ):
-        """(label, decisions, CA-MPC_1 result) of the best emulated exchange.
+        """(label, decisions, emulated CA-MPC_1 result) of the best emulated exchange.
 
         See :attr:`ProtocolConfig.candidate_search`. The candidates hold one face over
         the conflict window, best planned margin first. The pair repair of
@@ -1508,9 +1555,7 @@ class ProtocolAgent:
                 return 2, np.inf
             if r1.zero_slack:
                 return 0, float(r1.others_slack)  # the peer keeps its trajectory
-            r2 = self._solver(1, len(others_high)).solve(
-                x_plan_high, r1.states, high.rho, dc, cfg.resolve_delta, others_high
-            )
+            r2 = self._solve(1, others_high, x_plan_high, r1.states, high.rho, dc, scoring=True)
             if not r2.status.has_solution:
                 return 2, np.inf
             apart = self._separation(r1.states, r2.states) >= cfg.resolve_delta
@@ -1527,9 +1572,7 @@ class ProtocolAgent:
             if any(np.array_equal(dc, t) for t in tried):
                 continue
             tried.append(dc)
-            r1 = self._solver(-1, len(others)).solve(
-                x_plan, high.states, request.low.rho, dc, cfg.resolve_delta, others
-            )
+            r1 = self._solve(-1, others, x_plan, high.states, request.low.rho, dc, scoring=True)
             sc = score(r1, dc)
             if sc < best[0]:
                 best = (sc, f"window face {face}, chosen by emulated exchange", dc, r1)

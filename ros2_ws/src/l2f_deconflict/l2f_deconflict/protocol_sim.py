@@ -85,6 +85,10 @@ class FleetSimConfig:
         Whether the service answers at time t (False: the agent falls back locally).
     drop : callable(kind, message) -> bool
         Messages to lose (kind: "lookahead", "proposal", "outcome").
+    warm_up : bool
+        Build and solve every agent's CA-MPCs once before the first cycle
+        (:meth:`ProtocolAgent.warm_up`), as the nodes do at start-up; otherwise an agent
+        builds each on its first use, inside an exchange.
     """
 
     duration_s: float = 10.0
@@ -95,6 +99,7 @@ class FleetSimConfig:
     policy: str = "greedy"
     service_up: Callable[[float], bool] = field(default=lambda t: True)
     drop: Callable[[str, object], bool] = field(default=lambda kind, msg: False)
+    warm_up: bool = False
 
 
 @dataclass
@@ -114,6 +119,9 @@ class FleetRun:
         already received) to the revised setpoint (zero latency only: the whole exchange).
     cycle_wall_s : list of float
         Wall time of every cycle.
+    flight_cpu_s : float
+        Process time of the flight [s]: from the first cycle to the last (not the agents'
+        construction and warm-up).
     """
 
     flown: dict[int, dict[int, np.ndarray]]
@@ -121,6 +129,7 @@ class FleetRun:
     events: list
     exchange_wall_s: list[float]
     cycle_wall_s: list[float]
+    flight_cpu_s: float = 0.0
 
     def pair_min_separation(self, a: int, b: int, between_samples: bool = False) -> float:
         """``min_k |p_a,k - p_b,k|_inf`` over the steps both flew [m] (inf: none shared).
@@ -213,6 +222,10 @@ def run_fleet(
         for uid in ids:
             cycles.append((sim.start_s + m * sim.cycle_s + phases[uid], uid))
     cycles.sort()
+    if sim.warm_up:
+        for ag in agents.values():
+            ag.warm_up()
+    cpu0 = time.process_time()
     for now, uid in cycles:
         deliver_until(now)
         ag = agents[uid]
@@ -240,4 +253,5 @@ def run_fleet(
             run.flown[uid][grid_index(now, base.dt)] = la.states[0].copy()
             if not sim.drop("lookahead", la):
                 heapq.heappush(queue, (now + sim.latency_s, next(tie), "lookahead", uid, la))
+    run.flight_cpu_s = time.process_time() - cpu0
     return run

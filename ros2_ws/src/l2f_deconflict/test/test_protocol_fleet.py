@@ -7,8 +7,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from l2f_deconflict.campc import CampcConfig, CampcSolver
 from l2f_deconflict.min_jerk import rest_to_rest
-from l2f_deconflict.protocol import EventCode, PlanGrid, ProtocolConfig, min_separation
+from l2f_deconflict.protocol import (
+    EventCode,
+    PlanGrid,
+    ProtocolAgent,
+    ProtocolConfig,
+    min_separation,
+)
 from l2f_deconflict.protocol_sim import (
     FleetSimConfig,
     PlanSpec,
@@ -120,6 +127,46 @@ def test_candidate_search_separates_six_uas_crossing_one_point():
     assert sep >= DELTA > sep0
     for u in plans:
         assert with_search.tube_excess(u) <= -SHIPPED["tube_margin"] + 1e-6
+
+
+def test_candidate_search_scores_with_the_lp_and_flies_the_smooth_revision(monkeypatch):
+    # The smooth CA-MPC (the nodes' smooth_inputs) keeps the LP's optimal slack, so the
+    # search can rank its candidates with one LP a side and solve only the chosen one
+    # with the smooth CA-MPC. Both ways separate the fleet; scoring with the LP costs
+    # fewer LP solves, and what it proposes is the smooth CA-MPC's answer.
+    lp_solves = []
+    by_smooth = {}  # id(result states) -> whether the solver had the input objective
+    solve = CampcSolver.solve
+
+    def counting(self, *args, **kwargs):
+        res = solve(self, *args, **kwargs)
+        lp_solves.append(res.lp_solves)
+        by_smooth[id(res.states)] = self.config.has_input_objective
+        return res
+
+    proposed = []  # per proposal: its revision came from the smooth CA-MPC
+    begin = ProtocolAgent.begin_exchange
+
+    def recording(self, *args, **kwargs):
+        actions = begin(self, *args, **kwargs)
+        proposed.extend(by_smooth[id(p.revised.states)] for p in actions.proposals)
+        return actions
+
+    monkeypatch.setattr(CampcSolver, "solve", counting)
+    monkeypatch.setattr(ProtocolAgent, "begin_exchange", recording)
+    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 0).items()}
+    pairs = [(a, b) for a in plans for b in plans if a < b]
+    totals = {}
+    for scoring in ("flown", "lp"):
+        lp_solves.clear()
+        proposed.clear()
+        cfg = replace(BASE, **SHIPPED, candidate_scoring=scoring)
+        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
+        totals[scoring] = sum(lp_solves)
+        assert any("chosen by emulated exchange" in e.detail for _, _, e in run.events)
+        assert proposed and all(proposed), scoring
+        assert min(run.pair_min_separation(a, b, True) for a, b in pairs) >= DELTA
+    assert totals["lp"] < totals["flown"], totals
 
 
 @pytest.mark.parametrize("latency", [0.0, 0.02])

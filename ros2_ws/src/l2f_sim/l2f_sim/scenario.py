@@ -149,6 +149,10 @@ class Deconfliction:
         Each CA-MPC ends its revision this far inside the tube, its velocity within this
         per second of the plan's [m], so that the return to the plan is gentle (0: the
         paper, no terminal constraint).
+    candidate_scoring : str
+        ``lp`` (candidates scored with the paper's LP, the chosen one solved smooth) or
+        ``flown`` (every candidate solved with the smooth CA-MPC); see
+        :attr:`l2f_deconflict.protocol.ProtocolConfig.candidate_scoring`.
     """
 
     enabled: bool = True
@@ -161,6 +165,7 @@ class Deconfliction:
     avoid_others: int = 0
     candidate_search: int = 0
     terminal_margin: float = 0.0
+    candidate_scoring: str = "lp"
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -173,6 +178,7 @@ class Deconfliction:
             "avoid_others": int(self.avoid_others),
             "candidate_search": int(self.candidate_search),
             "terminal_margin": float(self.terminal_margin),
+            "candidate_scoring": str(self.candidate_scoring),
         }
 
 
@@ -197,7 +203,7 @@ class Timing:
 
 @dataclass(frozen=True)
 class SimRates:
-    """Simulator rates [Hz]: PyBullet step, low-level control, odometry and /clock.
+    """Simulator rates [Hz]: PyBullet step, low-level control, odometry, /clock.
 
     ``setpoint_hold`` is :class:`l2f_sim.config.SetpointHold`'s value: ``zero_order``
     (faithful, the default) or ``extrapolate`` (the improvement); ``estimate_jerk`` adds a
@@ -209,6 +215,7 @@ class SimRates:
     odom_rate_hz: int = 40
     setpoint_hold: str = "zero_order"
     estimate_jerk: bool = False
+    clock_rate_hz: int = 10
 
 
 @dataclass(frozen=True)
@@ -547,6 +554,7 @@ def parse_scenario(
             "avoid_others",
             "candidate_search",
             "terminal_margin",
+            "candidate_scoring",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -558,6 +566,9 @@ def parse_scenario(
         k: _number(dec.get(k, 0.0), f"deconfliction.{k}", nonneg=True)
         for k in ("separation_margin", "tube_margin", "input_rate_weight", "terminal_margin")
     }
+    scoring = dec.get("candidate_scoring", "lp")
+    if scoring not in ("lp", "flown"):
+        raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
     policy = dec.get("policy", "greedy")
     if policy not in POLICIES:
         raise _err(
@@ -575,7 +586,14 @@ def parse_scenario(
     sim = _mapping(
         top.get("sim"),
         "sim",
-        {"physics_hz", "control_hz", "odom_rate_hz", "setpoint_hold", "estimate_jerk"},
+        {
+            "physics_hz",
+            "control_hz",
+            "odom_rate_hz",
+            "clock_rate_hz",
+            "setpoint_hold",
+            "estimate_jerk",
+        },
     )
     r = SimRates()
     hold = sim.get("setpoint_hold", r.setpoint_hold)
@@ -591,6 +609,7 @@ def parse_scenario(
         ),
         hold,
         jerk,
+        _integer(sim.get("clock_rate_hz", r.clock_rate_hz), "sim.clock_rate_hz"),
     )
     if rates.physics_hz < 240:
         raise _err("sim.physics_hz", f"must be >= 240, got {rates.physics_hz}")
@@ -601,6 +620,13 @@ def parse_scenario(
             )
     if rates.odom_rate_hz < 10:
         raise _err("sim.odom_rate_hz", f"must be >= 10, got {rates.odom_rate_hz}")
+    # The nodes' 10 Hz timers run on /clock: a slower clock would slow them down.
+    if rates.clock_rate_hz < 10 or rates.odom_rate_hz % rates.clock_rate_hz:
+        raise _err(
+            "sim.clock_rate_hz",
+            f"must be >= 10 and divide odom_rate_hz {rates.odom_rate_hz}, "
+            f"got {rates.clock_rate_hz}",
+        )
 
     sname = top.get("name", name)
     if not isinstance(sname, str) or not sname:
@@ -626,6 +652,7 @@ def parse_scenario(
             candidate_search=_integer(
                 dec.get("candidate_search", 0), "deconfliction.candidate_search", 0
             ),
+            candidate_scoring=scoring,
         ),
         timing=timing,
         rates=rates,

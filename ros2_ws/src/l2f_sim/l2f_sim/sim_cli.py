@@ -61,6 +61,8 @@ def _ca_mpc_parameters(sc, args) -> dict:
     for key in ("smooth_inputs", "segment_separation"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key) == "on"
+    if args.candidate_scoring is not None:
+        params["candidate_scoring"] = args.candidate_scoring
     return params
 
 
@@ -93,6 +95,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--avoid-others", type=int, default=None, help="override (0: paper)")
     p.add_argument("--candidate-search", type=int, default=None, help="override (0: paper)")
     p.add_argument(
+        "--candidate-scoring",
+        choices=("lp", "flown"),
+        default=None,
+        help="override: the search scores with the paper's LP, or with the flown CA-MPC",
+    )
+    p.add_argument(
         "--compose",
         action="store_true",
         help="one process per UAS (uas_host) instead of one per node",
@@ -122,6 +130,12 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="wall-clock limit of the flight [s] (default from the scenario)",
+    )
+    p.add_argument(
+        "--no-viz",
+        action="store_true",
+        help="leave out the visualisation node (it takes every odometry message: in a "
+        "fleet of 16, about a quarter of a core)",
     )
     p.add_argument(
         "--no-conflict-detection",
@@ -197,6 +211,7 @@ def simulator_params(
                 "physics_hz": sc.rates.physics_hz,
                 "control_hz": sc.rates.control_hz,
                 "odom_rate_hz": sc.rates.odom_rate_hz,
+                "clock_rate_hz": sc.rates.clock_rate_hz,
                 "setpoint_hold": sc.rates.setpoint_hold,
                 "estimate_jerk": sc.rates.estimate_jerk,
                 "real_time_factor": float(rtf),
@@ -313,6 +328,7 @@ def run_node_specs(
     conflict_detection: bool = True,
     compose: bool = False,
     uas_per_host: int = 1,
+    visualization: bool = True,
 ) -> list:
     """Every node of a planned scenario run (``out/plan.npz``): simulator first.
 
@@ -337,7 +353,7 @@ def run_node_specs(
         use_sim_time=True,
         conflict_detection=conflict_detection,
         ca_mpc_parameters=ca_mpc,
-        visualization=True,
+        visualization=visualization,
         compose_uas=compose,
         uas_per_host=uas_per_host,
         mission_file=str(out / "mission.yaml") if (out / "mission.yaml").is_file() else "",
@@ -380,6 +396,7 @@ def fly(
         not args.no_conflict_detection,
         args.compose,
         args.uas_per_host,
+        not args.no_viz,
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:
@@ -421,8 +438,14 @@ def fly(
         deadline = time.monotonic() + timeout
         lost: dict[str, int] = {}  # optional nodes that exited (the run goes on)
         facts["optional_exits"] = lost
+        next_check = 0.0
         while True:
             executor.spin_once(timeout_sec=0.05)
+            # spin_once returns at every recorded message (hundreds a second): polling the
+            # node processes after each took a sixth of this process' CPU.
+            if time.monotonic() < next_check:
+                continue
+            next_check = time.monotonic() + 0.05
             for label, code in group.check():
                 if label not in lost and not group.required(label):
                     lost[label] = code

@@ -52,6 +52,7 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "avoid_others": 0,
         "candidate_search": 0,
         "terminal_margin": 0.0,
+        "candidate_scoring": "lp",
     }
 
 
@@ -123,6 +124,15 @@ def test_circle_swap_scales_from_the_command_line():
             r"vehicles\[0\].initial: unknown key 'heading'",
         ),
         (_doc(sim={"odom_rate_hz": 7}), r"sim.odom_rate_hz: 7 must divide physics_hz 240"),
+        (
+            _doc(sim={"clock_rate_hz": 15}),
+            r"sim.clock_rate_hz: must be >= 10 and divide odom_rate_hz 40, got 15",
+        ),
+        (_doc(sim={"clock_rate_hz": 5}), r"sim.clock_rate_hz: must be >= 10 .*, got 5"),
+        (
+            _doc(deconfliction={"candidate_scoring": "best"}),
+            r"deconfliction.candidate_scoring: must be lp or flown, got 'best'",
+        ),
         (_doc(sim={"setpoint_hold": "spline"}), r"sim.setpoint_hold: unknown hold 'spline'"),
         (_doc(timing={"real_time_factor": -1}), r"timing.real_time_factor: must be >= 0"),
         (_doc(plan="x.npz"), r"scenario: needs exactly one of mission, plan, generator"),

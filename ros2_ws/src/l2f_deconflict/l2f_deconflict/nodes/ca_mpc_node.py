@@ -59,6 +59,7 @@ from l2f_interfaces.srv import ResolveConflict
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 
 from l2f_deconflict.campc import CampcConfig, LpBackend
@@ -73,6 +74,7 @@ from l2f_deconflict.nodes.conversions import (
     time_to_seconds,
 )
 from l2f_deconflict.nodes.executors import ServiceClientThread
+from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
@@ -214,6 +216,15 @@ class CaMpcNode(HostableNode):
                     0.0,
                     "revisions end this far inside the tube, velocity within this per s of "
                     "the plan's [m] (0: the paper)",
+                )
+            ),
+            candidate_scoring=str(
+                _param(
+                    self,
+                    "candidate_scoring",
+                    "lp",
+                    "lp: the candidate search scores with the paper's LP and solves the "
+                    "chosen one with the smooth CA-MPC; flown: every candidate smooth",
                 )
             ),
         )
@@ -539,11 +550,9 @@ class CaMpcNode(HostableNode):
         msg.header.frame_id = self._frame
         self._events.publish(msg)
         text = f"{e.code.value} (peer {e.peer}): {e.detail} [count {self.counts[e.code.value]}]"
-        # rclpy ties a severity to each call site: one call per severity.
-        if e.level >= Level.WARN:
-            self.get_logger().warning(text)
-        elif self._log_info:
-            self.get_logger().info(text)
+        if e.level >= Level.WARN or self._log_info:
+            severity = LoggingSeverity.WARN if e.level >= Level.WARN else LoggingSeverity.INFO
+            log_line(self.get_logger(), severity, text, "_emit_event", __file__)
 
 
 def main(args=None) -> None:

@@ -24,6 +24,7 @@ import numpy as np
 from l2f_interfaces.msg import Event, LookAhead, MissionPlan
 from l2f_interfaces.srv import ResolveConflict
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -37,6 +38,7 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
+from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
@@ -272,11 +274,9 @@ class TrajectoryBroadcastNode(HostableNode):
         msg.header.stamp = seconds_to_time(self._now())
         msg.header.frame_id = self._frame
         self._events.publish(msg)
-        # rclpy ties a severity to each call site: one call per severity.
-        if level >= Event.LEVEL_WARN:
-            self.get_logger().warning(f"{code} (peer {peer}): {detail}")
-        else:
-            self.get_logger().info(f"{code} (peer {peer}): {detail}")
+        severity = LoggingSeverity.WARN if level >= Event.LEVEL_WARN else LoggingSeverity.INFO
+        text = f"{code} (peer {peer}): {detail}"
+        log_line(self.get_logger(), severity, text, "_event", __file__)
 
 
 def main(args=None) -> None:

@@ -4,10 +4,15 @@ Subscribes each vehicle's ``/uas_<id>/setpoint`` (l2f_interfaces/FullStateSetpoi
 setpoint holding a NaN or an infinity is logged, counted, reported on the events topic and
 ignored: the vehicle keeps its previous setpoint) and steps a
 :class:`l2f_sim.world.FleetWorld`. Every ``1 / odom_rate_hz`` of simulated time it publishes
-``/clock`` and each vehicle's ``/uas_<id>/odom`` (nav_msgs/Odometry, REP-103/105:
-``header.frame_id`` the ENU world frame ``map``, ``child_frame_id`` ``uas_<id>/base_link``,
-pose in the world frame, twist in the child (body, FLU) frame). Vehicle-vehicle contacts go
-to ``/l2f/events`` (code ``collision``) and to the log.
+each vehicle's ``/uas_<id>/odom`` (nav_msgs/Odometry, REP-103/105: ``header.frame_id`` the
+ENU world frame ``map``, ``child_frame_id`` ``uas_<id>/base_link``, pose in the world frame,
+twist in the child (body, FLU) frame), and every ``1 / clock_rate_hz`` ``/clock``.
+Vehicle-vehicle contacts go to ``/l2f/events`` (code ``collision``) and to the log.
+
+Why /clock is slower than odometry (10 against 40 Hz by default): every node on
+``use_sim_time`` wakes for each /clock message, about 1 ms of Python each; the nodes' timers
+run at 10 Hz, which a 10 Hz clock drives exactly (4-UAS case study, one process per node,
+4 runs each: 1.36-1.52 cores busy in flight at 10 Hz, 1.47-1.83 at 40 Hz).
 
 Pacing: ``real_time_factor`` simulated seconds per wall second, or 0 for as fast as the rest
 of the graph keeps up. With ``lockstep`` the simulator does not advance past a point where a
@@ -83,7 +88,15 @@ class SimulatorNode(Node):
         yaws = list(_param(self, "initial_yaws", [0.0], "spawn yaws [rad]; one per vehicle"))
         physics_hz = int(_param(self, "physics_hz", 240, "PyBullet step rate [Hz]"))
         control_hz = int(_param(self, "control_hz", 48, "low-level control rate [Hz]"))
-        odom_hz = int(_param(self, "odom_rate_hz", 40, "odometry and /clock rate [Hz]"))
+        odom_hz = int(_param(self, "odom_rate_hz", 40, "odometry rate [Hz]"))
+        clock_hz = int(
+            _param(
+                self,
+                "clock_rate_hz",
+                10,
+                "/clock rate [Hz]; divides odom_rate_hz; sim-time timers fire at most this often",
+            )
+        )
         self._rtf = float(
             _param(self, "real_time_factor", 1.0, "simulated s per wall s; 0: as fast as possible")
         )
@@ -167,6 +180,10 @@ class SimulatorNode(Node):
             raise ValueError(
                 f"parameter odom_rate_hz {odom_hz} must divide physics_hz {physics_hz}"
             )
+        if clock_hz <= 0 or odom_hz % clock_hz:
+            raise ValueError(
+                f"parameter clock_rate_hz {clock_hz} must be > 0 and divide odom_rate_hz {odom_hz}"
+            )
         try:
             config = SimConfig(
                 physics_hz=physics_hz,
@@ -185,6 +202,8 @@ class SimulatorNode(Node):
         )
         self.vehicle_ids = tuple(ids)
         self._tick_ns = NS // odom_hz
+        self._clock_every = odom_hz // clock_hz  # odometry ticks per /clock message
+        self._ticks = 0
         self._tick_s = 1.0 / odom_hz
         self._period_ns = int(round(period * NS))
         self._t_ns = 0
@@ -213,7 +232,7 @@ class SimulatorNode(Node):
         ]
         self.get_logger().info(
             f"{n} vehicles {list(ids)}, physics {physics_hz} Hz, control {control_hz} Hz, "
-            f"odom/clock {odom_hz} Hz, real-time factor {self._rtf or 'max'}, "
+            f"odom {odom_hz} Hz, /clock {clock_hz} Hz, real-time factor {self._rtf or 'max'}, "
             f"lockstep {self._lockstep}, setpoint hold {hold}"
         )
 
@@ -262,10 +281,11 @@ class SimulatorNode(Node):
         msg.header.frame_id = self._frame
         self._events.publish(msg)
 
-    def publish_state(self) -> None:
-        """/clock and every vehicle's odometry at the current simulated time."""
+    def publish_state(self, clock: bool = True) -> None:
+        """Every vehicle's odometry at the current simulated time, and /clock if ``clock``."""
         stamp = ns_to_time(self._t_ns)
-        self._clock_pub.publish(Clock(clock=stamp))
+        if clock:
+            self._clock_pub.publish(Clock(clock=stamp))
         st = self.world.state()
         rot = quat_to_matrix(st.quaternions_xyzw)
         v_body = np.einsum("nji,nj->ni", rot, st.velocities)  # R^T v: REP-105 child frame
@@ -302,7 +322,8 @@ class SimulatorNode(Node):
         """Advance one odometry period, then publish state and new collisions."""
         result = self.world.step(self._tick_s)
         self._t_ns += self._tick_ns
-        self.publish_state()
+        self._ticks += 1
+        self.publish_state(clock=self._ticks % self._clock_every == 0)
         for c in result.collisions:
             self.collisions.append(c)
             text = (
