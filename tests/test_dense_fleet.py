@@ -3,8 +3,8 @@
 The plans come from the planner (``l2f sim``'s planning step), the protocol agents fly the
 scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
 (``benchmarks/bench_protocol.py --scenario circle_swap --set n=24`` flies 10 such seeds:
-3/10 separated with ``avoid_others: 3``, 7/10 with 16, the candidate search scoring with
-the LP as shipped). Seed 9 is one that the narrow setting loses (0.049 m against 0.145 m).
+6/10 separated with ``avoid_others: 3``, 8/10 with 16). Seed 2 is one that the narrow
+setting loses.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from l2f_sim.scenario import load_scenario
 from l2f_sim.sim_cli import plan_scenario
 
 N_UAS = 24
-SEED = 9
+SEED = 2
 
 
 @pytest.fixture(scope="module")

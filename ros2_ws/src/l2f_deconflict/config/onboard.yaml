@@ -21,7 +21,7 @@
     avoid_others: 16            # also keep apart from up to this many further UAS (dense fleets)
     candidate_search: 4         # other decisions tried when the policy's leave slack
     terminal_margin: 0.0        # e.g. 0.05: revisions end inside the tube near the plan's velocity (opt-in)
-    candidate_scoring: lp       # lp: candidates scored with the paper's LP, the chosen one solved smooth
+    candidate_scoring: flown    # flown: every candidate solved smooth; lp: scored with the LP (less CPU)
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

@@ -21,7 +21,7 @@
     avoid_others: 0             # pairwise CA-MPCs
     candidate_search: 0         # the policy's decisions only
     terminal_margin: 0.0        # no terminal constraint
-    candidate_scoring: lp       # only used with candidate_search > 0 and smooth_inputs
+    candidate_scoring: flown    # only used with candidate_search > 0 and smooth_inputs
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

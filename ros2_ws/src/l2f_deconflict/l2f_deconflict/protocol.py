@@ -260,12 +260,15 @@ class ProtocolConfig:
         and gentle. 0: the paper (no terminal constraint).
     candidate_scoring : str
         How the candidate search solves its emulated exchanges when the flown CA-MPC has
-        an input objective (``smooth_inputs``). ``"lp"``: every emulated CA-MPC (the
-        policy's decisions and each candidate, both sides) is the paper's LP, one solve,
-        and the flown CA-MPC solves only the decisions proposed (the slack, which ranks
-        them, is the same: the smooth CA-MPC keeps the LP's optimal slack); ``"flown"``:
-        every one with the flown CA-MPC (sessions 7-8: up to three LP solves each; in the
-        case study 12.2 LP solves a proposal against 8.1).
+        an input objective (``smooth_inputs``). ``"flown"`` (default): every emulated
+        CA-MPC is the flown one, up to three LP solves each. ``"lp"`` (opt-in): every
+        emulated CA-MPC (the policy's decisions and each candidate, both sides) is the
+        paper's LP, one solve, and the flown CA-MPC solves only the decisions proposed (the
+        slack, which ranks them, is the same: the smooth CA-MPC keeps the LP's optimal
+        slack). In the case study 8.1 LP solves a proposal against 12.2, and 30 % less
+        protocol CPU in the 16-UAS circle swap; but the emulated peer then answers a
+        revision other than the one proposed, and 8 UAS converging on one point separated
+        in 3/10 runs against 6/10 (README, session 9).
     """
 
     uas_id: int
@@ -287,7 +290,7 @@ class ProtocolConfig:
     avoid_others: int = 0
     candidate_search: int = 0
     terminal_margin: float = 0.0
-    candidate_scoring: str = "lp"
+    candidate_scoring: str = "flown"
 
     @property
     def resolve_delta(self) -> float:

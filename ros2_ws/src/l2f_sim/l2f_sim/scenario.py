@@ -150,8 +150,8 @@ class Deconfliction:
         per second of the plan's [m], so that the return to the plan is gentle (0: the
         paper, no terminal constraint).
     candidate_scoring : str
-        ``lp`` (candidates scored with the paper's LP, the chosen one solved smooth) or
-        ``flown`` (every candidate solved with the smooth CA-MPC); see
+        ``flown`` (every candidate solved with the smooth CA-MPC) or ``lp`` (candidates
+        scored with the paper's LP, the chosen one solved smooth: less CPU); see
         :attr:`l2f_deconflict.protocol.ProtocolConfig.candidate_scoring`.
     """
 
@@ -165,7 +165,7 @@ class Deconfliction:
     avoid_others: int = 0
     candidate_search: int = 0
     terminal_margin: float = 0.0
-    candidate_scoring: str = "lp"
+    candidate_scoring: str = "flown"
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -566,7 +566,7 @@ def parse_scenario(
         k: _number(dec.get(k, 0.0), f"deconfliction.{k}", nonneg=True)
         for k in ("separation_margin", "tube_margin", "input_rate_weight", "terminal_margin")
     }
-    scoring = dec.get("candidate_scoring", "lp")
+    scoring = dec.get("candidate_scoring", "flown")
     if scoring not in ("lp", "flown"):
         raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
     policy = dec.get("policy", "greedy")

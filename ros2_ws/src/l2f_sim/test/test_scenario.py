@@ -52,7 +52,7 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "avoid_others": 0,
         "candidate_search": 0,
         "terminal_margin": 0.0,
-        "candidate_scoring": "lp",
+        "candidate_scoring": "flown",
     }
 
 

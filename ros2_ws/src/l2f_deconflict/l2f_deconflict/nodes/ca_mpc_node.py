@@ -222,9 +222,9 @@ class CaMpcNode(HostableNode):
                 _param(
                     self,
                     "candidate_scoring",
-                    "lp",
-                    "lp: the candidate search scores with the paper's LP and solves the "
-                    "chosen one with the smooth CA-MPC; flown: every candidate smooth",
+                    "flown",
+                    "flown: the candidate search solves every candidate with the smooth "
+                    "CA-MPC; lp: with the paper's LP, the chosen one smooth (less CPU)",
                 )
             ),
         )
