@@ -56,7 +56,7 @@ for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
 
 from l2f_deconflict.campc import CampcConfig  # noqa: E402
 from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
-from l2f_deconflict.protocol import EventCode, ProtocolConfig  # noqa: E402
+from l2f_deconflict.protocol import CANDIDATE_SCORINGS, EventCode, ProtocolConfig  # noqa: E402
 from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet  # noqa: E402
 
 TARGETS = {"lookahead_to_setpoint_p99_ms": 50.0}
@@ -408,7 +408,7 @@ def main(argv=None) -> int:
     )
     ap.add_argument(
         "--candidate-scoring",
-        choices=("lp", "flown"),
+        choices=CANDIDATE_SCORINGS,
         default=None,
         help="--scenario bench: this candidate_scoring instead of the scenario's",
     )

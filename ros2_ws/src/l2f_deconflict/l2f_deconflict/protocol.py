@@ -120,6 +120,9 @@ from l2f_deconflict.policies import greedy_decisions, make_policy
 
 _SUBSTEPS = 20
 """Evaluation points per step of the between-samples separation checks."""
+CANDIDATE_SCORINGS = ("flown", "lp")
+"""Values of :attr:`ProtocolConfig.candidate_scoring`."""
+
 _OTHERS_TIERS = (3, 8, 16, 32, 64)
 """Further-peer capacities of the CA-MPCs an agent builds: those below ``avoid_others``,
 and ``avoid_others`` itself."""
@@ -330,9 +333,10 @@ class ProtocolConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.backend, LpBackend):
             object.__setattr__(self, "backend", LpBackend(self.backend))
-        if self.candidate_scoring not in ("lp", "flown"):
+        if self.candidate_scoring not in CANDIDATE_SCORINGS:
             raise ValueError(
-                f"candidate_scoring must be 'lp' or 'flown', got {self.candidate_scoring!r}"
+                f"candidate_scoring must be one of {CANDIDATE_SCORINGS}, "
+                f"got {self.candidate_scoring!r}"
             )
 
 

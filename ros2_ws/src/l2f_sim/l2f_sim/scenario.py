@@ -31,6 +31,9 @@ SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 POLICIES = ("greedy", "random", "milp", "lstm")
 """Conflict-resolution policies a scenario may name."""
 
+SCORINGS = ("flown", "lp")
+"""``deconfliction.candidate_scoring`` values (ProtocolConfig.candidate_scoring)."""
+
 HOLDS = ("zero_order", "extrapolate")
 """What the controller tracks between setpoints (:class:`l2f_sim.config.SetpointHold`)."""
 
@@ -567,7 +570,7 @@ def parse_scenario(
         for k in ("separation_margin", "tube_margin", "input_rate_weight", "terminal_margin")
     }
     scoring = dec.get("candidate_scoring", "flown")
-    if scoring not in ("lp", "flown"):
+    if scoring not in SCORINGS:
         raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
     policy = dec.get("policy", "greedy")
     if policy not in POLICIES:

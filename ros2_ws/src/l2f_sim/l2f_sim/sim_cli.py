@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from l2f_sim.scenario import Deconfliction, Scenario, load_scenario, parse_override
+from l2f_sim.scenario import SCORINGS, Deconfliction, Scenario, load_scenario, parse_override
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT = 0, 1, 2
 
@@ -96,7 +96,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--candidate-search", type=int, default=None, help="override (0: paper)")
     p.add_argument(
         "--candidate-scoring",
-        choices=("lp", "flown"),
+        choices=SCORINGS,
         default=None,
         help="override: the search scores with the paper's LP, or with the flown CA-MPC",
     )
