@@ -32,6 +32,7 @@ Usage::
 
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
         [--scenario circle_swap --set n=16 [--scenario-only] [--candidate-scoring lp|flown]
+         [--avoid-others N] [--others-weight-low W] [--others-weight-high W]
          [--first-seed K]]
 """
 
@@ -180,15 +181,14 @@ def bench_scenario(
     overrides: list[str],
     seeds: int,
     workdir: Path,
-    terminal_margin=None,
-    avoid_others=None,
-    candidate_scoring=None,
+    replace_settings: dict | None = None,
     first_seed: int = 0,
 ) -> dict:
     """A shipped scenario's plans flown in process (module docstring, ``scenario``).
 
-    ``terminal_margin`` [m], ``avoid_others`` and ``candidate_scoring``, if given, replace
-    the scenario's. Seeds ``first_seed`` .. ``first_seed + seeds - 1``. The agents warm
+    ``replace_settings``: ProtocolConfig fields (``terminal_margin``, ``avoid_others``,
+    ``candidate_scoring``, ``others_weight_high``, ...) that replace the scenario's. Seeds
+    ``first_seed`` .. ``first_seed + seeds - 1``. The agents warm
     their CA-MPCs up first, as the nodes do. Per run also the LP solves per proposal and
     the protocol's CPU time in flight (process time, one process: every agent's conflict
     checks and CA-MPCs).
@@ -215,12 +215,7 @@ def bench_scenario(
         }
     settings = sc.deconfliction.ca_mpc_parameters()
     campc = _campc_config(settings)
-    if terminal_margin is not None:
-        settings["terminal_margin"] = float(terminal_margin)
-    if avoid_others is not None:
-        settings["avoid_others"] = int(avoid_others)
-    if candidate_scoring is not None:
-        settings["candidate_scoring"] = str(candidate_scoring)
+    settings.update(replace_settings or {})
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     n_states = plans[ids[0]].states.shape[0]
     duration = sc.timing.start_delay_s + n_states * DT + 1.0
@@ -412,6 +407,13 @@ def main(argv=None) -> int:
         default=None,
         help="--scenario bench: this candidate_scoring instead of the scenario's",
     )
+    for side in ("low", "high"):
+        ap.add_argument(
+            f"--others-weight-{side}",
+            type=float,
+            default=None,
+            help=f"--scenario bench: this others_weight_{side} instead of the default",
+        )
     ap.add_argument("--first-seed", type=int, default=0, help="--scenario bench: seeds start here")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
@@ -437,6 +439,10 @@ def main(argv=None) -> int:
 
             shipped = load_scenario("circle_swap").deconfliction.ca_mpc_parameters()
             result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
+            # The further peers' slacks as heavy as the pair's in CA-MPC_2 too (sessions 7-9).
+            result["multi_shipped_equal_weights"] = bench_multi(
+                sizes, args.seeds, "greedy", {**shipped, "others_weight_high": 1.0}, 0.19
+            )
             result["multi_shipped_terminal"] = bench_multi(
                 sizes, args.seeds, "greedy", {**shipped, "terminal_margin": 0.05}, 0.19
             )
@@ -456,9 +462,17 @@ def main(argv=None) -> int:
             args.set,
             args.seeds,
             ROOT / "runs" / "bench" / "protocol_scenario",
-            args.terminal_margin,
-            args.avoid_others,
-            args.candidate_scoring,
+            {
+                k: v
+                for k in (
+                    "terminal_margin",
+                    "avoid_others",
+                    "candidate_scoring",
+                    "others_weight_low",
+                    "others_weight_high",
+                )
+                if (v := getattr(args, k)) is not None
+            },
             args.first_seed,
         )
     if (args.dds or args.dds_only) and not args.scenario_only:
@@ -483,6 +497,7 @@ def main(argv=None) -> int:
         "multi_greedy",
         "multi_milp",
         "multi_shipped",
+        "multi_shipped_equal_weights",
         "multi_shipped_terminal",
         "multi_shipped_no_search",
     )

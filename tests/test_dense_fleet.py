@@ -3,8 +3,8 @@
 The plans come from the planner (``l2f sim``'s planning step), the protocol agents fly the
 scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
 (``benchmarks/bench_protocol.py --scenario circle_swap --set n=24`` flies 10 such seeds:
-6/10 separated with ``avoid_others: 3``, 8/10 with 16). Seed 2 is one that the narrow
-setting loses.
+6/10 separated with ``avoid_others: 3``, 8/10 with 16, session 8; with session 10's
+weights 16 keeps 18/20). Seed 2 is one that the narrow setting loses.
 """
 
 from __future__ import annotations

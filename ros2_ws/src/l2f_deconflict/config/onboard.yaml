@@ -22,6 +22,8 @@
     candidate_search: 4         # other decisions tried when the policy's leave slack
     terminal_margin: 0.0        # e.g. 0.05: revisions end inside the tube near the plan's velocity (opt-in)
     candidate_scoring: flown    # flown: every candidate solved smooth; lp: scored with the LP (less CPU)
+    others_weight_low: 1.0      # with avoid_others: a further UAS' slack against the peer's, CA-MPC_1
+    others_weight_high: 0.3     # the same in CA-MPC_2, the pair's last solve
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

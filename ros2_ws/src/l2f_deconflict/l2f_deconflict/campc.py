@@ -90,8 +90,8 @@ gave up slack on 23 and at 1e-2 on 134, which the verification then repairs at t
 of a third LP. Large against HiGHS's dual tolerance (1e-7), so the input terms are still
 minimised (cross-checked in ``test_l2f_campc_smooth.py``)."""
 OTHERS_WEIGHT = 1.0
-"""Objective weight of the slacks against further trajectories (``n_others``): a metre
-short of separation from a third UAS costs as much as one from the conflict's peer."""
+"""Default :attr:`CampcConfig.others_weight`: a metre short of separation from a third UAS
+costs as much as one from the conflict's peer."""
 SMOOTH_RATE_WEIGHT = 0.0
 """``w_du`` of :meth:`CampcConfig.smooth`: off, the rate rows cost ~10x simplex iterations."""
 SMOOTH_RATE_PRESET_WEIGHT = 1e-4
@@ -196,6 +196,10 @@ class CampcConfig:
         sampled constraints let two UAS swap sides of an axis within one step (faces
         X_NEG then X_POS: through each other); here that costs slack. Decisions with
         such switches are repaired by :func:`~l2f_deconflict.geometry.bridge_opposite_faces`.
+    others_weight : float
+        Objective weight of each slack ``mu`` against a further trajectory
+        (``CampcSolver(n_others=...)``, an improvement beside the paper) relative to the
+        conflict peer's slack ``lambda`` (1) [-]; default :data:`OTHERS_WEIGHT`.
     terminal_margin : float
         At the last step N the position must lie ``terminal_margin`` inside the tube and
         the velocity within ``terminal_margin`` per second of ``x_plan[N, 3:6]`` (the
@@ -232,6 +236,7 @@ class CampcConfig:
     lex_tol: float = 1e-7
     segment_separation: bool = False
     terminal_margin: float = 0.0
+    others_weight: float = OTHERS_WEIGHT
 
     def __post_init__(self) -> None:
         if not isinstance(self.backend, LpBackend):
@@ -262,6 +267,7 @@ class CampcConfig:
             "osqp_gap_tol",
             "highs_time_limit",
             "lex_tol",
+            "others_weight",
         ):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0.0:
@@ -666,7 +672,7 @@ class CampcSolver:
     n_others : int
         Room for this many further trajectories to keep apart from (an improvement
         beside the paper, for more than two UAS; 0: the paper's LP). Each has its own
-        faces and slacks ``mu`` with weight :data:`OTHERS_WEIGHT` in the objective; the
+        faces and slacks ``mu`` with weight ``config.others_weight`` in the objective; the
         rows of unused ones stay unbounded. ``CampcResult.slack`` stays the slack against
         ``x_avoid`` (Algorithm 1's test); ``others_slack`` reports the rest.
 
@@ -727,9 +733,7 @@ class CampcSolver:
             )
             others.append(sp.hstack([sel, zero_u, mu], format="csc"))
         a = sp.vstack([dyn, sep, *others], format="csc")
-        c = np.concatenate(
-            [np.zeros(self._nx + self._nu), np.ones(self._nl), np.full(self._nm, OTHERS_WEIGHT)]
-        )
+        c = np.concatenate([np.zeros(self._nx + self._nu), self._lp_costs()])
         # Only the state bounds (tube, x_0) and the separation rows change per solve.
         self._lp = _LpSolver(a, c, self.config, np.arange(self._nx), np.arange(6 * n, a.shape[0]))
         self._n_dyn = 6 * n
@@ -806,7 +810,7 @@ class CampcSolver:
 
     def _lp_costs(self) -> np.ndarray:
         """Objective weights of the slack columns (lambda, then the others' mu)."""
-        return np.concatenate([np.ones(self._nl), np.full(self._nm, OTHERS_WEIGHT)])
+        return np.concatenate([np.ones(self._nl), np.full(self._nm, self.config.others_weight)])
 
     def offsets(self, delta: float) -> np.ndarray:
         """(m,) offsets ``g`` used for a solve with this ``delta`` [m]."""

@@ -75,8 +75,9 @@ More than two UAS
     conflict with a third, which the next cycle resolves). The priority order is total,
     so the highest-priority UAS of any set is never busy as a low and no cycle of waiting
     forms. With ``avoid_others`` each CA-MPC of an exchange also keeps apart from the
-    nearest further peers (greedy faces, own slacks), so that resolving one pair is less
-    likely to create the next conflict. With ``candidate_search`` the low does not
+    nearest further peers (greedy faces, own slacks, weighed less than the pair's in the
+    high's CA-MPC_2), so that resolving one pair is less likely to create the next
+    conflict. With ``candidate_search`` the low does not
     keep proposing decisions that fail: it emulates the exchange (its CA-MPC_1, the
     peer's CA-MPC_2, both with their further peers) for a few alternatives and proposes
     the best. Measured in ``benchmarks/bench_protocol.py`` (``--multi-shipped``).
@@ -100,6 +101,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from l2f_deconflict.campc import (
+    OTHERS_WEIGHT,
     CampcConfig,
     CampcResult,
     CampcSolver,
@@ -126,6 +128,14 @@ CANDIDATE_SCORINGS = ("flown", "lp")
 _OTHERS_TIERS = (3, 8, 16, 32, 64)
 """Further-peer capacities of the CA-MPCs an agent builds: those below ``avoid_others``,
 and ``avoid_others`` itself."""
+HIGH_OTHERS_WEIGHT = 0.3
+"""Default :attr:`ProtocolConfig.others_weight_high`. Weighed as much as the pair's (1, as
+in sessions 7-9), the further peers' slacks outvote the pair's in the high's CA-MPC_2,
+the exchange's last solve. With 0.3 there and 1 in CA-MPC_1, in process with 16 further
+peers: fleets of 6/8/10 UAS converging on one point separated in 18/7/8 of 20 runs
+(against 16/7/0), the 24-UAS circle swap in 18 of 20 as before (lowest 0.055 m against
+0.004 m). 0.3 on both sides separates the converging fleets
+best (20/17/11) but the circle swap in only 13 of 20 (README, session 10)."""
 _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 _BLEND_STEPS = 10
@@ -272,6 +282,13 @@ class ProtocolConfig:
         protocol CPU in the 16-UAS circle swap; but the emulated peer then answers a
         revision other than the one proposed, and 8 UAS converging on one point separated
         in 3/10 runs against 6/10 (README, session 9).
+    others_weight_low, others_weight_high : float
+        With ``avoid_others``, the objective weight of a metre of slack against a further
+        peer relative to one against the conflict's peer
+        (:attr:`CampcConfig.others_weight`), in the low's CA-MPC_1 and in the high's
+        CA-MPC_2 (also where the candidate search emulates them). Default 1 and
+        :data:`HIGH_OTHERS_WEIGHT`: CA-MPC_1 may leave the pair slack that CA-MPC_2 then
+        takes, CA-MPC_2 is the pair's last solve.
     """
 
     uas_id: int
@@ -294,6 +311,8 @@ class ProtocolConfig:
     candidate_search: int = 0
     terminal_margin: float = 0.0
     candidate_scoring: str = "flown"
+    others_weight_low: float = OTHERS_WEIGHT
+    others_weight_high: float = HIGH_OTHERS_WEIGHT
 
     @property
     def resolve_delta(self) -> float:
@@ -323,6 +342,8 @@ class ProtocolConfig:
             "odom_timeout_s",
             "u_max",
             "v_max",
+            "others_weight_low",
+            "others_weight_high",
         ):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
@@ -875,17 +896,19 @@ class ProtocolAgent:
     def _solver(self, priority: int, n_others: int, scoring: bool = False) -> CampcSolver:
         """The CA-MPC of one side (-1 low, +1 high) with room for ``n_others`` peers.
 
+        The further peers' slacks weigh ``others_weight_low`` / ``_high`` by side.
         ``scoring``: the one the candidate search scores with
         (:attr:`ProtocolConfig.candidate_scoring`).
         """
+        cfg = self.config
         size = next(t for t in self._others_tiers if t >= n_others)
         lp = scoring and self._scoring_config is not None
         solver = self._solvers.get((priority, size, lp))
         if solver is None:
             cc = self._scoring_config if lp else self._campc_config
-            solver = CampcSolver(
-                self.model, self.config.horizon, priority, config=cc, n_others=size
-            )
+            weight = cfg.others_weight_low if priority < 0 else cfg.others_weight_high
+            cc = replace(cc, others_weight=float(weight))
+            solver = CampcSolver(self.model, cfg.horizon, priority, config=cc, n_others=size)
             self._solvers[(priority, size, lp)] = solver
         return solver
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from l2f_deconflict.campc import CampcConfig, CampcSolver
+from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, CampcSolver
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
@@ -197,3 +197,29 @@ def test_campc_keeps_apart_from_others_when_asked():
     assert r2.slack == pytest.approx(r0.slack, abs=1e-9)
     with pytest.raises(ValueError, match="others"):
         plain.solve(case.x1, case.x2, case.rho1, d, DELTA, [(third, d_third)])
+
+
+def test_further_peers_can_weigh_less_than_the_conflict_peer():
+    # A hovering UAS must pass below its conflict peer (5 cm above it) while two further
+    # UAS, 4-5 cm below it, ask it to stay above them: both cannot hold. Weighed as much
+    # as the peer, the two further slacks outvote the pair's and the UAS climbs into the
+    # peer; weighed 0.3 each (the high's CA-MPC_2 in the protocol) it keeps the pair apart
+    # and leaves the slack to the further ones.
+    n = 40
+    hover = np.zeros((n + 1, 6))
+    hover[:, 2] = 1.0
+    peer, low1, low2 = hover.copy(), hover.copy(), hover.copy()
+    peer[:, 2], low1[:, 2], low2[:, 2] = 1.05, 0.95, 0.96
+    below, above = np.full(n + 1, 5), np.full(n + 1, 4)  # Z_NEG, Z_POS
+    others = [(low1[:, :3], above), (low2[:, :3], above)]
+    results = {}
+    for w in (OTHERS_WEIGHT, 0.3):
+        solver = CampcSolver(MODEL, n, -1, config=CampcConfig.smooth(others_weight=w), n_others=2)
+        results[w] = solver.solve(hover, peer, 0.1, below, DELTA, others)
+    equal, light = results[OTHERS_WEIGHT], results[0.3]
+    assert OTHERS_WEIGHT == 1.0
+    assert equal.status.has_solution and light.status.has_solution
+    assert light.slack < 0.05 * equal.slack and light.others_slack > equal.others_slack
+    assert light.states[-1, 2] <= 0.95 + 1e-6 and equal.states[-1, 2] >= 1.05 - 1e-6
+    with pytest.raises(ValueError, match="others_weight must be finite and > 0, got 0.0"):
+        CampcConfig(others_weight=0.0)

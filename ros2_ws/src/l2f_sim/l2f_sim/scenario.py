@@ -156,6 +156,11 @@ class Deconfliction:
         ``flown`` (every candidate solved with the smooth CA-MPC) or ``lp`` (candidates
         scored with the paper's LP, the chosen one solved smooth: less CPU); see
         :attr:`l2f_deconflict.protocol.ProtocolConfig.candidate_scoring`.
+    others_weight_low, others_weight_high : float
+        With ``avoid_others``, the weight of a further UAS' slack against the conflict
+        peer's in CA-MPC_1 and CA-MPC_2
+        (:attr:`l2f_deconflict.protocol.ProtocolConfig.others_weight_low`); None: the
+        CA-MPC node's default.
     """
 
     enabled: bool = True
@@ -169,10 +174,12 @@ class Deconfliction:
     candidate_search: int = 0
     terminal_margin: float = 0.0
     candidate_scoring: str = "flown"
+    others_weight_low: float | None = None
+    others_weight_high: float | None = None
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
-        return {
+        params = {
             "separation_margin": float(self.separation_margin),
             "tube_margin": float(self.tube_margin),
             "smooth_inputs": bool(self.smooth_inputs),
@@ -183,6 +190,10 @@ class Deconfliction:
             "terminal_margin": float(self.terminal_margin),
             "candidate_scoring": str(self.candidate_scoring),
         }
+        for key in ("others_weight_low", "others_weight_high"):
+            if getattr(self, key) is not None:
+                params[key] = float(getattr(self, key))
+        return params
 
 
 @dataclass(frozen=True)
@@ -558,6 +569,8 @@ def parse_scenario(
             "candidate_search",
             "terminal_margin",
             "candidate_scoring",
+            "others_weight_low",
+            "others_weight_high",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -656,6 +669,12 @@ def parse_scenario(
                 dec.get("candidate_search", 0), "deconfliction.candidate_search", 0
             ),
             candidate_scoring=scoring,
+            **{
+                k: None
+                if dec.get(k) is None
+                else _number(dec[k], f"deconfliction.{k}", positive=True)
+                for k in ("others_weight_low", "others_weight_high")
+            },
         ),
         timing=timing,
         rates=rates,

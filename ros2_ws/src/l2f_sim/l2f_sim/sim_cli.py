@@ -63,6 +63,12 @@ def _ca_mpc_parameters(sc, args) -> dict:
             params[key] = getattr(args, key) == "on"
     if args.candidate_scoring is not None:
         params["candidate_scoring"] = args.candidate_scoring
+    for key in ("others_weight_low", "others_weight_high"):
+        value = getattr(args, key)
+        if value is not None:
+            if not np.isfinite(value) or value <= 0.0:
+                raise ValueError(f"--{key.replace('_', '-')} must be > 0, got {value}")
+            params[key] = float(value)
     return params
 
 
@@ -100,6 +106,13 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="override: the search scores with the paper's LP, or with the flown CA-MPC",
     )
+    for side, solve in (("low", "CA-MPC_1"), ("high", "CA-MPC_2")):
+        p.add_argument(
+            f"--others-weight-{side}",
+            type=float,
+            default=None,
+            help=f"override: weight of a further UAS' slack against the peer's in {solve}",
+        )
     p.add_argument(
         "--compose",
         action="store_true",

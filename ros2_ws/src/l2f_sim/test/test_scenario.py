@@ -54,6 +54,10 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
         "terminal_margin": 0.0,
         "candidate_scoring": "flown",
     }
+    # A further UAS' slack weight goes to the nodes only when the scenario sets one.
+    weighted = parse_scenario(_doc(deconfliction={"others_weight_high": 0.5})).deconfliction
+    assert weighted.ca_mpc_parameters()["others_weight_high"] == 0.5
+    assert "others_weight_low" not in weighted.ca_mpc_parameters()
 
 
 def test_circle_swap_scales_from_the_command_line():
@@ -132,6 +136,10 @@ def test_circle_swap_scales_from_the_command_line():
         (
             _doc(deconfliction={"candidate_scoring": "best"}),
             r"deconfliction.candidate_scoring: must be lp or flown, got 'best'",
+        ),
+        (
+            _doc(deconfliction={"others_weight_low": 0}),
+            r"deconfliction.others_weight_low: must be > 0, got 0",
         ),
         (_doc(sim={"setpoint_hold": "spline"}), r"sim.setpoint_hold: unknown hold 'spline'"),
         (_doc(timing={"real_time_factor": -1}), r"timing.real_time_factor: must be >= 0"),

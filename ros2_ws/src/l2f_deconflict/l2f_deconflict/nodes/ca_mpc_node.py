@@ -62,7 +62,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 
-from l2f_deconflict.campc import CampcConfig, LpBackend
+from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, LpBackend
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
     msg_to_outcome,
@@ -80,6 +80,7 @@ from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.protocol import (
+    HIGH_OTHERS_WEIGHT,
     Actions,
     DecisionRequest,
     EventCode,
@@ -225,6 +226,23 @@ class CaMpcNode(HostableNode):
                     "flown",
                     "flown: the candidate search solves every candidate with the smooth "
                     "CA-MPC; lp: with the paper's LP, the chosen one smooth (less CPU)",
+                )
+            ),
+            others_weight_low=float(
+                _param(
+                    self,
+                    "others_weight_low",
+                    OTHERS_WEIGHT,
+                    "with avoid_others: weight of a further peer's slack against the "
+                    "conflict peer's (1) in the low's CA-MPC_1",
+                )
+            ),
+            others_weight_high=float(
+                _param(
+                    self,
+                    "others_weight_high",
+                    HIGH_OTHERS_WEIGHT,
+                    "the same in the high's CA-MPC_2, the exchange's last solve",
                 )
             ),
         )
