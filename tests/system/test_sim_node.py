@@ -193,3 +193,55 @@ def test_the_clock_waits_for_the_named_service(rclpy_context):
         for n in (sim, peer, server_node):
             if n is not None:
                 n.destroy_node()
+
+
+def test_the_clock_waits_for_the_plan_subscribers(rclpy_context):
+    """With ``wait_plan_subscribers`` the simulated clock stays at 0 until every vehicle's
+    plan topic has that many subscribers: a UAS node still discovering its planner would
+    otherwise start its flight without the plan (a broadcast node of the head-on that heard
+    its plan at 1.9 s of simulated time detected no conflict). A negative count is refused."""
+    import threading
+    import time
+
+    from l2f_interfaces.msg import MissionPlan
+
+    from l2f_deconflict.nodes.qos import LATCHED_QOS
+
+    base = [
+        Parameter("vehicle_ids", value=[1]),
+        Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
+        Parameter("initial_yaws", value=[0.0]),
+        Parameter("lockstep", value=False),
+        Parameter("real_time_factor", value=0.0),
+        Parameter("duration_s", value=0.2),
+    ]
+    with pytest.raises(ValueError, match="wait_plan_subscribers must be >= 0, got -1"):
+        SimulatorNode(
+            context=rclpy_context,
+            parameter_overrides=[*base, Parameter("wait_plan_subscribers", value=-1)],
+        )
+    sim = SimulatorNode(
+        context=rclpy_context,
+        parameter_overrides=[*base, Parameter("wait_plan_subscribers", value=1)],
+    )
+    peer = Node("peer", context=rclpy_context)
+    pub = peer.create_publisher(FullStateSetpoint, "/uas_1/setpoint", STATE_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim)
+    runner = threading.Thread(target=sim.run, args=(executor,), daemon=True)
+    runner.start()
+    try:
+        deadline = time.monotonic() + 10.0
+        while sim.received[0] == 0 and time.monotonic() < deadline:
+            pub.publish(_setpoint((0.0, 0.0, 1.0)))
+            time.sleep(0.1)
+        assert sim.received[0] > 0, "the simulator heard no setpoint"
+        time.sleep(1.0)  # streams ready, nobody subscribes to the plan: still waiting
+        assert not sim.started
+        peer.create_subscription(MissionPlan, "/uas_1/plan", lambda _m: None, LATCHED_QOS)
+        runner.join(timeout=10.0)
+        assert sim.started and sim.finished
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        sim.destroy_node()
+        peer.destroy_node()

@@ -209,11 +209,17 @@ def run_duration(sc: Scenario, plan: dict) -> float:
 
 
 def simulator_params(
-    sc: Scenario, duration_s: float, rtf: float, run_info: dict, wait_for_service: str = ""
+    sc: Scenario,
+    duration_s: float,
+    rtf: float,
+    run_info: dict,
+    wait_for_service: str = "",
+    plan_subscribers: int = 0,
 ) -> dict:
     """The simulator node's parameters for a scenario (a ``--params-file`` mapping).
 
     ``wait_for_service``: a service the clock waits for at t=0 (empty: none).
+    ``plan_subscribers``: the clock also waits until each UAS' plan topic has this many.
     """
     return {
         "/**": {
@@ -231,6 +237,7 @@ def simulator_params(
                 "duration_s": float(duration_s),
                 "wait_for_recorder": True,
                 "wait_for_service": wait_for_service,
+                "wait_plan_subscribers": int(plan_subscribers),
                 "run_info": json.dumps(run_info),
             }
         }
@@ -356,7 +363,12 @@ def run_node_specs(
     # Without deconfliction nobody asks the service; with it, flying before the LSTM is
     # loaded would turn the first decisions into fallbacks.
     service = RESOLVE_SERVICE if deconflict and conflict_detection else ""
-    sim_params.write_text(yaml.safe_dump(simulator_params(sc, duration, rtf, run_info, service)))
+    # Each UAS' setpoint source (CA-MPC or plan follower) and, with conflict detection, its
+    # broadcast node need the latched plan before t = 0 (the visualisation is optional).
+    plans = 1 + int(conflict_detection)
+    sim_params.write_text(
+        yaml.safe_dump(simulator_params(sc, duration, rtf, run_info, service, plans))
+    )
     config = FleetConfig(
         policy=policy,
         delta=sc.delta,

@@ -206,3 +206,18 @@ def test_spawn_check_agrees_with_the_world():
         assert ours == world, pos
         verdicts.append(ours)
     assert any(verdicts) and not all(verdicts)  # both outcomes were exercised
+
+
+def test_command_line_overrides_reach_the_ca_mpc_parameters():
+    from l2f_sim.sim_cli import _ca_mpc_parameters, _parser
+
+    sc = load_scenario("circle_swap")
+    args = _parser().parse_args(
+        ["circle_swap", "--others-weight-high", "0.5", "--avoid-others", "8"]
+    )
+    params = _ca_mpc_parameters(sc, args)
+    assert params["others_weight_high"] == 0.5 and params["avoid_others"] == 8
+    assert "others_weight_low" not in params  # the node's default
+    bad = _parser().parse_args(["circle_swap", "--others-weight-low", "-1"])
+    with pytest.raises(ValueError, match="--others-weight-low must be > 0, got -1.0"):
+        _ca_mpc_parameters(sc, bad)

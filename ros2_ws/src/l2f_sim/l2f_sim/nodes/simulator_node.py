@@ -151,6 +151,15 @@ class SimulatorNode(Node):
                 "resolution service, whose model takes seconds to load); empty: none",
             )
         )
+        self._plan_subscribers = int(
+            _param(
+                self,
+                "wait_plan_subscribers",
+                0,
+                "also wait at t=0 until every vehicle's plan topic has this many "
+                "subscribers (the UAS nodes that need the latched plan); 0: no wait",
+            )
+        )
         self._grace = float(
             _param(
                 self,
@@ -161,6 +170,10 @@ class SimulatorNode(Node):
             )
         )
 
+        if self._plan_subscribers < 0:
+            raise ValueError(
+                f"parameter wait_plan_subscribers must be >= 0, got {self._plan_subscribers}"
+            )
         if not ids or min(ids) <= 0 or len(set(ids)) != len(ids):
             raise ValueError(f"parameter vehicle_ids must be distinct ids > 0, got {ids}")
         if flat.size != 3 * len(ids):
@@ -385,6 +398,14 @@ class SimulatorNode(Node):
     def _recorder_ready(self) -> bool:
         return not self._wait_subs or self._events.get_subscription_count() > 0
 
+    def _plans_ready(self) -> bool:
+        # Discovery between a planner and its UAS' nodes can take seconds on a loaded
+        # machine; a broadcast node that got its plan at 1.9 s missed the head-on.
+        return all(
+            self.count_subscribers(f"/uas_{uas}/plan") >= self._plan_subscribers
+            for uas in self.vehicle_ids
+        )
+
     def _service_ready(self) -> bool:
         if not self._wait_service:
             return True
@@ -404,6 +425,7 @@ class SimulatorNode(Node):
             self._streams_ready(published_since)
             and self._recorder_ready()
             and self._service_ready()
+            and self._plans_ready()
         ):
             if time.monotonic() - last_pub > 0.1:  # keep t = 0 visible to late joiners
                 self.publish_state()
@@ -413,7 +435,8 @@ class SimulatorNode(Node):
                 self.get_logger().warning(
                     f"starting without setpoints from uas {missing} "
                     f"(recorder ready: {self._recorder_ready()}, service "
-                    f"{self._wait_service or '-'} ready: {self._service_ready()})"
+                    f"{self._wait_service or '-'} ready: {self._service_ready()}, plans "
+                    f"subscribed: {self._plans_ready()})"
                 )
                 break
             if self._start_timeout <= 0:
