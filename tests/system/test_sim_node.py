@@ -147,52 +147,68 @@ def test_clock_ticks_at_its_own_rate_and_odometry_at_its_own(rclpy_context, spin
         )
 
 
-def test_the_clock_waits_for_the_named_service(rclpy_context):
-    """With ``wait_for_service`` the simulated clock stays at 0 until a server of that
-    service exists (a client alone does not count): the first conflicts of a flight must
-    not fall back because the conflict-resolution service is still loading its model."""
+_HELD_AT_ZERO = [
+    Parameter("vehicle_ids", value=[1]),
+    Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
+    Parameter("initial_yaws", value=[0.0]),
+    Parameter("lockstep", value=False),
+    Parameter("real_time_factor", value=0.0),
+    Parameter("duration_s", value=0.2),
+]
+"""One vehicle, a 0.2 s flight as fast as possible: the start-condition tests."""
+
+
+def _clock_held_until(context, wait: Parameter, setup, release) -> None:
+    """With ``wait`` the simulator hears vehicle 1's setpoints but keeps t = 0 (also after
+    ``setup(peer)``) until ``release(peer)`` (which may return a node to destroy after);
+    then it flies to the end."""
     import threading
     import time
 
-    from l2f_interfaces.srv import ResolveConflict
-
-    sim = SimulatorNode(
-        context=rclpy_context,
-        parameter_overrides=[
-            Parameter("vehicle_ids", value=[1]),
-            Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
-            Parameter("initial_yaws", value=[0.0]),
-            Parameter("lockstep", value=False),
-            Parameter("real_time_factor", value=0.0),
-            Parameter("duration_s", value=0.2),
-            Parameter("wait_for_service", value="/l2f/wait_test"),
-        ],
-    )
-    peer = Node("peer", context=rclpy_context)
+    sim = SimulatorNode(context=context, parameter_overrides=[*_HELD_AT_ZERO, wait])
+    peer = Node("peer", context=context)
     pub = peer.create_publisher(FullStateSetpoint, "/uas_1/setpoint", STATE_QOS)
-    peer.create_client(ResolveConflict, "/l2f/wait_test")
-    executor = SingleThreadedExecutor(context=rclpy_context)
+    setup(peer)
+    executor = SingleThreadedExecutor(context=context)
     executor.add_node(sim)
     runner = threading.Thread(target=sim.run, args=(executor,), daemon=True)
     runner.start()
-    server_node = None
+    released = None
     try:
         deadline = time.monotonic() + 10.0
         while sim.received[0] == 0 and time.monotonic() < deadline:
             pub.publish(_setpoint((0.0, 0.0, 1.0)))
             time.sleep(0.1)
         assert sim.received[0] > 0, "the simulator heard no setpoint"
-        time.sleep(1.0)  # streams ready, a client but no server: still waiting
+        time.sleep(1.0)  # streams ready, the condition not met: still waiting
         assert not sim.started
-        server_node = Node("server", context=rclpy_context)
-        server_node.create_service(ResolveConflict, "/l2f/wait_test", lambda req, res: res)
+        released = release(peer)
         runner.join(timeout=10.0)
         assert sim.started and sim.finished
     finally:
         executor.shutdown(timeout_sec=1.0)
-        for n in (sim, peer, server_node):
+        for n in (sim, peer, released):
             if n is not None:
                 n.destroy_node()
+
+
+def test_the_clock_waits_for_the_named_service(rclpy_context):
+    """With ``wait_for_service`` the simulated clock stays at 0 until a server of that
+    service exists (a client alone does not count): the first conflicts of a flight must
+    not fall back because the conflict-resolution service is still loading its model."""
+    from l2f_interfaces.srv import ResolveConflict
+
+    def serve(_peer):
+        server = Node("server", context=rclpy_context)
+        server.create_service(ResolveConflict, "/l2f/wait_test", lambda req, res: res)
+        return server
+
+    _clock_held_until(
+        rclpy_context,
+        Parameter("wait_for_service", value="/l2f/wait_test"),
+        lambda peer: peer.create_client(ResolveConflict, "/l2f/wait_test"),
+        serve,
+    )
 
 
 def test_the_clock_waits_for_the_plan_subscribers(rclpy_context):
@@ -200,48 +216,19 @@ def test_the_clock_waits_for_the_plan_subscribers(rclpy_context):
     plan topic has that many subscribers: a UAS node still discovering its planner would
     otherwise start its flight without the plan (a broadcast node of the head-on that heard
     its plan at 1.9 s of simulated time detected no conflict). A negative count is refused."""
-    import threading
-    import time
-
     from l2f_interfaces.msg import MissionPlan
 
     from l2f_deconflict.nodes.qos import LATCHED_QOS
 
-    base = [
-        Parameter("vehicle_ids", value=[1]),
-        Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
-        Parameter("initial_yaws", value=[0.0]),
-        Parameter("lockstep", value=False),
-        Parameter("real_time_factor", value=0.0),
-        Parameter("duration_s", value=0.2),
-    ]
     with pytest.raises(ValueError, match="wait_plan_subscribers must be >= 0, got -1"):
         SimulatorNode(
             context=rclpy_context,
-            parameter_overrides=[*base, Parameter("wait_plan_subscribers", value=-1)],
+            parameter_overrides=[*_HELD_AT_ZERO, Parameter("wait_plan_subscribers", value=-1)],
         )
-    sim = SimulatorNode(
-        context=rclpy_context,
-        parameter_overrides=[*base, Parameter("wait_plan_subscribers", value=1)],
-    )
-    peer = Node("peer", context=rclpy_context)
-    pub = peer.create_publisher(FullStateSetpoint, "/uas_1/setpoint", STATE_QOS)
-    executor = SingleThreadedExecutor(context=rclpy_context)
-    executor.add_node(sim)
-    runner = threading.Thread(target=sim.run, args=(executor,), daemon=True)
-    runner.start()
-    try:
-        deadline = time.monotonic() + 10.0
-        while sim.received[0] == 0 and time.monotonic() < deadline:
-            pub.publish(_setpoint((0.0, 0.0, 1.0)))
-            time.sleep(0.1)
-        assert sim.received[0] > 0, "the simulator heard no setpoint"
-        time.sleep(1.0)  # streams ready, nobody subscribes to the plan: still waiting
-        assert not sim.started
+
+    def subscribe(peer):
         peer.create_subscription(MissionPlan, "/uas_1/plan", lambda _m: None, LATCHED_QOS)
-        runner.join(timeout=10.0)
-        assert sim.started and sim.finished
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        sim.destroy_node()
-        peer.destroy_node()
+
+    _clock_held_until(
+        rclpy_context, Parameter("wait_plan_subscribers", value=1), lambda _peer: None, subscribe
+    )

@@ -134,8 +134,8 @@ in sessions 7-9), the further peers' slacks outvote the pair's in the high's CA-
 the exchange's last solve. With 0.3 there and 1 in CA-MPC_1, in process with 16 further
 peers: fleets of 6/8/10 UAS converging on one point separated in 18/7/8 of 20 runs
 (against 16/7/0), the 24-UAS circle swap in 18 of 20 as before (lowest 0.055 m against
-0.004 m). 0.3 on both sides separates the converging fleets
-best (20/17/11) but the circle swap in only 13 of 20 (README, session 10)."""
+0.004 m). 0.3 on both sides separates the converging fleets best (20/17/11) but the
+circle swap in only 13 of 20 (README, session 10)."""
 _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 _BLEND_STEPS = 10
