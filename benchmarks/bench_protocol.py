@@ -33,7 +33,7 @@ Usage::
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
         [--scenario circle_swap --set n=16 [--scenario-only] [--candidate-scoring lp|flown]
          [--avoid-others N] [--others-weight-low W] [--others-weight-high W]
-         [--first-seed K]]
+         [--others-rule nearest|violated] [--first-seed K]]
 """
 
 from __future__ import annotations
@@ -57,7 +57,12 @@ for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
 
 from l2f_deconflict.campc import CampcConfig  # noqa: E402
 from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
-from l2f_deconflict.protocol import CANDIDATE_SCORINGS, EventCode, ProtocolConfig  # noqa: E402
+from l2f_deconflict.protocol import (  # noqa: E402
+    CANDIDATE_SCORINGS,
+    OTHERS_RULES,
+    EventCode,
+    ProtocolConfig,
+)
 from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet  # noqa: E402
 
 TARGETS = {"lookahead_to_setpoint_p99_ms": 50.0}
@@ -414,6 +419,12 @@ def main(argv=None) -> int:
             default=None,
             help=f"--scenario bench: this others_weight_{side} instead of the default",
         )
+    ap.add_argument(
+        "--others-rule",
+        choices=OTHERS_RULES,
+        default=None,
+        help="--scenario bench: this others_rule instead of the scenario's",
+    )
     ap.add_argument("--first-seed", type=int, default=0, help="--scenario bench: seeds start here")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
@@ -470,6 +481,7 @@ def main(argv=None) -> int:
                     "candidate_scoring",
                     "others_weight_low",
                     "others_weight_high",
+                    "others_rule",
                 )
                 if (v := getattr(args, k)) is not None
             },

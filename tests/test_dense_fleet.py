@@ -43,10 +43,11 @@ def circle_swap(tmp_path_factory):
     return sc, plans
 
 
-def _fly(sc, plans, avoid_others: int):
+def _fly(sc, plans, avoid_others: int, others_rule: str = "nearest"):
     settings = sc.deconfliction.ca_mpc_parameters()
     assert settings.pop("smooth_inputs") and settings.pop("input_rate_weight") == 0.0
     settings["avoid_others"] = avoid_others
+    settings["others_rule"] = others_rule
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     ids = sorted(plans)
     rng = np.random.default_rng(SEED)

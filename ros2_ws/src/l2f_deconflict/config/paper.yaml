@@ -24,6 +24,7 @@
     candidate_scoring: flown    # only used with candidate_search > 0 and smooth_inputs
     others_weight_low: 1.0      # only used with avoid_others > 0
     others_weight_high: 0.3     # only used with avoid_others > 0
+    others_rule: violated       # only used with avoid_others > 0
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

@@ -124,6 +124,10 @@ _SUBSTEPS = 20
 """Evaluation points per step of the between-samples separation checks."""
 CANDIDATE_SCORINGS = ("flown", "lp")
 """Values of :attr:`ProtocolConfig.candidate_scoring`."""
+OTHERS_RULES = ("nearest", "violated")
+"""Values of :attr:`ProtocolConfig.others_rule`."""
+_OTHERS_ROUNDS = 3
+"""Most solves of one CA-MPC under ``others_rule`` "violated"."""
 
 _OTHERS_TIERS = (3, 8, 16, 32, 64)
 """Further-peer capacities of the CA-MPCs an agent builds: those below ``avoid_others``,
@@ -289,6 +293,16 @@ class ProtocolConfig:
         CA-MPC_2 (also where the candidate search emulates them). Default 1 and
         :data:`HIGH_OTHERS_WEIGHT`: CA-MPC_1 may leave the pair slack that CA-MPC_2 then
         takes, CA-MPC_2 is the pair's last solve.
+    others_rule : str
+        Which further peers a CA-MPC keeps apart from (with ``avoid_others``).
+        ``"nearest"`` (sessions 8-10): the ``avoid_others`` nearest whose look-ahead comes
+        within ``2 resolve_delta`` of this UAS' trajectory in the window, in every solve.
+        ``"violated"`` (default): constraint generation. The CA-MPC first solves for the pair alone
+        (the paper's), then adds every live further peer its revision comes within
+        ``resolve_delta`` of and solves again, at most three solves (``_OTHERS_ROUNDS``) and
+        ``avoid_others`` peers. A further peer the revision keeps clear of costs no row
+        block and no slack, so the faces greedy picks for peers that never come near
+        cannot outvote the pair's.
     """
 
     uas_id: int
@@ -313,6 +327,7 @@ class ProtocolConfig:
     candidate_scoring: str = "flown"
     others_weight_low: float = OTHERS_WEIGHT
     others_weight_high: float = HIGH_OTHERS_WEIGHT
+    others_rule: str = "violated"
 
     @property
     def resolve_delta(self) -> float:
@@ -354,6 +369,10 @@ class ProtocolConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.backend, LpBackend):
             object.__setattr__(self, "backend", LpBackend(self.backend))
+        if self.others_rule not in OTHERS_RULES:
+            raise ValueError(
+                f"others_rule must be one of {OTHERS_RULES}, got {self.others_rule!r}"
+            )
         if self.candidate_scoring not in CANDIDATE_SCORINGS:
             raise ValueError(
                 f"candidate_scoring must be one of {CANDIDATE_SCORINGS}, "
@@ -817,7 +836,11 @@ class ProtocolAgent:
         # holds, used or not (16 blocks double the solve time of 3), so a solve takes the
         # smallest that fits (:meth:`_solver`).
         ao = int(config.avoid_others)
-        self._others_tiers = sorted({min(ao, t) for t in _OTHERS_TIERS} | {ao})
+        violated = config.others_rule == "violated"
+        self._others_tiers = sorted(
+            {min(ao, t) for t in _OTHERS_TIERS} | {ao} | ({0} if violated else set())
+        )
+        self._others_pool = 10**6 if violated else ao
         self._campc_config = cc
         # The paper's LP with the same margins, for the candidate search (None: it scores
         # with the flown CA-MPC).
@@ -885,8 +908,32 @@ class ProtocolAgent:
     def _solve(self, priority, others, x_plan, x_avoid, rho, d, scoring=False) -> CampcResult:
         """The CA-MPC of one side (:meth:`_solver`) against ``x_avoid`` with decisions ``d``.
 
-        Its LP solves are counted in ``stats["lp_solves"]``.
+        ``others`` (from :meth:`_others`): the further peers it keeps apart from with
+        ``others_rule`` "nearest"; with "violated" the pool it adds them from, those its
+        revision comes within ``resolve_delta`` of, round after round. Its LP solves are
+        counted in ``stats["lp_solves"]``, the peers added in ``stats["others_added"]``.
         """
+        cfg = self.config
+        if cfg.others_rule == "nearest":
+            return self._solve_once(priority, others, x_plan, x_avoid, rho, d, scoring)
+        active: list = []
+        for _ in range(_OTHERS_ROUNDS):
+            res = self._solve_once(priority, active, x_plan, x_avoid, rho, d, scoring)
+            if not res.status.has_solution or len(active) >= cfg.avoid_others:
+                break
+            hit = [
+                o
+                for o in others
+                if not any(o is a for a in active)
+                and self._first_conflict(res.states, o[0], cfg.resolve_delta) is not None
+            ]
+            if not hit:
+                break
+            self.stats.counts["others_added"] += len(hit)
+            active = (active + hit)[: cfg.avoid_others]
+        return res
+
+    def _solve_once(self, priority, others, x_plan, x_avoid, rho, d, scoring) -> CampcResult:
         res = self._solver(priority, len(others), scoring).solve(
             x_plan, x_avoid, rho, d, self.config.resolve_delta, others
         )
@@ -1609,7 +1656,11 @@ class ProtocolAgent:
         return best[1], best[2], best[3]
 
     def _others(self, pair_peer: int, k_a: int, mine: np.ndarray, now: float) -> list:
-        """Further peers a CA-MPC keeps apart from (``avoid_others``): (positions, faces)."""
+        """Further peers for a CA-MPC (``avoid_others``): (states, greedy faces), nearest first.
+
+        With ``others_rule`` "nearest" the ``avoid_others`` nearest within ``2
+        resolve_delta`` of ``mine``, else every live one (the pool :meth:`_solve` adds from).
+        """
         cfg = self.config
         if cfg.avoid_others <= 0:
             return []
@@ -1623,13 +1674,15 @@ class ProtocolAgent:
             hit = self._first_conflict(mine, theirs, 2.0 * cfg.resolve_delta)
             if hit is not None:
                 near.append((hit[1], uid, theirs))
+            elif cfg.others_rule == "violated":
+                near.append((np.inf, uid, theirs))
         out = []
-        for _, _, theirs in sorted(near)[: cfg.avoid_others]:
+        for _, _, theirs in sorted(near, key=lambda t: t[:2])[: self._others_pool]:
             z = mine[:, 0:3] - theirs[:, 0:3]
             d = greedy_decisions(z, cfg.resolve_delta)
             if cfg.segment_separation:
                 d = bridge_opposite_faces(d, z, cfg.resolve_delta)
-            out.append((theirs[:, 0:3], d))
+            out.append((theirs, d))
         return out
 
     def _end_at_plan_velocity(self, x_plan: np.ndarray, k_a: int) -> None:

@@ -391,6 +391,8 @@ def test_config_validation_names_the_field():
         ProtocolConfig(uas_id=1, priority=1, terminal_margin=-0.05)
     with pytest.raises(ValueError, match="others_weight_high must be finite and > 0, got 0"):
         ProtocolConfig(uas_id=1, priority=1, others_weight_high=0)
+    with pytest.raises(ValueError, match="others_rule must be one of .*, got 'all'"):
+        ProtocolConfig(uas_id=1, priority=1, others_rule="all")
     cfg = ProtocolConfig(uas_id=1, priority=1, delta=0.1, separation_margin=0.04, tube_margin=0.3)
     assert cfg.resolve_delta == pytest.approx(0.14)
     assert cfg.tube_radius(0.2) == 0.0 and cfg.tube_radius(0.5) == pytest.approx(0.2)

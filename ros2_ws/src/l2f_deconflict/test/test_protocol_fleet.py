@@ -10,6 +10,7 @@ import pytest
 from l2f_deconflict.campc import CampcConfig, CampcSolver
 from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.protocol import (
+    OTHERS_RULES,
     EventCode,
     PlanGrid,
     ProtocolAgent,
@@ -139,18 +140,42 @@ def test_the_high_weighs_further_peers_less_than_its_pair():
     pairs = [(a, b) for a in plans for b in plans if a < b]
     sep = {}
     for weight in (1.0, ProtocolConfig.others_weight_high):
-        cfg = replace(BASE, **{**SHIPPED, "avoid_others": 16}, others_weight_high=weight)
+        settings = {**SHIPPED, "avoid_others": 16, "others_rule": "nearest"}
+        cfg = replace(BASE, **settings, others_weight_high=weight)
         run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
         sep[weight] = min(run.pair_min_separation(a, b, True) for a, b in pairs)
     assert ProtocolConfig.others_weight_high == 0.3
     assert sep[0.3] >= DELTA > sep[1.0], sep
 
 
+def test_further_peers_added_where_the_revision_meets_them_separate_a_converging_fleet():
+    # Six UAS converging on one point, up to 16 further peers per CA-MPC. With the
+    # nearest 16 in every solve, their greedy faces outvote the pair's and delta is lost;
+    # adding only those a revision comes within delta of (constraint generation) keeps
+    # it, with fewer LP rows and solves in total (README, session 11).
+    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 12).items()}
+    pairs = [(a, b) for a in plans for b in plans if a < b]
+    sep, stats = {}, {}
+    for rule in OTHERS_RULES:
+        cfg = replace(BASE, **{**SHIPPED, "avoid_others": 16}, others_rule=rule)
+        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
+        sep[rule] = min(run.pair_min_separation(a, b, True) for a, b in pairs)
+        stats[rule] = {
+            key: sum(a.stats.counts[key] for a in run.agents.values())
+            for key in ("others_added", "lp_solves")
+        }
+    assert sep["violated"] >= DELTA > sep["nearest"], sep
+    assert stats["violated"]["others_added"] > 0 == stats["nearest"]["others_added"], stats
+    assert stats["violated"]["lp_solves"] < stats["nearest"]["lp_solves"], stats
+
+
 def test_candidate_search_scores_with_the_lp_and_flies_the_smooth_revision(monkeypatch):
     # The smooth CA-MPC (the nodes' smooth_inputs) keeps the LP's optimal slack, so the
     # search can rank its candidates with one LP a side and solve only the chosen one
     # with the smooth CA-MPC. Both ways separate the fleet; scoring with the LP costs
-    # fewer LP solves, and what it proposes is the smooth CA-MPC's answer.
+    # fewer LP solves, and what it proposes is the smooth CA-MPC's answer. With the
+    # nearest further peers in every solve (session 9); adding them where a revision meets
+    # them, the LP's vertex revisions meet more of them and this run costs more solves.
     lp_solves = []
     by_smooth = {}  # id(result states) -> whether the solver had the input objective
     solve = CampcSolver.solve
@@ -177,7 +202,7 @@ def test_candidate_search_scores_with_the_lp_and_flies_the_smooth_revision(monke
     for scoring in ("flown", "lp"):
         lp_solves.clear()
         proposed.clear()
-        cfg = replace(BASE, **SHIPPED, candidate_scoring=scoring)
+        cfg = replace(BASE, **SHIPPED, candidate_scoring=scoring, others_rule="nearest")
         run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
         totals[scoring] = sum(lp_solves)
         assert any("chosen by emulated exchange" in e.detail for _, _, e in run.events)

@@ -34,6 +34,9 @@ POLICIES = ("greedy", "random", "milp", "lstm")
 SCORINGS = ("flown", "lp")
 """``deconfliction.candidate_scoring`` values (ProtocolConfig.candidate_scoring)."""
 
+OTHERS_RULES = ("nearest", "violated")
+"""``deconfliction.others_rule`` values (ProtocolConfig.others_rule)."""
+
 HOLDS = ("zero_order", "extrapolate")
 """What the controller tracks between setpoints (:class:`l2f_sim.config.SetpointHold`)."""
 
@@ -161,6 +164,12 @@ class Deconfliction:
         peer's in CA-MPC_1 and CA-MPC_2
         (:attr:`l2f_deconflict.protocol.ProtocolConfig.others_weight_low`); None: the
         CA-MPC node's default.
+    others_rule : str or None
+        With ``avoid_others``, which further UAS each CA-MPC keeps apart from: ``nearest``
+        (the nearest, in every solve) or ``violated`` (those its revision comes within
+        delta of, added solve after solve); see
+        :attr:`l2f_deconflict.protocol.ProtocolConfig.others_rule`. None: the CA-MPC
+        node's default.
     """
 
     enabled: bool = True
@@ -176,6 +185,7 @@ class Deconfliction:
     candidate_scoring: str = "flown"
     others_weight_low: float | None = None
     others_weight_high: float | None = None
+    others_rule: str | None = None
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -193,6 +203,8 @@ class Deconfliction:
         for key in ("others_weight_low", "others_weight_high"):
             if getattr(self, key) is not None:
                 params[key] = float(getattr(self, key))
+        if self.others_rule is not None:
+            params["others_rule"] = str(self.others_rule)
         return params
 
 
@@ -571,6 +583,7 @@ def parse_scenario(
             "candidate_scoring",
             "others_weight_low",
             "others_weight_high",
+            "others_rule",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -585,6 +598,12 @@ def parse_scenario(
     scoring = dec.get("candidate_scoring", "flown")
     if scoring not in SCORINGS:
         raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
+    others_rule = dec.get("others_rule")
+    if others_rule is not None and others_rule not in OTHERS_RULES:
+        raise _err(
+            "deconfliction.others_rule",
+            f"must be one of {', '.join(OTHERS_RULES)}, got {others_rule!r}",
+        )
     policy = dec.get("policy", "greedy")
     if policy not in POLICIES:
         raise _err(
@@ -675,6 +694,7 @@ def parse_scenario(
                 else _number(dec[k], f"deconfliction.{k}", positive=True)
                 for k in ("others_weight_low", "others_weight_high")
             },
+            others_rule=others_rule,
         ),
         timing=timing,
         rates=rates,

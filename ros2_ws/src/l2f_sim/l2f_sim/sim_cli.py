@@ -34,7 +34,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from l2f_sim.scenario import SCORINGS, Deconfliction, Scenario, load_scenario, parse_override
+from l2f_sim.scenario import (
+    OTHERS_RULES,
+    SCORINGS,
+    Deconfliction,
+    Scenario,
+    load_scenario,
+    parse_override,
+)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT = 0, 1, 2
 
@@ -69,6 +76,8 @@ def _ca_mpc_parameters(sc, args) -> dict:
             if not np.isfinite(value) or value <= 0.0:
                 raise ValueError(f"--{key.replace('_', '-')} must be > 0, got {value}")
             params[key] = float(value)
+    if args.others_rule is not None:
+        params["others_rule"] = args.others_rule
     return params
 
 
@@ -113,6 +122,12 @@ def _parser() -> argparse.ArgumentParser:
             default=None,
             help=f"override: weight of a further UAS' slack against the peer's in {solve}",
         )
+    p.add_argument(
+        "--others-rule",
+        choices=OTHERS_RULES,
+        default=None,
+        help="override: the further UAS a CA-MPC keeps apart from, nearest or violated",
+    )
     p.add_argument(
         "--compose",
         action="store_true",

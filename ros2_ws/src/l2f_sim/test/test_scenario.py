@@ -58,6 +58,9 @@ def test_deconfliction_settings_reach_the_ca_mpc_nodes():
     weighted = parse_scenario(_doc(deconfliction={"others_weight_high": 0.5})).deconfliction
     assert weighted.ca_mpc_parameters()["others_weight_high"] == 0.5
     assert "others_weight_low" not in weighted.ca_mpc_parameters()
+    assert "others_rule" not in weighted.ca_mpc_parameters()
+    ruled = parse_scenario(_doc(deconfliction={"others_rule": "nearest"})).deconfliction
+    assert ruled.ca_mpc_parameters()["others_rule"] == "nearest"
 
 
 def test_circle_swap_scales_from_the_command_line():
@@ -141,6 +144,10 @@ def test_circle_swap_scales_from_the_command_line():
             _doc(deconfliction={"others_weight_low": 0}),
             r"deconfliction.others_weight_low: must be > 0, got 0",
         ),
+        (
+            _doc(deconfliction={"others_rule": "all"}),
+            r"deconfliction.others_rule: must be one of nearest, violated, got 'all'",
+        ),
         (_doc(sim={"setpoint_hold": "spline"}), r"sim.setpoint_hold: unknown hold 'spline'"),
         (_doc(timing={"real_time_factor": -1}), r"timing.real_time_factor: must be >= 0"),
         (_doc(plan="x.npz"), r"scenario: needs exactly one of mission, plan, generator"),
@@ -214,9 +221,11 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     sc = load_scenario("circle_swap")
     args = _parser().parse_args(
         ["circle_swap", "--others-weight-high", "0.5", "--avoid-others", "8"]
+        + ["--others-rule", "nearest"]
     )
     params = _ca_mpc_parameters(sc, args)
     assert params["others_weight_high"] == 0.5 and params["avoid_others"] == 8
+    assert params["others_rule"] == "nearest"
     assert "others_weight_low" not in params  # the node's default
     bad = _parser().parse_args(["circle_swap", "--others-weight-low", "-1"])
     with pytest.raises(ValueError, match="--others-weight-low must be > 0, got -1.0"):

@@ -245,6 +245,15 @@ class CaMpcNode(HostableNode):
                     "the same in the high's CA-MPC_2, the exchange's last solve",
                 )
             ),
+            others_rule=str(
+                _param(
+                    self,
+                    "others_rule",
+                    "violated",
+                    "with avoid_others: nearest (the nearest further peers in every solve) "
+                    "or violated (added where the revision comes within delta of them)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
