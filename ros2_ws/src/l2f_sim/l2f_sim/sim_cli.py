@@ -50,6 +50,23 @@ class _TerminatedError(Exception):
     """SIGTERM turned into an exception, so the clean-up of a Ctrl-C also runs for it."""
 
 
+def _recorder_executor(context):
+    """The bag recorder's executor: rclpy's events executor where there is one.
+
+    The single-threaded executor rebuilds its wait set in Python over every recorded topic
+    at every message; at 24 UAS that took most of this process' CPU (half a core).
+    Recording needs no order between topics, which is what the events executor changes
+    (nodes/executors.py).
+    """
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
 def _ca_mpc_parameters(sc, args) -> dict:
     """CA-MPC node parameters of the run: the scenario's, or the paper's with --paper-campc."""
     params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
@@ -417,7 +434,6 @@ def fly(
     """Start the processes, record the bag, watch, stop; facts of the flight."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from l2f_sim.fleet import CA_MPC, executable_installed
@@ -465,7 +481,7 @@ def fly(
     outcome, message = "stopped", ""
     try:
         recorder = BagRecorder(str(out / "bag"), context=context, discovery_period_s=0.2)
-        executor = SingleThreadedExecutor(context=context)
+        executor = _recorder_executor(context)
         executor.add_node(recorder)
         for spec in specs:
             group.start(spec)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -111,6 +112,10 @@ class BagRecorder(Node):
                 lambda data, t=topic: self._write(t, data),
                 adapted_qos(infos),
                 raw=True,
+                # No QoS event handlers: the QoS is adapted to the publishers, and the
+                # single-threaded executor rebuilds its wait set over every handler at
+                # every message (a 24-UAS fleet records about 1700 a second).
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
             )
 
     def _write(self, topic: str, data: bytes) -> None:
