@@ -33,7 +33,7 @@ Usage::
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
         [--scenario circle_swap --set n=16 [--scenario-only] [--candidate-scoring lp|flown]
          [--avoid-others N] [--others-weight-low W] [--others-weight-high W]
-         [--others-rule nearest|violated] [--first-seed K]]
+         [--others-rule nearest|violated] [--adopt-when-clear on|off] [--first-seed K]]
 """
 
 from __future__ import annotations
@@ -425,6 +425,12 @@ def main(argv=None) -> int:
         default=None,
         help="--scenario bench: this others_rule instead of the scenario's",
     )
+    ap.add_argument(
+        "--adopt-when-clear",
+        choices=("on", "off"),
+        default=None,
+        help="--scenario bench: this adopt_when_clear instead of the scenario's",
+    )
     ap.add_argument("--first-seed", type=int, default=0, help="--scenario bench: seeds start here")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
@@ -484,7 +490,12 @@ def main(argv=None) -> int:
                     "others_rule",
                 )
                 if (v := getattr(args, k)) is not None
-            },
+            }
+            | (
+                {}
+                if args.adopt_when_clear is None
+                else {"adopt_when_clear": args.adopt_when_clear == "on"}
+            ),
             args.first_seed,
         )
     if (args.dds or args.dds_only) and not args.scenario_only:

@@ -4,7 +4,10 @@ The plans come from the planner (``l2f sim``'s planning step), the protocol agen
 scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
 (``benchmarks/bench_protocol.py --scenario circle_swap --set n=24`` flies 10 such seeds:
 6/10 separated with ``avoid_others: 3``, 8/10 with 16, session 8; with session 10's
-weights 16 keeps 18/20). Seed 2 is one that the narrow setting loses.
+weights 16 keeps 18/20). Seed 2 is one that the narrow setting loses. Both arms fly the
+nearest further UAS in every solve and every revision through the high's outcome
+(``others_rule: nearest``, ``adopt_when_clear: false``, sessions 8-10): with the shipped
+settings seed 2 keeps delta with 3 as well (0.141 m, session 11).
 """
 
 from __future__ import annotations
@@ -43,11 +46,12 @@ def circle_swap(tmp_path_factory):
     return sc, plans
 
 
-def _fly(sc, plans, avoid_others: int, others_rule: str = "nearest"):
+def _fly(sc, plans, avoid_others: int):
     settings = sc.deconfliction.ca_mpc_parameters()
     assert settings.pop("smooth_inputs") and settings.pop("input_rate_weight") == 0.0
     settings["avoid_others"] = avoid_others
-    settings["others_rule"] = others_rule
+    settings["others_rule"] = "nearest"
+    settings["adopt_when_clear"] = False
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     ids = sorted(plans)
     rng = np.random.default_rng(SEED)

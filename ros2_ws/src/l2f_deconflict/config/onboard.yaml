@@ -25,6 +25,7 @@
     others_weight_low: 1.0      # with avoid_others: a further UAS' slack against the peer's, CA-MPC_1
     others_weight_high: 0.3     # the same in CA-MPC_2, the pair's last solve
     others_rule: violated       # with avoid_others: further UAS added where a revision meets them (nearest: in every solve)
+    adopt_when_clear: true      # zero-slack CA-MPC_1 revisions adopted at once, unproposed (Algorithm 1)
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

@@ -303,6 +303,15 @@ class ProtocolConfig:
         ``avoid_others`` peers. A further peer the revision keeps clear of costs no row
         block and no slack, so the faces greedy picks for peers that never come near
         cannot outvote the pair's.
+    adopt_when_clear : bool
+        Where CA-MPC_1 separates the pair alone (zero slack: Algorithm 1 then leaves the
+        high's trajectory as it is), the low adopts its revision at once and sends no
+        proposal; the high sees it in the low's next look-ahead. The exchange's round trip
+        then costs neither its latency nor, on a host late on its queue, a timeout at
+        ``apply_at``. What it gives up is the high's check that the revision was built on
+        its current trajectory and that it is not itself changing trajectory (a later
+        look-ahead shows both, and the next cycle resolves what they create). False: every
+        CA-MPC_1 result is proposed and adopted with the high's outcome.
     """
 
     uas_id: int
@@ -328,6 +337,7 @@ class ProtocolConfig:
     others_weight_low: float = OTHERS_WEIGHT
     others_weight_high: float = HIGH_OTHERS_WEIGHT
     others_rule: str = "violated"
+    adopt_when_clear: bool = False
 
     @property
     def resolve_delta(self) -> float:
@@ -1300,6 +1310,8 @@ class ProtocolAgent:
         self._counter += 1
         xid = (self._session << 32) | (self._counter & 0xFFFFFFFF)
         t_a = request.first_step * cfg.dt
+        if cfg.adopt_when_clear and res.zero_slack:
+            return self._adopt_alone(request, xid, res.states, tube, events)
         revised = LookAheadData(
             self.uas_id,
             int(cfg.priority),
@@ -1349,6 +1361,30 @@ class ProtocolAgent:
             )
         )
         return Actions(proposals=(prop,)) + self._events(*events)
+
+    def _adopt_alone(self, request, xid: int, states, tube, events: list) -> Actions:
+        """:attr:`ProtocolConfig.adopt_when_clear`: adopt CA-MPC_1's zero-slack revision."""
+        k_a = request.first_step
+        self._blocked[request.peer] = k_a * self.config.dt
+        self._adopt(k_a, states)
+        theirs = request.high.states
+        sep = self._separation(states, theirs)
+        adoption = Adoption(
+            xid, request.peer, "low", OutcomeCode.KEPT_PLAN, k_a, states, theirs, tube, sep
+        )
+        self.adoptions.append(adoption)
+        self.stats.counts["adopted_when_clear"] += 1
+        events.append(
+            ProtocolEvent(
+                EventCode.RESOLVED,
+                Level.INFO,
+                request.peer,
+                f"exchange {xid:#x} as low: separated alone by CA-MPC_1 (zero slack), adopted "
+                f"at {k_a * self.config.dt:.3f} s without proposing",
+                sep,
+            )
+        )
+        return Actions(adoptions=(adoption,)) + self._events(*events)
 
     # --- high side -----------------------------------------------------------------------
     def _reject(

@@ -159,6 +159,41 @@ def test_full_exchange_both_adopt_at_apply_at_separated_and_in_tubes():
     assert agents[2].lookahead(prop.apply_at).source is Source.REVISED
 
 
+@pytest.mark.parametrize("adopt_when_clear", [False, True])
+def test_a_low_that_separates_alone_adopts_without_a_proposal(adopt_when_clear):
+    # Algorithm 1: a zero-slack CA-MPC_1 is done, the high keeps its trajectory. With
+    # adopt_when_clear the low adopts at once and sends nothing; without, it proposes
+    # (needs_peer False) and waits for the high's outcome.
+    plans = _headon()
+    agents = {}
+    for uid, rho in ((1, 0.3), (2, 0.07)):  # a tube wide enough for the low alone
+        cfg = ProtocolConfig(
+            uas_id=uid, priority=uid, delta=DELTA, adopt_when_clear=adopt_when_clear
+        )
+        agents[uid] = ProtocolAgent(cfg, session=100 + uid)
+        agents[uid].set_plan(plans[uid][0], DT, plans[uid][1], rho)
+    _share(agents, NOW)
+    req = agents[1].conflict_request(NOW)
+    d = make_policy("greedy", DoubleIntegrator(dt=DT)).decide(req.case)
+    acts = agents[1].begin_exchange(req, d, "greedy", NOW)
+    if not adopt_when_clear:
+        assert len(acts.proposals) == 1 and not acts.proposals[0].needs_peer
+        assert not acts.adoptions and agents[1].busy
+        return
+    assert not acts.proposals and not agents[1].busy
+    (a,) = acts.adoptions
+    assert a.role == "low" and a.outcome is OutcomeCode.KEPT_PLAN and a.peer == 2
+    assert EventCode.RESOLVED in _codes(acts)
+    ks = np.arange(req.first_step, req.first_step + 41)
+    np.testing.assert_array_equal(agents[1].intended.at_steps(ks), a.mine)
+    assert min_separation(a.mine, agents[2].intended.at_steps(ks)) >= DELTA
+    assert agents[2].lookahead(NOW).source is Source.PLAN  # the high flies its plan
+    # The high's next look-ahead shows no conflict left, before and after apply_at.
+    for t in (NOW + 0.1, NOW + 0.3):
+        _share(agents, t)
+        assert agents[1].conflict_request(t) is None
+
+
 @pytest.mark.parametrize("dv", [0.0, 0.2, -0.2])
 def test_revision_end_blends_back_to_the_plan_without_straying_from_it(dv):
     p, v = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.0, 1.0], 6.0, DT)

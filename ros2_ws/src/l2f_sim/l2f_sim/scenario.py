@@ -170,6 +170,10 @@ class Deconfliction:
         delta of, added solve after solve); see
         :attr:`l2f_deconflict.protocol.ProtocolConfig.others_rule`. None: the CA-MPC
         node's default.
+    adopt_when_clear : bool or None
+        The low adopts a zero-slack CA-MPC_1 revision at once, without proposing it
+        (:attr:`l2f_deconflict.protocol.ProtocolConfig.adopt_when_clear`). None: the
+        CA-MPC node's default.
     """
 
     enabled: bool = True
@@ -186,6 +190,7 @@ class Deconfliction:
     others_weight_low: float | None = None
     others_weight_high: float | None = None
     others_rule: str | None = None
+    adopt_when_clear: bool | None = None
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -205,6 +210,8 @@ class Deconfliction:
                 params[key] = float(getattr(self, key))
         if self.others_rule is not None:
             params["others_rule"] = str(self.others_rule)
+        if self.adopt_when_clear is not None:
+            params["adopt_when_clear"] = bool(self.adopt_when_clear)
         return params
 
 
@@ -584,6 +591,7 @@ def parse_scenario(
             "others_weight_low",
             "others_weight_high",
             "others_rule",
+            "adopt_when_clear",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -598,6 +606,9 @@ def parse_scenario(
     scoring = dec.get("candidate_scoring", "flown")
     if scoring not in SCORINGS:
         raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
+    clear = dec.get("adopt_when_clear")
+    if clear is not None and not isinstance(clear, bool):
+        raise _err("deconfliction.adopt_when_clear", f"must be true or false, got {clear!r}")
     others_rule = dec.get("others_rule")
     if others_rule is not None and others_rule not in OTHERS_RULES:
         raise _err(
@@ -695,6 +706,7 @@ def parse_scenario(
                 for k in ("others_weight_low", "others_weight_high")
             },
             others_rule=others_rule,
+            adopt_when_clear=clear,
         ),
         timing=timing,
         rates=rates,

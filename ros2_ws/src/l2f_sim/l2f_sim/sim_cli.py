@@ -82,7 +82,7 @@ def _ca_mpc_parameters(sc, args) -> dict:
             if value < 0:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
             params[key] = int(value)
-    for key in ("smooth_inputs", "segment_separation"):
+    for key in ("smooth_inputs", "segment_separation", "adopt_when_clear"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key) == "on"
     if args.candidate_scoring is not None:
@@ -160,6 +160,7 @@ def _parser() -> argparse.ArgumentParser:
     for flag, what in (
         ("smooth-inputs", "the CA-MPC's input objective"),
         ("segment-separation", "separation between samples"),
+        ("adopt-when-clear", "adopting a zero-slack CA-MPC_1 revision without proposing it"),
     ):
         p.add_argument(f"--{flag}", choices=("on", "off"), default=None, help=f"override {what}")
     p.add_argument(

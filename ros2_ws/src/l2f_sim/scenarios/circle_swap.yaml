@@ -6,7 +6,7 @@ description: n UAS swap places across a circle around a central pillar.
 parameters: {n: 4, radius: 1.5}
 generator: {name: circle_swap, n: "${n}", radius: "${radius}", duration: 4.0}
 delta: 0.1
-deconfliction: {enabled: true, policy: greedy, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 16, candidate_search: 4}
+deconfliction: {enabled: true, policy: greedy, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 16, candidate_search: 4, adopt_when_clear: true}
 timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # The controller extrapolates each 10 Hz setpoint with its velocity and acceleration
 # (SetpointHold.EXTRAPOLATE, the improvement) instead of holding it as sent (zero_order,

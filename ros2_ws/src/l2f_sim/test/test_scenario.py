@@ -145,6 +145,10 @@ def test_circle_swap_scales_from_the_command_line():
             r"deconfliction.others_weight_low: must be > 0, got 0",
         ),
         (
+            _doc(deconfliction={"adopt_when_clear": "yes"}),
+            r"deconfliction.adopt_when_clear: must be true or false, got 'yes'",
+        ),
+        (
             _doc(deconfliction={"others_rule": "all"}),
             r"deconfliction.others_rule: must be one of nearest, violated, got 'all'",
         ),
@@ -221,9 +225,11 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     sc = load_scenario("circle_swap")
     args = _parser().parse_args(
         ["circle_swap", "--others-weight-high", "0.5", "--avoid-others", "8"]
-        + ["--others-rule", "nearest"]
+        + ["--others-rule", "nearest", "--adopt-when-clear", "off"]
     )
+    assert sc.deconfliction.ca_mpc_parameters()["adopt_when_clear"] is True  # shipped
     params = _ca_mpc_parameters(sc, args)
+    assert params["adopt_when_clear"] is False
     assert params["others_weight_high"] == 0.5 and params["avoid_others"] == 8
     assert params["others_rule"] == "nearest"
     assert "others_weight_low" not in params  # the node's default

@@ -12,7 +12,10 @@ converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
    decisions d and wait at most ``service_timeout_s`` (wall clock); a missing, failed or
    late service is replaced by the local fallback policy in the same cycle (event
    ``fallback_policy``), and after a late or failed answer the next ``service_retry_s``
-   use the fallback without waiting. Then CA-MPC_1 and the ``ResolutionProposal``.
+   use the fallback without waiting. Then CA-MPC_1 and the ``ResolutionProposal`` (with
+   ``adopt_when_clear``, a CA-MPC_1 revision of zero slack is adopted at once instead, as
+   in Algorithm 1: the high keeps its trajectory and sees the revision in the next
+   look-ahead).
 3. Publish ``setpoint`` (FullStateSetpoint: position, velocity and acceleration
    feed-forward of the intended trajectory now) and ``intended`` (LookAhead).
 
@@ -254,6 +257,15 @@ class CaMpcNode(HostableNode):
                     "or violated (added where the revision comes within delta of them)",
                 )
             ),
+            adopt_when_clear=bool(
+                _param(
+                    self,
+                    "adopt_when_clear",
+                    False,
+                    "adopt a zero-slack CA-MPC_1 revision at once, without proposing it "
+                    "(false: every revision goes through the high's outcome)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
@@ -466,12 +478,16 @@ class CaMpcNode(HostableNode):
             decisions, policy, why = self._ask_service(request)
             answered = time.monotonic()
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
-            for p in actions.proposals:
-                self._exchange_wall[p.exchange_id] = (trigger_wall, answered, time.monotonic())
-                first, n, last = self._conflict_runs.get(p.to_uas, (trigger_wall, 0, -np.inf))
+            proposed = time.monotonic()
+            # A proposal, or with adopt_when_clear an adoption without one.
+            started = [(p.exchange_id, p.to_uas) for p in actions.proposals]
+            started += [(a.exchange_id, a.peer) for a in actions.adoptions]
+            for xid, peer in started:
+                self._exchange_wall[xid] = (trigger_wall, answered, proposed)
+                first, n, last = self._conflict_runs.get(peer, (trigger_wall, 0, -np.inf))
                 if trigger_wall - last > CONFLICT_RUN_GAP_S:
                     first, n = trigger_wall, 0
-                self._conflict_runs[p.to_uas] = (first, n + 1, trigger_wall)
+                self._conflict_runs[peer] = (first, n + 1, trigger_wall)
             self._emit(actions)
 
     def _ask_service(self, request: DecisionRequest):
