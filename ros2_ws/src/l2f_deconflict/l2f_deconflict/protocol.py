@@ -36,7 +36,9 @@ Exchange (one at a time per UAS)
        answer is replaced, in the same cycle, by the local fallback policy: event
        ``fallback_policy``), solves CA-MPC_1 (prty -1) from its start state, and sends a
        :class:`Proposal` (exchange id, both look-ahead sequences, ``apply_at = k_a dt``,
-       d, its revision, its slack).
+       d, its revision, its slack). With ``adopt_when_clear`` a revision of zero slack is
+       not proposed: the low adopts it from ``k_a`` at once (Algorithm 1's first "Done")
+       and the exchange ends here.
     3. High validates it (addressed to it, not a duplicate, sender yields to it,
        ``apply_at`` on the grid and still ahead, built on its current trajectory, high
        not busy), keeps its trajectory if the slack is zero and the exact check on its
@@ -74,13 +76,16 @@ More than two UAS
     re-checked with the new look-aheads (a resolution with one peer may create a
     conflict with a third, which the next cycle resolves). The priority order is total,
     so the highest-priority UAS of any set is never busy as a low and no cycle of waiting
-    forms. With ``avoid_others`` each CA-MPC of an exchange also keeps apart from the
-    nearest further peers (greedy faces, own slacks, weighed less than the pair's in the
-    high's CA-MPC_2), so that resolving one pair is less likely to create the next
-    conflict. With ``candidate_search`` the low does not
-    keep proposing decisions that fail: it emulates the exchange (its CA-MPC_1, the
-    peer's CA-MPC_2, both with their further peers) for a few alternatives and proposes
-    the best. Measured in ``benchmarks/bench_protocol.py`` (``--multi-shipped``).
+    forms. With ``avoid_others`` each CA-MPC of an exchange also keeps apart from further
+    peers (greedy faces, own slacks, weighed less than the pair's in the high's
+    CA-MPC_2): by default those its revision comes within delta of, added solve after
+    solve (``others_rule``), so that resolving one pair is less likely to create the next
+    conflict. With ``adopt_when_clear`` a low whose CA-MPC_1 separates alone adopts at
+    once, as Algorithm 1 does, instead of waiting for the high's outcome. With
+    ``candidate_search`` the low does not keep proposing decisions that fail: it
+    emulates the exchange (its CA-MPC_1, the peer's CA-MPC_2, both with their further
+    peers) for a few alternatives and proposes the best. Measured in
+    ``benchmarks/bench_protocol.py`` (``--multi-shipped``).
 
 Flying it (improvements beside the paper, all off by default; see :class:`ProtocolConfig`)
     ``separation_margin`` / ``tube_margin`` budget the vehicles' tracking error;
@@ -302,7 +307,9 @@ class ProtocolConfig:
         ``resolve_delta`` of and solves again, at most three solves (``_OTHERS_ROUNDS``) and
         ``avoid_others`` peers. A further peer the revision keeps clear of costs no row
         block and no slack, so the faces greedy picks for peers that never come near
-        cannot outvote the pair's.
+        cannot outvote the pair's. With 16, in process: fleets of 6/8/10 UAS converging
+        on one point separated in 20/20/17 of 20 runs against 18/7/8, the 24-UAS circle
+        swap in 20 of 20 against 18 (README, session 11).
     adopt_when_clear : bool
         Where CA-MPC_1 separates the pair alone (zero slack: Algorithm 1 then leaves the
         high's trajectory as it is), the low adopts its revision at once and sends no
