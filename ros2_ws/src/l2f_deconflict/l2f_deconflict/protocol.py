@@ -302,14 +302,14 @@ class ProtocolConfig:
         Which further peers a CA-MPC keeps apart from (with ``avoid_others``).
         ``"nearest"`` (sessions 8-10): the ``avoid_others`` nearest whose look-ahead comes
         within ``2 resolve_delta`` of this UAS' trajectory in the window, in every solve.
-        ``"violated"`` (default): constraint generation. The CA-MPC first solves for the pair alone
-        (the paper's), then adds every live further peer its revision comes within
-        ``resolve_delta`` of and solves again, at most three solves (``_OTHERS_ROUNDS``) and
-        ``avoid_others`` peers. A further peer the revision keeps clear of costs no row
-        block and no slack, so the faces greedy picks for peers that never come near
-        cannot outvote the pair's. With 16, in process: fleets of 6/8/10 UAS converging
-        on one point separated in 20/20/17 of 20 runs against 18/7/8, the 24-UAS circle
-        swap in 20 of 20 against 18 (README, session 11).
+        ``"violated"`` (default): constraint generation. The CA-MPC first solves for the
+        pair alone (the paper's), then adds every live further peer its revision comes
+        within ``resolve_delta`` of and solves again: at most three solves
+        (``_OTHERS_ROUNDS``) and ``avoid_others`` peers. A further peer the revision keeps
+        clear of costs no row block and no slack, so the faces greedy picks for peers
+        that never come near cannot outvote the pair's. With 16, in process: fleets of
+        6/8/10 UAS converging on one point separated in 20/20/17 of 20 runs against
+        18/7/8, the 24-UAS circle swap in 20 of 20 against 18 (README, session 11).
     adopt_when_clear : bool
         Where CA-MPC_1 separates the pair alone (zero slack: Algorithm 1 then leaves the
         high's trajectory as it is), the low adopts its revision at once and sends no
@@ -857,7 +857,7 @@ class ProtocolAgent:
         self._others_tiers = sorted(
             {min(ao, t) for t in _OTHERS_TIERS} | {ao} | ({0} if violated else set())
         )
-        self._others_pool = 10**6 if violated else ao
+        self._others_pool = None if violated else ao  # how many _others returns (None: all)
         self._campc_config = cc
         # The paper's LP with the same margins, for the candidate search (None: it scores
         # with the flown CA-MPC).

@@ -50,23 +50,6 @@ class _TerminatedError(Exception):
     """SIGTERM turned into an exception, so the clean-up of a Ctrl-C also runs for it."""
 
 
-def _recorder_executor(context):
-    """The bag recorder's executor: rclpy's events executor where there is one.
-
-    The single-threaded executor rebuilds its wait set in Python over every recorded topic
-    at every message; at 24 UAS that took most of this process' CPU (half a core).
-    Recording needs no order between topics, which is what the events executor changes
-    (nodes/executors.py).
-    """
-    try:
-        from rclpy.experimental import EventsExecutor
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor(context=context)
-    return EventsExecutor(context=context)
-
-
 def _ca_mpc_parameters(sc, args) -> dict:
     """CA-MPC node parameters of the run: the scenario's, or the paper's with --paper-campc."""
     params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
@@ -435,6 +418,7 @@ def fly(
     """Start the processes, record the bag, watch, stop; facts of the flight."""
     import rclpy
     from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from l2f_sim.fleet import CA_MPC, executable_installed
@@ -482,7 +466,10 @@ def fly(
     outcome, message = "stopped", ""
     try:
         recorder = BagRecorder(str(out / "bag"), context=context, discovery_period_s=0.2)
-        executor = _recorder_executor(context)
+        # Single-threaded: with rclpy's events executor (5.2 s of this process' CPU in a
+        # 24-UAS run against 9.0 s) one CI run recorded 15 odometry messages of a UAS where
+        # 57-75 are recorded otherwise (README, session 11).
+        executor = SingleThreadedExecutor(context=context)
         executor.add_node(recorder)
         for spec in specs:
             group.start(spec)
