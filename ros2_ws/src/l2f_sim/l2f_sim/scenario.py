@@ -205,13 +205,16 @@ class Deconfliction:
             "terminal_margin": float(self.terminal_margin),
             "candidate_scoring": str(self.candidate_scoring),
         }
-        for key in ("others_weight_low", "others_weight_high"):
-            if getattr(self, key) is not None:
-                params[key] = float(getattr(self, key))
-        if self.others_rule is not None:
-            params["others_rule"] = str(self.others_rule)
-        if self.adopt_when_clear is not None:
-            params["adopt_when_clear"] = bool(self.adopt_when_clear)
+        # Unset (None): the node's own default applies.
+        optional = {
+            "others_weight_low": float,
+            "others_weight_high": float,
+            "others_rule": str,
+            "adopt_when_clear": bool,
+        }
+        for key, cast in optional.items():
+            if (value := getattr(self, key)) is not None:
+                params[key] = cast(value)
         return params
 
 
