@@ -33,7 +33,8 @@ Usage::
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
         [--scenario circle_swap --set n=16 [--scenario-only] [--candidate-scoring lp|flown]
          [--avoid-others N] [--others-weight-low W] [--others-weight-high W]
-         [--others-rule nearest|violated] [--adopt-when-clear on|off] [--first-seed K]]
+         [--others-rule nearest|violated] [--adopt-when-clear on|off]
+         [--search-alone-first on|off] [--first-seed K]]
 """
 
 from __future__ import annotations
@@ -242,6 +243,7 @@ def bench_scenario(
         counts.update(e.code.value for _, _, e in run.events)
         for agent in run.agents.values():
             counts["lp_solves"] += agent.stats["lp_solves"]
+            counts["adopted_when_clear"] += agent.stats["adopted_when_clear"]
     return {
         "scenario": name,
         "overrides": overrides,
@@ -255,6 +257,12 @@ def bench_scenario(
         "cpu_s_per_run": round(float(np.mean(cpu)), 2),
         "lp_solves_per_proposal": round(
             counts["lp_solves"] / max(1, counts[EventCode.PROPOSAL_SENT.value]), 2
+        ),
+        # With adopt_when_clear an exchange may end in an adoption without a proposal.
+        "lp_solves_per_exchange": round(
+            counts["lp_solves"]
+            / max(1, counts[EventCode.PROPOSAL_SENT.value] + counts["adopted_when_clear"]),
+            2,
         ),
         "min_separation_m": [round(float(s), 4) for s in seps],
         "events_per_run": {k: v / seeds for k, v in sorted(counts.items())},
@@ -425,12 +433,13 @@ def main(argv=None) -> int:
         default=None,
         help="--scenario bench: this others_rule instead of the scenario's",
     )
-    ap.add_argument(
-        "--adopt-when-clear",
-        choices=("on", "off"),
-        default=None,
-        help="--scenario bench: this adopt_when_clear instead of the scenario's",
-    )
+    for switch in ("adopt_when_clear", "search_alone_first"):
+        ap.add_argument(
+            f"--{switch.replace('_', '-')}",
+            choices=("on", "off"),
+            default=None,
+            help=f"--scenario bench: this {switch} instead of the scenario's",
+        )
     ap.add_argument("--first-seed", type=int, default=0, help="--scenario bench: seeds start here")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench/bench_protocol.json")
@@ -491,11 +500,11 @@ def main(argv=None) -> int:
                 )
                 if (v := getattr(args, k)) is not None
             }
-            | (
-                {}
-                if args.adopt_when_clear is None
-                else {"adopt_when_clear": args.adopt_when_clear == "on"}
-            ),
+            | {
+                k: v == "on"
+                for k in ("adopt_when_clear", "search_alone_first")
+                if (v := getattr(args, k)) is not None
+            },
             args.first_seed,
         )
     if (args.dds or args.dds_only) and not args.scenario_only:

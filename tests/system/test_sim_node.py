@@ -232,3 +232,36 @@ def test_the_clock_waits_for_the_plan_subscribers(rclpy_context):
     _clock_held_until(
         rclpy_context, Parameter("wait_plan_subscribers", value=1), lambda _peer: None, subscribe
     )
+
+
+def test_the_clock_waits_until_the_nodes_hold_their_plans(rclpy_context):
+    """With ``wait_plans_held`` the simulated clock stays at 0 until that many nodes of
+    every vehicle have reported on the latched ready topic that they hold the plan: a
+    subscriber on the graph is not enough (in a case-study run the planner's writer matched
+    a CA-MPC node's reader 1.8 s into the flight, and that UAS flew into a conflict
+    unresolved). The report of a node that started before the simulator still counts; a
+    second report of the same node does not count twice, nor one of another vehicle."""
+    from l2f_deconflict.nodes.readiness import PlanHeldReporter
+
+    with pytest.raises(ValueError, match="wait_plans_held must be >= 0, got -2"):
+        SimulatorNode(
+            context=rclpy_context,
+            parameter_overrides=[*_HELD_AT_ZERO, Parameter("wait_plans_held", value=-2)],
+        )
+    early = Node("early", context=rclpy_context)  # reports before the simulator exists
+    PlanHeldReporter(early, 1).report()
+
+    def setup(peer):
+        for _ in range(2):  # the same node twice
+            PlanHeldReporter(peer, 1).report()
+        PlanHeldReporter(peer, 7).report()  # not a vehicle of this run
+
+    def release(_peer):
+        late = Node("late", context=rclpy_context)
+        PlanHeldReporter(late, 1).report()
+        return late
+
+    try:
+        _clock_held_until(rclpy_context, Parameter("wait_plans_held", value=3), setup, release)
+    finally:
+        early.destroy_node()

@@ -2,8 +2,9 @@
 
 1. ``./l2f sim case_study_4uas``: every UAS plans its mission independently (Fly-by-logic);
    the simulator node (PyBullet Crazyflies) and per UAS a planner, a trajectory-broadcast and
-   a CA-MPC node run as separate processes over DDS with the conflict-resolution service;
-   the run is recorded into ``bag/`` (rosbag2, MCAP) and analysed into ``report.json``.
+   a CA-MPC node run over DDS with the conflict-resolution service; the run is recorded
+   into ``bag/`` (rosbag2, MCAP) and analysed into ``report.json``. ``--layout`` says how
+   the UAS' nodes are grouped into processes (:data:`LAYOUTS`).
 2. Beside the closed loop, Algorithm 1 resolves every conflicting pair of the same plans
    offline in the model, as the paper evaluates it.
 3. A figure of the flight (``flight.png``) is drawn from the bag's odometry.
@@ -25,6 +26,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 
+LAYOUTS = {
+    "host": "every UAS' three nodes in one uas_host process (--compose --uas-per-host N)",
+    "uas": "one uas_host process per UAS (--compose)",
+    "nodes": "one process per node",
+}
+"""How ``--layout`` groups the UAS' nodes. ``host`` (default): on this 2-core machine the
+exchanges of the case study then wait for no other process (cycle latency p99 48 ms against
+124-216 ms one process per node, README); every message still goes through DDS."""
+
 
 def _parse(argv):
     parser = argparse.ArgumentParser(prog="./l2f demo", description=__doc__.splitlines()[0])
@@ -36,7 +46,24 @@ def _parse(argv):
         default="",
         help="conflict-resolution policy (default: the scenario's; the case study's is lstm)",
     )
+    parser.add_argument(
+        "--layout",
+        choices=tuple(LAYOUTS),
+        default="host",
+        help="; ".join(f"{k}: {v}" for k, v in LAYOUTS.items()),
+    )
     return parser.parse_args(argv)
+
+
+def layout_arguments(layout: str, scenario: str) -> list[str]:
+    """The ``./l2f sim`` arguments of a ``--layout``."""
+    if layout == "nodes":
+        return []
+    if layout == "uas":
+        return ["--compose"]
+    from l2f_sim.scenario import load_scenario
+
+    return ["--compose", "--uas-per-host", str(len(load_scenario(scenario).uas_ids))]
 
 
 def resolve_pairs(plans: dict, delta: float, policy: str) -> list[dict]:
@@ -95,7 +122,8 @@ def main(argv=None) -> int:
     sim_log = io.StringIO()
     with contextlib.redirect_stdout(sim_log):
         policy = ["--policy", args.policy] if args.policy else []
-        code = sim_cli.main([args.scenario, "--out", str(out), *policy])
+        layout = layout_arguments(args.layout, args.scenario)
+        code = sim_cli.main([args.scenario, "--out", str(out), *policy, *layout])
     print(sim_log.getvalue().rstrip().rsplit("\n", 1)[0])
     report_path = out / "report.json"
     if not report_path.is_file():
@@ -117,7 +145,7 @@ def main(argv=None) -> int:
     pairs = report["offline_algorithm1"]["pairs"]
     flown_min = min(p["min_separation_m"] for p in metrics["pairs"])
     events = metrics.get("event_counts", {})
-    print("--- L2F demo summary ---")
+    print(f"--- L2F demo summary (layout {args.layout}: {LAYOUTS[args.layout]}) ---")
     print(
         f"missions: rho of the plans {[round(v['rho_plan'], 3) for v in metrics['vehicles']]} m"
         f"; robustness on the flown trajectories "

@@ -26,6 +26,7 @@
     others_weight_high: 0.3     # only used with avoid_others > 0
     others_rule: violated       # only used with avoid_others > 0
     adopt_when_clear: true      # Algorithm 1: UAS 1 alone separated, nothing sent
+    search_alone_first: false   # only used with candidate_search > 0
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

@@ -826,6 +826,7 @@ class CampcSolver:
         decisions: np.ndarray,
         delta: float = 0.1,
         others=(),
+        screen: bool = False,
     ) -> CampcResult:
         """Solve CA-MPC_j(x_plan, x_avoid, P_j, d, prty).
 
@@ -845,6 +846,11 @@ class CampcSolver:
         others : sequence of (positions, decisions)
             At most ``n_others`` further trajectories ((N+1, >=3) [m]) with their faces
             ((N+1,) ints), seen from this UAS: face ``d`` holds for ``p' - p_other``.
+        screen : bool
+            With an input objective: the first LP point that leaves slack against
+            ``x_avoid`` is returned (``smoothed=False``), without the further LPs. For
+            callers that only need to know whether ``d`` separates alone and solve again
+            whatever they fly; a solve of zero slack is the full one.
 
         Returns
         -------
@@ -884,7 +890,7 @@ class CampcSolver:
             ended = (col_lo.copy(), col_hi.copy())
             self._bound_terminal(*ended, x_plan, rho)
         if self._lp_w is not None:
-            return self._solve_smooth(col_lo, col_hi, row_hi, ctx, ended)
+            return self._solve_smooth(col_lo, col_hi, row_hi, ctx, ended, screen)
         if ended is None:
             return self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
         # The faithful LP with the margin: kept unless the LP without it has less slack.
@@ -979,7 +985,7 @@ class CampcSolver:
             out.append((po[:, 0:3], check_decisions(dec, self.n_steps, self.n_faces)))
         return out
 
-    def _solve_smooth(self, col_lo, col_hi, row_hi, ctx, ended=None) -> CampcResult:
+    def _solve_smooth(self, col_lo, col_hi, row_hi, ctx, ended=None, screen=False) -> CampcResult:
         """Slack optimum of the faithful LP, then the input objective (exactly, see below).
 
         ``ended``: the column bounds with the terminal margin
@@ -997,7 +1003,10 @@ class CampcSolver:
         is kept if it is slack-optimal as :func:`_slack_optimal` says (LP slack within
         ``lex_tol``, zero exact slack against ``x_avoid`` kept); else the faithful
         solution is returned (``smoothed=False``). A smooth answer is only ever taken
-        with status OPTIMAL (re-simulation inside tube and bounds).
+        with status OPTIMAL (re-simulation inside tube and bounds). ``screen``: the first
+        point that leaves slack against ``x_avoid`` is returned as it is (the weighted one
+        may leave slack where the faithful LP has none: a screen can miss a separation,
+        never report one that the full solve would not find).
         """
         cfg = self.config
         x_plan = ctx[0]
@@ -1019,6 +1028,8 @@ class CampcSolver:
             solves, iters = 1, rw.iterations
             if rw.status is CampcStatus.OPTIMAL and _total_slack(rw) <= rw.slack_tol:
                 return replace(rw, lp_solves=1, smoothed=True)
+            if screen and rw.status.has_solution and not rw.zero_slack:
+                return replace(rw, lp_solves=1)  # slack against x_avoid left: screened out
         rp = self._solve_lp(self._lp, col_lo, col_hi, self._row_lo, row_hi, ctx)
         solves += 1
         iters += rp.iterations
@@ -1040,6 +1051,8 @@ class CampcSolver:
                 smoothed=True,
                 solve_time_s=time.perf_counter() - ctx[5],
             )
+        if screen and not rp.zero_slack:
+            return replace(rp, lp_solves=solves, iterations=iters)
         # Half the allowance for the LP, half for round-off of the exact slacks.
         rh[-1] = rp.lp_objective + 0.5 * tol
         for cl, ch in bounds:

@@ -97,6 +97,7 @@ Flying it (improvements beside the paper, all off by default; see :class:`Protoc
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections import Counter, deque
 from dataclasses import dataclass, field, replace
@@ -319,6 +320,21 @@ class ProtocolConfig:
         its current trajectory and that it is not itself changing trajectory (a later
         look-ahead shows both, and the next cycle resolves what they create). False: every
         CA-MPC_1 result is proposed and adopted with the high's outcome.
+    search_alone_first : bool
+        How the candidate search spends its LP solves. True: the policy's decisions and
+        then each candidate are first screened by CA-MPC_1 alone (a solve that leaves
+        slack against the peer stops after its first LP, ``CampcSolver.solve(screen=)``),
+        and the first that separates the pair with no slack against the further peers
+        either is taken at once; only when none does are the emulated exchanges of the
+        ranking solved, in the same order and with the same ranking as with False. The
+        two differ where the policy's decisions would have separated with the peer's
+        help: True then takes a candidate the low flies alone (no CA-MPC_2, no round
+        trip). In process, the case study's 20 runs: 253 LP solves against 515, 20/20
+        separated either way; but 8 and 10 UAS converging on one point separated in
+        37/40 and 33/40 runs against 40/40 and 34/40, with more LP solves (the low spends
+        its tube on one conflict alone and has none left for the next), so the shipped
+        case study and 2-UAS scenarios set it, the circle swap does not. False: the
+        policy's decisions' emulated exchange first (sessions 7-11).
     """
 
     uas_id: int
@@ -345,6 +361,7 @@ class ProtocolConfig:
     others_weight_high: float = HIGH_OTHERS_WEIGHT
     others_rule: str = "violated"
     adopt_when_clear: bool = False
+    search_alone_first: bool = False
 
     @property
     def resolve_delta(self) -> float:
@@ -922,20 +939,23 @@ class ProtocolAgent:
                 ConflictCase(hover, far, 0.1, 0.1, self.config.resolve_delta, self.config.dt)
             )
 
-    def _solve(self, priority, others, x_plan, x_avoid, rho, d, scoring=False) -> CampcResult:
+    def _solve(
+        self, priority, others, x_plan, x_avoid, rho, d, scoring=False, screen=False
+    ) -> CampcResult:
         """The CA-MPC of one side (:meth:`_solver`) against ``x_avoid`` with decisions ``d``.
 
         ``others`` (from :meth:`_others`): the further peers it keeps apart from with
         ``others_rule`` "nearest"; with "violated" the pool it adds them from, those its
         revision comes within ``resolve_delta`` of, round after round. Its LP solves are
         counted in ``stats["lp_solves"]``, the peers added in ``stats["others_added"]``.
+        ``screen``: as :meth:`CampcSolver.solve`.
         """
         cfg = self.config
         if cfg.others_rule == "nearest":
-            return self._solve_once(priority, others, x_plan, x_avoid, rho, d, scoring)
+            return self._solve_once(priority, others, x_plan, x_avoid, rho, d, scoring, screen)
         active: list = []
         for _ in range(_OTHERS_ROUNDS):
-            res = self._solve_once(priority, active, x_plan, x_avoid, rho, d, scoring)
+            res = self._solve_once(priority, active, x_plan, x_avoid, rho, d, scoring, screen)
             if not res.status.has_solution or len(active) >= cfg.avoid_others:
                 break
             hit = [
@@ -950,9 +970,11 @@ class ProtocolAgent:
             active = (active + hit)[: cfg.avoid_others]
         return res
 
-    def _solve_once(self, priority, others, x_plan, x_avoid, rho, d, scoring) -> CampcResult:
+    def _solve_once(
+        self, priority, others, x_plan, x_avoid, rho, d, scoring, screen=False
+    ) -> CampcResult:
         res = self._solver(priority, len(others), scoring).solve(
-            x_plan, x_avoid, rho, d, self.config.resolve_delta, others
+            x_plan, x_avoid, rho, d, self.config.resolve_delta, others, screen
         )
         self.stats.counts["lp_solves"] += res.lp_solves
         return res
@@ -1278,7 +1300,9 @@ class ProtocolAgent:
         # With candidate_scoring "lp" every emulated solve is the LP's, and the flown
         # CA-MPC solves only what is proposed (below).
         scoring = cfg.candidate_search > 0 and self._scoring_config is not None
-        res = self._solve(-1, others, x_plan, request.high.states, request.low.rho, d, scoring)
+        screen = cfg.candidate_search > 0 and cfg.search_alone_first  # solved again if kept
+        high, rho = request.high.states, request.low.rho
+        res = self._solve(-1, others, x_plan, high, rho, d, scoring, screen)
         if not (res.status.has_solution and res.zero_slack):
             t = time.perf_counter()
             if cfg.candidate_search > 0:
@@ -1288,10 +1312,9 @@ class ProtocolAgent:
                 repaired = self._repair_for_segments(request, x_plan, d)
                 if repaired is not None:
                     d2, label = repaired
-                    high = request.high.states
-                    res2 = self._solve(-1, others, x_plan, high, request.low.rho, d2)
+                    res2 = self._solve(-1, others, x_plan, high, rho, d2)
+            d, res = d2, res2
             if label:
-                d, res = d2, res2
                 events.append(
                     ProtocolEvent(
                         EventCode.DECISIONS,
@@ -1302,7 +1325,7 @@ class ProtocolAgent:
                     )
                 )
         if scoring and res.status.has_solution:
-            res = self._solve(-1, others, x_plan, request.high.states, request.low.rho, d)
+            res = self._solve(-1, others, x_plan, high, rho, d)
         if not res.status.has_solution:
             events.append(
                 ProtocolEvent(
@@ -1652,10 +1675,12 @@ class ProtocolAgent:
         others: list,
         now: float,
     ):
-        """(label, decisions, emulated CA-MPC_1 result) of the best emulated exchange.
+        """(label, decisions, CA-MPC_1 result) of the best emulated exchange.
 
-        See :attr:`ProtocolConfig.candidate_search`. The candidates hold one face over
-        the conflict window, best planned margin first. The pair repair of
+        See :attr:`ProtocolConfig.candidate_search` and
+        :attr:`ProtocolConfig.search_alone_first` (``res`` is then a screening solve).
+        The candidates hold one face over the conflict window, best planned margin
+        first. The pair repair of
         :meth:`_repair_for_segments` is not one: tried first or last, it separated
         fleets of 5-8 UAS crossing one point no more often (59 and 53 of 80 runs, against
         60 without it) and costs a cascade of Algorithm 1 runs. Label is "" when the
@@ -1682,21 +1707,46 @@ class ProtocolAgent:
             rest = float(r1.others_slack + r2.others_slack)
             return (0, rest) if apart else (1, rest + float(r2.slack))
 
-        best = (score(res, d), "", d, res)
+        def label(face: int) -> str:
+            return f"window face {face}, chosen by emulated exchange"
+
+        screened = cfg.search_alone_first
+        if screened:
+            entries = [("", d, res)]
+            for face, dc in self._candidates(request, d):
+                r1 = self._solve(-1, others, x_plan, high.states, request.low.rho, dc, True, True)
+                if r1.zero_slack and r1.others_slack <= _SLACK_TOL:
+                    return f"window face {face}, separates alone", dc, r1
+                entries.append((label(face), dc, r1))
+        else:  # lazily: solved in the ranking below, which stops once nothing can improve
+            entries = itertools.chain(
+                [("", d, res)], ((label(f), dc, None) for f, dc in self._candidates(request, d))
+            )
+        best = None
+        for name, dc, r1 in entries:
+            if best is not None and best[0][0] == 0 and best[0][1] <= _SLACK_TOL:
+                break  # separated with no slack left anywhere: nothing to improve
+            if r1 is None or (screened and r1.status.has_solution and not r1.zero_slack):
+                # Not solved yet, or a screening solve: solve it as the low would fly it.
+                r1 = self._solve(-1, others, x_plan, high.states, request.low.rho, dc, True)
+            sc = score(r1, dc)
+            if best is None or sc < best[0]:
+                best = (sc, name, dc, r1)
+        return best[1], best[2], best[3]
+
+    def _candidates(self, request: DecisionRequest, d: np.ndarray):
+        """(face, decisions) of the candidate search: at most ``candidate_search``, each new."""
+        cfg = self.config
         tried = [d]
         for face, dc in window_candidates(request.case, self.model, d):
-            if (best[0][0] == 0 and best[0][1] <= _SLACK_TOL) or len(tried) > cfg.candidate_search:
-                break  # separated with no slack left anywhere: nothing to improve
+            if len(tried) > cfg.candidate_search:
+                return
             if cfg.segment_separation:
                 dc = bridge_opposite_faces(dc, request.case.z, cfg.resolve_delta)
             if any(np.array_equal(dc, t) for t in tried):
                 continue
             tried.append(dc)
-            r1 = self._solve(-1, others, x_plan, high.states, request.low.rho, dc, scoring=True)
-            sc = score(r1, dc)
-            if sc < best[0]:
-                best = (sc, f"window face {face}, chosen by emulated exchange", dc, r1)
-        return best[1], best[2], best[3]
+            yield face, dc
 
     def _others(self, pair_peer: int, k_a: int, mine: np.ndarray, now: float) -> list:
         """Further peers for a CA-MPC (``avoid_others``): (states, greedy faces), nearest first.

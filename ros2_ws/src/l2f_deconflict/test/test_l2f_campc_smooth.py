@@ -336,3 +336,28 @@ def test_smooth_answer_is_kept_where_exact_slacks_differ_by_the_row_tightening()
         assert rs.input_variation < 0.25 * rf.input_variation, j  # the vertex chatters
         seen += total > rf.slack + rf.others_slack + 1e-6  # the case the old rule refused
     assert seen == j + 1
+
+
+def test_a_screening_solve_stops_at_slack_and_is_the_full_solve_without_it():
+    """``screen=True`` (the candidate search's first look at a decision sequence): a
+    solve that leaves slack against the peer stops after one LP with that verdict, and
+    a solve without slack is the full smooth one, bit for bit. Screening never reports
+    a separation that the full solve does not find."""
+    cfg = CampcConfig.smooth()
+    full, screening = CampcSolver(MODEL, N, -1, config=cfg), CampcSolver(MODEL, N, -1, config=cfg)
+    verdicts = set()
+    for c, d in _problems():
+        xa = MODEL.replay_plan(c.x2)
+        rf = full.solve(c.x1, xa, c.rho1, d, c.delta)
+        rs = screening.solve(c.x1, xa, c.rho1, d, c.delta, screen=True)
+        assert rs.status.has_solution == rf.status.has_solution
+        if not rf.status.has_solution:
+            continue
+        verdicts.add(rf.zero_slack)
+        assert rf.zero_slack or not rs.zero_slack  # a screen never invents a separation
+        if rs.zero_slack:
+            np.testing.assert_array_equal(rs.inputs, rf.inputs)
+            assert rs.lp_solves == rf.lp_solves and rs.smoothed
+        else:
+            assert rs.lp_solves == 1 < rf.lp_solves and not rs.smoothed
+    assert verdicts == {True, False}  # both branches exercised

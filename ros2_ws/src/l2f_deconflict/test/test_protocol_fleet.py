@@ -211,6 +211,42 @@ def test_candidate_search_scores_with_the_lp_and_flies_the_smooth_revision(monke
     assert totals["lp"] < totals["flown"], totals
 
 
+def test_screening_for_a_low_that_separates_alone_halves_the_lp_solves(monkeypatch):
+    # Four UAS converging on one point (the case study's scale, where the policy's
+    # decisions mostly leave slack and a candidate separates alone): with
+    # search_alone_first the search screens each decision sequence with one LP and takes
+    # the first that separates alone, instead of solving the policy's emulated exchange
+    # first. Both separate; screening needs less than half the LP solves, and no
+    # screening solve is ever flown (each revision flown is a full smooth solve).
+    screened = []  # the states of the screening solves that stopped early (kept alive)
+    solve = CampcSolver.solve
+
+    def recording(self, *args, **kwargs):
+        res = solve(self, *args, **kwargs)
+        if kwargs.get("screen", args[6] if len(args) > 6 else False) and not res.zero_slack:
+            screened.append(res.states)
+        return res
+
+    monkeypatch.setattr(CampcSolver, "solve", recording)
+    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(4, 1).items()}
+    pairs = [(a, b) for a in plans for b in plans if a < b]
+    lp_solves = {}
+    for alone in (False, True):
+        screened.clear()
+        cfg = replace(BASE, **SHIPPED, adopt_when_clear=True, search_alone_first=alone)
+        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
+        lp_solves[alone] = sum(a.stats.counts["lp_solves"] for a in run.agents.values())
+        assert min(run.pair_min_separation(a, b, True) for a, b in pairs) >= DELTA
+        labels = [e.detail for _, _, e in run.events if e.code is EventCode.DECISIONS]
+        assert any("separates alone" in d for d in labels) == alone
+        assert bool(screened) == alone
+        flown = [a.mine for a in run.adoptions()]
+        assert flown and not any(x is y for x in flown for y in screened)
+        for u in plans:
+            assert run.tube_excess(u) <= -SHIPPED["tube_margin"] + 1e-6
+    assert 2 * lp_solves[True] < lp_solves[False], lp_solves
+
+
 @pytest.mark.parametrize("latency", [0.0, 0.02])
 def test_headon_pair_flies_separated_and_in_tubes(latency):
     run = run_fleet(headon(), BASE, FleetSimConfig(duration_s=11.0, latency_s=latency))

@@ -174,6 +174,11 @@ class Deconfliction:
         The low adopts a zero-slack CA-MPC_1 revision at once, without proposing it
         (:attr:`l2f_deconflict.protocol.ProtocolConfig.adopt_when_clear`). None: the
         CA-MPC node's default.
+    search_alone_first : bool or None
+        The candidate search screens for a CA-MPC_1 that separates alone before it solves
+        emulated exchanges
+        (:attr:`l2f_deconflict.protocol.ProtocolConfig.search_alone_first`). None: the
+        CA-MPC node's default.
     """
 
     enabled: bool = True
@@ -191,6 +196,7 @@ class Deconfliction:
     others_weight_high: float | None = None
     others_rule: str | None = None
     adopt_when_clear: bool | None = None
+    search_alone_first: bool | None = None
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -211,6 +217,7 @@ class Deconfliction:
             "others_weight_high": float,
             "others_rule": str,
             "adopt_when_clear": bool,
+            "search_alone_first": bool,
         }
         for key, cast in optional.items():
             if (value := getattr(self, key)) is not None:
@@ -595,6 +602,7 @@ def parse_scenario(
             "others_weight_high",
             "others_rule",
             "adopt_when_clear",
+            "search_alone_first",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -609,9 +617,10 @@ def parse_scenario(
     scoring = dec.get("candidate_scoring", "flown")
     if scoring not in SCORINGS:
         raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
-    clear = dec.get("adopt_when_clear")
-    if clear is not None and not isinstance(clear, bool):
-        raise _err("deconfliction.adopt_when_clear", f"must be true or false, got {clear!r}")
+    switches = {k: dec.get(k) for k in ("adopt_when_clear", "search_alone_first")}  # None: unset
+    for key, value in switches.items():
+        if value is not None and not isinstance(value, bool):
+            raise _err(f"deconfliction.{key}", f"must be true or false, got {value!r}")
     others_rule = dec.get("others_rule")
     if others_rule is not None and others_rule not in OTHERS_RULES:
         raise _err(
@@ -709,7 +718,7 @@ def parse_scenario(
                 for k in ("others_weight_low", "others_weight_high")
             },
             others_rule=others_rule,
-            adopt_when_clear=clear,
+            **switches,
         ),
         timing=timing,
         rates=rates,

@@ -65,7 +65,7 @@ def _ca_mpc_parameters(sc, args) -> dict:
             if value < 0:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
             params[key] = int(value)
-    for key in ("smooth_inputs", "segment_separation", "adopt_when_clear"):
+    for key in ("smooth_inputs", "segment_separation", "adopt_when_clear", "search_alone_first"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key) == "on"
     if args.candidate_scoring is not None:
@@ -144,6 +144,7 @@ def _parser() -> argparse.ArgumentParser:
         ("smooth-inputs", "the CA-MPC's input objective"),
         ("segment-separation", "separation between samples"),
         ("adopt-when-clear", "adopting a zero-slack CA-MPC_1 revision without proposing it"),
+        ("search-alone-first", "the candidate search's screening for a CA-MPC_1 alone"),
     ):
         p.add_argument(f"--{flag}", choices=("on", "off"), default=None, help=f"override {what}")
     p.add_argument(
@@ -235,7 +236,8 @@ def simulator_params(
     """The simulator node's parameters for a scenario (a ``--params-file`` mapping).
 
     ``wait_for_service``: a service the clock waits for at t=0 (empty: none).
-    ``plan_subscribers``: the clock also waits until each UAS' plan topic has this many.
+    ``plan_subscribers``: the clock also waits until each UAS' plan topic has this many
+    subscribers and as many of its nodes have reported that they hold the plan.
     """
     return {
         "/**": {
@@ -254,6 +256,7 @@ def simulator_params(
                 "wait_for_recorder": True,
                 "wait_for_service": wait_for_service,
                 "wait_plan_subscribers": int(plan_subscribers),
+                "wait_plans_held": int(plan_subscribers),
                 "run_info": json.dumps(run_info),
             }
         }

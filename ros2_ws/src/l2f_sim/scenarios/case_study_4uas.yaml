@@ -4,7 +4,7 @@ name: case_study_4uas
 description: The paper's case study, 4 UAS crossing behind a wall (ITSC 2020, Sec. VI).
 mission: case_study_4uas
 delta: 0.1
-deconfliction: {enabled: true, policy: lstm, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 3, candidate_search: 4, adopt_when_clear: true}
+deconfliction: {enabled: true, policy: lstm, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 3, candidate_search: 4, adopt_when_clear: true, search_alone_first: true}
 timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 vehicles:
   - {id: 1, initial: {position: [-1.5, -0.9, 1.0], yaw: 0.0}}

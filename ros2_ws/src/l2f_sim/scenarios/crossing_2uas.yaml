@@ -3,7 +3,7 @@ name: crossing_2uas
 description: Two UAS cross at right angles, reaching the crossing at the same step.
 mission: crossing_2uas
 delta: 0.1
-deconfliction: {enabled: true, policy: greedy, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 3, candidate_search: 4, adopt_when_clear: true}
+deconfliction: {enabled: true, policy: greedy, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 3, candidate_search: 4, adopt_when_clear: true, search_alone_first: true}
 timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # The controller extrapolates each 10 Hz setpoint with its velocity and acceleration
 # (SetpointHold.EXTRAPOLATE, the improvement) instead of holding it as sent (zero_order,

@@ -5,7 +5,7 @@ name: headon_2uas
 description: Two UAS swap ends of a 3 m corridor; independent plans meet head-on.
 mission: headon_2uas          # the planner's shipped mission (l2f_planner/missions)
 delta: 0.1
-deconfliction: {enabled: true, policy: greedy, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 3, candidate_search: 4, adopt_when_clear: true}
+deconfliction: {enabled: true, policy: greedy, separation_margin: 0.04, tube_margin: 0.02, smooth_inputs: true, segment_separation: true, avoid_others: 3, candidate_search: 4, adopt_when_clear: true, search_alone_first: true}
 timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # The controller extrapolates each 10 Hz setpoint with its velocity and acceleration
 # (SetpointHold.EXTRAPOLATE, the improvement) instead of holding it as sent (zero_order,

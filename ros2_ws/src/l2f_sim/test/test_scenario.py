@@ -149,6 +149,10 @@ def test_circle_swap_scales_from_the_command_line():
             r"deconfliction.adopt_when_clear: must be true or false, got 'yes'",
         ),
         (
+            _doc(deconfliction={"search_alone_first": 1}),
+            r"deconfliction.search_alone_first: must be true or false, got 1",
+        ),
+        (
             _doc(deconfliction={"others_rule": "all"}),
             r"deconfliction.others_rule: must be one of nearest, violated, got 'all'",
         ),
@@ -225,11 +229,12 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     sc = load_scenario("circle_swap")
     args = _parser().parse_args(
         ["circle_swap", "--others-weight-high", "0.5", "--avoid-others", "8"]
-        + ["--others-rule", "nearest", "--adopt-when-clear", "off"]
+        + ["--others-rule", "nearest", "--adopt-when-clear", "off", "--search-alone-first", "on"]
     )
     assert sc.deconfliction.ca_mpc_parameters()["adopt_when_clear"] is True  # shipped
     params = _ca_mpc_parameters(sc, args)
-    assert params["adopt_when_clear"] is False
+    assert params["adopt_when_clear"] is False and params["search_alone_first"] is True
+    assert "search_alone_first" not in sc.deconfliction.ca_mpc_parameters()  # node default
     assert params["others_weight_high"] == 0.5 and params["avoid_others"] == 8
     assert params["others_rule"] == "nearest"
     assert "others_weight_low" not in params  # the node's default

@@ -82,6 +82,7 @@ from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_deconflict.protocol import (
     HIGH_OTHERS_WEIGHT,
     Actions,
@@ -266,6 +267,15 @@ class CaMpcNode(HostableNode):
                     "(false: every revision goes through the high's outcome)",
                 )
             ),
+            search_alone_first=bool(
+                _param(
+                    self,
+                    "search_alone_first",
+                    False,
+                    "with candidate_search: take the first candidate whose CA-MPC_1 separates "
+                    "alone before solving emulated exchanges (false: sessions 7-11's order)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
@@ -339,8 +349,9 @@ class CaMpcNode(HostableNode):
         self.counts: dict[str, int] = {}
         # Per exchange of ours (see _try_exchange), wall clock (time.monotonic): the
         # trigger (the start of the resolution latency the events report), the service's
-        # answer and the proposal sent.
-        self._exchange_wall: dict[int, tuple[float, float, float]] = {}
+        # answer, the proposal sent, and the CPU time CA-MPC_1 took (time.thread_time: the
+        # rest of its wall time is the wait for a core).
+        self._exchange_wall: dict[int, tuple[float, float, float, float]] = {}
         # Per peer: (first trigger, exchanges, last trigger) of the conflict being resolved.
         self._conflict_runs: dict[int, tuple[float, int, float]] = {}
 
@@ -354,6 +365,7 @@ class CaMpcNode(HostableNode):
         )
         self._outcome_pub = self.create_publisher(ResolutionOutcome, outcome_topic, PROTOCOL_QOS)
         self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self._plan_held = PlanHeldReporter(self, uas_id)
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, callback_group=g)
@@ -385,6 +397,7 @@ class CaMpcNode(HostableNode):
         try:
             t0, dt, states = plan_arrays(msg)
             self._emit(self._agent.set_plan(t0, dt, states, float(msg.rho)))
+            self._plan_held.report()
         except ValueError as exc:
             self._emit_event(
                 ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, 0, f"plan rejected: {exc}")
@@ -476,14 +489,14 @@ class CaMpcNode(HostableNode):
         request = self._agent.conflict_request(now, peer)
         if request is not None:
             decisions, policy, why = self._ask_service(request)
-            answered = time.monotonic()
+            answered, cpu = time.monotonic(), time.thread_time()
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
-            proposed = time.monotonic()
+            proposed, cpu = time.monotonic(), time.thread_time() - cpu
             # A proposal, or with adopt_when_clear an adoption without one.
             started = [(p.exchange_id, p.to_uas) for p in actions.proposals]
             started += [(a.exchange_id, a.peer) for a in actions.adoptions]
             for xid, peer in started:
-                self._exchange_wall[xid] = (trigger_wall, answered, proposed)
+                self._exchange_wall[xid] = (trigger_wall, answered, proposed, cpu)
                 first, n, last = self._conflict_runs.get(peer, (trigger_wall, 0, -np.inf))
                 if trigger_wall - last > CONFLICT_RUN_GAP_S:
                     first, n = trigger_wall, 0
@@ -550,7 +563,7 @@ class CaMpcNode(HostableNode):
                     )
                 )
             if a.role == "low" and marks is not None and not a.timed_out:
-                start, answered, proposed = marks
+                start, answered, proposed, cpu = marks
                 end = time.monotonic()
                 latency = end - start
                 actions = actions + Actions(
@@ -562,7 +575,8 @@ class CaMpcNode(HostableNode):
                             f"exchange {a.exchange_id:#x}: {latency * 1e3:.1f} ms from the "
                             "look-ahead or cycle that revealed the conflict to the adopted "
                             f"revision (decisions {(answered - start) * 1e3:.1f} ms, CA-MPC_1 "
-                            f"{(proposed - answered) * 1e3:.1f} ms, peer's answer "
+                            f"{(proposed - answered) * 1e3:.1f} ms of which CPU {cpu * 1e3:.1f} "
+                            f"ms, peer's answer "
                             f"{(end - proposed) * 1e3:.1f} ms)",
                             latency,
                         ),

@@ -43,6 +43,7 @@ from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.readiness import PlanHeldReporter
 
 INTENDED_TOPIC = "intended"
 """Relative topic of the CA-MPC node's hand-over (same name in ca_mpc_node)."""
@@ -93,6 +94,7 @@ class TrajectoryBroadcastNode(HostableNode):
 
         self._pub = self.create_publisher(LookAhead, lookahead_topic, LOOKAHEAD_QOS)
         self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self._plan_held = PlanHeldReporter(self, self._uas_id)
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
         self.create_subscription(LookAhead, INTENDED_TOPIC, self._on_intended, STATE_QOS)
         # Raw: in relay mode peers are the CA-MPC node's business, and a look-ahead costs
@@ -111,6 +113,7 @@ class TrajectoryBroadcastNode(HostableNode):
             self._event(Event.LEVEL_WARN, "bad_input", f"plan rejected: {exc}")
             return
         self._plan = (t0, dt, states, float(msg.rho))
+        self._plan_held.report()
         self.get_logger().info(f"plan received: {states.shape[0]} states, rho {msg.rho:.3f} m")
 
     def _on_intended(self, msg: LookAhead) -> None:

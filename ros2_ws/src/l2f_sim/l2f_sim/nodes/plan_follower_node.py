@@ -18,6 +18,7 @@ from rclpy.node import Node
 from l2f_deconflict.nodes.conversions import plan_arrays
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, STATE_QOS
+from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_sim.trajectory import PlanTrajectory
 
 
@@ -41,6 +42,7 @@ class PlanFollowerNode(Node):
         self._plan: PlanTrajectory | None = None
         self.sent = 0
         self._pub = self.create_publisher(FullStateSetpoint, "setpoint", STATE_QOS)
+        self._plan_held = PlanHeldReporter(self, self._uas_id)
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
         self.create_timer(1.0 / rate, self._on_timer)
 
@@ -51,6 +53,7 @@ class PlanFollowerNode(Node):
         except ValueError as exc:
             self.get_logger().error(f"plan rejected: {exc}")
             return
+        self._plan_held.report()
         self.get_logger().info(
             f"plan of uas {msg.uas_id}: {states.shape[0]} states from t0={t0:.3f} s, "
             f"rho {msg.rho:.3f} m"

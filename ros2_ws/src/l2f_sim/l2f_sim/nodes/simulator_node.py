@@ -20,7 +20,9 @@ vehicle's setpoint stream (one message per ``setpoint_period_s`` of simulated ti
 nodes being on ``use_sim_time``) is due and has not arrived, waiting at most
 ``lockstep_timeout_s`` of wall time; so a run faster than real time sees the same setpoints
 as a real-time one. The clock stays at 0 until every vehicle has sent a first setpoint (or
-``start_timeout_s`` passes), so that nodes starting at different wall times share t = 0.
+``start_timeout_s`` passes), so that nodes starting at different wall times share t = 0,
+and, with ``wait_plans_held``, until that many nodes of every vehicle have reported on
+``/l2f/ready`` that they hold their plan (:mod:`l2f_deconflict.nodes.readiness`).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from rosgraph_msgs.msg import Clock
 from l2f_deconflict.nodes.executors import make_executor
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.world import FleetWorld
@@ -160,6 +163,16 @@ class SimulatorNode(Node):
                 "subscribers (the UAS nodes that need the latched plan); 0: no wait",
             )
         )
+        self._plans_held = int(
+            _param(
+                self,
+                "wait_plans_held",
+                0,
+                "also wait at t=0 until this many nodes of every vehicle have reported on "
+                f"{READY_TOPIC} that they hold the plan (a subscriber on the graph may get the "
+                "latched plan seconds later); 0: no wait",
+            )
+        )
         self._grace = float(
             _param(
                 self,
@@ -170,10 +183,12 @@ class SimulatorNode(Node):
             )
         )
 
-        if self._plan_subscribers < 0:
-            raise ValueError(
-                f"parameter wait_plan_subscribers must be >= 0, got {self._plan_subscribers}"
-            )
+        for name, value in (
+            ("wait_plan_subscribers", self._plan_subscribers),
+            ("wait_plans_held", self._plans_held),
+        ):
+            if value < 0:
+                raise ValueError(f"parameter {name} must be >= 0, got {value}")
         if not ids or min(ids) <= 0 or len(set(ids)) != len(ids):
             raise ValueError(f"parameter vehicle_ids must be distinct ids > 0, got {ids}")
         if flat.size != 3 * len(ids):
@@ -243,6 +258,9 @@ class SimulatorNode(Node):
             )
             for k, i in enumerate(ids)
         ]
+        self._holding: dict[int, set[str]] = {i: set() for i in ids}  # uas -> nodes with plan
+        if self._plans_held:
+            self.create_subscription(Event, READY_TOPIC, self._on_ready, READY_READER_QOS)
         self.get_logger().info(
             f"{n} vehicles {list(ids)}, physics {physics_hz} Hz, control {control_hz} Hz, "
             f"odom {odom_hz} Hz, /clock {clock_hz} Hz, real-time factor {self._rtf or 'max'}, "
@@ -250,6 +268,10 @@ class SimulatorNode(Node):
         )
 
     # --- inputs -------------------------------------------------------------------------
+    def _on_ready(self, msg: Event) -> None:
+        if msg.code == PLAN_HELD and msg.uas_id in self._holding:
+            self._holding[msg.uas_id].add(msg.detail)
+
     def _on_setpoint(self, k: int, msg: FullStateSetpoint) -> None:
         self._heard[k] = True
         self._stalled[k] = False
@@ -406,6 +428,9 @@ class SimulatorNode(Node):
             for uas in self.vehicle_ids
         )
 
+    def _plans_held_ready(self) -> bool:
+        return all(len(nodes) >= self._plans_held for nodes in self._holding.values())
+
     def _service_ready(self) -> bool:
         if not self._wait_service:
             return True
@@ -426,6 +451,7 @@ class SimulatorNode(Node):
             and self._recorder_ready()
             and self._service_ready()
             and self._plans_ready()
+            and self._plans_held_ready()
         ):
             if time.monotonic() - last_pub > 0.1:  # keep t = 0 visible to late joiners
                 self.publish_state()
@@ -436,7 +462,8 @@ class SimulatorNode(Node):
                     f"starting without setpoints from uas {missing} "
                     f"(recorder ready: {self._recorder_ready()}, service "
                     f"{self._wait_service or '-'} ready: {self._service_ready()}, plans "
-                    f"subscribed: {self._plans_ready()})"
+                    f"subscribed: {self._plans_ready()}, plans held: "
+                    f"{ {u: len(n) for u, n in self._holding.items()} })"
                 )
                 break
             if self._start_timeout <= 0:
