@@ -82,3 +82,16 @@ class ConflictCase:
     def z(self) -> np.ndarray:
         """(N+1, 3) planned position difference ``p1 - p2`` [m] (the LSTM's input)."""
         return self.x1[:, 0:3] - self.x2[:, 0:3]
+
+
+def head_on_case() -> ConflictCase:
+    """Two UAS head-on along x over 4 s (N = 40, dt 0.1 s, delta 0.1 m).
+
+    A conflict to answer once at start-up: a policy's first call (the LSTM's first forward
+    pass, 12 ms against 2 ms later) is then not paid by a flight's first conflict.
+    """
+    a = np.zeros((41, 6))
+    b = np.zeros((41, 6))
+    a[:, 0] = np.linspace(0.0, 2.0, 41)
+    b[:, 0] = a[::-1, 0]
+    return ConflictCase(a, b, 0.1, 0.1, 0.1, 0.1)

@@ -152,9 +152,9 @@ class _SimTimeRig:
     events and proposals. The service is absent (never waited for), so one thread
     suffices."""
 
-    def __init__(self) -> None:
+    def __init__(self, **params) -> None:
         self.context, self.node = _uas_1_node(
-            use_sim_time=True, resolve_service="/l2f/no_such_service"
+            use_sim_time=True, resolve_service="/l2f/no_such_service", **params
         )
         self.probe = Node("probe", context=self.context)
         self._clock = self.probe.create_publisher(Clock, "/clock", 10)
@@ -233,6 +233,27 @@ def test_node_follows_sim_time_falls_back_without_service_and_times_out():
         apply_at = prop.apply_at.sec + prop.apply_at.nanosec * 1e-9
         assert rig.advance(1.0, lambda: las[-1].source == LookAhead.SOURCE_REVISED)
         assert rig.t_sim >= apply_at
+
+
+def test_a_node_deciding_onboard_runs_the_lstm_itself_without_the_service():
+    # decide_onboard: the node runs the policy (here the shipped LSTM) itself, so with no
+    # conflict-resolution service at all it still answers with the LSTM's decisions: no
+    # fallback, the proposal names the policy that decided.
+    with _SimTimeRig(decide_onboard=True, policy="lstm") as rig:
+        seq = [0]
+
+        def send_peer():
+            seq[0] += 1
+            rig.peer_pub.publish(_peer_lookahead(seq[0], rig.t_sim))
+            return bool(rig.proposals)
+
+        assert rig.advance(20.0, send_peer), [e.code for e in rig.events]
+        assert (rig.proposals[0].from_uas, rig.proposals[0].policy) == (1, "lstm")
+        assert rig.spin(lambda: any(e.code == "decisions" for e in rig.events))
+        codes = [e.code for e in rig.events]
+        assert "fallback_policy" not in codes
+        decided = next(e for e in rig.events if e.code == "decisions")
+        assert decided.detail.startswith("policy=lstm ")
 
 
 def test_a_rejection_with_the_peers_look_ahead_is_retried_at_once_and_timed():

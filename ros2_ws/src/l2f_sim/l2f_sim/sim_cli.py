@@ -65,7 +65,13 @@ def _ca_mpc_parameters(sc, args) -> dict:
             if value < 0:
                 raise ValueError(f"--{key.replace('_', '-')} must be >= 0, got {value}")
             params[key] = int(value)
-    for key in ("smooth_inputs", "segment_separation", "adopt_when_clear", "search_alone_first"):
+    for key in (
+        "smooth_inputs",
+        "segment_separation",
+        "adopt_when_clear",
+        "search_alone_first",
+        "decide_onboard",
+    ):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key) == "on"
     if args.candidate_scoring is not None:
@@ -145,6 +151,7 @@ def _parser() -> argparse.ArgumentParser:
         ("segment-separation", "separation between samples"),
         ("adopt-when-clear", "adopting a zero-slack CA-MPC_1 revision without proposing it"),
         ("search-alone-first", "the candidate search's screening for a CA-MPC_1 alone"),
+        ("decide-onboard", "the policy run in each CA-MPC node instead of the service"),
     ):
         p.add_argument(f"--{flag}", choices=("on", "off"), default=None, help=f"override {what}")
     p.add_argument(

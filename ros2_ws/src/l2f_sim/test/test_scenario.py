@@ -230,10 +230,12 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     args = _parser().parse_args(
         ["circle_swap", "--others-weight-high", "0.5", "--avoid-others", "8"]
         + ["--others-rule", "nearest", "--adopt-when-clear", "off", "--search-alone-first", "on"]
+        + ["--decide-onboard", "on"]
     )
     assert sc.deconfliction.ca_mpc_parameters()["adopt_when_clear"] is True  # shipped
     params = _ca_mpc_parameters(sc, args)
     assert params["adopt_when_clear"] is False and params["search_alone_first"] is True
+    assert params["decide_onboard"] is True
     assert "search_alone_first" not in sc.deconfliction.ca_mpc_parameters()  # node default
     assert params["others_weight_high"] == 0.5 and params["avoid_others"] == 8
     assert params["others_rule"] == "nearest"

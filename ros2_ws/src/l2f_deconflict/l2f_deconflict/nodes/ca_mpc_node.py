@@ -12,7 +12,8 @@ converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
    decisions d and wait at most ``service_timeout_s`` (wall clock); a missing, failed or
    late service is replaced by the local fallback policy in the same cycle (event
    ``fallback_policy``), and after a late or failed answer the next ``service_retry_s``
-   use the fallback without waiting. Then CA-MPC_1 and the ``ResolutionProposal`` (with
+   use the fallback without waiting (with ``decide_onboard`` the node runs the policy
+   itself instead). Then CA-MPC_1 and the ``ResolutionProposal`` (with
    ``adopt_when_clear``, a CA-MPC_1 revision of zero slack is adopted at once instead, as
    in Algorithm 1: the high keeps its trajectory and sees the revision in the next
    look-ahead).
@@ -66,6 +67,7 @@ from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 
 from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, LpBackend
+from l2f_deconflict.case import head_on_case
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
     msg_to_outcome,
@@ -83,6 +85,7 @@ from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PlanHeldReporter
+from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     HIGH_OTHERS_WEIGHT,
     Actions,
@@ -293,6 +296,15 @@ class CaMpcNode(HostableNode):
         self._service_down_until = -np.inf  # wall clock (time.monotonic)
         self._late_future = None  # the last request that timed out, until it is answered
         self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
+        onboard = bool(
+            _param(
+                self,
+                "decide_onboard",
+                False,
+                "run the policy (the LSTM too; policy '' is greedy) in this node instead of "
+                "asking the conflict-resolution service: no round trip, no shared server",
+            )
+        )
         self._frame = str(_param(self, "frame_id", "map", "world frame"))
         self._log_info = bool(
             _param(
@@ -345,6 +357,10 @@ class CaMpcNode(HostableNode):
             campc_config=CampcConfig.smooth(input_rate_weight=rate_weight) if smooth else None,
         )
         self._agent.warm_up()
+        self._onboard = None  # the policy run in this node instead of the service, if any
+        if onboard:
+            self._onboard = make_policy(self._policy or "greedy", self._agent.model, seed=uas_id)
+            self._onboard.decide(head_on_case())  # the LSTM's first pass costs 12 ms
         self._uas_id = uas_id
         self.counts: dict[str, int] = {}
         # Per exchange of ours (see _try_exchange), wall clock (time.monotonic): the
@@ -505,6 +521,11 @@ class CaMpcNode(HostableNode):
 
     def _ask_service(self, request: DecisionRequest):
         """(decisions or None, policy name, why not) within ``service_timeout_s``."""
+        if self._onboard is not None:
+            try:
+                return np.asarray(self._onboard.decide(request.case)), self._onboard.name, ""
+            except Exception as exc:  # noqa: BLE001 - a failing policy falls back, as the server's
+                return None, "", f"onboard policy {self._onboard.name} failed: {exc}"
         if not self._client.service_is_ready():
             return None, "", "conflict-resolution service unavailable"
         wait = self._service_down_until - time.monotonic()

@@ -16,7 +16,7 @@ from l2f_interfaces.srv import ResolveConflict
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from l2f_deconflict.case import ConflictCase
+from l2f_deconflict.case import head_on_case
 from l2f_deconflict.geometry import NUM_FACES
 from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.nodes.conversions import case_from_lookaheads
@@ -45,7 +45,7 @@ class ConflictResolutionServer(Node):
         # and answer one conflict with each: the LSTM's first forward pass costs 12 ms
         # against 2 ms later, which the first request of a flight should not pay.
         for name in (self._policy_name, self._fallback_name):
-            self._policy(name, 0.1).decide(_warm_up_case())
+            self._policy(name, 0.1).decide(head_on_case())
         self._service = self.create_service(ResolveConflict, "resolve_conflict", self._on_request)
         self.get_logger().info(
             f"serving {self._service.srv_name} with policy {self._policy_name!r} "
@@ -84,15 +84,6 @@ class ConflictResolutionServer(Node):
         response.policy = answered
         response.compute_time_s = time.perf_counter() - start
         return response
-
-
-def _warm_up_case() -> ConflictCase:
-    """Two UAS head-on along x over 4 s (N = 40, dt 0.1 s): a conflict to answer once."""
-    a = np.zeros((41, 6))
-    b = np.zeros((41, 6))
-    a[:, 0] = np.linspace(0.0, 2.0, 41)
-    b[:, 0] = a[::-1, 0]
-    return ConflictCase(a, b, 0.1, 0.1, 0.1, 0.1)
 
 
 def _valid(decisions: np.ndarray, n_steps: int) -> bool:
