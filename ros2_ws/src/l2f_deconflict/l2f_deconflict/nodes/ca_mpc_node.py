@@ -83,7 +83,7 @@ from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
@@ -380,7 +380,7 @@ class CaMpcNode(HostableNode):
             ResolutionProposal, proposal_topic, PROTOCOL_QOS
         )
         self._outcome_pub = self.create_publisher(ResolutionOutcome, outcome_topic, PROTOCOL_QOS)
-        self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._plan_held = PlanHeldReporter(self, uas_id)
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)

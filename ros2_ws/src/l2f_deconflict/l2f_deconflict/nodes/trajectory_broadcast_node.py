@@ -42,7 +42,7 @@ from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.qos import EVENTS_QOS, LATCHED_QOS, LOOKAHEAD_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PlanHeldReporter
 
 INTENDED_TOPIC = "intended"
@@ -93,7 +93,7 @@ class TrajectoryBroadcastNode(HostableNode):
         self._last: Window | None = None
 
         self._pub = self.create_publisher(LookAhead, lookahead_topic, LOOKAHEAD_QOS)
-        self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._plan_held = PlanHeldReporter(self, self._uas_id)
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
         self.create_subscription(LookAhead, INTENDED_TOPIC, self._on_intended, STATE_QOS)

@@ -41,7 +41,7 @@ from rosgraph_msgs.msg import Clock
 
 from l2f_deconflict.nodes.executors import make_executor
 from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.rotations import quat_to_matrix
@@ -247,7 +247,7 @@ class SimulatorNode(Node):
         self.started = False
 
         self._clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-        self._events = self.create_publisher(Event, events_topic, PROTOCOL_QOS)
+        self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._odom = [self.create_publisher(Odometry, f"/uas_{i}/odom", STATE_QOS) for i in ids]
         self._subs = [
             self.create_subscription(
