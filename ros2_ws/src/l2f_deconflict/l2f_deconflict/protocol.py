@@ -329,8 +329,8 @@ class ProtocolConfig:
         ranking solved, in the same order and with the same ranking as with False. The
         two differ where the policy's decisions would have separated with the peer's
         help: True then takes a candidate the low flies alone (no CA-MPC_2, no round
-        trip). In process, the case study's 20 runs: 253 LP solves against 515, 20/20
-        separated either way; but 8 and 10 UAS converging on one point separated in
+        trip). In process, the case study's 20 runs: 3.5 LP solves an exchange against
+        7.0, 20/20 separated either way; but 8 and 10 UAS converging on one point separated in
         37/40 and 33/40 runs against 40/40 and 34/40, with more LP solves (the low spends
         its tube on one conflict alone and has none left for the next), so the shipped
         case study and 2-UAS scenarios set it, the circle swap does not. False: the

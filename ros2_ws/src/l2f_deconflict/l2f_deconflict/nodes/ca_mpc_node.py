@@ -504,7 +504,8 @@ class CaMpcNode(HostableNode):
         """
         request = self._agent.conflict_request(now, peer)
         if request is not None:
-            decisions, policy, why = self._ask_service(request)
+            decide = self._ask_service if self._onboard is None else self._decide_onboard
+            decisions, policy, why = decide(request)
             answered, cpu = time.monotonic(), time.thread_time()
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
             proposed, cpu = time.monotonic(), time.thread_time() - cpu
@@ -519,13 +520,15 @@ class CaMpcNode(HostableNode):
                 self._conflict_runs[peer] = (first, n + 1, trigger_wall)
             self._emit(actions)
 
+    def _decide_onboard(self, request: DecisionRequest):
+        """(decisions or None, policy name, why not) from this node's own policy."""
+        try:
+            return np.asarray(self._onboard.decide(request.case)), self._onboard.name, ""
+        except Exception as exc:  # noqa: BLE001 - a failing policy falls back, as the server's
+            return None, "", f"onboard policy {self._onboard.name} failed: {exc}"
+
     def _ask_service(self, request: DecisionRequest):
         """(decisions or None, policy name, why not) within ``service_timeout_s``."""
-        if self._onboard is not None:
-            try:
-                return np.asarray(self._onboard.decide(request.case)), self._onboard.name, ""
-            except Exception as exc:  # noqa: BLE001 - a failing policy falls back, as the server's
-                return None, "", f"onboard policy {self._onboard.name} failed: {exc}"
         if not self._client.service_is_ready():
             return None, "", "conflict-resolution service unavailable"
         wait = self._service_down_until - time.monotonic()
