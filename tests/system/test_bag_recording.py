@@ -28,6 +28,7 @@ def test_recorder_writes_a_bag_readable_with_the_right_content(tmp_path, rclpy_c
     executor.add_node(recorder)
     deadline = time.monotonic() + 15.0
     sent = 0
+    started_ns = time.time_ns()
 
     def done():
         counts = recorder.counts
@@ -38,8 +39,10 @@ def test_recorder_writes_a_bag_readable_with_the_right_content(tmp_path, rclpy_c
             events.publish(Event(uas_id=1, peer_id=2, code="conflict_detected", value=float(sent)))
             sent += 1
         executor.spin_once(timeout_sec=0.05)
+        recorder.drain()  # its subscriptions are polled, not spun
     recorder.destroy_node()
     talker.destroy_node()
+    ended_ns = time.time_ns()
 
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
     assert meta["rosbag2_bagfile_information"]["storage_identifier"] == "mcap"
@@ -48,6 +51,9 @@ def test_recorder_writes_a_bag_readable_with_the_right_content(tmp_path, rclpy_c
     ev = [m.msg for m in got if m.topic == "/l2f/events"]
     assert len(ev) >= 5 and [e.value for e in ev[:3]] == [0.0, 1.0, 2.0]
     assert all(e.code == "conflict_detected" and e.peer_id == 2 for e in ev)
+    # Stamped with their reception (system clock), written in that order.
+    stamps = [m.stamp_ns for m in got if m.topic == "/l2f/events"]
+    assert stamps == sorted(stamps) and started_ns <= stamps[0] <= stamps[-1] <= ended_ns
     plan = [m.msg for m in got if m.topic == "/uas_3/plan"]
     assert len(plan) == 1 and plan[0].uas_id == 3 and plan[0].rho == 0.0625
     types = {m.topic: m.msgtype for m in got}

@@ -123,6 +123,7 @@ class _Probe:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)
+            self.recorder.drain()  # its subscriptions are polled, not spun
             if predicate():
                 return True
         return False

@@ -58,6 +58,11 @@ def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(sim)
     executor.add_node(peer)
+
+    def received(count: int) -> bool:
+        sim.take_setpoints()  # polled, not spun: the run loop takes them at each step
+        return sim.received[0] == count
+
     try:
         assert _spin_until(
             executor,
@@ -65,7 +70,7 @@ def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(
         )
         target = (0.4, 0.0, 1.2)
         pub.publish(_setpoint(target, yaw))
-        assert _spin_until(executor, lambda: sim.received[0] == 1)
+        assert _spin_until(executor, lambda: received(1))
         for _ in range(20):  # 0.5 s: flying east, mid-manoeuvre
             sim.step()
         _spin_until(executor, lambda: len(odoms) >= 10, 5.0)
@@ -80,9 +85,9 @@ def test_nan_setpoint_is_ignored_logged_and_the_previous_one_held(
             sim.step()
 
         pub.publish(_setpoint((math.nan, 0.0, 1.2), yaw))  # depth 1: one at a time
-        assert _spin_until(executor, lambda: sim.received[0] == 2)
+        assert _spin_until(executor, lambda: received(2))
         pub.publish(_setpoint(target, yaw, a=(0.0, math.inf, 0.0)))
-        assert _spin_until(executor, lambda: sim.received[0] == 3)
+        assert _spin_until(executor, lambda: received(3))
         assert sim.rejected.tolist() == [2]
         for _ in range(80):  # 2 s more on the held setpoint
             sim.step()

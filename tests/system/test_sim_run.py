@@ -24,7 +24,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from l2f_sim.analysis import analyze_bag
 from l2f_sim.bag import bag_offered_qos, l2f_typestore, read_bag
-from l2f_sim.nodes.bag_recorder import BagRecorder
+from l2f_sim.nodes.bag_recorder import BagRecorder, record_for
 
 pytestmark = pytest.mark.system
 
@@ -178,10 +178,8 @@ def test_headon_without_deconfliction_conflicts_and_replays(tmp_path, ros_env, r
     )
     deadline = time.monotonic() + 90
     while player.poll() is None and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-    end = time.monotonic() + 0.5
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
+        record_for(executor, recorder, 0.1)
+    record_for(executor, recorder, 0.5)
     recorder.destroy_node()
     text = player.stdout.read()
     assert player.returncode == 0, text

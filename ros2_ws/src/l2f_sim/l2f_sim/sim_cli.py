@@ -433,7 +433,7 @@ def fly(
 
     from l2f_sim.fleet import CA_MPC, executable_installed
     from l2f_sim.launcher import ProcessGroup
-    from l2f_sim.nodes.bag_recorder import BagRecorder
+    from l2f_sim.nodes.bag_recorder import BagRecorder, record_for
 
     specs = run_node_specs(
         sc,
@@ -492,14 +492,8 @@ def fly(
         deadline = time.monotonic() + timeout
         lost: dict[str, int] = {}  # optional nodes that exited (the run goes on)
         facts["optional_exits"] = lost
-        next_check = 0.0
         while True:
-            executor.spin_once(timeout_sec=0.05)
-            # spin_once returns at every recorded message (hundreds a second): polling the
-            # node processes after each took a sixth of this process' CPU.
-            if time.monotonic() < next_check:
-                continue
-            next_check = time.monotonic() + 0.05
+            record_for(executor, recorder, 0.05)
             for label, code in group.check():
                 if label not in lost and not group.required(label):
                     lost[label] = code
@@ -513,9 +507,7 @@ def fly(
                 label, code = exits[0]
                 if label == "simulator" and code == 0 and len(exits) == 1:
                     outcome, message = "completed", f"flew {duration:.1f} s of simulated time"
-                    end = time.monotonic() + 0.5  # the last messages in flight
-                    while time.monotonic() < end:
-                        executor.spin_once(timeout_sec=0.05)
+                    record_for(executor, recorder, 0.5)  # the last messages in flight
                 else:
                     outcome = "node_exited"
                     message = (

@@ -39,7 +39,9 @@ whether a proposal was built on its current trajectory.
 
 Odometry (``odom``, nav_msgs/Odometry, optional): when fresh (``odom_timeout_s``), the
 CA-MPC starts from the intended state corrected by the measured tracking error; the
-tube is always the mission plan's.
+tube is always the mission plan's. The newest sample is taken where it is used (each
+cycle, each CA-MPC solve): the subscription is polled (:mod:`.polling`), because woken by
+every sample (40 Hz) the executor rebuilt its wait set four times per cycle for nothing.
 
 Inputs: ``plan`` (MissionPlan, latched), ``odom``, the look-ahead topic, the proposal and
 outcome topics. Outputs: ``setpoint``, ``intended``, proposals, outcomes, ``/l2f/events``.
@@ -83,6 +85,7 @@ from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
+from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_deconflict.policies import make_policy
@@ -384,7 +387,10 @@ class CaMpcNode(HostableNode):
         self._plan_held = PlanHeldReporter(self, uas_id)
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
-        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS, callback_group=g)
+        # Polled: the newest sample is taken where it is used (_take_odometry).
+        self._odom_sub = self.create_subscription(
+            Odometry, "odom", self._on_odom, STATE_QOS, callback_group=PolledGroup()
+        )
         hub = lookahead_hub or LookAheadHub(self, lookahead_topic, callback_group=g)
         hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
         hub.add_decoded(self._on_peer_lookahead)
@@ -418,6 +424,12 @@ class CaMpcNode(HostableNode):
             self._emit_event(
                 ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, 0, f"plan rejected: {exc}")
             )
+
+    def _take_odometry(self) -> None:
+        """Hand the agent the newest odometry sample, if one came since the last take."""
+        taken = take_all(self._odom_sub)
+        if taken:
+            self._on_odom(taken[-1][0])
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -453,6 +465,7 @@ class CaMpcNode(HostableNode):
                 )
             )
             return
+        self._take_odometry()  # the high's CA-MPC_2 starts from it
         self._emit(self._agent.on_proposal(proposal, self._now()))
 
     def _on_outcome(self, msg: ResolutionOutcome) -> None:
@@ -476,6 +489,7 @@ class CaMpcNode(HostableNode):
     # --- cycle --------------------------------------------------------------------------
     def _on_cycle(self) -> None:
         started = time.monotonic()
+        self._take_odometry()
         now = self._now()
         self._emit(self._agent.tick(now))
         self._try_exchange(now, started)
@@ -502,6 +516,7 @@ class CaMpcNode(HostableNode):
         began: the reception of the look-ahead that revealed it (of ``peer``), or the
         cycle's start when time moved the conflict into the window: the latency's start.
         """
+        self._take_odometry()  # CA-MPC_1 starts from it
         request = self._agent.conflict_request(now, peer)
         if request is not None:
             decide = self._ask_service if self._onboard is None else self._decide_onboard

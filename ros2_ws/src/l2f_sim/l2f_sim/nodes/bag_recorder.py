@@ -5,19 +5,31 @@ of ``prefixes`` (default ``/l2f``, ``/uas_``, ``/clock``) is recorded with a QoS
 its publishers, as ``ros2 bag record`` does (reliable only if every publisher is reliable,
 transient-local only if every publisher is), so latched plans are caught even when the
 recorder starts late. The publishers' QoS go into metadata.yaml (``offered_qos_profiles``)
-for players.
+for players. Each message is stamped with its reception time (the middleware's
+``received_timestamp``, system clock), as ``ros2 bag record`` does.
+
+Spinning. Handed one message per callback, a recorder pays rclpy's wait-set rebuild over
+every subscription for each message: in a 16-UAS flight (about 130 topics, 1,000 messages
+a second) that was 70 % of the recording process' CPU, 0.3 of this machine's 2 cores.
+The recording subscriptions are therefore polled (:mod:`l2f_deconflict.nodes.polling`):
+:func:`record_for` wakes every ``drain_period_s``, writes what they hold
+(:meth:`BagRecorder.drain`; a depth of 100 holds seconds of any topic) and gives the
+executor, which then waits on the timers only, one turn.
 """
 
 from __future__ import annotations
 
 import importlib
+import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from l2f_deconflict.nodes.node_main import run_node
+from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_sim.bag import BagWriter, l2f_typestore, qos_record
 
 
@@ -63,6 +75,7 @@ class BagRecorder(Node):
         self._store = l2f_typestore()
         self._bag = BagWriter(path.value, self._store)
         self._subs = {}
+        self._polled = PolledGroup()
         flush = self.declare_parameter(
             "flush_period_s",
             1.0,
@@ -70,6 +83,14 @@ class BagRecorder(Node):
         ).value
         if not flush > 0.0:
             raise ValueError(f"parameter flush_period_s must be > 0, got {flush}")
+        drain = self.declare_parameter(
+            "drain_period_s",
+            0.02,
+            desc(description="spin_draining takes the waiting messages this often [s]"),
+        ).value
+        if not drain > 0.0:
+            raise ValueError(f"parameter drain_period_s must be > 0, got {drain}")
+        self.drain_period_s = float(drain)
         self._discover()
         self.create_timer(float(period), self._discover)
         self.create_timer(float(flush), self._bag.flush)
@@ -109,8 +130,9 @@ class BagRecorder(Node):
             self._subs[topic] = self.create_subscription(
                 cls,
                 topic,
-                lambda data, t=topic: self._write(t, data),
+                lambda data, info, t=topic: self._write(t, data, info),
                 adapted_qos(infos),
+                callback_group=self._polled,
                 raw=True,
                 # No QoS event handlers: the QoS is adapted to the publishers, and the
                 # single-threaded executor rebuilds its wait set over every handler at
@@ -118,11 +140,30 @@ class BagRecorder(Node):
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
             )
 
-    def _write(self, topic: str, data: bytes) -> None:
-        self._bag.write(topic, self.get_clock().now().nanoseconds, data)
+    def drain(self) -> int:
+        """Write every message the subscriptions hold, in order of reception; how many."""
+        taken = [
+            (self._stamp_ns(info), topic, data)
+            for topic, sub in self._subs.items()
+            if sub is not None
+            for data, info in take_all(sub)
+        ]
+        taken.sort(key=lambda item: item[0])
+        for stamp_ns, topic, data in taken:
+            self._bag.write(topic, stamp_ns, data)
+        return len(taken)
+
+    def _write(self, topic: str, data: bytes, info) -> None:
+        self._bag.write(topic, self._stamp_ns(info), data)
+
+    def _stamp_ns(self, info) -> int:
+        # A middleware without reception times reports 0: then the time it is taken.
+        received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+        return int(received) if received > 0 else self.get_clock().now().nanoseconds
 
     def destroy_node(self) -> None:
-        """Close the bag (metadata.yaml) before the node goes."""
+        """Write what the subscriptions still hold, close the bag (metadata.yaml), go."""
+        self.drain()
         self._bag.close()
         super().destroy_node()
 
@@ -133,9 +174,32 @@ def _message_class(msgtype: str):
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
+def record_for(executor, recorder: BagRecorder, seconds: float) -> None:
+    """Record for ``seconds`` [s, wall] with ``executor``, which spins ``recorder``.
+
+    Every ``drain_period_s``: :meth:`BagRecorder.drain`, then one executor turn that does
+    not wait (the discovery and flush timers, whatever else ``executor`` spins).
+    """
+    end = time.monotonic() + seconds
+    while recorder.context.ok():
+        time.sleep(max(0.0, min(recorder.drain_period_s, end - time.monotonic())))
+        recorder.drain()
+        executor.spin_once(timeout_sec=0.0)
+        if time.monotonic() >= end:
+            return
+
+
+def _spin(recorder: BagRecorder) -> None:
+    # Single-threaded: the events executor takes subscription messages itself.
+    executor = SingleThreadedExecutor(context=recorder.context)
+    executor.add_node(recorder)
+    while recorder.context.ok():
+        record_for(executor, recorder, 1.0)
+
+
 def main(args=None) -> None:
     """Run the recorder until shutdown; the bag is closed on the way out."""
-    run_node(BagRecorder, args)
+    run_node(BagRecorder, args, spin=_spin)
 
 
 if __name__ == "__main__":

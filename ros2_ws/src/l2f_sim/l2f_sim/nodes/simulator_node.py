@@ -41,6 +41,7 @@ from rosgraph_msgs.msg import Clock
 
 from l2f_deconflict.nodes.executors import make_executor
 from l2f_deconflict.nodes.node_main import run_node
+from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
@@ -48,6 +49,9 @@ from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.world import FleetWorld
 
 NS = 1_000_000_000
+
+LOCKSTEP_POLL_S = 0.001
+"""How often a lockstep that waits for a due setpoint looks for it [s, wall]."""
 
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
@@ -249,12 +253,15 @@ class SimulatorNode(Node):
         self._clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._odom = [self.create_publisher(Odometry, f"/uas_{i}/odom", STATE_QOS) for i in ids]
+        # Taken where they act, at the steps (take_setpoints), not by the executor.
+        polled = PolledGroup()
         self._subs = [
             self.create_subscription(
                 FullStateSetpoint,
                 f"/uas_{i}/setpoint",
                 lambda m, k=k: self._on_setpoint(k, m),
                 STATE_QOS,
+                callback_group=polled,
             )
             for k, i in enumerate(ids)
         ]
@@ -292,6 +299,17 @@ class SimulatorNode(Node):
         self.world.set_setpoints(
             row[None, 0:3], row[None, 3:6], row[None, 6:9], row[None, 9], vehicles=[k]
         )
+
+    def take_setpoints(self) -> None:
+        """Apply the setpoints waiting in their readers (:meth:`step` does it first).
+
+        The setpoint subscriptions are polled (:mod:`l2f_deconflict.nodes.polling`): an
+        executor woken by each (160 a second at 16 UAS) rebuilt its wait set over all
+        this node's entities, about 0.1 of a core at 16 UAS.
+        """
+        for k, sub in enumerate(self._subs):
+            for msg, _ in take_all(sub):
+                self._on_setpoint(k, msg)
 
     # --- outputs ------------------------------------------------------------------------
     def _event(
@@ -354,7 +372,8 @@ class SimulatorNode(Node):
         return [self.vehicle_ids[k] for k in np.flatnonzero(due)]
 
     def step(self) -> None:
-        """Advance one odometry period, then publish state and new collisions."""
+        """Take the setpoints that came, step one odometry period, publish state, collisions."""
+        self.take_setpoints()
         result = self.world.step(self._tick_s)
         self._t_ns += self._tick_ns
         self._ticks += 1
@@ -437,9 +456,6 @@ class SimulatorNode(Node):
         # A server, not a client: the graph lists a service for its clients too.
         return self.count_services(self._wait_service) > 0
 
-    def _spin_for(self, executor, seconds: float) -> None:
-        executor.spin_once(timeout_sec=max(0.0, seconds))
-
     def run(self, executor) -> None:
         """Wait for the setpoint streams, then step until ``duration_s`` (or shutdown)."""
         ok = self.context.ok
@@ -468,7 +484,8 @@ class SimulatorNode(Node):
                 break
             if self._start_timeout <= 0:
                 break
-            self._spin_for(executor, 0.05)
+            executor.spin_once(timeout_sec=0.05)  # the ready reports
+            self.take_setpoints()
         self.started = True
         streaming = [i for i, h in zip(self.vehicle_ids, self._heard) if h]
         # From now on every stream is due one period after t = 0 (a late one is skipped
@@ -482,11 +499,13 @@ class SimulatorNode(Node):
             f"uas {streaming}"
         )
         while ok() and not self.finished:
+            self.take_setpoints()
             waiting = self.waiting_for()
             if waiting:
                 deadline = time.monotonic() + self._lock_timeout
                 while waiting and ok() and time.monotonic() < deadline:
-                    self._spin_for(executor, deadline - time.monotonic())
+                    time.sleep(max(0.0, min(LOCKSTEP_POLL_S, deadline - time.monotonic())))
+                    self.take_setpoints()
                     waiting = self.waiting_for()
                 if waiting:
                     self.late_steps += 1
@@ -498,10 +517,8 @@ class SimulatorNode(Node):
                     )
             if self._rtf > 0.0:
                 target = self._wall0 + (self._t_ns + self._tick_ns) / NS / self._rtf
-                while ok() and time.monotonic() < target:
-                    self._spin_for(executor, target - time.monotonic())
-            else:
-                self._spin_for(executor, 0.0)
+                time.sleep(max(0.0, target - time.monotonic()))
+            executor.spin_once(timeout_sec=0.0)  # parameter services; does not wait
             self.step()
 
     def destroy_node(self) -> None:

@@ -1,0 +1,45 @@
+"""Polled subscriptions: the executor leaves them alone, their owner takes the messages."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from l2f_interfaces.msg import Event
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from l2f_deconflict.nodes.polling import PolledGroup, take_all
+from l2f_deconflict.nodes.qos import PROTOCOL_QOS
+
+pytestmark = pytest.mark.system
+
+
+def test_a_polled_subscription_is_not_spun_and_take_all_returns_its_messages_in_order(
+    rclpy_context, spin_until
+):
+    node = Node("polling_test", context=rclpy_context)
+    pub = node.create_publisher(Event, "/l2f/polling_test", PROTOCOL_QOS)
+    called = []
+    sub = node.create_subscription(
+        Event, "/l2f/polling_test", called.append, PROTOCOL_QOS, callback_group=PolledGroup()
+    )
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() == 1)
+        before = time.time_ns()
+        for k in range(5):
+            pub.publish(Event(code="polled", value=float(k)))
+        time.sleep(0.2)
+        assert not spin_until(executor, lambda: bool(called), timeout_s=0.3)
+        taken = take_all(sub)
+        after = time.time_ns()
+        assert [msg.value for msg, _ in taken] == [0.0, 1.0, 2.0, 3.0, 4.0]
+        received = [info["received_timestamp"] for _, info in taken]
+        assert received == sorted(received) and before <= received[0] <= received[-1] <= after
+        assert take_all(sub) == [] and called == []
+        node.destroy_subscription(sub)
+        assert take_all(sub) == []  # destroyed: holds nothing, raises nothing
+    finally:
+        node.destroy_node()
