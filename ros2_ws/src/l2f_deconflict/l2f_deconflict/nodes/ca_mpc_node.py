@@ -516,11 +516,11 @@ class CaMpcNode(HostableNode):
         began: the reception of the look-ahead that revealed it (of ``peer``), or the
         cycle's start when time moved the conflict into the window: the latency's start.
         """
-        self._take_odometry()  # CA-MPC_1 starts from it
         request = self._agent.conflict_request(now, peer)
         if request is not None:
             decide = self._ask_service if self._onboard is None else self._decide_onboard
             decisions, policy, why = decide(request)
+            self._take_odometry()  # CA-MPC_1 starts from the newest
             answered, cpu = time.monotonic(), time.thread_time()
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
             proposed, cpu = time.monotonic(), time.thread_time() - cpu
