@@ -58,3 +58,16 @@ def test_recorder_writes_a_bag_readable_with_the_right_content(tmp_path, rclpy_c
     assert len(plan) == 1 and plan[0].uas_id == 3 and plan[0].rho == 0.0625
     types = {m.topic: m.msgtype for m in got}
     assert types["/uas_3/plan"] == "l2f_interfaces/msg/MissionPlan"
+
+
+@pytest.mark.parametrize("name", ["discovery_period_s", "flush_period_s", "drain_period_s"])
+def test_a_bad_period_is_refused_by_name_before_the_bag_is_created(tmp_path, rclpy_context, name):
+    from rclpy.parameter import Parameter
+
+    with pytest.raises(ValueError, match=f"parameter {name} must be > 0, got -0.5"):
+        BagRecorder(
+            str(tmp_path / "bag"),
+            context=rclpy_context,
+            parameter_overrides=[Parameter(name, value=-0.5)],
+        )
+    assert not (tmp_path / "bag").exists()

@@ -54,46 +54,47 @@ class BagRecorder(Node):
     """Records discovered topics into ``bag_path`` until destroyed."""
 
     def __init__(
-        self, bag_path: str | None = None, context=None, discovery_period_s: float = 1.0
+        self,
+        bag_path: str | None = None,
+        context=None,
+        discovery_period_s: float = 1.0,
+        **node_kwargs,
     ) -> None:
-        super().__init__("bag_recorder", context=context)
+        super().__init__("bag_recorder", context=context, **node_kwargs)
         desc = ParameterDescriptor
         path = self.declare_parameter("bag_path", bag_path or "", desc(description="new dir"))
         prefixes = self.declare_parameter(
             "prefixes", ["/l2f", "/uas_", "/clock"], desc(description="topic name prefixes")
         )
-        period = self.declare_parameter(
-            "discovery_period_s",
-            float(discovery_period_s),
-            desc(description="how often the graph is searched for new topics [s]"),
-        ).value
         if not path.value:
             raise ValueError("parameter bag_path is empty")
-        if not period > 0.0:
-            raise ValueError(f"parameter discovery_period_s must be > 0, got {period}")
+        period = self._period_parameter(
+            "discovery_period_s",
+            discovery_period_s,
+            "how often the graph is searched for new topics [s]",
+        )
+        flush = self._period_parameter(
+            "flush_period_s", 1.0, "messages are put on disk this often (crash safety) [s]"
+        )
+        self.drain_period_s = self._period_parameter(
+            "drain_period_s", 0.02, "record_for takes the waiting messages this often [s]"
+        )
         self._prefixes = tuple(prefixes.value)
         self._store = l2f_typestore()
-        self._bag = BagWriter(path.value, self._store)
+        self._bag = BagWriter(path.value, self._store)  # last: every parameter is valid
         self._subs = {}
         self._polled = PolledGroup()
-        flush = self.declare_parameter(
-            "flush_period_s",
-            1.0,
-            desc(description="messages are put on disk this often (crash safety) [s]"),
-        ).value
-        if not flush > 0.0:
-            raise ValueError(f"parameter flush_period_s must be > 0, got {flush}")
-        drain = self.declare_parameter(
-            "drain_period_s",
-            0.02,
-            desc(description="spin_draining takes the waiting messages this often [s]"),
-        ).value
-        if not drain > 0.0:
-            raise ValueError(f"parameter drain_period_s must be > 0, got {drain}")
-        self.drain_period_s = float(drain)
         self._discover()
         self.create_timer(float(period), self._discover)
         self.create_timer(float(flush), self._bag.flush)
+
+    def _period_parameter(self, name: str, default: float, description: str) -> float:
+        value = self.declare_parameter(
+            name, float(default), ParameterDescriptor(description=description)
+        ).value
+        if not value > 0.0:
+            raise ValueError(f"parameter {name} must be > 0, got {value}")
+        return float(value)
 
     @property
     def counts(self) -> dict[str, int]:
