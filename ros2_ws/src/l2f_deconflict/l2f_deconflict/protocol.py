@@ -37,8 +37,9 @@ Exchange (one at a time per UAS)
        ``fallback_policy``), solves CA-MPC_1 (prty -1) from its start state, and sends a
        :class:`Proposal` (exchange id, both look-ahead sequences, ``apply_at = k_a dt``,
        d, its revision, its slack). With ``adopt_when_clear`` a revision of zero slack is
-       not proposed: the low adopts it from ``k_a`` at once (Algorithm 1's first "Done")
-       and the exchange ends here.
+       adopted from ``k_a`` at once (Algorithm 1's first "Done") and the proposal goes
+       as a notice (``adopted``): the high holds the revision as the low's newest
+       look-ahead and answers nothing, and the exchange ends here.
     3. High validates it (addressed to it, not a duplicate, sender yields to it,
        ``apply_at`` on the grid and still ahead, built on its current trajectory, high
        not busy), keeps its trajectory if the slack is zero and the exact check on its
@@ -200,6 +201,10 @@ class EventCode(StrEnum):
     RESOLUTION_LATENCY = "resolution_latency"
     """Emitted by the node (wall clock) [s]: from the look-ahead reception (or the cycle)
     that revealed the conflict to the low's adoption of the revision."""
+    ADOPTION_NOTED = "adoption_noted"
+    """The high of a conflict received a low's notice that it adopted a zero-slack
+    revision (``adopt_when_clear``); value: the revision's separation to the high's
+    current trajectory [m]."""
     CONFLICT_DURATION = "conflict_duration"
     """Emitted by the node (wall clock) [s]: from the first exchange of a run of exchanges
     with one peer (rejected ones retried within ``CONFLICT_RUN_GAP_S``) to the adoption
@@ -313,8 +318,11 @@ class ProtocolConfig:
         18/7/8, the 24-UAS circle swap in 20 of 20 against 18 (README, session 11).
     adopt_when_clear : bool
         Where CA-MPC_1 separates the pair alone (zero slack: Algorithm 1 then leaves the
-        high's trajectory as it is), the low adopts its revision at once and sends no
-        proposal; the high sees it in the low's next look-ahead. The exchange's round trip
+        high's trajectory as it is), the low adopts its revision at once and sends the
+        proposal as a notice (``Proposal.adopted``: d, revision, slack, no answer
+        expected), which the high holds as the low's newest look-ahead (event
+        ``adoption_noted``, with the revision's separation to the high's current
+        trajectory) until the low's next look-ahead replaces it. The exchange's round trip
         then costs neither its latency nor, on a host late on its queue, a timeout at
         ``apply_at``. What it gives up is the high's check that the revision was built on
         its current trajectory and that it is not itself changing trajectory (a later
@@ -455,7 +463,12 @@ class LookAheadData:
 
 @dataclass(frozen=True)
 class Proposal:
-    """ResolutionProposal: the lower-priority UAS' decisions, revision and slack."""
+    """ResolutionProposal: the lower-priority UAS' decisions, revision and slack.
+
+    ``adopted``: the low has adopted the revision already (``adopt_when_clear``, zero
+    slack): the proposal is a notice that the high holds as the low's newest look-ahead
+    and answers nothing.
+    """
 
     from_uas: int
     to_uas: int
@@ -468,6 +481,7 @@ class Proposal:
     slack: float
     needs_peer: bool
     revised: LookAheadData
+    adopted: bool = False
 
 
 @dataclass(frozen=True)
@@ -1014,6 +1028,11 @@ class ProtocolAgent:
         """Sequence of the latest look-ahead built by :meth:`lookahead`."""
         return self._sequence
 
+    def peer_lookahead(self, uas_id: int) -> LookAheadData | None:
+        """The look-ahead this UAS holds of peer ``uas_id`` (None: none, or expired)."""
+        view = self._peers.get(int(uas_id))
+        return None if view is None else view.la
+
     def set_plan(self, t0: float, dt: float, states: np.ndarray, rho: float) -> Actions:
         """Adopt a mission plan (a new plan replaces the intention and any revision)."""
         self.intended = IntendedTrajectory(PlanGrid(t0, dt, states, rho, self.config.dt))
@@ -1340,8 +1359,6 @@ class ProtocolAgent:
         self._counter += 1
         xid = (self._session << 32) | (self._counter & 0xFFFFFFFF)
         t_a = request.first_step * cfg.dt
-        if cfg.adopt_when_clear and res.zero_slack:
-            return self._adopt_alone(request, xid, res.states, tube, events)
         revised = LookAheadData(
             self.uas_id,
             int(cfg.priority),
@@ -1367,6 +1384,8 @@ class ProtocolAgent:
             not res.zero_slack,
             revised,
         )
+        if cfg.adopt_when_clear and res.zero_slack:
+            return self._adopt_alone(request, replace(prop, adopted=True), tube, events)
         self._pending = _Pending(
             xid,
             request.peer,
@@ -1392,8 +1411,13 @@ class ProtocolAgent:
         )
         return Actions(proposals=(prop,)) + self._events(*events)
 
-    def _adopt_alone(self, request, xid: int, states, tube, events: list) -> Actions:
-        """:attr:`ProtocolConfig.adopt_when_clear`: adopt CA-MPC_1's zero-slack revision."""
+    def _adopt_alone(self, request, notice: Proposal, tube, events: list) -> Actions:
+        """:attr:`ProtocolConfig.adopt_when_clear`: adopt CA-MPC_1's zero-slack revision.
+
+        The ``notice`` (the proposal, ``adopted``) still goes to the high, as Algorithm 1's
+        low sends d, its revision and its slack; the high answers nothing.
+        """
+        xid, states = notice.exchange_id, notice.revised.states
         k_a = request.first_step
         self._blocked[request.peer] = k_a * self.config.dt
         self._adopt(k_a, states)
@@ -1410,11 +1434,11 @@ class ProtocolAgent:
                 Level.INFO,
                 request.peer,
                 f"exchange {xid:#x} as low: separated alone by CA-MPC_1 (zero slack), adopted "
-                f"at {k_a * self.config.dt:.3f} s without proposing",
+                f"at {k_a * self.config.dt:.3f} s without waiting for an answer",
                 sep,
             )
         )
-        return Actions(adoptions=(adoption,)) + self._events(*events)
+        return Actions(proposals=(notice,), adoptions=(adoption,)) + self._events(*events)
 
     # --- high side -----------------------------------------------------------------------
     def _reject(
@@ -1460,6 +1484,8 @@ class ProtocolAgent:
                 )
             )
         self._remember(key)
+        if p.adopted:
+            return self._note_adoption(p, now)
         if self.intended is None:
             return self._reject(p, "no mission plan yet")
         if not yields_to(p.revised.priority, p.from_uas, cfg.priority, self.uas_id):
@@ -1555,6 +1581,51 @@ class ProtocolAgent:
             sep,
         )
         return Actions(outcomes=(out,), adoptions=(adoption,)) + self._events(ev)
+
+    def _note_adoption(self, p: Proposal, now: float) -> Actions:
+        """A low's notice of a revision it adopted alone: hold it as its newest look-ahead.
+
+        Nothing is answered (not even a refusal: the revision is flown whatever this UAS
+        says). Held, it is what this UAS' conflict checks and CA-MPCs see of that UAS
+        from now on, rather than from the low's next broadcast look-ahead.
+        """
+        cfg = self.config
+        n1 = cfg.horizon + 1
+        k_a = on_grid(p.apply_at, cfg.dt)
+        problem = ""
+        if not yields_to(p.revised.priority, p.from_uas, cfg.priority, self.uas_id):
+            problem = f"sender priority {p.revised.priority} does not yield"
+        elif k_a is None or abs(p.revised.t0 - p.apply_at) > 1e-6:
+            problem = f"apply_at {p.apply_at!r} is not a step boundary"
+        elif p.revised.states.shape != (n1, 6):
+            problem = f"revised states of shape {p.revised.states.shape}, expected {(n1, 6)}"
+        if problem:
+            return self._events(
+                ProtocolEvent(
+                    EventCode.BAD_INPUT,
+                    Level.WARN,
+                    p.from_uas,
+                    f"adoption notice {p.exchange_id:#x} ignored: {problem}",
+                )
+            )
+        held = self._peers.get(p.from_uas)
+        if held is None or p.revised.t0 >= held.la.t0:
+            self._peers[p.from_uas] = _PeerView(p.revised, now)
+        if self.intended is None:
+            return Actions()
+        mine = self.intended.at_steps(np.arange(k_a, k_a + n1))
+        sep = self._separation(p.revised.states, mine)
+        return self._events(
+            ProtocolEvent(
+                EventCode.ADOPTION_NOTED,
+                Level.INFO if sep >= cfg.resolve_delta else Level.WARN,
+                p.from_uas,
+                f"exchange {p.exchange_id:#x}: uas {p.from_uas} adopted its zero-slack "
+                f"revision at {p.apply_at:.3f} s; {sep:.4f} m from this UAS' current "
+                "trajectory",
+                sep,
+            )
+        )
 
     # --- low side, end -----------------------------------------------------------------
     def on_outcome(self, o: Outcome, now: float) -> Actions:

@@ -160,9 +160,10 @@ def test_full_exchange_both_adopt_at_apply_at_separated_and_in_tubes():
 
 
 @pytest.mark.parametrize("adopt_when_clear", [False, True])
-def test_a_low_that_separates_alone_adopts_without_a_proposal(adopt_when_clear):
+def test_a_low_that_separates_alone_adopts_and_notifies_without_waiting(adopt_when_clear):
     # Algorithm 1: a zero-slack CA-MPC_1 is done, the high keeps its trajectory. With
-    # adopt_when_clear the low adopts at once and sends nothing; without, it proposes
+    # adopt_when_clear the low adopts at once and sends its proposal as a notice, which
+    # the high holds as the low's look-ahead and does not answer; without, it proposes
     # (needs_peer False) and waits for the high's outcome.
     plans = _headon()
     agents = {}
@@ -176,22 +177,49 @@ def test_a_low_that_separates_alone_adopts_without_a_proposal(adopt_when_clear):
     req = agents[1].conflict_request(NOW)
     d = make_policy("greedy", DoubleIntegrator(dt=DT)).decide(req.case)
     acts = agents[1].begin_exchange(req, d, "greedy", NOW)
+    (prop,) = acts.proposals
+    assert not prop.needs_peer and prop.slack == 0.0 and prop.to_uas == 2
     if not adopt_when_clear:
-        assert len(acts.proposals) == 1 and not acts.proposals[0].needs_peer
-        assert not acts.adoptions and agents[1].busy
+        assert not prop.adopted and not acts.adoptions and agents[1].busy
         return
-    assert not acts.proposals and not agents[1].busy
+    assert prop.adopted and not agents[1].busy
     (a,) = acts.adoptions
     assert a.role == "low" and a.outcome is OutcomeCode.KEPT_PLAN and a.peer == 2
+    assert a.exchange_id == prop.exchange_id
+    np.testing.assert_array_equal(prop.revised.states, a.mine)
     assert EventCode.RESOLVED in _codes(acts)
     ks = np.arange(req.first_step, req.first_step + 41)
     np.testing.assert_array_equal(agents[1].intended.at_steps(ks), a.mine)
     assert min_separation(a.mine, agents[2].intended.at_steps(ks)) >= DELTA
+    # The high: no outcome, its trajectory kept, the revision held as UAS 1's look-ahead.
+    assert agents[2].peer_lookahead(1).source is Source.PLAN
+    noted = agents[2].on_proposal(prop, NOW + 0.01)
+    assert not noted.outcomes and not noted.adoptions and not agents[2].busy
+    (ev,) = noted.events
+    assert ev.code is EventCode.ADOPTION_NOTED and ev.value >= DELTA
+    held = agents[2].peer_lookahead(1)
+    assert held.source is Source.REVISED and held.t0 == prop.apply_at
+    np.testing.assert_array_equal(held.states, a.mine)
+    assert _codes(agents[2].on_proposal(prop, NOW + 0.02)) == [EventCode.DUPLICATE]
     assert agents[2].lookahead(NOW).source is Source.PLAN  # the high flies its plan
     # The high's next look-ahead shows no conflict left, before and after apply_at.
     for t in (NOW + 0.1, NOW + 0.3):
         _share(agents, t)
         assert agents[1].conflict_request(t) is None
+
+
+def test_an_adoption_notice_that_does_not_yield_is_ignored_with_no_answer():
+    agents = _agents(priorities=(1, 2), adopt_when_clear=True)
+    _share(agents, NOW)
+    req, prop = _propose(agents, 1, NOW)
+    before = agents[1].peer_lookahead(2)
+    # UAS 2 (higher priority) sends UAS 1 a notice as if it yielded: refused, unanswered.
+    revised = dataclasses.replace(prop.revised, uas_id=2, priority=2)
+    wrong = dataclasses.replace(prop, from_uas=2, to_uas=1, adopted=True, revised=revised)
+    acts = agents[1].on_proposal(wrong, NOW + 0.01)
+    assert _codes(acts) == [EventCode.BAD_INPUT] and not acts.outcomes
+    assert "does not yield" in acts.events[0].detail
+    assert agents[1].peer_lookahead(2) is before
 
 
 @pytest.mark.parametrize("dv", [0.0, 0.2, -0.2])

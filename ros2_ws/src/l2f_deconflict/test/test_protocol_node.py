@@ -79,6 +79,9 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     np.testing.assert_array_equal(back.decisions, prop.decisions)
     np.testing.assert_array_equal(back.revised.states, prop.revised.states)
     np.testing.assert_array_equal(back.revised.tube_centers, prop.revised.tube_centers)
+    assert not back.adopted  # an adoption notice (adopt_when_clear) keeps its flag:
+    notice = dataclass_replace(prop, adopted=True)
+    assert msg_to_proposal(proposal_to_msg(notice, "map", stamp)).adopted
     out = agents[2].on_proposal(back, now + 0.01).outcomes[0]
     out_back = msg_to_outcome(outcome_to_msg(out, "map", stamp))
     assert out_back.outcome is out.outcome and out_back.exchange_id == out.exchange_id

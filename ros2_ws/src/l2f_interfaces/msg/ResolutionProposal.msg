@@ -11,4 +11,5 @@ uint8[] decisions                    # one SeparationFace value per step
 string policy                        # conflict-resolution policy that produced the decisions
 float64 slack                        # sum of the lower-priority CA-MPC's slack [m]
 bool needs_peer                      # slack > 0: the higher-priority UAS must solve too
+bool adopted                         # already adopted, zero slack (adopt_when_clear): a notice, no answer
 LookAhead revised                    # the lower-priority UAS' revised trajectory

@@ -171,7 +171,7 @@ class Deconfliction:
         :attr:`l2f_deconflict.protocol.ProtocolConfig.others_rule`. None: the CA-MPC
         node's default.
     adopt_when_clear : bool or None
-        The low adopts a zero-slack CA-MPC_1 revision at once, without proposing it
+        The low adopts a zero-slack CA-MPC_1 revision at once (its proposal a notice)
         (:attr:`l2f_deconflict.protocol.ProtocolConfig.adopt_when_clear`). None: the
         CA-MPC node's default.
     search_alone_first : bool or None

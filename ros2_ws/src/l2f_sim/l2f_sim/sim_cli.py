@@ -149,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
     for flag, what in (
         ("smooth-inputs", "the CA-MPC's input objective"),
         ("segment-separation", "separation between samples"),
-        ("adopt-when-clear", "adopting a zero-slack CA-MPC_1 revision without proposing it"),
+        ("adopt-when-clear", "adopting a zero-slack CA-MPC_1 revision without an answer"),
         ("search-alone-first", "the candidate search's screening for a CA-MPC_1 alone"),
         ("decide-onboard", "the policy run in each CA-MPC node instead of the service"),
     ):

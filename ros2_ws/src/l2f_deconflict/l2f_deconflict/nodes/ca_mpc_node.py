@@ -14,9 +14,9 @@ converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
    ``fallback_policy``), and after a late or failed answer the next ``service_retry_s``
    use the fallback without waiting (with ``decide_onboard`` the node runs the policy
    itself instead). Then CA-MPC_1 and the ``ResolutionProposal`` (with
-   ``adopt_when_clear``, a CA-MPC_1 revision of zero slack is adopted at once instead, as
-   in Algorithm 1: the high keeps its trajectory and sees the revision in the next
-   look-ahead).
+   ``adopt_when_clear``, a CA-MPC_1 revision of zero slack is adopted at once, as in
+   Algorithm 1 where the high keeps its trajectory, and the proposal goes as a notice
+   (``adopted``) that the high holds as the low's newest look-ahead and does not answer).
 3. Publish ``setpoint`` (FullStateSetpoint: position, velocity and acceleration
    feed-forward of the intended trajectory now) and ``intended`` (LookAhead).
 
@@ -269,8 +269,9 @@ class CaMpcNode(HostableNode):
                     self,
                     "adopt_when_clear",
                     False,
-                    "adopt a zero-slack CA-MPC_1 revision at once, without proposing it "
-                    "(false: every revision goes through the high's outcome)",
+                    "adopt a zero-slack CA-MPC_1 revision at once and send the proposal "
+                    "as a notice the high does not answer (false: every revision goes "
+                    "through the high's outcome)",
                 )
             ),
             search_alone_first=bool(
@@ -524,9 +525,9 @@ class CaMpcNode(HostableNode):
             answered, cpu = time.monotonic(), time.thread_time()
             actions = self._agent.begin_exchange(request, decisions, policy, now, why)
             proposed, cpu = time.monotonic(), time.thread_time() - cpu
-            # A proposal, or with adopt_when_clear an adoption without one.
-            started = [(p.exchange_id, p.to_uas) for p in actions.proposals]
-            started += [(a.exchange_id, a.peer) for a in actions.adoptions]
+            # A proposal, or with adopt_when_clear an adoption and its notice (one exchange).
+            started = {(p.exchange_id, p.to_uas) for p in actions.proposals}
+            started |= {(a.exchange_id, a.peer) for a in actions.adoptions}
             for xid, peer in started:
                 self._exchange_wall[xid] = (trigger_wall, answered, proposed, cpu)
                 first, n, last = self._conflict_runs.get(peer, (trigger_wall, 0, -np.inf))

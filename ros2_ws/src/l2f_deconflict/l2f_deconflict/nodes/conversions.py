@@ -219,6 +219,7 @@ def proposal_to_msg(p: Proposal, frame_id: str, stamp: Time) -> ResolutionPropos
     msg.policy = str(p.policy)
     msg.slack = float(p.slack)
     msg.needs_peer = bool(p.needs_peer)
+    msg.adopted = bool(p.adopted)
     msg.revised = data_to_lookahead(p.revised, frame_id, stamp)
     return msg
 
@@ -238,6 +239,7 @@ def msg_to_proposal(msg: ResolutionProposal) -> Proposal:
         policy=str(msg.policy),
         slack=float(msg.slack),
         needs_peer=bool(msg.needs_peer),
+        adopted=bool(msg.adopted),
         revised=lookahead_to_data(msg.revised, "proposal.revised"),
     )
 
