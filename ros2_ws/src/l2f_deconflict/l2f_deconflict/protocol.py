@@ -1414,8 +1414,9 @@ class ProtocolAgent:
     def _adopt_alone(self, request, notice: Proposal, tube, events: list) -> Actions:
         """:attr:`ProtocolConfig.adopt_when_clear`: adopt CA-MPC_1's zero-slack revision.
 
-        The ``notice`` (the proposal, ``adopted``) still goes to the high, as Algorithm 1's
-        low sends d, its revision and its slack; the high answers nothing.
+        The ``notice`` (the proposal, ``adopted``) still goes to the high: the paper's step
+        2 sends UAS 1's new trajectory to UAS 2 (its Algorithm 1 skips that when UAS 1
+        alone separates); the high answers nothing.
         """
         xid, states = notice.exchange_id, notice.revised.states
         k_a = request.first_step
