@@ -135,9 +135,8 @@ class BagRecorder(Node):
                 adapted_qos(infos),
                 callback_group=self._polled,
                 raw=True,
-                # No QoS event handlers: the QoS is adapted to the publishers, and the
-                # single-threaded executor rebuilds its wait set over every handler at
-                # every message (a 24-UAS fleet records about 1700 a second).
+                # No QoS event handlers: the QoS is adapted to the publishers, and an
+                # executor that ignores the polled group would wait on each of them.
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
             )
 
@@ -159,8 +158,8 @@ class BagRecorder(Node):
 
     def _stamp_ns(self, info) -> int:
         # A middleware without reception times reports 0: then the time it is taken.
-        received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
-        return int(received) if received > 0 else self.get_clock().now().nanoseconds
+        received = int(info.get("received_timestamp", 0))
+        return received if received > 0 else self.get_clock().now().nanoseconds
 
     def destroy_node(self) -> None:
         """Write what the subscriptions still hold, close the bag (metadata.yaml), go."""
