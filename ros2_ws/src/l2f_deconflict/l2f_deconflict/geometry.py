@@ -264,6 +264,57 @@ def first_continuous_conflict(
     return (a.shape[0] - 1, gap) if end < delta else None
 
 
+def first_continuous_conflicts(
+    x1: np.ndarray, others: np.ndarray, dt: float, delta: float, substeps: int = 20
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`first_continuous_conflict` of ``x1`` against each of several trajectories.
+
+    Parameters
+    ----------
+    x1 : (N+1, 6) array
+        States ``[p, v]`` [m, m/s].
+    others : (P, N+1, 6) array
+        The trajectories to check ``x1`` against.
+
+    Returns
+    -------
+    (first, gap) : (P,) int array, (P,) float array
+        Per trajectory the first conflict step (-1 where none comes closer than
+        ``delta``) and the minimum gap [m] (meaningful where ``first >= 0``), the same
+        answers as one :func:`first_continuous_conflict` call each. One pass over all of
+        them: a CA-MPC checks its revision against every further peer this way.
+    """
+    x1 = np.asarray(x1, dtype=float)
+    xs = np.asarray(others, dtype=float)
+    if xs.ndim != 3 or xs.shape[1:] != x1.shape or x1.ndim != 2 or x1.shape[1] < 6:
+        raise ValueError(
+            f"others must have shape (P, N+1, 6) matching x1 {x1.shape}, got {xs.shape}"
+        )
+    if x1.shape[0] < 2:
+        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {x1.shape}")
+    a = x1[None] - xs
+    p, v = a[:, :-1, 0:3], a[:, :-1, 3:6]
+    dv = a[:, 1:, 3:6] - v
+    bound = np.abs(p).max(axis=2) - dt * np.abs(v).max(axis=2) - 0.5 * dt * np.abs(dv).max(axis=2)
+    end = np.abs(a[:, -1, 0:3]).max(axis=1)
+    gap = end.copy()
+    first = np.where(end < delta, x1.shape[0] - 1, -1)
+    who, step = np.nonzero(bound < delta)  # row-major: by trajectory, then step
+    if who.size:
+        s = (np.arange(substeps) * (dt / substeps))[None, :, None]
+        pos = (
+            p[who, step][:, None, :]
+            + v[who, step][:, None, :] * s
+            + (0.5 / dt) * dv[who, step][:, None, :] * s * s
+        )
+        step_min = np.abs(pos).max(axis=-1).min(axis=1)
+        np.minimum.at(gap, who, step_min)
+        hit = step_min < delta
+        hit_who, at = np.unique(who[hit], return_index=True)  # first hit of each
+        first[hit_who] = step[hit][at]
+    return first, gap
+
+
 def bridge_opposite_faces(decisions: np.ndarray, z: np.ndarray, delta: float) -> np.ndarray:
     """Decisions without a switch between opposite faces from one step to the next.
 

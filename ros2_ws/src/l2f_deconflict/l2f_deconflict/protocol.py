@@ -112,6 +112,7 @@ from l2f_deconflict.campc import (
     CampcConfig,
     CampcResult,
     CampcSolver,
+    CampcStatus,
     LpBackend,
     check_decisions,
 )
@@ -120,6 +121,7 @@ from l2f_deconflict.geometry import (
     bridge_opposite_faces,
     continuous_separation,
     first_continuous_conflict,
+    first_continuous_conflicts,
     separation_inf,
 )
 from l2f_deconflict.lookahead import yields_to
@@ -972,12 +974,9 @@ class ProtocolAgent:
             res = self._solve_once(priority, active, x_plan, x_avoid, rho, d, scoring, screen)
             if not res.status.has_solution or len(active) >= cfg.avoid_others:
                 break
-            hit = [
-                o
-                for o in others
-                if not any(o is a for a in active)
-                and self._first_conflict(res.states, o[0], cfg.resolve_delta) is not None
-            ]
+            pool = [o for o in others if not any(o is a for a in active)]
+            met = self._meets(res.states, [o[0] for o in pool], cfg.resolve_delta)
+            hit = [o for o, m in zip(pool, met, strict=True) if m >= 0]
             if not hit:
                 break
             self.stats.counts["others_added"] += len(hit)
@@ -1322,7 +1321,9 @@ class ProtocolAgent:
         screen = cfg.candidate_search > 0 and cfg.search_alone_first  # solved again if kept
         high, rho = request.high.states, request.low.rho
         res = self._solve(-1, others, x_plan, high, rho, d, scoring, screen)
-        if not (res.status.has_solution and res.zero_slack):
+        # Infeasible is the tube's verdict (start state, tube, bounds): every separation
+        # and further-peer row has its slack, so no other decisions can make it feasible.
+        if res.status is not CampcStatus.INFEASIBLE and not res.zero_slack:
             t = time.perf_counter()
             if cfg.candidate_search > 0:
                 label, d2, res2 = self._search_candidates(request, x_plan, d, res, others, now)
@@ -1765,14 +1766,19 @@ class ProtocolAgent:
         if cfg.terminal_margin > 0.0:  # the peer's plan velocity at N, as its tube shows it
             x_plan_high[-1, 3:6] = (high.tube_centers[-1] - high.tube_centers[-2]) / cfg.dt
         others_high = self._others(high.uas_id, request.first_step, high.states, now)
+        high_infeasible = False  # the peer's CA-MPC_2 is then infeasible for any candidate
 
         def score(r1, dc) -> tuple[int, float]:
             # (0 separated | 1 not | 2 no solution, slack left in total)
+            nonlocal high_infeasible
             if not r1.status.has_solution:
                 return 2, np.inf
             if r1.zero_slack:
                 return 0, float(r1.others_slack)  # the peer keeps its trajectory
+            if high_infeasible:
+                return 2, np.inf
             r2 = self._solve(1, others_high, x_plan_high, r1.states, high.rho, dc, scoring=True)
+            high_infeasible = r2.status is CampcStatus.INFEASIBLE
             if not r2.status.has_solution:
                 return 2, np.inf
             apart = self._separation(r1.states, r2.states) >= cfg.resolve_delta
@@ -1830,17 +1836,17 @@ class ProtocolAgent:
         if cfg.avoid_others <= 0:
             return []
         ks = np.arange(k_a, k_a + cfg.horizon + 1)
-        near = []
-        for uid in sorted(self._peers):
-            view = self._peers[uid]
-            if uid == pair_peer or view.expires_at < now:
-                continue
-            theirs = peer_states(view.la, ks, cfg.dt)
-            hit = self._first_conflict(mine, theirs, 2.0 * cfg.resolve_delta)
-            if hit is not None:
-                near.append((hit[1], uid, theirs))
-            elif cfg.others_rule == "violated":
-                near.append((np.inf, uid, theirs))
+        live = [
+            (uid, peer_states(view.la, ks, cfg.dt))
+            for uid, view in sorted(self._peers.items())
+            if uid != pair_peer and view.expires_at >= now
+        ]
+        met, gap = self._meets(mine, [t for _, t in live], 2.0 * cfg.resolve_delta, gaps=True)
+        near = [
+            (gap[i] if met[i] >= 0 else np.inf, uid, theirs)
+            for i, (uid, theirs) in enumerate(live)
+            if met[i] >= 0 or cfg.others_rule == "violated"
+        ]
         out = []
         for _, _, theirs in sorted(near, key=lambda t: t[:2])[: self._others_pool]:
             z = mine[:, 0:3] - theirs[:, 0:3]
@@ -1881,6 +1887,25 @@ class ProtocolAgent:
         if np.min(gap) >= limit:
             return None
         return int(np.argmax(gap < limit)), float(gap.min())
+
+    def _meets(self, a: np.ndarray, others: list, limit: float, gaps: bool = False):
+        """:meth:`_first_conflict` of ``a`` against each of ``others`` in one pass.
+
+        Returns the (P,) first conflict steps (-1: none), and with ``gaps`` also the (P,)
+        minimum gaps [m] (meaningful where a step is given).
+        """
+        if not others:
+            empty = np.empty(0, dtype=np.int64)
+            return (empty, np.empty(0)) if gaps else empty
+        xs = np.stack(others)
+        if self.config.segment_separation:
+            first, gap = first_continuous_conflicts(a, xs, self.config.dt, limit, _SUBSTEPS)
+        else:
+            sep = separation_inf(a[None, :, 0:3], xs[:, :, 0:3])
+            close = sep < limit
+            first = np.where(close.any(axis=1), close.argmax(axis=1), -1)
+            gap = sep.min(axis=1)
+        return (first, gap) if gaps else first
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""

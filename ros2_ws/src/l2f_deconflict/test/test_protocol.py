@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import numpy as np
 import pytest
@@ -437,6 +438,60 @@ def test_campc_starts_from_the_measured_state():
     )
     with pytest.raises(ValueError, match="odometry"):
         agents[1].on_odometry(NOW, np.full(6, np.nan))
+
+
+def test_an_infeasible_campc1_is_reported_without_searching_other_decisions():
+    # 0.5 m off its 0.06 m tube, the low cannot get back in: its CA-MPC_1 is infeasible
+    # whatever the decisions (every separation row has its slack), so the candidate
+    # search has nothing to find; the outcome is the one without a search, at one LP.
+    outcomes = {}
+    for search in (0, 4):
+        agents = _agents(candidate_search=search)
+        _share(agents, NOW)
+        sp = agents[1].setpoint(NOW - 0.02)
+        off = np.array([0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+        agents[1].on_odometry(NOW - 0.02, np.concatenate([sp.position, sp.velocity]) + off)
+        req = agents[1].conflict_request(NOW)
+        acts = agents[1].begin_exchange(req, None, "", NOW, "no service in this test")
+        outcomes[search] = (_codes(acts), acts.proposals, agents[1].stats["lp_solves"])
+    assert EventCode.CAMPC_FAILED in outcomes[4][0] and outcomes[4][1] == ()
+    assert outcomes[4] == outcomes[0]
+    assert outcomes[4][2] == 1
+
+
+def test_the_search_emulates_an_infeasible_peer_once(monkeypatch):
+    # The peer's look-ahead runs 0.5 m from its tube: its CA-MPC_2 is infeasible for any
+    # revision of the low and any decisions, so the search emulates it once, not once
+    # per candidate, and proposes what it would have proposed.
+    def run(skip: bool):
+        agents = _agents(candidate_search=4)
+        _share(agents, NOW)
+        la = agents[2].lookahead(NOW)
+        shifted = la.tube_centers + np.array([0.0, 0.0, 0.5])
+        agents[1].on_lookahead(dataclasses.replace(la, tube_centers=shifted), NOW)
+        sides = []
+        solve_once = ProtocolAgent._solve_once
+
+        def spy(self, priority, *args, **kwargs):
+            res = solve_once(self, priority, *args, **kwargs)
+            sides.append(priority)
+            return res
+
+        with monkeypatch.context() as m:
+            m.setattr(ProtocolAgent, "_solve_once", spy)
+            if not skip:  # no status reads as infeasible: every CA-MPC_2 is solved
+                m.setattr(
+                    "l2f_deconflict.protocol.CampcStatus", types.SimpleNamespace(INFEASIBLE=None)
+                )
+            req = agents[1].conflict_request(NOW)
+            acts = agents[1].begin_exchange(req, None, "", NOW, "no service in this test")
+        return acts.proposals, sides
+
+    (prop,), sides = run(skip=True)
+    (full,), sides_full = run(skip=False)
+    assert sides.count(1) == 1 < sides_full.count(1)
+    np.testing.assert_array_equal(prop.decisions, full.decisions)
+    np.testing.assert_array_equal(prop.revised.states, full.revised.states)
 
 
 def test_config_validation_names_the_field():

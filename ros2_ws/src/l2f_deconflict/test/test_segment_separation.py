@@ -12,6 +12,7 @@ from l2f_deconflict.geometry import (
     bridge_opposite_faces,
     continuous_separation,
     first_continuous_conflict,
+    first_continuous_conflicts,
     opposite_face,
     segment_excursion,
     segment_separation_lower_bound,
@@ -103,6 +104,42 @@ def test_first_continuous_conflict_matches_the_full_fine_check():
     assert min(found.values()) > 0, found  # every branch exercised
     with pytest.raises(ValueError, match=r"shape \(N\+1, 6\)"):
         first_continuous_conflict(np.zeros((1, 6)), np.zeros((1, 6)), 0.1, 0.1)
+
+
+def test_the_batched_check_gives_each_trajectory_the_full_fine_checks_answer():
+    # One pass over several trajectories (a revision against every further peer) must
+    # give each the first conflict step and minimum gap of the full fine check.
+    rng = np.random.default_rng(5)
+    found = {"none": 0, "step": 0, "end": 0}
+    for trial in range(40):
+        x1 = MODEL.simulate(
+            np.r_[rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)], rng.uniform(-5.9, 5.9, (40, 3))
+        )
+        xs = np.stack(
+            [
+                MODEL.simulate(
+                    np.r_[rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)],
+                    rng.uniform(-5.9, 5.9, (40, 3)),
+                )
+                for _ in range(12)
+            ]
+        )
+        xs[::5, -1, 0:3] = x1[-1, 0:3] + 0.05  # some that only meet at the last sample
+        delta = float(rng.choice([0.1, 0.3, 0.6]))
+        first, gap = first_continuous_conflicts(x1, xs, 0.1, delta, substeps=20)
+        for j, x2 in enumerate(xs):
+            fine = continuous_separation(x1, x2, 0.1, substeps=20)
+            if np.min(fine) >= delta:
+                assert first[j] == -1, f"trial {trial}, trajectory {j}"
+                found["none"] += 1
+                continue
+            step = int(np.argmax(fine < delta)) // 20
+            assert first[j] == step, f"trial {trial}, trajectory {j}: {first[j]} vs {step}"
+            assert gap[j] == pytest.approx(float(np.min(fine)), abs=1e-12)
+            found["end" if step == 40 else "step"] += 1
+    assert min(found.values()) > 0, found  # every branch exercised
+    with pytest.raises(ValueError, match="others must have shape"):
+        first_continuous_conflicts(np.zeros((41, 6)), np.zeros((3, 40, 6)), 0.1, 0.1)
 
 
 def test_segment_excursion_bounds_the_parabola_between_samples():
