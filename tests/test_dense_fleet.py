@@ -4,12 +4,10 @@ The plans come from the planner (``l2f sim``'s planning step), the protocol agen
 scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
 (``benchmarks/bench_protocol.py --scenario circle_swap --set n=24`` flies 10 such seeds:
 6/10 separated with ``avoid_others: 3``, 8/10 with 16, session 8; with session 10's
-weights 16 keeps 18/20). Seed 0 is one that the narrow setting loses (seed 2 was, until
-the CA-MPC's HiGHS model held only its bounded rows, session 14: the simplex then returns
-other optimal vertices, and of seeds 0-3 the narrow setting now loses 0, 1 and 3, the wide
-one none). Both arms fly the nearest further UAS in every solve and every revision through
-the high's outcome (``others_rule: nearest``, ``adopt_when_clear: false``, sessions 8-10):
-with the shipped settings seed 2 kept delta with 3 as well (0.141 m, session 11).
+weights 16 keeps 18/20). Seed 2 is one that the narrow setting loses. Both arms fly the
+nearest further UAS in every solve and every revision through the high's outcome
+(``others_rule: nearest``, ``adopt_when_clear: false``, sessions 8-10): with the shipped
+settings seed 2 keeps delta with 3 as well (0.141 m, session 11).
 """
 
 from __future__ import annotations
@@ -26,7 +24,7 @@ from l2f_sim.scenario import load_scenario
 from l2f_sim.sim_cli import plan_scenario
 
 N_UAS = 24
-SEED = 0
+SEED = 2
 
 
 @pytest.fixture(scope="module")

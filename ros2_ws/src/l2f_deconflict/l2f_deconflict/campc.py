@@ -21,9 +21,7 @@ choosing ``d_k`` only switches which row of step ``k`` gets a finite upper bound
 sparsity pattern and every matrix value are therefore built once per
 ``(N, model, faces, prty)``; a solve updates bounds only (OSQP ``update(l=, u=)`` with
 warm start, P = 0; HiGHS ``changeColsBounds`` / ``changeRowsBounds`` on a persistent
-model, presolve off, whose last basis is the warm start). The HiGHS model holds only the
-separation rows that are bounded, deleting and adding rows as the decisions change
-(:class:`_LpSolver`, ``optional_rows``).
+model, presolve off, whose last basis is the warm start).
 
 Backends. HiGHS (dual simplex) is the default: exact vertices, 1.2 ms p50 warm. OSQP
 (ADMM, polish on) converges in ~100 iterations where the decisions are good, but on LPs
@@ -507,15 +505,6 @@ class _LpSolver:
     about the columns / rows in ``changing_cols`` / ``changing_rows`` only (the others'
     bounds never change). The HiGHS model is built on first use (as the backend, or as
     the fallback of OSQP).
-
-    ``optional_rows`` (a subset of ``changing_rows``): rows the HiGHS model holds only
-    while a bound of theirs is finite. A free row constrains nothing, but its slack sits
-    in the simplex basis and every iteration pays for it; the CA-MPC's separation rows are
-    mostly free (one face of six per step is bounded). Rows that become free are deleted
-    and rows that become bounded are added (``deleteRows`` / ``addRows``); HiGHS keeps the
-    basis of the rows that stay. Replaying the 2255 LPs of an in-process 24-UAS circle
-    swap, this took 20 % less HiGHS time than bound changes on the full model (6.6-6.9 s
-    against 8.1-8.7 s), with the same optima (within 2e-9). OSQP always holds every row.
     """
 
     def __init__(
@@ -525,7 +514,6 @@ class _LpSolver:
         config: CampcConfig,
         changing_cols: np.ndarray | None = None,
         changing_rows: np.ndarray | None = None,
-        optional_rows: np.ndarray | None = None,
     ) -> None:
         self.n = a.shape[1]
         self.m = a.shape[0]
@@ -540,15 +528,6 @@ class _LpSolver:
         rows = np.arange(self.m) if changing_rows is None else changing_rows
         self._cols = np.asarray(cols, dtype=np.int32)
         self._rows = np.asarray(rows, dtype=np.int32)
-        self._changing = np.zeros(self.m, dtype=bool)
-        self._changing[self._rows] = True
-        self._optional = np.zeros(self.m, dtype=bool)
-        if optional_rows is not None:
-            self._optional[np.asarray(optional_rows, dtype=np.int64)] = True
-            if np.any(self._optional & ~self._changing):
-                raise ValueError("optional_rows must be a subset of changing_rows")
-        self._a_rows = self._a.tocsr() if self._optional.any() else None
-        self._held = np.flatnonzero(~self._optional)  # A's row of each HiGHS row, in order
         if self.backend is LpBackend.OSQP:
             # Variable bounds become identity rows below A; P = 0 (a pure LP).
             self._a_osqp = sp.vstack([self._a, sp.eye(self.n, format="csc")], format="csc")
@@ -563,61 +542,18 @@ class _LpSolver:
         h.setOptionValue("time_limit", float(cfg.highs_time_limit))
         lp = highspy.HighsLp()
         lp.num_col_ = self.n
+        lp.num_row_ = self.m
         lp.col_cost_ = self._c
         lp.col_lower_ = col_lo
         lp.col_upper_ = col_hi
-        a = self._a
-        if self._a_rows is not None:
-            self._held = np.flatnonzero(self._wanted(row_lo, row_hi))
-            a = self._a_rows[self._held].tocsc()
-            a.sort_indices()
-            row_lo, row_hi = row_lo[self._held], row_hi[self._held]
-        lp.num_row_ = a.shape[0]
         lp.row_lower_ = row_lo
         lp.row_upper_ = row_hi
         lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
-        lp.a_matrix_.index_ = a.indices.astype(np.int32)
-        lp.a_matrix_.value_ = a.data.astype(float)
+        lp.a_matrix_.start_ = self._a.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = self._a.indices.astype(np.int32)
+        lp.a_matrix_.value_ = self._a.data.astype(float)
         h.passModel(lp)
         self._h = h
-
-    def _wanted(self, row_lo, row_hi) -> np.ndarray:
-        """(m,) bool: the rows the HiGHS model must hold for these bounds."""
-        return ~self._optional | (row_lo > -_INF) | (row_hi < _INF)
-
-    def _update_highs_rows(self, row_lo, row_hi) -> None:
-        """Give the held rows their new bounds; delete rows gone free, add rows now bounded."""
-        h = self._h
-        if self._a_rows is not None:
-            want = self._wanted(row_lo, row_hi)
-            held = np.zeros(self.m, dtype=bool)
-            held[self._held] = True
-            stay = want[self._held]
-            if not stay.all():
-                gone = np.flatnonzero(~stay).astype(np.int32)
-                h.deleteRows(gone.size, gone)  # HiGHS keeps the order of the rows left
-                self._held = self._held[stay]
-            bounds = np.flatnonzero(self._changing[self._held]).astype(np.int32)
-            if bounds.size:
-                r = self._held[bounds]
-                h.changeRowsBounds(bounds.size, bounds, row_lo[r], row_hi[r])
-            new = np.flatnonzero(want & ~held)
-            if new.size:
-                sub = self._a_rows[new]
-                h.addRows(
-                    new.size,
-                    row_lo[new],
-                    row_hi[new],
-                    sub.nnz,
-                    sub.indptr[:-1].astype(np.int32),
-                    sub.indices.astype(np.int32),
-                    sub.data.astype(float),
-                )
-                self._held = np.concatenate([self._held, new])
-            return
-        r = self._rows
-        h.changeRowsBounds(r.size, r, row_lo[r], row_hi[r])
 
     def _setup_osqp(self, lo, hi) -> None:
         cfg = self._config
@@ -662,9 +598,9 @@ class _LpSolver:
         if self._h is None:
             self._setup_highs(col_lo, col_hi, row_lo, row_hi)
         else:
-            c = self._cols
+            c, r = self._cols, self._rows
             self._h.changeColsBounds(c.size, c, col_lo[c], col_hi[c])
-            self._update_highs_rows(row_lo, row_hi)
+            self._h.changeRowsBounds(r.size, r, row_lo[r], row_hi[r])
         h = self._h
         # HiGHS's time limit counts the instance's cumulative run time: re-arm it per solve.
         h.setOptionValue("time_limit", h.getRunTime() + self._config.highs_time_limit)
@@ -799,8 +735,7 @@ class CampcSolver:
         a = sp.vstack([dyn, sep, *others], format="csc")
         c = np.concatenate([np.zeros(self._nx + self._nu), self._lp_costs()])
         # Only the state bounds (tube, x_0) and the separation rows change per solve.
-        sep_rows = np.arange(6 * n, a.shape[0])
-        self._lp = _LpSolver(a, c, self.config, np.arange(self._nx), sep_rows, sep_rows)
+        self._lp = _LpSolver(a, c, self.config, np.arange(self._nx), np.arange(6 * n, a.shape[0]))
         self._n_dyn = 6 * n
         self._row_lo = np.concatenate(
             [np.zeros(6 * n), np.full(n_sep * (1 + self.n_others), -_INF)]
@@ -871,9 +806,7 @@ class CampcSolver:
         self._n_aux = n_aux
         self._n_dev = nu if cfg.input_weight > 0.0 else 0
         self._n_rate = nr
-        self._lp_w = _LpSolver(
-            aw, cw, cfg, np.arange(self._nx), np.arange(6 * n, aw.shape[0]), np.arange(6 * n, m0)
-        )
+        self._lp_w = _LpSolver(aw, cw, cfg, np.arange(self._nx), np.arange(6 * n, aw.shape[0]))
 
     def _lp_costs(self) -> np.ndarray:
         """Objective weights of the slack columns (lambda, then the others' mu)."""
@@ -1268,8 +1201,7 @@ class JointLpSolver:
         a = sp.vstack([dyn2, sep], format="csc")
         c = np.concatenate([np.zeros(2 * self._nxu), np.ones(nl)])
         cols = np.concatenate([np.arange(self._nx), self._nxu + np.arange(self._nx)])
-        sep_rows = np.arange(12 * n, a.shape[0])
-        self._lp = _LpSolver(a, c, self.config, cols, sep_rows, sep_rows)
+        self._lp = _LpSolver(a, c, self.config, cols, np.arange(12 * n, a.shape[0]))
         self._n_dyn = 12 * n
         self._row_lo = np.concatenate([np.zeros(12 * n), np.full(sel.shape[0], -_INF)])
         self._u_lo = np.tile(-model.u_max, n)

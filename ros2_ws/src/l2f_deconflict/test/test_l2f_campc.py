@@ -5,10 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog
-from scipy.sparse import vstack as sp_vstack
 
-import l2f_deconflict.campc as campc_mod
 from l2f_deconflict.campc import (
     CampcConfig,
     CampcSolver,
@@ -204,61 +201,3 @@ def test_highs_time_limit_is_per_solve_not_cumulative():
         r = s.solve(c.x1, MODEL.replay_plan(c.x2), c.rho1, d, c.delta)
         assert r.status is CampcStatus.OPTIMAL, i
     assert s._lp._h.getRunTime() > 0.01  # the cumulative clock did pass the limit
-
-
-def test_highs_holds_only_the_bounded_rows_and_solves_the_full_lp(monkeypatch):
-    """The HiGHS model of a CA-MPC holds the separation rows only while they are bounded,
-    deleting and adding rows from one solve to the next. Across solves whose decisions and
-    further UAS change (so rows leave, come back and change bounds), every optimum must be
-    the full LP's, which scipy's own HiGHS interface solves here from scratch with every row.
-    """
-    seen = []
-    solve_highs = campc_mod._LpSolver._solve_highs
-
-    def recorded(self, col_lo, col_hi, row_lo, row_hi):
-        out = solve_highs(self, col_lo, col_hi, row_lo, row_hi)
-        bounded = (row_lo > -np.inf) | (row_hi < np.inf)
-        held = int(np.sum(bounded | ~self._optional))
-        bounds = (b.copy() for b in (col_lo, col_hi, row_lo, row_hi))  # callers reuse them
-        seen.append((self, *bounds, out, held, self._h.getNumRow()))
-        return out
-
-    monkeypatch.setattr(campc_mod._LpSolver, "_solve_highs", recorded)
-    cfg = CampcConfig.smooth(segment_separation=True)
-    solver = CampcSolver(MODEL, N, -1, config=cfg, n_others=3)
-    rng = np.random.default_rng(8)
-    cases = cases_mod.sample_cases(9, 12, rho=0.08)
-    for i, c in enumerate(cases):
-        d = greedy_decisions(c.z, c.delta)
-        if i % 2:
-            flip = rng.random(d.size) < 0.2
-            d[flip] = rng.integers(0, 6, flip.sum())
-        xa = MODEL.replay_plan(c.x2)
-        others = [
-            (xa[:, 0:3] + rng.uniform(-0.3, 0.3, 3), rng.integers(0, 6, N + 1))
-            for _ in range(i % 4)
-        ]
-        solver.solve(c.x1, xa, c.rho1, d, c.delta, others)
-    assert len({id(s[0]) for s in seen}) == 2  # the faithful and the weighted model
-    freed = 0
-    for lp, col_lo, col_hi, row_lo, row_hi, out, held, rows in seen:
-        assert rows == held < lp.m  # only the bounded rows (and the fixed ones)
-        freed += lp.m - rows
-        a = lp._a.tocsr()
-        bounds = list(zip(col_lo, col_hi, strict=True))
-        eq = row_lo == row_hi
-        up = ~eq & (row_hi < np.inf)
-        lo = ~eq & (row_lo > -np.inf)
-        ref = linprog(
-            lp._c,
-            A_ub=sp_vstack([a[up], -a[lo]]),
-            b_ub=np.concatenate([row_hi[up], -row_lo[lo]]),
-            A_eq=a[eq],
-            b_eq=row_lo[eq],
-            bounds=bounds,
-            method="highs",
-        )
-        assert (out[0] is CampcStatus.OPTIMAL) == (ref.status == 0)
-        if ref.status == 0:
-            assert out[2] == pytest.approx(ref.fun, abs=1e-7)
-    assert freed > 0

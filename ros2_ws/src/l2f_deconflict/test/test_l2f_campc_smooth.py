@@ -335,10 +335,7 @@ def test_smooth_answer_is_kept_where_exact_slacks_differ_by_the_row_tightening()
         assert total <= rf.slack + rf.others_slack + rows * tightening, j
         assert rs.input_variation < 0.25 * rf.input_variation, j  # the vertex chatters
         seen += total > rf.slack + rf.others_slack + 1e-6  # the case the old rule refused
-    # Which optimal vertex the simplex returns depends on the rows its model holds (all
-    # four cases showed the difference when HiGHS held every separation row, three do
-    # with the bounded ones only); the rule must keep the smooth answer where it shows.
-    assert seen >= 3
+    assert seen == j + 1
 
 
 def test_a_screening_solve_stops_at_slack_and_is_the_full_solve_without_it():

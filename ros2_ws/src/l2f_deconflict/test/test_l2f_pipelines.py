@@ -107,12 +107,6 @@ def test_improved_pipeline_never_loses_and_wins_on_a_face_flip():
         g = greedy.resolve(c).separated
         assert plus.resolve(c).separated >= g and seq.resolve(c).separated >= g
     c = _head_on_line(0.06, half_length=0.3)
-    # Fresh solvers: which optimal vertex CA-MPC_1 returns depends on the warm basis left
-    # by earlier solves, and from the basis of the cases above greedy's revisions happen
-    # to end apart on another axis than the faces it chose (0.12 m, "separated jointly").
-    greedy, plus, seq = (
-        make_pipeline(n, MODEL) for n in ("greedy", "greedy-plus", "greedy-plus-seq")
-    )
     g, p, q = greedy.resolve(c), plus.resolve(c), seq.resolve(c)
     assert not g.separated and p.separated and q.separated
     assert p.status is ResolutionStatus.SEPARATED_JOINTLY

@@ -152,10 +152,8 @@ def test_further_peers_added_where_the_revision_meets_them_separate_a_converging
     # Six UAS converging on one point, up to 16 further peers per CA-MPC. With the
     # nearest 16 in every solve, their greedy faces outvote the pair's and delta is lost;
     # adding only those a revision comes within delta of (constraint generation) keeps
-    # it, with fewer LP rows and solves in total (README, session 11). Seeds 1, 13 and 18
-    # of 0-19 lose delta with the nearest 16 and none with constraint generation (seed 12
-    # until HiGHS held only the bounded rows, which changes the vertices it returns).
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 1).items()}
+    # it, with fewer LP rows and solves in total (README, session 11).
+    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 12).items()}
     pairs = [(a, b) for a in plans for b in plans if a < b]
     sep, stats = {}, {}
     for rule in OTHERS_RULES:
