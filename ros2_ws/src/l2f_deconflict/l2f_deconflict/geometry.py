@@ -286,12 +286,12 @@ def first_continuous_conflicts(
     """
     x1 = np.asarray(x1, dtype=float)
     xs = np.asarray(others, dtype=float)
-    if xs.ndim != 3 or xs.shape[1:] != x1.shape or x1.ndim != 2 or x1.shape[1] < 6:
+    if x1.ndim != 2 or x1.shape[0] < 2 or x1.shape[1] < 6:
+        raise ValueError(f"x1 must have shape (N+1, 6) with N >= 1, got {x1.shape}")
+    if xs.ndim != 3 or xs.shape[1:] != x1.shape:
         raise ValueError(
             f"others must have shape (P, N+1, 6) matching x1 {x1.shape}, got {xs.shape}"
         )
-    if x1.shape[0] < 2:
-        raise ValueError(f"x1 - x2 must have shape (N+1, 6), got {x1.shape}")
     a = x1[None] - xs
     p, v = a[:, :-1, 0:3], a[:, :-1, 3:6]
     dv = a[:, 1:, 3:6] - v

@@ -140,6 +140,8 @@ def test_the_batched_check_gives_each_trajectory_the_full_fine_checks_answer():
     assert min(found.values()) > 0, found  # every branch exercised
     with pytest.raises(ValueError, match="others must have shape"):
         first_continuous_conflicts(np.zeros((41, 6)), np.zeros((3, 40, 6)), 0.1, 0.1)
+    with pytest.raises(ValueError, match="x1 must have shape"):
+        first_continuous_conflicts(np.zeros((1, 6)), np.zeros((3, 1, 6)), 0.1, 0.1)
 
 
 def test_segment_excursion_bounds_the_parabola_between_samples():
