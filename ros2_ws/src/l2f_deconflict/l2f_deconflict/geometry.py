@@ -227,12 +227,25 @@ def _zoh_difference(x1: np.ndarray, x2: np.ndarray):
 
 
 def _step_lower_bound(p: np.ndarray, v: np.ndarray, dv: np.ndarray, dt: float) -> np.ndarray:
-    """:func:`segment_separation_lower_bound` from the parts of :func:`_zoh_difference`."""
+    """:func:`segment_separation_lower_bound` from the parts of :func:`_zoh_difference`.
+
+    ``p, v, dv``: (..., N, 3); the bound is taken over the last axis.
+    """
     return (
-        np.max(np.abs(p), axis=1)
-        - dt * np.max(np.abs(v), axis=1)
-        - 0.5 * dt * np.max(np.abs(dv), axis=1)
+        np.max(np.abs(p), axis=-1)
+        - dt * np.max(np.abs(v), axis=-1)
+        - 0.5 * dt * np.max(np.abs(dv), axis=-1)
     )
+
+
+def _fine_step_minima(p, v, dv, dt: float, substeps: int) -> np.ndarray:
+    """(M,) minimum over ``substeps`` points of each step's ``|p + v s + dv s^2 / 2dt|_inf``.
+
+    ``p, v, dv``: (M, 3), the parts of :func:`_zoh_difference` of the steps to evaluate.
+    """
+    s = (np.arange(substeps) * (dt / substeps))[None, :, None]
+    pos = p[:, None, :] + v[:, None, :] * s + (0.5 / dt) * dv[:, None, :] * s * s
+    return np.abs(pos).max(axis=-1).min(axis=1)
 
 
 def first_continuous_conflict(
@@ -254,9 +267,7 @@ def first_continuous_conflict(
     near = np.flatnonzero(bound < delta)
     if near.size == 0:
         return None if end >= delta else (a.shape[0] - 1, end)
-    s = (np.arange(substeps) * (dt / substeps))[None, :, None]
-    pos = p[near, None, :] + v[near, None, :] * s + (0.5 / dt) * dv[near, None, :] * s * s
-    step_min = np.abs(pos).max(axis=-1).min(axis=1)
+    step_min = _fine_step_minima(p[near], v[near], dv[near], dt, substeps)
     gap = min(float(step_min.min()), end)
     hit = near[step_min < delta]
     if hit.size:
@@ -295,19 +306,14 @@ def first_continuous_conflicts(
     a = x1[None] - xs
     p, v = a[:, :-1, 0:3], a[:, :-1, 3:6]
     dv = a[:, 1:, 3:6] - v
-    bound = np.abs(p).max(axis=2) - dt * np.abs(v).max(axis=2) - 0.5 * dt * np.abs(dv).max(axis=2)
+    bound = _step_lower_bound(p, v, dv, dt)
     end = np.abs(a[:, -1, 0:3]).max(axis=1)
     gap = end.copy()
     first = np.where(end < delta, x1.shape[0] - 1, -1)
     who, step = np.nonzero(bound < delta)  # row-major: by trajectory, then step
     if who.size:
-        s = (np.arange(substeps) * (dt / substeps))[None, :, None]
-        pos = (
-            p[who, step][:, None, :]
-            + v[who, step][:, None, :] * s
-            + (0.5 / dt) * dv[who, step][:, None, :] * s * s
-        )
-        step_min = np.abs(pos).max(axis=-1).min(axis=1)
+        near = (who, step)
+        step_min = _fine_step_minima(p[near], v[near], dv[near], dt, substeps)
         np.minimum.at(gap, who, step_min)
         hit = step_min < delta
         hit_who, at = np.unique(who[hit], return_index=True)  # first hit of each
