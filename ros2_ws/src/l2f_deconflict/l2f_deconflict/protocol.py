@@ -273,7 +273,11 @@ class ProtocolConfig:
         Dense crossings need many: a UAS among several higher-priority ones otherwise
         revises into one conflict after the other (README, session 8).
     candidate_search : int
-        When CA-MPC_1 with the policy's decisions leaves slack, the low also tries up to
+        When CA-MPC_1 with the policy's decisions leaves slack, or separates the pair but
+        comes within ``resolve_delta`` of a further peer of its pool (``avoid_others``;
+        searched too since session 15: in process, 10 UAS converging on one point
+        separated in 74 of 80 runs against 70, with 5 % fewer LP solves, 35 of 40
+        against 30 without ``adopt_when_clear``), the low also tries up to
         this many other decision sequences (one face held over the conflict window, best
         planned margin first, bridged with ``segment_separation``) and proposes the one
         whose emulated exchange does best: its CA-MPC_1, then the peer's CA-MPC_2 as the
@@ -320,8 +324,9 @@ class ProtocolConfig:
         18/7/8, the 24-UAS circle swap in 20 of 20 against 18 (README, session 11).
     adopt_when_clear : bool
         Where CA-MPC_1 separates the pair alone (zero slack: Algorithm 1 then leaves the
-        high's trajectory as it is), the low adopts its revision at once and sends the
-        proposal as a notice (``Proposal.adopted``: d, revision, slack, no answer
+        high's trajectory as it is; with ``candidate_search``, after the search for a
+        revision also clear of the further peers), the low adopts its revision at once
+        and sends the proposal as a notice (``Proposal.adopted``: d, revision, slack, no answer
         expected), which the high holds as the low's newest look-ahead (event
         ``adoption_noted``, with the revision's separation to the high's current
         trajectory) until the low's next look-ahead replaces it. The exchange's round trip
@@ -1323,7 +1328,11 @@ class ProtocolAgent:
         res = self._solve(-1, others, x_plan, high, rho, d, scoring, screen)
         # Infeasible is the tube's verdict (start state, tube, bounds): every separation
         # and further-peer row has its slack, so no other decisions can make it feasible.
-        if res.status is not CampcStatus.INFEASIBLE and not res.zero_slack:
+        # A revision clear of its pair but not of a further peer would bring the next
+        # conflict with it (and be adopted alone): other decisions may be clear of both.
+        if res.status is not CampcStatus.INFEASIBLE and (
+            not res.zero_slack or self._meets_further(res.states, others)
+        ):
             t = time.perf_counter()
             if cfg.candidate_search > 0:
                 label, d2, res2 = self._search_candidates(request, x_plan, d, res, others, now)
@@ -1906,6 +1915,12 @@ class ProtocolAgent:
             first = np.where(close.any(axis=1), close.argmax(axis=1), -1)
             gap = sep.min(axis=1)
         return (first, gap) if gaps else first
+
+    def _meets_further(self, states: np.ndarray, others: list) -> bool:
+        """Whether ``states`` come within ``resolve_delta`` of a further peer of ``others``."""
+        return bool(
+            np.any(self._meets(states, [o[0] for o in others], self.config.resolve_delta) >= 0)
+        )
 
     def _separation(self, a: np.ndarray, b: np.ndarray) -> float:
         """Minimum separation of two state arrays, between samples too if configured."""
