@@ -365,3 +365,65 @@ def test_a_late_answer_ends_the_fallback_wait_and_a_missing_one_does_not():
         for n in (node, server):
             n.destroy_node()
         context.try_shutdown()
+
+
+def test_the_plan_held_report_waits_for_the_service_to_be_matched():
+    """A CA-MPC node reports its plan held (the simulator's start) only once its service
+    client has matched the conflict-resolution server, so that the first conflicts of a
+    flight are not decided by the fallback; without a server it reports after
+    ``service_wait_s``."""
+    import time
+
+    from l2f_interfaces.srv import ResolveConflict
+
+    from l2f_deconflict.nodes.readiness import READY_READER_QOS, READY_TOPIC
+
+    with pytest.raises(ValueError, match="service_wait_s must be >= 0, got -1.0"):
+        _uas_1_node(service_wait_s=-1.0)
+    context, node = _uas_1_node(resolve_service="/l2f/late_service", service_wait_s=60.0)
+    probe = Node("probe", context=context)
+    reports = []
+    probe.create_subscription(Event, READY_TOPIC, reports.append, READY_READER_QOS)
+    plans = {u: probe.create_publisher(MissionPlan, f"/uas_{u}/plan", LATCHED_QOS) for u in (1, 2)}
+    plans[1].publish(_plan_msg(101.0))
+    executor = SingleThreadedExecutor(context=context)
+    for n in (node, probe):
+        executor.add_node(n)
+    server = alone = None
+
+    def spin(seconds: float, until) -> bool:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+            if until():
+                return True
+        return False
+
+    try:
+        assert not spin(2.0, lambda: reports), "reported before the service was matched"
+        server = Node("late_server", context=context)
+        server.create_service(ResolveConflict, "/l2f/late_service", lambda _q, r: r)
+        assert spin(10.0, lambda: reports), "no report once the service was matched"
+        assert node._client.service_is_ready()
+        assert [(r.uas_id, r.detail) for r in reports] == [(1, "/uas_1/ca_mpc")]
+        # No server at all: the report comes once service_wait_s has passed.
+        overrides = {"uas_id": 2, "resolve_service": "/l2f/no_such_service", "service_wait_s": 1.0}
+        alone = CaMpcNode(
+            context=context,
+            namespace="/uas_2",
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        )
+        executor.add_node(alone)
+        plan = _plan_msg(101.0)
+        plan.uas_id = 2
+        plans[2].publish(plan)
+        t0 = time.monotonic()
+        assert spin(15.0, lambda: len(reports) == 2), "no report without a service"
+        assert time.monotonic() - t0 >= 1.0 and reports[1].uas_id == 2
+        assert not spin(0.5, lambda: len(reports) > 2)  # one report a node
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (node, probe, server, alone):
+            if n is not None:
+                n.destroy_node()
+        context.try_shutdown()

@@ -65,6 +65,7 @@ from l2f_interfaces.srv import ResolveConflict
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 
@@ -297,6 +298,16 @@ class CaMpcNode(HostableNode):
                 "[s] (an answer arriving late ends the wait: the service is busy, not down)",
             )
         )
+        self._service_wait = float(
+            _param(
+                self,
+                "service_wait_s",
+                5.0,
+                "hold this node's plan-held report (the simulator's start) until the "
+                "conflict-resolution service is matched, at most this long [s, wall; 0: "
+                "do not wait]",
+            )
+        )
         self._service_down_until = -np.inf  # wall clock (time.monotonic)
         self._late_future = None  # the last request that timed out, until it is answered
         self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
@@ -332,6 +343,8 @@ class CaMpcNode(HostableNode):
             raise ValueError(
                 f"rate_hz and service_timeout_s must be > 0, got {rate}, {self._service_timeout}"
             )
+        if not np.isfinite(self._service_wait) or self._service_wait < 0.0:
+            raise ValueError(f"service_wait_s must be >= 0, got {self._service_wait}")
 
         # The paper's CA-MPC minimises slack only; its LP vertices switch the accelerations
         # between the bounds every step, which a real vehicle cannot track. The smooth
@@ -386,6 +399,7 @@ class CaMpcNode(HostableNode):
         self._outcome_pub = self.create_publisher(ResolutionOutcome, outcome_topic, PROTOCOL_QOS)
         self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._plan_held = PlanHeldReporter(self, uas_id)
+        self._plan_since: float | None = None  # wall clock (time.monotonic) of the first plan
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         # Polled: the newest sample is taken where it is used (_take_odometry).
@@ -405,6 +419,13 @@ class CaMpcNode(HostableNode):
         # of its own, so the node runs on a single-threaded executor.
         self._client_thread = ServiceClientThread(self, ResolveConflict, service)
         self._client = self._client_thread.client
+        # Wall clock: under use_sim_time the simulator holds /clock at 0 until the reports.
+        self._ready_timer = self.create_timer(
+            0.05,
+            self._report_ready,
+            callback_group=g,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
         self.create_timer(1.0 / rate, self._on_cycle, callback_group=g)
 
     def destroy_node(self) -> None:
@@ -420,11 +441,34 @@ class CaMpcNode(HostableNode):
         try:
             t0, dt, states = plan_arrays(msg)
             self._emit(self._agent.set_plan(t0, dt, states, float(msg.rho)))
-            self._plan_held.report()
+            if self._plan_since is None:
+                self._plan_since = time.monotonic()
+            self._report_ready()
         except ValueError as exc:
             self._emit_event(
                 ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, 0, f"plan rejected: {exc}")
             )
+
+    def _report_ready(self) -> None:
+        """Report the plan held once the service's client is matched too.
+
+        Without it the first conflicts of a flight would be decided by the fallback: the
+        simulator sees the server on the graph before each client has matched it. After
+        ``service_wait_s`` (or with ``decide_onboard``) the plan alone suffices.
+        """
+        if self._plan_held.reported or self._plan_since is None:
+            return
+        waited = time.monotonic() - self._plan_since
+        if self._onboard is None and not self._client.service_is_ready():
+            if waited < self._service_wait:
+                return
+            self.get_logger().warning(
+                f"reporting the plan held after {waited:.1f} s without the conflict-"
+                f"resolution service {self._client.srv_name}: the fallback decides until "
+                "it is matched"
+            )
+        self._plan_held.report()
+        self._ready_timer.cancel()
 
     def _take_odometry(self) -> None:
         """Hand the agent the newest odometry sample, if one came since the last take."""
