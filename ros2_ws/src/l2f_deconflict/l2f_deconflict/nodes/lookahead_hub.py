@@ -9,6 +9,15 @@ once, deserialises it and converts it to arrays once (read-only, shared by every
 handler), and hands it to every node in turn, in the executor thread that runs those
 nodes' callbacks anyway. A node started alone builds a hub of its own, so both ways
 share one code path.
+
+rclpy's executor takes one message per subscription per wait, and a wait set of a host
+of 8 UAS is busy for tens of milliseconds with their cycles and solves: the topic brings
+10 n look-aheads a second, so a hub that took one a wait fell behind, the reader's
+history dropped the rest, and its nodes held peers' look-aheads long enough to expire
+them: 16-UAS circle swaps reported 79-501 peer expiries a 6 s flight. Each callback
+therefore takes every message the reader holds and hands on the newest of each UAS only
+(each UAS' look-aheads come from one writer, in order, and a node holds the last it
+receives anyway): none in 12 of 14 such runs since (session 15).
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from l2f_deconflict.nodes.conversions import lookahead_name, lookahead_to_data
+from l2f_deconflict.nodes.polling import take_all
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 
 
@@ -42,9 +52,11 @@ class LookAheadHub:
         self._node = node
         self._raw: list[Callable[[bytes], None]] = []
         self._decoded: list[Callable] = []
-        node.create_subscription(
+        self._sub = node.create_subscription(
             LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
         )
+        self.superseded = 0
+        """Messages taken and not handed on: a newer one of the same UAS came with them."""
 
     def add_raw(self, handler: Callable[[bytes], None]) -> None:
         """Call ``handler(serialized bytes)`` for every message (decoding is its business)."""
@@ -66,16 +78,30 @@ class LookAheadHub:
             )
 
     def _on_raw(self, data: bytes) -> None:
-        for handler in self._raw:
-            handler(data)
-        if not self._decoded:
+        batch = [data, *(m for m, _ in take_all(self._sub))]
+        if len(batch) == 1 and not self._decoded:  # raw handlers decode only if they must
+            for handler in self._raw:
+                handler(data)
             return
-        try:
-            msg = deserialize_message(data, LookAhead)
-        except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
-            self._node.get_logger().warning(
-                f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
-            )
+        newest: dict[int, tuple[bytes, LookAhead]] = {}
+        for raw in batch:
+            try:
+                msg = deserialize_message(raw, LookAhead)
+            except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
+                self._node.get_logger().warning(
+                    f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
+                )
+                continue
+            self.superseded += msg.uas_id in newest
+            newest.pop(msg.uas_id, None)  # re-inserted last: arrival order is kept
+            newest[msg.uas_id] = (raw, msg)
+        for raw, msg in newest.values():
+            self._hand_on(raw, msg)
+
+    def _hand_on(self, raw: bytes, msg: LookAhead) -> None:
+        for handler in self._raw:
+            handler(raw)
+        if not self._decoded:
             return
         try:
             data, error = lookahead_to_data(msg, lookahead_name(msg)), ""
