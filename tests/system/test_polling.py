@@ -43,3 +43,31 @@ def test_a_polled_subscription_is_not_spun_and_take_all_returns_its_messages_in_
         assert take_all(sub) == []  # destroyed: holds nothing, raises nothing
     finally:
         node.destroy_node()
+
+
+def test_a_spun_callback_takes_what_is_held_behind_its_message(rclpy_context, spin_until):
+    # rclpy hands a spun subscription one message per wait; with with_held the callback
+    # takes the rest itself, so one wait handles every message queued (in order).
+    from l2f_deconflict.nodes.polling import with_held
+
+    node = Node("held_test", context=rclpy_context)
+    pub = node.create_publisher(Event, "/l2f/held_test", PROTOCOL_QOS)
+    handled, calls = [], []
+
+    def on_event(msg):
+        calls.append(msg.value)
+        handled.extend(m.value for m in with_held(sub, msg))
+
+    sub = node.create_subscription(Event, "/l2f/held_test", on_event, PROTOCOL_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() == 1)
+        for k in range(5):
+            pub.publish(Event(code="held", value=float(k)))
+        time.sleep(0.2)
+        executor.spin_once(timeout_sec=1.0)
+        assert calls == [0.0] and handled == [0.0, 1.0, 2.0, 3.0, 4.0]
+        assert not spin_until(executor, lambda: len(calls) > 1, timeout_s=0.3)
+    finally:
+        node.destroy_node()

@@ -86,7 +86,7 @@ from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.polling import PolledGroup, take_all
+from l2f_deconflict.nodes.polling import PolledGroup, take_all, with_held
 from l2f_deconflict.nodes.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_deconflict.policies import make_policy
@@ -409,11 +409,12 @@ class CaMpcNode(HostableNode):
         hub = lookahead_hub or LookAheadHub(self, lookahead_topic, callback_group=g)
         hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
         hub.add_decoded(self._on_peer_lookahead)
-        self.create_subscription(
-            ResolutionProposal, proposal_topic, self._on_proposal, PROTOCOL_QOS, callback_group=g
+        # Shared by every UAS: each callback also takes what is held behind its message.
+        self._proposal_sub = self.create_subscription(
+            ResolutionProposal, proposal_topic, self._on_proposals, PROTOCOL_QOS, callback_group=g
         )
-        self.create_subscription(
-            ResolutionOutcome, outcome_topic, self._on_outcome, PROTOCOL_QOS, callback_group=g
+        self._outcome_sub = self.create_subscription(
+            ResolutionOutcome, outcome_topic, self._on_outcomes, PROTOCOL_QOS, callback_group=g
         )
         # The cycle waits for the answer (service_timeout_s): the client is spun by a thread
         # of its own, so the node runs on a single-threaded executor.
@@ -497,6 +498,14 @@ class CaMpcNode(HostableNode):
             msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id
         ):
             self._try_exchange(now, received, msg.uas_id)  # a peer we may yield to: react now
+
+    def _on_proposals(self, msg: ResolutionProposal) -> None:
+        for m in with_held(self._proposal_sub, msg):
+            self._on_proposal(m)
+
+    def _on_outcomes(self, msg: ResolutionOutcome) -> None:
+        for m in with_held(self._outcome_sub, msg):
+            self._on_outcome(m)
 
     def _on_proposal(self, msg: ResolutionProposal) -> None:
         if msg.to_uas != self._uas_id:

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from l2f_deconflict.nodes.conversions import lookahead_name, lookahead_to_data
-from l2f_deconflict.nodes.polling import take_all
+from l2f_deconflict.nodes.polling import with_held
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 
 
@@ -78,7 +78,7 @@ class LookAheadHub:
             )
 
     def _on_raw(self, data: bytes) -> None:
-        batch = [data, *(m for m, _ in take_all(self._sub))]
+        batch = with_held(self._sub, data)
         if len(batch) == 1 and not self._decoded:  # raw handlers decode only if they must
             for handler in self._raw:
                 handler(data)

@@ -48,3 +48,14 @@ def take_all(subscription) -> list[tuple[object, dict]]:
     except InvalidHandle:
         pass
     return taken
+
+
+def with_held(subscription, first) -> list:
+    """``first`` (the message an executor just delivered) and every one held behind it.
+
+    rclpy's executors take one message per subscription per wait, and a wait of a busy
+    host lasts tens of milliseconds: on a shared topic (look-aheads, proposals, outcomes)
+    a callback then falls further behind with every message queued ahead of its own. The
+    callback takes the rest itself, oldest first (:func:`take_all`, messages only).
+    """
+    return [first, *(m for m, _ in take_all(subscription))]
