@@ -926,6 +926,9 @@ class ProtocolAgent:
         self._peers: dict[int, _PeerView] = {}
         self._pending: _Pending | None = None
         self._blocked: dict[int, float] = {}  # peer -> apply_at of the last exchange
+        # k_a of the last CA-MPC_1 without a solution: until the next cycle only the cycle
+        # tries again, not every peer look-ahead of the step (the same start, the same tube)
+        self._failed_at: int | None = None
         self._seen: deque[tuple[int, int]] = deque(maxlen=4096)
         self._seen_set: set[tuple[int, int]] = set()
         self._sequence = 0
@@ -1175,6 +1178,10 @@ class ProtocolAgent:
         new, so unless it has one the answer is None at the cost of one check (the
         others were answered on their own arrival or at the cycle); with one, every peer
         is compared as at the cycle, so the earliest conflict is still the one resolved.
+        After a CA-MPC_1 without a solution a look-ahead does not start another exchange
+        in the same step: its start state and tube are the ones just found wanting (a
+        UAS knocked out of its tube had one failed solve per peer look-ahead, three to
+        four a cycle, on a host already late); the next cycle tries again.
         """
         if self.intended is None or self._pending is not None:
             return None
@@ -1186,7 +1193,9 @@ class ProtocolAgent:
         if self._window is None or self._window[0] != window_key:
             self._window = (window_key, self.intended.at_steps(ks))
         mine = self._window[1]
-        if peer is not None and self._peer_hit(peer, now, k_a, ks, mine) is None:
+        if peer is not None and (
+            k_a == self._failed_at or self._peer_hit(peer, now, k_a, ks, mine) is None
+        ):
             return None
         best = None
         for uid in sorted(self._peers):
@@ -1356,6 +1365,7 @@ class ProtocolAgent:
         if scoring and res.status.has_solution:
             res = self._solve(-1, others, x_plan, high, rho, d)
         if not res.status.has_solution:
+            self._failed_at = request.first_step
             events.append(
                 ProtocolEvent(
                     EventCode.CAMPC_FAILED,

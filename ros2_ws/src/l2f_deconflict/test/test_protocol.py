@@ -459,6 +459,27 @@ def test_an_infeasible_campc1_is_reported_without_searching_other_decisions():
     assert outcomes[4][2] == 1
 
 
+def test_after_an_infeasible_campc1_only_the_cycle_tries_again_in_that_step():
+    # A low 0.5 m off its tube: its CA-MPC_1 is infeasible. A peer look-ahead arriving in
+    # the same step starts no second exchange (the same verdict, one more LP); the cycle
+    # of that step may, and so may a look-ahead of the next step.
+    agents = _agents()
+    low = agents[1]
+    _share(agents, NOW)
+    sp = low.setpoint(NOW - 0.02)
+    off = np.array([0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+    low.on_odometry(NOW - 0.02, np.concatenate([sp.position, sp.velocity]) + off)
+    acts = low.begin_exchange(low.conflict_request(NOW), None, "", NOW, "no service")
+    assert EventCode.CAMPC_FAILED in _codes(acts)
+    later = NOW + 0.03  # same grid step
+    low.on_lookahead(agents[2].lookahead(later), later)
+    assert low.conflict_request(later, peer=2) is None
+    assert low.conflict_request(later) is not None  # the cycle
+    nxt = NOW + DT
+    low.on_lookahead(agents[2].lookahead(nxt), nxt)
+    assert low.conflict_request(nxt, peer=2) is not None
+
+
 def test_the_search_emulates_an_infeasible_peer_once(monkeypatch):
     # The peer's look-ahead runs 0.5 m from its tube: its CA-MPC_2 is infeasible for any
     # revision of the low and any decisions, so the search emulates it once, not once
