@@ -10,14 +10,13 @@ handler), and hands it to every node in turn, in the executor thread that runs t
 nodes' callbacks anyway. A node started alone builds a hub of its own, so both ways
 share one code path.
 
-rclpy's executor takes one message per subscription per wait, and a wait set of a host
-of 8 UAS is busy for tens of milliseconds with their cycles and solves: the topic brings
-10 n look-aheads a second, so a hub that took one a wait fell behind, the reader's
-history dropped the rest, and its nodes held peers' look-aheads long enough to expire
-them: 16-UAS circle swaps reported 79-501 peer expiries a 6 s flight. Each callback
-therefore takes every message the reader holds and hands on the newest of each UAS only
-(each UAS' look-aheads come from one writer, in order, and a node holds the last it
-receives anyway): none in 12 of 14 such runs since (session 15).
+The hub hands on one message per executor wait, as rclpy takes them, and a busy host
+falls behind: 16-UAS circle swaps report 15-500 peer expiries a 6 s flight. Tried and
+reverted (session 15): taking every held message in the callback and handing on the
+newest of each UAS. No expiries in 12 of 14 such runs, but the batch (up to one
+look-ahead per UAS for each of the host's nodes, with the exchanges they start) ran in
+one callback and held the hosts' cycles back: 24 UAS then missed 16-40 % of their
+10 Hz cycles against 0.6-1.1 %, and flew 0.028 m apart against 0.058-0.081 m.
 """
 
 from __future__ import annotations
@@ -29,7 +28,6 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from l2f_deconflict.nodes.conversions import lookahead_name, lookahead_to_data
-from l2f_deconflict.nodes.polling import with_held
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 
 
@@ -52,11 +50,9 @@ class LookAheadHub:
         self._node = node
         self._raw: list[Callable[[bytes], None]] = []
         self._decoded: list[Callable] = []
-        self._sub = node.create_subscription(
+        node.create_subscription(
             LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
         )
-        self.superseded = 0
-        """Messages taken and not handed on: a newer one of the same UAS came with them."""
 
     def add_raw(self, handler: Callable[[bytes], None]) -> None:
         """Call ``handler(serialized bytes)`` for every message (decoding is its business)."""
@@ -78,30 +74,16 @@ class LookAheadHub:
             )
 
     def _on_raw(self, data: bytes) -> None:
-        batch = with_held(self._sub, data)
-        if len(batch) == 1 and not self._decoded:  # raw handlers decode only if they must
-            for handler in self._raw:
-                handler(data)
-            return
-        newest: dict[int, tuple[bytes, LookAhead]] = {}
-        for raw in batch:
-            try:
-                msg = deserialize_message(raw, LookAhead)
-            except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
-                self._node.get_logger().warning(
-                    f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
-                )
-                continue
-            self.superseded += msg.uas_id in newest
-            newest.pop(msg.uas_id, None)  # re-inserted last: arrival order is kept
-            newest[msg.uas_id] = (raw, msg)
-        for raw, msg in newest.values():
-            self._hand_on(raw, msg)
-
-    def _hand_on(self, raw: bytes, msg: LookAhead) -> None:
         for handler in self._raw:
-            handler(raw)
+            handler(data)
         if not self._decoded:
+            return
+        try:
+            msg = deserialize_message(data, LookAhead)
+        except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
+            self._node.get_logger().warning(
+                f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
+            )
             return
         try:
             data, error = lookahead_to_data(msg, lookahead_name(msg)), ""

@@ -54,8 +54,10 @@ def with_held(subscription, first) -> list:
     """``first`` (the message an executor just delivered) and every one held behind it.
 
     rclpy's executors take one message per subscription per wait, and a wait of a busy
-    host lasts tens of milliseconds: on a shared topic (look-aheads, proposals, outcomes)
-    a callback then falls further behind with every message queued ahead of its own. The
-    callback takes the rest itself, oldest first (:func:`take_all`, messages only).
+    host lasts tens of milliseconds: on a shared topic (the proposals and outcomes of
+    every UAS) a callback then falls further behind with every message queued ahead of
+    its own. The callback takes the rest itself, oldest first (:func:`take_all`,
+    messages only). In 16-UAS circle swaps the CA-MPC nodes doing so timed out in no
+    exchange against 2-8 a run (session 15); the look-ahead hub does not (its module).
     """
     return [first, *(m for m, _ in take_all(subscription))]
