@@ -28,7 +28,7 @@
     others_weight_high: 0.3     # the same in CA-MPC_2, the pair's last solve
     others_rule: violated       # with avoid_others: further UAS added where a revision meets them (nearest: in every solve)
     adopt_when_clear: true      # zero-slack CA-MPC_1 revisions adopted at once, unproposed (Algorithm 1)
-    search_alone_first: false   # true: candidates that separate alone first (half the LPs for a few UAS; worse in dense fleets)
+    search_alone_first: false   # true: candidates that separate alone first (less CPU for a few UAS; worse in dense fleets)
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1
