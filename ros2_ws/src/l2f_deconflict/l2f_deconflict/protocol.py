@@ -1338,9 +1338,10 @@ class ProtocolAgent:
         # Infeasible is the tube's verdict (start state, tube, bounds): every separation
         # and further-peer row has its slack, so no other decisions can make it feasible.
         # A revision clear of its pair but not of a further peer would bring the next
-        # conflict with it (and be adopted alone): other decisions may be clear of both.
+        # conflict with it (and be adopted alone): other candidates may be clear of both.
         if res.status is not CampcStatus.INFEASIBLE and (
-            not res.zero_slack or self._meets_further(res.states, others)
+            not res.zero_slack
+            or (cfg.candidate_search > 0 and self._meets_further(res.states, others))
         ):
             t = time.perf_counter()
             if cfg.candidate_search > 0:
