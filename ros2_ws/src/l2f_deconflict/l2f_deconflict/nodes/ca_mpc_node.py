@@ -484,14 +484,16 @@ class CaMpcNode(HostableNode):
             self._count("bad_odom")
             self.get_logger().warning(f"odometry rejected: {exc}", throttle_duration_sec=5.0)
 
-    def _on_peer_lookahead(self, msg: LookAhead, data, error: str) -> None:
-        """A peer's look-ahead, decoded (``data``) or not (``error`` says why)."""
+    def _on_peer_lookahead(self, msg: LookAhead, data, error: str, received: float) -> None:
+        """A peer's look-ahead, decoded (``data``) or not (``error`` says why).
+
+        ``received``: when the hub took it (``time.monotonic()``), the latency's start.
+        """
         if msg.uas_id == self._uas_id:
             return
         if data is None:
             self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, error))
             return
-        received = time.monotonic()
         now = self._now()
         self._emit(self._agent.on_lookahead(data, now))
         if msg.priority > self._agent.config.priority or (

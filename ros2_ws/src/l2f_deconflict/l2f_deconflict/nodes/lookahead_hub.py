@@ -10,17 +10,25 @@ handler), and hands it to every node in turn, in the executor thread that runs t
 nodes' callbacks anyway. A node started alone builds a hub of its own, so both ways
 share one code path.
 
-The hub hands on one message per executor wait, as rclpy takes them, and a busy host
-falls behind: 16-UAS circle swaps report 15-500 peer expiries a 6 s flight. Tried and
-reverted (session 15): taking every held message in the callback and handing on the
-newest of each UAS. No expiries in 12 of 14 such runs, but the batch (up to one
-look-ahead per UAS for each of the host's nodes, with the exchanges they start) ran in
-one callback and held the hosts' cycles back: 24 UAS then missed 16-40 % of their
-10 Hz cycles against 0.6-1.1 %, and flew 0.028 m apart against 0.058-0.081 m.
+No UAS is starved: rclpy's executor takes one message per subscription per wait, and a
+host of the low halves of a fleet's pairs (it solves most CA-MPCs) waits less often than
+the topic brings messages (10 n a second). Taking what rclpy delivered, the hub read the
+oldest message of its reader's history and the history dropped the rest, unevenly: in
+16-UAS circle swaps the host of UAS 1-8 took 18-59 of the ~60 look-aheads each peer sent
+in a flight (the other host 54-61; session 16, a trace of every node's receptions), and
+in one run UAS 2 took none of UAS 3's for a second and flew into it. Each callback now
+takes every message held (:func:`~l2f_deconflict.nodes.polling.take_all`) into a table
+of the newest look-ahead of each UAS (each UAS' look-aheads come from one writer, in
+order, and a node keeps only the last it receives anyway), and hands on one: the UAS
+waiting longest, with its newest look-ahead. A guard condition asks for the next
+callback while any waits. One per callback keeps the pace rclpy set: handing a batch on
+in one callback (session 15's try, and session 16's with a batch per node) held 16- and
+24-UAS hosts' cycles back, with the exchanges the batch started.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from l2f_interfaces.msg import LookAhead
@@ -28,6 +36,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from l2f_deconflict.nodes.conversions import lookahead_name, lookahead_to_data
+from l2f_deconflict.nodes.polling import take_all
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 
 
@@ -42,27 +51,34 @@ class LookAheadHub:
     topic : str
         The shared look-ahead topic.
     callback_group : CallbackGroup, optional
-        Of the subscription (a node's own hub: the group of its other callbacks).
+        Of the subscription and the guard condition (a node's own hub: the group of its
+        other callbacks).
     """
 
     def __init__(self, node: Node, topic: str = "/l2f/lookahead", callback_group=None) -> None:
         self.topic = topic
         self._node = node
-        self._raw: list[Callable[[bytes], None]] = []
+        self._messages: list[Callable[[LookAhead], None]] = []
         self._decoded: list[Callable] = []
-        node.create_subscription(
+        # uas_id -> (newest message, time.monotonic() when taken); the longest waiting first.
+        self._waiting: dict[int, tuple[LookAhead, float]] = {}
+        self.superseded = 0
+        """Look-aheads taken and never handed on: a newer one of the same UAS came first."""
+        self._sub = node.create_subscription(
             LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
         )
+        self._more = node.create_guard_condition(self._hand_on_next, callback_group=callback_group)
 
-    def add_raw(self, handler: Callable[[bytes], None]) -> None:
-        """Call ``handler(serialized bytes)`` for every message (decoding is its business)."""
-        self._raw.append(handler)
+    def add_message(self, handler: Callable[[LookAhead], None]) -> None:
+        """Call ``handler(msg)`` for every look-ahead handed on (the message only)."""
+        self._messages.append(handler)
 
     def add_decoded(self, handler: Callable) -> None:
-        """Call ``handler(msg, data, error)`` for every message, decoded once for all.
+        """Call ``handler(msg, data, error, taken_at)`` for every look-ahead handed on.
 
         ``data`` is the :class:`~l2f_deconflict.protocol.LookAheadData` of ``msg``
-        (arrays read-only), or None when it is invalid, ``error`` then saying why.
+        (arrays read-only), or None when it is invalid, ``error`` then saying why;
+        ``taken_at`` is the ``time.monotonic()`` at which the hub took it from the reader.
         """
         self._decoded.append(handler)
 
@@ -73,17 +89,35 @@ class LookAheadHub:
                 f"{owner}: lookahead_topic {topic!r} differs from the host's {self.topic!r}"
             )
 
-    def _on_raw(self, data: bytes) -> None:
-        for handler in self._raw:
-            handler(data)
-        if not self._decoded:
+    @property
+    def waiting(self) -> int:
+        """UAS whose newest look-ahead waits to be handed on."""
+        return len(self._waiting)
+
+    def _on_raw(self, first: bytes) -> None:
+        taken_at = time.monotonic()
+        for raw in (first, *(m for m, _ in take_all(self._sub))):
+            try:
+                msg = deserialize_message(raw, LookAhead)
+            except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
+                self._node.get_logger().warning(
+                    f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
+                )
+                continue
+            # Replacing a value keeps its key's place: a UAS does not lose its turn.
+            self.superseded += msg.uas_id in self._waiting
+            self._waiting[msg.uas_id] = (msg, taken_at)
+        self._hand_on_next()
+
+    def _hand_on_next(self) -> None:
+        if not self._waiting:
             return
-        try:
-            msg = deserialize_message(data, LookAhead)
-        except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
-            self._node.get_logger().warning(
-                f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
-            )
+        msg, taken_at = self._waiting.pop(next(iter(self._waiting)))
+        if self._waiting:
+            self._more.trigger()
+        for handler in self._messages:
+            handler(msg)
+        if not self._decoded:
             return
         try:
             data, error = lookahead_to_data(msg, lookahead_name(msg)), ""
@@ -92,4 +126,4 @@ class LookAheadHub:
         except ValueError as exc:
             data, error = None, str(exc)
         for handler in self._decoded:
-            handler(msg, data, error)
+            handler(msg, data, error, taken_at)
