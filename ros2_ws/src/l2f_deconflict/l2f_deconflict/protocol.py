@@ -120,7 +120,6 @@ from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
     continuous_separation,
-    first_continuous_conflict,
     first_continuous_conflicts,
     separation_inf,
 )
@@ -775,10 +774,41 @@ def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
     interpolated linearly in time.
     """
     ks = np.asarray(ks)
+    if len(ks) and _consecutive(ks):
+        return peer_window(la, int(ks[0]), len(ks), dt)
+    return _peer_states_general(la, ks, dt)
+
+
+def peer_window(la: LookAheadData, first: int, length: int, dt: float) -> np.ndarray:
+    """:func:`peer_states` at the ``length`` consecutive grid indices from ``first``.
+
+    The same values, without checking that the indices are consecutive: a receiver runs
+    this for every peer check, where each small numpy operation counts.
+    """
     n = la.states.shape[0]
     k0 = on_grid(la.t0, dt) if abs(la.dt - dt) < 1e-12 else None
-    if k0 is not None and len(ks) and ks[0] >= k0 and ks[-1] - k0 < n and _consecutive(ks):
-        return la.states[ks[0] - k0 : ks[-1] - k0 + 1].copy()  # a window inside it
+    if k0 is not None and k0 <= first < k0 + n:
+        lo = first - k0
+        inside = min(length, n - lo)
+        if inside == length:
+            return la.states[lo : lo + length].copy()  # a window inside it
+        t_end = la.t0 + la.dt * (n - 1)
+        # A window running past its end (the usual case: it starts lead_steps ahead),
+        # unless rounding of t0 puts its last sample past the end too.
+        if dt * float(first + inside - 1) <= t_end + 1e-9:
+            out = np.empty((length, 6))
+            out[:inside] = la.states[lo:]
+            t_late = dt * np.arange(first + inside, first + length, dtype=float) - t_end
+            out[inside:, 0:3] = la.states[-1, 0:3] + t_late[:, None] * la.states[-1, 3:6]
+            out[inside:, 3:6] = la.states[-1, 3:6]
+            return out
+    return _peer_states_general(la, np.arange(first, first + length), dt)
+
+
+def _peer_states_general(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`peer_states` for any indices: clipped samples or interpolation, the tail."""
+    n = la.states.shape[0]
+    k0 = on_grid(la.t0, dt) if abs(la.dt - dt) < 1e-12 else None
     t = dt * np.asarray(ks, dtype=float)
     if k0 is not None:
         idx = np.asarray(ks, dtype=np.int64) - k0
@@ -795,7 +825,8 @@ def peer_states(la: LookAheadData, ks: np.ndarray, dt: float) -> np.ndarray:
 
 def _consecutive(ks: np.ndarray) -> bool:
     """True if ``ks`` (integers) are consecutive and increasing."""
-    return bool(ks[-1] - ks[0] == len(ks) - 1 and np.all(np.diff(ks) == 1))
+    # Slices, not np.diff: this runs for every peer check, and np.diff costs ~10 us.
+    return bool(ks[-1] - ks[0] == len(ks) - 1 and (ks[1:] - ks[:-1] == 1).all())
 
 
 def min_separation(a: np.ndarray, b: np.ndarray, dt: float | None = None) -> float:
@@ -935,7 +966,7 @@ class ProtocolAgent:
         self._changed_since_seq = 0
         self._odom: tuple[float, np.ndarray] | None = None
         self._intent_version = 0  # bumped whenever the intended trajectory changes
-        self._checks: dict[int, tuple] = {}  # peer -> (key, _check_peer answer)
+        self._checks: dict[int, tuple] = {}  # peer -> (key, _check_peers answer)
         self._window: tuple | None = None  # ((k_a, intent version), own states on the window)
         self.stats = ProtocolStats()
         self.adoptions: list[Adoption] = []
@@ -1194,13 +1225,12 @@ class ProtocolAgent:
             self._window = (window_key, self.intended.at_steps(ks))
         mine = self._window[1]
         if peer is not None and (
-            k_a == self._failed_at or self._peer_hit(peer, now, k_a, ks, mine) is None
+            k_a == self._failed_at or not self._peer_hits([peer], now, k_a, ks, mine)
         ):
             return None
         best = None
-        for uid in sorted(self._peers):
-            hit = self._peer_hit(uid, now, k_a, ks, mine)
-            if hit is not None and (best is None or hit[0] < best[0]):
+        for uid, hit in self._peer_hits(sorted(self._peers), now, k_a, ks, mine).items():
+            if best is None or hit[0] < best[0]:
                 best = (hit[0], uid, hit[1], hit[2])
         if best is None:
             return None
@@ -1239,26 +1269,44 @@ class ProtocolAgent:
             uid, k_a, first, gap, low, high, case, now, self._peers[uid].received_at
         )
 
-    def _peer_hit(self, uid: int, now: float, k_a: int, ks: np.ndarray, mine: np.ndarray):
-        """:meth:`_check_peer` of a live peer this UAS yields to, cached (else None)."""
-        view = self._peers.get(uid)
-        if view is None:
-            return None
-        la = view.la
-        if view.expires_at < now or not yields_to(
-            self.config.priority, self.uas_id, la.priority, uid
-        ):
-            return None
-        if la.t0 < self._blocked.get(uid, -np.inf) - 1e-9:
-            return None  # its newest look-ahead predates our last exchange's adoption
-        # Within one step and for unchanged trajectories the answer is the same: a
-        # look-ahead of one peer then costs one check, not one per peer.
-        key = (la.sequence, la.t0, k_a, self._intent_version)
-        cached = self._checks.get(uid)
-        if cached is None or cached[0] != key:
-            cached = (key, self._check_peer(mine, la, ks))
-            self._checks[uid] = cached
-        return cached[1]
+    def _peer_hits(
+        self, uids: list[int], now: float, k_a: int, ks: np.ndarray, mine: np.ndarray
+    ) -> dict[int, tuple]:
+        """:meth:`_check_peers` answers of the live peers of ``uids`` this UAS yields to.
+
+        Returns {uid: (first conflict step, peer states, min gap)} for those in conflict,
+        in the order of ``uids``. Within one step and for unchanged trajectories the
+        answer is the same, so it is cached: a look-ahead of one peer then costs one
+        check, not one per peer; the peers not cached are checked in one batch (at a
+        cycle's new step, all of them: 0.8 ms for 16 peers of 32 UAS converging, against
+        2.2 ms one at a time; ``benchmarks/bench_conflict_checks.py``).
+        """
+        hits, todo = {}, []
+        for uid in uids:
+            view = self._peers.get(uid)
+            if view is None:
+                continue
+            la = view.la
+            if view.expires_at < now or not yields_to(
+                self.config.priority, self.uas_id, la.priority, uid
+            ):
+                continue
+            if la.t0 < self._blocked.get(uid, -np.inf) - 1e-9:
+                continue  # its newest look-ahead predates our last exchange's adoption
+            key = (la.sequence, la.t0, k_a, self._intent_version)
+            cached = self._checks.get(uid)
+            if cached is None or cached[0] != key:
+                todo.append((uid, key, la))
+            elif cached[1] is not None:
+                hits[uid] = cached[1]
+        if todo:
+            for (uid, key, _), hit in zip(
+                todo, self._check_peers(mine, [la for _, _, la in todo], ks), strict=True
+            ):
+                self._checks[uid] = (key, hit)
+                if hit is not None:
+                    hits[uid] = hit
+        return {uid: hits[uid] for uid in uids if uid in hits}
 
     def begin_exchange(
         self,
@@ -1896,21 +1944,10 @@ class ProtocolAgent:
             return ", unsmoothed"
         return ""
 
-    def _first_conflict(self, a: np.ndarray, b: np.ndarray, limit: float):
-        """(first step closer than ``limit``, minimum gap) of two state arrays, or None.
-
-        Between samples too if configured (as :meth:`_separation`).
-        """
-        if self.config.segment_separation:
-            return first_continuous_conflict(a, b, self.config.dt, limit, _SUBSTEPS)
-        gap = separation_inf(a[:, 0:3], b[:, 0:3])
-        if np.min(gap) >= limit:
-            return None
-        return int(np.argmax(gap < limit)), float(gap.min())
-
     def _meets(self, a: np.ndarray, others: list, limit: float, gaps: bool = False):
-        """:meth:`_first_conflict` of ``a`` against each of ``others`` in one pass.
+        """First step at which ``a`` comes closer than ``limit`` to each of ``others``.
 
+        Between samples too if configured (as :meth:`_separation`); all in one pass.
         Returns the (P,) first conflict steps (-1: none), and with ``gaps`` also the (P,)
         minimum gaps [m] (meaningful where a step is given).
         """
@@ -1937,14 +1974,26 @@ class ProtocolAgent:
         """Minimum separation of two state arrays, between samples too if configured."""
         return min_separation(a, b, self.config.dt if self.config.segment_separation else None)
 
-    def _check_peer(self, mine: np.ndarray, la: LookAheadData, ks: np.ndarray):
-        """(first conflict step, peer states, min gap) of one peer's window, or None."""
+    def _check_peers(self, mine: np.ndarray, las: list[LookAheadData], ks: np.ndarray):
+        """Per look-ahead of ``las``: (first conflict step, peer states, min gap) or None.
+
+        A peer beyond ``comm_range`` at the window's start is not in conflict; the others
+        are checked against ``mine`` in one pass (:meth:`_meets`).
+        """
         cfg = self.config
-        theirs = peer_states(la, ks, cfg.dt)
-        if np.max(np.abs(mine[0, 0:3] - theirs[0, 0:3])) > cfg.comm_range:
-            return None
-        hit = self._first_conflict(mine, theirs, cfg.resolve_delta)
-        return None if hit is None else (hit[0], theirs, hit[1])
+        theirs = [peer_window(la, int(ks[0]), len(ks), cfg.dt) for la in las]
+        near = [
+            i
+            for i, th in enumerate(theirs)
+            if np.max(np.abs(mine[0, 0:3] - th[0, 0:3])) <= cfg.comm_range
+        ]
+        out = [None] * len(las)
+        if near:
+            first, gap = self._meets(mine, [theirs[i] for i in near], cfg.resolve_delta, True)
+            for i, f, g in zip(near, first, gap, strict=True):
+                if f >= 0:
+                    out[i] = (int(f), theirs[i], float(g))
+        return out
 
     def _adopt(self, k_a: int, states: np.ndarray) -> None:
         self.intended.adopt(k_a, states, self.config.tube_radius(self.intended.plan.rho))

@@ -8,6 +8,7 @@ import types
 import numpy as np
 import pytest
 
+from l2f_deconflict.geometry import continuous_separation
 from l2f_deconflict.lookahead import yields_to
 from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
 from l2f_deconflict.model import DoubleIntegrator
@@ -15,6 +16,7 @@ from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     EventCode,
     IntendedTrajectory,
+    LookAheadData,
     OutcomeCode,
     PlanGrid,
     ProtocolAgent,
@@ -562,3 +564,54 @@ def test_relayed_lookahead_replaces_a_plan_broadcast_with_another_numbering():
     agents[1].on_lookahead(relayed, NOW + 0.4)
     assert agents[1].stats["lookahead_duplicate"] == 1
     assert [e.code for e in agents[1].tick(relayed.t0 + 0.55).events] == [EventCode.PEER_EXPIRED]
+
+
+@pytest.mark.parametrize("segments", [False, True])
+def test_the_request_names_the_earliest_of_many_conflicts_as_a_dense_check_finds_them(segments):
+    # Eight peers cross UAS 1's window on straight lines, several within resolve_delta at
+    # different steps (some past the end of their look-ahead: extrapolated), one beyond
+    # comm_range at the window's start, one that yields to UAS 1 (priority -1). The one
+    # batched check of a cycle must agree with a dense sampling of each pair, and a
+    # peer's own look-ahead must start an exchange exactly when that peer is in conflict.
+    # Gaps at the samples, or between them too with segment_separation.
+    agent = _agents(segment_separation=segments)[1]
+    cfg = agent.config
+    k_now = grid_index(NOW, DT)
+    ks = np.arange(k_now + cfg.lead_steps, k_now + cfg.lead_steps + cfg.horizon + 1)
+    mine = agent.intended.at_steps(ks)
+    rng = np.random.default_rng(11)
+    expected = {}
+    for uid in range(2, 10):
+        at = int(rng.integers(3, 41))  # window index where it passes closest
+        offset = rng.uniform(-0.12, 0.12, 3)
+        vel = rng.uniform(-0.6, 0.6, 3)
+        if uid == 9:  # from more than 10 m away, in conflict at step 38
+            at, offset, vel = 38, np.full(3, 0.05), np.array([3.0, 0.0, 0.0])
+        # Its look-ahead starts at this step and has N + 1 samples: it ends lead_steps
+        # before the window does.
+        steps = np.arange(k_now, k_now + cfg.horizon + 1)
+        pos = mine[at, 0:3] + offset + np.outer((steps - ks[at]) * DT, vel)
+        states = np.hstack([pos, np.tile(vel, (len(steps), 1))])
+        priority = -1 if uid == 8 else uid
+        la = LookAheadData(uid, priority, 1, Source.PLAN, k_now * DT, DT, 0.1, 0.5, states, pos)
+        agent.on_lookahead(la, NOW)
+        theirs_pos = mine[at, 0:3] + offset + np.outer((ks - ks[at]) * DT, vel)
+        theirs = np.hstack([theirs_pos, np.tile(vel, (len(ks), 1))])
+        sub = 20 if segments else 1
+        if segments:
+            gaps = continuous_separation(mine, theirs, DT, sub)
+        else:
+            gaps = np.abs(mine[:, 0:3] - theirs_pos).max(axis=1)
+        near = np.max(np.abs(mine[0, 0:3] - theirs_pos[0])) <= cfg.comm_range
+        if near and priority > cfg.priority and gaps.min() < cfg.resolve_delta:
+            expected[uid] = (int(np.argmax(gaps < cfg.resolve_delta)) // sub, gaps.min())
+    assert len(expected) >= 3 and 8 not in expected and 9 not in expected
+    first = min(expected, key=lambda u: (expected[u][0], u))
+    req = agent.conflict_request(NOW)
+    assert req.peer == first and req.first_conflict == expected[first][0]
+    assert req.min_gap == pytest.approx(expected[first][1], abs=1e-9)
+    for uid in range(2, 10):
+        single = agent.conflict_request(NOW, peer=uid)
+        assert (single is not None) == (uid in expected), uid
+        if single is not None:
+            assert single.peer == first  # still the earliest conflict of all
