@@ -167,6 +167,7 @@ def main(argv=None) -> int:
         f"{events.get('collision', 0)}; run outcome: {report['outcome']}"
     )
     lat = metrics.get("resolution_latency_s") or {}
+    own = metrics.get("resolution_latency_after_hold_s") or {}
     cycles = metrics.get("missed_cycles") or {}
     missed = sum(c["missed"] for c in cycles.values())
     total = sum(c["cycles"] for c in cycles.values())
@@ -175,6 +176,12 @@ def main(argv=None) -> int:
         + (
             f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over "
             f"{lat['count']} exchanges"
+            + (
+                f" (p99 {own['p99'] * 1e3:.1f} ms from each UAS' own check, without the "
+                "wait behind the other UAS of its host)"
+                if own
+                else ""
+            )
             if lat
             else "no exchange completed"
         )

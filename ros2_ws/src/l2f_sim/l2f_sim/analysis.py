@@ -12,9 +12,11 @@ simulated-time stamps) the share of 10 Hz cycles that sent none, the largest com
 acceleration and the largest distance between a setpoint and the flown position at its
 stamp (how well the vehicle could follow what the CA-MPC asked); from the
 ``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: from the
-look-ahead or cycle that revealed a conflict to the lower-priority UAS' adoption of the
-revision) their p50 / p99, and likewise of the ``conflict_duration`` events (from the
-first of a run of exchanges with one peer, rejected ones retried, to the adoption).
+reception of the look-ahead, or the cycle, that revealed a conflict to the lower-priority
+UAS' adoption of the revision) their p50 / p99, also without the time the look-ahead
+waited in its host behind the other hosted UAS, and likewise of the
+``conflict_duration`` events (from the first of a run of exchanges with one peer,
+rejected ones retried, to the adoption).
 
 Everything is computed from message contents and simulated-time stamps, never from the
 recorder's receive times, so a bag replayed over DDS and recorded again gives the same
@@ -107,6 +109,10 @@ class BagMetrics:
     resolution_latency_s: dict
     """``count``, ``p50``, ``p99``, ``max`` of the recorded ``resolution_latency`` events
     [s, wall clock]; empty without any."""
+    resolution_latency_after_hold_s: dict
+    """The same less the time each look-ahead was held in its host before the UAS'
+    check (behind the other hosted UAS' work; :data:`HELD_IN_HOST` in the event's
+    detail): the figure of a UAS with a computer of its own [s, wall clock]."""
     conflict_duration_s: dict
     """The same of the ``conflict_duration`` events (a conflict's exchanges, retries
     included) [s, wall clock]."""
@@ -294,7 +300,9 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
             "missed": lost,
             "share": lost / cycles if cycles else 0.0,
         }
-    latency = _percentiles([e.value for e in events if e.code == "resolution_latency"])
+    latency_events = [e for e in events if e.code == "resolution_latency"]
+    latency = _percentiles([e.value for e in latency_events])
+    after_hold = _percentiles([e.value - _held_s(e.detail) for e in latency_events])
     duration = _percentiles([e.value for e in events if e.code == "conflict_duration"])
     return BagMetrics(
         delta=float(delta),
@@ -315,8 +323,19 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         },
         missed_cycles=missed,
         resolution_latency_s=latency,
+        resolution_latency_after_hold_s=after_hold,
         conflict_duration_s=duration,
     )
+
+
+HELD_IN_HOST = re.compile(r"held in the host (\d+(?:\.\d+)?) ms")
+"""How a CA-MPC node's ``resolution_latency`` detail gives the time the revealing
+look-ahead waited in its host before the UAS' check (0 where absent: older bags)."""
+
+
+def _held_s(detail: str) -> float:
+    found = HELD_IN_HOST.search(detail)
+    return float(found.group(1)) * 1e-3 if found else 0.0
 
 
 def _percentiles(values) -> dict:
@@ -366,6 +385,11 @@ def format_metrics(m: BagMetrics) -> str:
         lines.append(
             f"resolution latency (conflict revealed -> revision adopted, wall clock): "
             f"p50 {lat['p50'] * 1e3:.1f} ms, p99 {lat['p99'] * 1e3:.1f} ms over {lat['count']}"
+        )
+        own = m.resolution_latency_after_hold_s
+        lines.append(
+            f"  of which after the host held the look-ahead (from the UAS' own check): "
+            f"p50 {own['p50'] * 1e3:.1f} ms, p99 {own['p99'] * 1e3:.1f} ms"
         )
     if m.conflict_duration_s:
         dur = m.conflict_duration_s

@@ -102,8 +102,13 @@ def _write(store, path, rx_offset_ns=0, with_info=True):
                 put("/uas_2/odom", ns, _odom(store, ns, 2, (-x, 0.05, 1.0)))
         put("/l2f/events", 3 * NS, _event(store, 3 * NS, "collision", 1, 2, 0.002))
         put("/l2f/events", 3 * NS, _event(store, 3 * NS, "conflict_detected", 1, 2))
-        for value in (0.02, 0.04, 0.03):  # exchanges; the last conflict took two
-            put("/l2f/events", 3 * NS, _event(store, 3 * NS, "resolution_latency", 1, 2, value))
+        for value, held in ((0.02, ""), (0.04, "12.5"), (0.03, "0.0")):  # the last took two
+            detail = f"exchange 0x1: (held in the host {held} ms, decisions ...)" if held else ""
+            put(
+                "/l2f/events",
+                3 * NS,
+                _event(store, 3 * NS, "resolution_latency", 1, 2, value, detail),
+            )
         for value in (0.02, 0.09):
             put("/l2f/events", 3 * NS, _event(store, 3 * NS, "conflict_duration", 1, 2, value))
 
@@ -131,6 +136,8 @@ def test_metrics_of_an_analytic_head_on(tmp_path, store):
     lat, dur = m.resolution_latency_s, m.conflict_duration_s
     assert lat["count"] == 3 and lat["p50"] == pytest.approx(0.03) and lat["max"] == 0.04
     assert lat["p99"] == pytest.approx(np.percentile([0.02, 0.03, 0.04], 99))
+    own = m.resolution_latency_after_hold_s  # less what the detail says was held
+    assert own["max"] == pytest.approx(0.03) and own["p50"] == pytest.approx(0.0275)
     assert dur["count"] == 2 and dur["p50"] == pytest.approx(0.055) and dur["max"] == 0.09
     assert "conflict duration" in format_metrics(m) and "p50 55.0 ms" in format_metrics(m)
     v1, v2 = m.vehicles

@@ -381,10 +381,11 @@ class CaMpcNode(HostableNode):
         self._uas_id = uas_id
         self.counts: dict[str, int] = {}
         # Per exchange of ours (see _try_exchange), wall clock (time.monotonic): the
-        # trigger (the start of the resolution latency the events report), the service's
-        # answer, the proposal sent, and the CPU time CA-MPC_1 took (time.thread_time: the
-        # rest of its wall time is the wait for a core).
-        self._exchange_wall: dict[int, tuple[float, float, float, float]] = {}
+        # trigger (the start of the resolution latency the events report), this node's
+        # check (before it, the look-ahead waited in the host: behind other UAS' work),
+        # the service's answer, the proposal sent, and the CPU time CA-MPC_1 took
+        # (time.thread_time: the rest of its wall time is the wait for a core).
+        self._exchange_wall: dict[int, tuple[float, float, float, float, float]] = {}
         # Per peer: (first trigger, exchanges, last trigger) of the conflict being resolved.
         self._conflict_runs: dict[int, tuple[float, int, float]] = {}
 
@@ -568,10 +569,11 @@ class CaMpcNode(HostableNode):
     def _try_exchange(self, now: float, trigger_wall: float, peer: int | None = None) -> None:
         """Start an exchange if this UAS must yield in a conflict (steps 1-2).
 
-        ``trigger_wall`` (time.monotonic) is when the callback that found the conflict
-        began: the reception of the look-ahead that revealed it (of ``peer``), or the
-        cycle's start when time moved the conflict into the window: the latency's start.
+        ``trigger_wall`` (time.monotonic) is the latency's start: when the hub took the
+        look-ahead that revealed the conflict (of ``peer``), or the cycle's start when
+        time moved the conflict into the window.
         """
+        checked = time.monotonic()
         request = self._agent.conflict_request(now, peer)
         if request is not None:
             decide = self._ask_service if self._onboard is None else self._decide_onboard
@@ -584,7 +586,7 @@ class CaMpcNode(HostableNode):
             started = {(p.exchange_id, p.to_uas) for p in actions.proposals}
             started |= {(a.exchange_id, a.peer) for a in actions.adoptions}
             for xid, peer in started:
-                self._exchange_wall[xid] = (trigger_wall, answered, proposed, cpu)
+                self._exchange_wall[xid] = (trigger_wall, checked, answered, proposed, cpu)
                 first, n, last = self._conflict_runs.get(peer, (trigger_wall, 0, -np.inf))
                 if trigger_wall - last > CONFLICT_RUN_GAP_S:
                     first, n = trigger_wall, 0
@@ -658,7 +660,7 @@ class CaMpcNode(HostableNode):
                     )
                 )
             if a.role == "low" and marks is not None and not a.timed_out:
-                start, answered, proposed, cpu = marks
+                start, checked, answered, proposed, cpu = marks
                 end = time.monotonic()
                 latency = end - start
                 actions = actions + Actions(
@@ -669,7 +671,8 @@ class CaMpcNode(HostableNode):
                             a.peer,
                             f"exchange {a.exchange_id:#x}: {latency * 1e3:.1f} ms from the "
                             "look-ahead or cycle that revealed the conflict to the adopted "
-                            f"revision (decisions {(answered - start) * 1e3:.1f} ms, CA-MPC_1 "
+                            f"revision (held in the host {(checked - start) * 1e3:.1f} ms, "
+                            f"decisions {(answered - checked) * 1e3:.1f} ms, CA-MPC_1 "
                             f"{(proposed - answered) * 1e3:.1f} ms of which CPU {cpu * 1e3:.1f} "
                             f"ms, peer's answer "
                             f"{(end - proposed) * 1e3:.1f} ms)",
