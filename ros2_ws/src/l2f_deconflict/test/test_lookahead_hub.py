@@ -116,3 +116,23 @@ def test_a_look_ahead_that_comes_while_its_uas_waits_replaces_it_in_its_turn(hos
     assert before <= got[0][2] == got[2][2] < got[1][2] <= time.monotonic()
     executor.spin_once(timeout_sec=0.2)
     assert len(got) == 3 and hub.waiting == 0
+
+
+def test_a_hub_whose_message_handlers_want_none_drops_what_it_takes(host):
+    # A broadcast node relaying its CA-MPC node wants no peer look-aheads: its own hub
+    # takes and drops them, and once it wants them again hands on only what comes after.
+    node, probe, executor = host
+    hub = LookAheadHub(node, TOPIC)
+    state = {"wanted": False}
+    got = []
+    hub.add_message(lambda msg: got.append(msg.sequence), wanted=lambda: state["wanted"])
+    pub = _publisher(probe)
+    for seq in (1, 2):
+        pub.publish(_lookahead(3, seq))
+    time.sleep(0.3)
+    _spin_until(executor, lambda: False, timeout=0.5)
+    assert got == [] and hub.waiting == 0 and hub.superseded == 0
+    state["wanted"] = True
+    pub.publish(_lookahead(3, 3))
+    _spin_until(executor, lambda: got)
+    assert got == [3]

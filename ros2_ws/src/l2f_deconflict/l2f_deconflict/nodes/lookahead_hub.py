@@ -58,7 +58,7 @@ class LookAheadHub:
     def __init__(self, node: Node, topic: str = "/l2f/lookahead", callback_group=None) -> None:
         self.topic = topic
         self._node = node
-        self._messages: list[Callable[[LookAhead], None]] = []
+        self._messages: list[tuple[Callable[[LookAhead], None], Callable[[], bool]]] = []
         self._decoded: list[Callable] = []
         # uas_id -> (newest message, time.monotonic() when taken); the longest waiting first.
         self._waiting: dict[int, tuple[LookAhead, float]] = {}
@@ -69,9 +69,16 @@ class LookAheadHub:
         )
         self._more = node.create_guard_condition(self._hand_on_next, callback_group=callback_group)
 
-    def add_message(self, handler: Callable[[LookAhead], None]) -> None:
-        """Call ``handler(msg)`` for every look-ahead handed on (the message only)."""
-        self._messages.append(handler)
+    def add_message(
+        self, handler: Callable[[LookAhead], None], wanted: Callable[[], bool] = lambda: True
+    ) -> None:
+        """Call ``handler(msg)`` for every look-ahead handed on while ``wanted()``.
+
+        A hub whose only handlers are of this kind and none wants messages (broadcast
+        nodes relaying their CA-MPC node) takes and drops them without deserialising:
+        ~90 us each, at 10 n a second, per process of one such node.
+        """
+        self._messages.append((handler, wanted))
 
     def add_decoded(self, handler: Callable) -> None:
         """Call ``handler(msg, data, error, taken_at)`` for every look-ahead handed on.
@@ -96,7 +103,11 @@ class LookAheadHub:
 
     def _on_raw(self, first: bytes) -> None:
         taken_at = time.monotonic()
-        for raw in (first, *(m for m, _ in take_all(self._sub))):
+        held = [first, *(m for m, _ in take_all(self._sub))]
+        if not self._decoded and not any(wanted() for _, wanted in self._messages):
+            self._waiting.clear()
+            return
+        for raw in held:
             try:
                 msg = deserialize_message(raw, LookAhead)
             except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
@@ -115,8 +126,9 @@ class LookAheadHub:
         msg, taken_at = self._waiting.pop(next(iter(self._waiting)))
         if self._waiting:
             self._more.trigger()
-        for handler in self._messages:
-            handler(msg)
+        for handler, wanted in self._messages:
+            if wanted():
+                handler(msg)
         if not self._decoded:
             return
         try:

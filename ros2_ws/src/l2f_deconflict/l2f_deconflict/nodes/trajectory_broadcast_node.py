@@ -8,8 +8,9 @@ Two modes, chosen every cycle (10 Hz):
   ``intended_timeout_s``, the newest is forwarded unchanged (its sequence, priority,
   validity, source and tube centres are the CA-MPC node's) to the shared look-ahead
   topic as soon as it arrives, and conflict handling is left to the CA-MPC node, which
-  runs the protocol (peers' look-aheads are then not even converted to arrays; after a
-  switch to monitor mode the peer table fills within one broadcast period).
+  runs the protocol (peers' look-aheads are then not handed to this node, and a hub of
+  its own does not even decode them; after a switch to monitor mode the peer table fills
+  within one broadcast period).
 * Monitor (no CA-MPC node, or it went silent): it cuts the next N steps of the mission
   plan, publishes them on the shared look-ahead topic, drops peers whose look-ahead
   expired, and checks every peer in communication range for a conflict (Definition 1).
@@ -96,11 +97,11 @@ class TrajectoryBroadcastNode(HostableNode):
         self._plan_held = PlanHeldReporter(self, self._uas_id)
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS)
         self.create_subscription(LookAhead, INTENDED_TOPIC, self._on_intended, STATE_QOS)
-        # The message only: in relay mode peers are the CA-MPC node's business, and the
-        # arrays are built only in monitor mode.
+        # Messages only, in monitor mode only: in relay mode peers are the CA-MPC node's
+        # business (a hub of this node's own then does not even deserialise them).
         hub = lookahead_hub or LookAheadHub(self, lookahead_topic)
         hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
-        hub.add_message(self._on_hub_lookahead)
+        hub.add_message(self._on_lookahead, wanted=lambda: not self._relaying())
         self._client = self.create_client(ResolveConflict, service)
         self.create_timer(1.0 / rate, self._on_cycle)
 
@@ -131,10 +132,6 @@ class TrajectoryBroadcastNode(HostableNode):
             self._intended is not None
             and self._now() - self._intended[0] <= self._intended_timeout
         )
-
-    def _on_hub_lookahead(self, msg: LookAhead) -> None:
-        if not self._relaying():
-            self._on_lookahead(msg)
 
     def _on_lookahead(self, msg: LookAhead) -> None:
         if msg.uas_id == self._uas_id:
