@@ -58,6 +58,7 @@ def with_held(subscription, first) -> list:
     every UAS) a callback then falls further behind with every message queued ahead of
     its own. The callback takes the rest itself, oldest first (:func:`take_all`,
     messages only). In 16-UAS circle swaps the CA-MPC nodes doing so timed out in no
-    exchange against 2-8 a run (session 15); the look-ahead hub does not (its module).
+    exchange against 2-8 a run (session 15); the look-ahead hub takes its messages so
+    too, into a table of the newest per UAS (session 16, its module).
     """
     return [first, *(m for m, _ in take_all(subscription))]
