@@ -502,9 +502,10 @@ class _LpSolver:
     """Persistent LP ``min c'x  s.t.  row_lo <= A x <= row_hi, col_lo <= x <= col_hi``.
 
     ``A`` and ``c`` are fixed; each :meth:`solve` changes bounds only, and HiGHS is told
-    about the columns / rows in ``changing_cols`` / ``changing_rows`` only (the others'
-    bounds never change). The HiGHS model is built on first use (as the backend, or as
-    the fallback of OSQP).
+    about those of ``changing_cols`` / ``changing_rows`` (the others' bounds never change)
+    that differ from the last solve's: HiGHS's cost is per index passed, and most
+    separation rows stay unbounded from one solve to the next. The HiGHS model is built
+    on first use (as the backend, or as the fallback of OSQP).
     """
 
     def __init__(
@@ -523,6 +524,7 @@ class _LpSolver:
         self._a.sort_indices()
         self._c = np.asarray(c, dtype=float)
         self._h = None
+        self._held = None  # the bounds of the changing columns / rows HiGHS holds
         self._osqp = None
         cols = np.arange(self.n) if changing_cols is None else changing_cols
         rows = np.arange(self.m) if changing_rows is None else changing_rows
@@ -540,6 +542,9 @@ class _LpSolver:
         h.setOptionValue("presolve", "off")  # presolve would discard the warm basis
         h.setOptionValue("solver", "simplex")
         h.setOptionValue("time_limit", float(cfg.highs_time_limit))
+        # The simplex is serial either way; with threads 0 every run() counts the cores
+        # and sets up the task scheduler: 0.35-0.7 ms of a 2 ms solve (see _solve_highs).
+        h.setOptionValue("threads", 1)
         lp = highspy.HighsLp()
         lp.num_col_ = self.n
         lp.num_row_ = self.m
@@ -554,6 +559,12 @@ class _LpSolver:
         lp.a_matrix_.value_ = self._a.data.astype(float)
         h.passModel(lp)
         self._h = h
+        self._held = self._changing(col_lo, col_hi, row_lo, row_hi)
+
+    def _changing(self, col_lo, col_hi, row_lo, row_hi) -> tuple[np.ndarray, ...]:
+        """The bounds of the changing columns and rows (copies)."""
+        c, r = self._cols, self._rows
+        return col_lo[c], col_hi[c], row_lo[r], row_hi[r]
 
     def _setup_osqp(self, lo, hi) -> None:
         cfg = self._config
@@ -598,13 +609,24 @@ class _LpSolver:
         if self._h is None:
             self._setup_highs(col_lo, col_hi, row_lo, row_hi)
         else:
-            c, r = self._cols, self._rows
-            self._h.changeColsBounds(c.size, c, col_lo[c], col_hi[c])
-            self._h.changeRowsBounds(r.size, r, row_lo[r], row_hi[r])
+            held = self._changing(col_lo, col_hi, row_lo, row_hi)
+            c = self._cols[(held[0] != self._held[0]) | (held[1] != self._held[1])]
+            r = self._rows[(held[2] != self._held[2]) | (held[3] != self._held[3])]
+            if c.size:
+                self._h.changeColsBounds(c.size, c, col_lo[c], col_hi[c])
+            if r.size:
+                self._h.changeRowsBounds(r.size, r, row_lo[r], row_hi[r])
+            self._held = held
         h = self._h
         # HiGHS's time limit counts the instance's cumulative run time: re-arm it per solve.
         h.setOptionValue("time_limit", h.getRunTime() + self._config.highs_time_limit)
-        h.run()
+        if h.run() == highspy.HighsStatus.kError and (
+            h.getModelStatus() == highspy.HighsModelStatus.kNotset
+        ):
+            # Refused before solving: another HiGHS of this process (a MILP) started the
+            # shared task scheduler with its default thread count, which threads 1 must match.
+            h.setOptionValue("threads", 0)
+            h.run()
         # getInfoValue: one field, ~1 us (getInfo copies the whole struct, ~25 us)
         iters = int(h.getInfoValue("simplex_iteration_count")[1])
         if h.getModelStatus() not in (

@@ -201,3 +201,42 @@ def test_highs_time_limit_is_per_solve_not_cumulative():
         r = s.solve(c.x1, MODEL.replay_plan(c.x2), c.rho1, d, c.delta)
         assert r.status is CampcStatus.OPTIMAL, i
     assert s._lp._h.getRunTime() > 0.01  # the cumulative clock did pass the limit
+
+
+def test_a_persistent_solver_answers_as_a_fresh_one_on_every_solve():
+    """The persistent LP passes HiGHS only the bounds that changed since its last solve:
+    over a sequence of cases, decisions, tubes and further trajectories (rows bounded,
+    then unbounded again), each answer has the objective of a solver built for it alone."""
+    cases = cases_mod.sample_cases(4, 6, rho=0.05)
+    rng = np.random.default_rng(1)
+    cfg = CampcConfig(backend=LpBackend.HIGHS)
+    kept = CampcSolver(MODEL, N, -1, config=cfg, n_others=2)
+    for i in range(24):
+        c = cases[i % len(cases)]
+        d = greedy_decisions(c.z, c.delta)
+        if i % 3 == 1:
+            d = rng.integers(0, 6, N + 1)
+        others = [(MODEL.replay_plan(cases[(i + 1) % len(cases)].x2), d)][: i % 2]
+        rho = c.rho1 * (1.0 + 0.5 * (i % 4))
+        args = (c.x1, MODEL.replay_plan(c.x2), rho, d, c.delta)
+        r = kept.solve(*args, others=others)
+        fresh = CampcSolver(MODEL, N, -1, config=cfg, n_others=2).solve(*args, others=others)
+        assert r.status is fresh.status is CampcStatus.OPTIMAL, i
+        assert abs(r.lp_objective - fresh.lp_objective) <= 1e-7, i
+
+
+def test_the_lp_solves_after_a_default_highs_started_the_task_scheduler():
+    """The CA-MPC runs HiGHS with threads 1; HiGHS refuses that once a HiGHS with the
+    default count (as the MILP runs) has started the process' scheduler. The LP must then
+    still solve, with the scheduler it finds."""
+    highspy = pytest.importorskip("highspy")
+    highspy.Highs.resetGlobalScheduler(True)
+    other = highspy.Highs()
+    other.setOptionValue("output_flag", False)
+    other.addVars(2, np.zeros(2), np.ones(2))
+    other.run()
+    c = cases_mod.sample_cases(7, 1, rho=0.05)[0]
+    s = CampcSolver(MODEL, N, -1, config=CampcConfig(backend=LpBackend.HIGHS))
+    r = s.solve(c.x1, MODEL.replay_plan(c.x2), c.rho1, greedy_decisions(c.z, c.delta), c.delta)
+    assert r.status is CampcStatus.OPTIMAL
+    highspy.Highs.resetGlobalScheduler(True)
