@@ -8,7 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from l2f_interfaces.msg import Event, FullStateSetpoint
+from builtin_interfaces.msg import Time
+from l2f_interfaces.msg import Event, FullStateSetpoint, LookAhead
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -16,6 +17,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from l2f_deconflict.nodes.conversions import make_lookahead
 from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
 from l2f_sim.nodes.simulator_node import CLOCK_QOS, SimulatorNode
 
@@ -270,3 +272,71 @@ def test_the_clock_waits_until_the_nodes_hold_their_plans(rclpy_context):
         _clock_held_until(rclpy_context, Parameter("wait_plans_held", value=3), setup, release)
     finally:
         early.destroy_node()
+
+
+@pytest.mark.parametrize("follow", [False, True])
+def test_a_vehicle_whose_setpoints_stop_flies_on_its_intended_look_ahead(
+    rclpy_context, spin_until, follow
+):
+    # One setpoint at rest, then none: a stalled host. With follow_intended the vehicle
+    # flies the look-ahead its CA-MPC node sent (0.5 m/s east from t = 0); without, the
+    # setpoint's hold keeps it where it was.
+    sim = SimulatorNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("vehicle_ids", value=[1]),
+            Parameter("initial_positions", value=[0.0, 0.0, 1.0]),
+            Parameter("lockstep", value=False),
+            Parameter("real_time_factor", value=0.0),
+            Parameter("setpoint_hold", value="extrapolate"),
+            Parameter("follow_intended", value=follow),
+        ],
+    )
+    peer = Node("peer", context=rclpy_context)
+    setpoints = peer.create_publisher(FullStateSetpoint, "/uas_1/setpoint", STATE_QOS)
+    intended = peer.create_publisher(LookAhead, "/uas_1/intended", STATE_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim)
+    executor.add_node(peer)
+    ts = 0.1 * np.arange(41)
+    states = np.column_stack([0.5 * ts, 0 * ts, 1 + 0 * ts, 0.5 + 0 * ts, 0 * ts, 0 * ts])
+    la = make_lookahead(
+        uas_id=1,
+        priority=1,
+        sequence=1,
+        source=1,
+        t0=0.0,
+        dt=0.1,
+        rho=0.1,
+        validity=0.5,
+        states=states,
+        tube_centers=states[:, 0:3],
+        frame_id="map",
+        stamp=Time(),
+    )
+    try:
+        assert spin_until(executor, lambda: setpoints.get_subscription_count() > 0, 10.0)
+        setpoints.publish(_setpoint((0.0, 0.0, 1.0)))
+        assert spin_until(executor, lambda: sim.take_setpoints() or sim.received[0] == 1, 10.0)
+        if follow:
+            assert spin_until(executor, lambda: intended.get_subscription_count() > 0, 10.0)
+            intended.publish(la)
+
+            def held() -> bool:
+                sim.follow_intended()  # takes it (polled); at t = 0 nothing is overdue
+                return sim._intended[0] is not None
+
+            assert spin_until(executor, held, 10.0)
+        for _ in range(40):  # 1 s of odometry periods without a setpoint
+            sim.step()
+        x = sim.world.positions[0, 0]
+        if follow:
+            assert sim.followed[0] > 30  # every period from 0.1 s on
+            assert abs(x - 0.5) < 0.1  # on the look-ahead (tracking lags a few cm)
+        else:
+            assert sim.followed[0] == 0
+            assert abs(x) < 0.05
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (sim, peer):
+            n.destroy_node()

@@ -250,7 +250,10 @@ class SimRates:
 
     ``setpoint_hold`` is :class:`l2f_sim.config.SetpointHold`'s value: ``zero_order``
     (faithful, the default) or ``extrapolate`` (the improvement); ``estimate_jerk`` adds a
-    jerk feed-forward differenced from consecutive setpoints (smooth streams only).
+    jerk feed-forward differenced from consecutive setpoints (smooth streams only);
+    ``follow_intended`` (an improvement, off by default) flies a vehicle whose setpoint is a
+    period overdue on its CA-MPC node's newest intended look-ahead (the simulator node's
+    ``follow_intended``).
     """
 
     physics_hz: int = 240
@@ -259,6 +262,7 @@ class SimRates:
     setpoint_hold: str = "zero_order"
     estimate_jerk: bool = False
     clock_rate_hz: int = 10
+    follow_intended: bool = False
 
 
 @dataclass(frozen=True)
@@ -651,6 +655,7 @@ def parse_scenario(
             "clock_rate_hz",
             "setpoint_hold",
             "estimate_jerk",
+            "follow_intended",
         },
     )
     r = SimRates()
@@ -660,6 +665,9 @@ def parse_scenario(
     jerk = sim.get("estimate_jerk", r.estimate_jerk)
     if not isinstance(jerk, bool):
         raise _err("sim.estimate_jerk", f"must be true or false, got {jerk!r}")
+    follow = sim.get("follow_intended", r.follow_intended)
+    if not isinstance(follow, bool):
+        raise _err("sim.follow_intended", f"must be true or false, got {follow!r}")
     rates = SimRates(
         *(
             _integer(sim.get(k, getattr(r, k)), f"sim.{k}")
@@ -668,6 +676,7 @@ def parse_scenario(
         hold,
         jerk,
         _integer(sim.get("clock_rate_hz", r.clock_rate_hz), "sim.clock_rate_hz"),
+        follow,
     )
     if rates.physics_hz < 240:
         raise _err("sim.physics_hz", f"must be >= 240, got {rates.physics_hz}")

@@ -258,6 +258,7 @@ def simulator_params(
                 "clock_rate_hz": sc.rates.clock_rate_hz,
                 "setpoint_hold": sc.rates.setpoint_hold,
                 "estimate_jerk": sc.rates.estimate_jerk,
+                "follow_intended": sc.rates.follow_intended,
                 "real_time_factor": float(rtf),
                 "duration_s": float(duration_s),
                 "wait_for_recorder": True,

@@ -157,6 +157,10 @@ def test_circle_swap_scales_from_the_command_line():
             r"deconfliction.others_rule: must be one of nearest, violated, got 'all'",
         ),
         (_doc(sim={"setpoint_hold": "spline"}), r"sim.setpoint_hold: unknown hold 'spline'"),
+        (
+            _doc(sim={"follow_intended": "on"}),
+            r"sim.follow_intended: must be true or false, got 'on'",
+        ),
         (_doc(timing={"real_time_factor": -1}), r"timing.real_time_factor: must be >= 0"),
         (_doc(plan="x.npz"), r"scenario: needs exactly one of mission, plan, generator"),
         (_doc(mission="${nope}"), r"mission: unknown parameter 'nope'"),

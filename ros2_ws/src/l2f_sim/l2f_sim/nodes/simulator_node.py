@@ -7,7 +7,10 @@ ignored: the vehicle keeps its previous setpoint) and steps a
 each vehicle's ``/uas_<id>/odom`` (nav_msgs/Odometry, REP-103/105: ``header.frame_id`` the
 ENU world frame ``map``, ``child_frame_id`` ``uas_<id>/base_link``, pose in the world frame,
 twist in the child (body, FLU) frame), and every ``1 / clock_rate_hz`` ``/clock``.
-Vehicle-vehicle contacts go to ``/l2f/events`` (code ``collision``) and to the log.
+Vehicle-vehicle contacts go to ``/l2f/events`` (code ``collision``) and to the log. With
+``follow_intended`` (an improvement, off by default) it also reads each vehicle's
+``/uas_<id>/intended`` look-ahead and flies a vehicle whose setpoint is a period overdue on
+it (:meth:`SimulatorNode.follow_intended`).
 
 Why /clock is slower than odometry (10 against 40 Hz by default): every node on
 ``use_sim_time`` wakes for each /clock message, about 1 ms of Python each; the nodes' timers
@@ -32,18 +35,20 @@ import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from l2f_interfaces.msg import Event, FullStateSetpoint
+from l2f_interfaces.msg import Event, FullStateSetpoint, LookAhead
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from l2f_deconflict.nodes.conversions import lookahead_to_data
 from l2f_deconflict.nodes.executors import make_executor
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
+from l2f_deconflict.protocol import lookahead_setpoint
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.world import FleetWorld
@@ -130,6 +135,15 @@ class SimulatorNode(Node):
         self._frame = str(_param(self, "frame_id", "map", "world frame (ENU)"))
         events_topic = str(_param(self, "events_topic", "/l2f/events", "events topic"))
         hold = str(_param(self, "setpoint_hold", "zero_order", "zero_order | extrapolate"))
+        self._follow = bool(
+            _param(
+                self,
+                "follow_intended",
+                False,
+                "a vehicle whose setpoint is a period overdue tracks its newest intended "
+                "look-ahead (/uas_<id>/intended), evaluated exactly, until one comes",
+            )
+        )
         force = str(_param(self, "force_model", "per_rotor", "per_rotor | net_wrench"))
         jerk = bool(
             _param(
@@ -245,6 +259,8 @@ class SimulatorNode(Node):
         self._arrival_ns = np.full(n, -(2**62), dtype=np.int64)  # sim time of last arrival
         self.rejected = np.zeros(n, dtype=np.int64)
         self.received = np.zeros(n, dtype=np.int64)
+        self.followed = np.zeros(n, dtype=np.int64)  # odometry periods flown on the intended
+        self._intended: list = [None] * n  # newest intended look-ahead (LookAheadData)
         self.late_steps = 0
         self.collisions: list = []
         self.finished = False
@@ -255,26 +271,35 @@ class SimulatorNode(Node):
         self._odom = [self.create_publisher(Odometry, f"/uas_{i}/odom", STATE_QOS) for i in ids]
         # Taken where they act, at the steps (take_setpoints), not by the executor.
         polled = PolledGroup()
-        self._subs = [
-            self.create_subscription(
-                FullStateSetpoint,
-                f"/uas_{i}/setpoint",
-                lambda m, k=k: self._on_setpoint(k, m),
-                STATE_QOS,
-                callback_group=polled,
-            )
-            for k, i in enumerate(ids)
-        ]
+        self._subs = self._per_vehicle(FullStateSetpoint, "setpoint", self._on_setpoint, polled)
+        self._intended_subs = (
+            self._per_vehicle(LookAhead, "intended", self._on_intended, polled)
+            if self._follow
+            else []
+        )
         self._holding: dict[int, set[str]] = {i: set() for i in ids}  # uas -> nodes with plan
         if self._plans_held:
             self.create_subscription(Event, READY_TOPIC, self._on_ready, READY_READER_QOS)
         self.get_logger().info(
             f"{n} vehicles {list(ids)}, physics {physics_hz} Hz, control {control_hz} Hz, "
             f"odom {odom_hz} Hz, /clock {clock_hz} Hz, real-time factor {self._rtf or 'max'}, "
-            f"lockstep {self._lockstep}, setpoint hold {hold}"
+            f"lockstep {self._lockstep}, setpoint hold {hold}, follow intended {self._follow}"
         )
 
     # --- inputs -------------------------------------------------------------------------
+    def _per_vehicle(self, msg_type, name: str, handler, group) -> list:
+        """One subscription per vehicle to ``/uas_<id>/<name>``: ``handler(index, msg)``."""
+        return [
+            self.create_subscription(
+                msg_type,
+                f"/uas_{i}/{name}",
+                lambda m, k=k: handler(k, m),
+                STATE_QOS,
+                callback_group=group,
+            )
+            for k, i in enumerate(self.vehicle_ids)
+        ]
+
     def _on_ready(self, msg: Event) -> None:
         if msg.code == PLAN_HELD and msg.uas_id in self._holding:
             self._holding[msg.uas_id].add(msg.detail)
@@ -299,6 +324,42 @@ class SimulatorNode(Node):
         self.world.set_setpoints(
             row[None, 0:3], row[None, 3:6], row[None, 6:9], row[None, 9], vehicles=[k]
         )
+
+    def _on_intended(self, k: int, msg: LookAhead) -> None:
+        uas = self.vehicle_ids[k]
+        try:
+            la = lookahead_to_data(msg, f"/uas_{uas}/intended")
+        except ValueError as exc:
+            self._event(Event.LEVEL_WARN, "bad_input", f"intended rejected: {exc}", uas=uas)
+            return
+        if la.uas_id != uas:
+            text = f"intended look-ahead of uas {la.uas_id} on the topic of uas {uas}: ignored"
+            self._event(Event.LEVEL_WARN, "bad_input", text, uas=uas)
+            return
+        self._intended[k] = la
+
+    def follow_intended(self) -> None:
+        """Vehicles a period without a setpoint track their intended look-ahead (step).
+
+        A host that stalls (every low UAS of a 24-UAS circle swap starts its exchange in
+        the first second) leaves its vehicles on their last setpoint for several periods,
+        whose hold flies the acceleration of a trajectory already revised: 0.36-0.53 m off
+        it, and δ lost, in a run paced at 0.2 of real time (session 17). The look-ahead
+        the vehicle's CA-MPC node sends with each setpoint covers the next N steps, as a
+        trajectory uploaded to an onboard follower would.
+        """
+        for k, sub in enumerate(self._intended_subs):
+            for msg, _ in take_all(sub):
+                self._on_intended(k, msg)
+        overdue = self._heard & (self._arrival_ns <= self._t_ns - self._period_ns)
+        for k in np.flatnonzero(overdue):
+            la = self._intended[k]
+            sp = None if la is None else lookahead_setpoint(la, self.time_s)
+            if sp is not None:
+                self.world.set_setpoints(
+                    sp.position[None], sp.velocity[None], sp.acceleration[None], vehicles=[k]
+                )
+                self.followed[k] += 1
 
     def take_setpoints(self) -> None:
         """Apply the setpoints waiting in their readers (:meth:`step` does it first).
@@ -374,6 +435,8 @@ class SimulatorNode(Node):
     def step(self) -> None:
         """Take the setpoints that came, step one odometry period, publish state, collisions."""
         self.take_setpoints()
+        if self._follow:
+            self.follow_intended()
         result = self.world.step(self._tick_s)
         self._t_ns += self._tick_ns
         self._ticks += 1
@@ -409,6 +472,7 @@ class SimulatorNode(Node):
             "late_steps": self.late_steps,
             "rejected_setpoints": dict(zip(map(str, self.vehicle_ids), self.rejected.tolist())),
             "received_setpoints": dict(zip(map(str, self.vehicle_ids), self.received.tolist())),
+            "followed_intended": dict(zip(map(str, self.vehicle_ids), self.followed.tolist())),
         }
         self._event(Event.LEVEL_INFO, "sim_finished", json.dumps(summary), value=self.time_s)
         self.get_logger().info(f"finished: {json.dumps(summary)}")
