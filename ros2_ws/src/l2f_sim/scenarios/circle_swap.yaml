@@ -18,6 +18,7 @@ timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # follow_intended (an improvement): a vehicle a setpoint period without one flies its
 # CA-MPC node's newest intended look-ahead, as an onboard trajectory follower, instead of
 # its last setpoint's hold (hosts stall in the first second of dense fleets). 24 UAS paced
-# at 0.2 of real time: δ kept in 3 of 5 runs against 1 of 4, largest tracking error
-# 142-424 mm against 178-1142 mm (docs/measurements.md, session 17).
+# at 0.2 of real time: δ kept in 3 of 8 runs against 2 of 7, fleet minimum median 0.094
+# against 0.075 m, largest tracking error 142-424 mm against 178-1142 mm
+# (docs/measurements.md, session 17).
 sim: {setpoint_hold: extrapolate, estimate_jerk: false, follow_intended: true}
