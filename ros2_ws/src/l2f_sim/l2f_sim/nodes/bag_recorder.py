@@ -50,6 +50,10 @@ def adapted_qos(publisher_infos) -> QoSProfile:
     )
 
 
+RECORDER_NODE_NAME = "bag_recorder"
+"""The recorder's node name (the simulator's ``wait_for_recorder`` looks for it)."""
+
+
 class BagRecorder(Node):
     """Records discovered topics into ``bag_path`` until destroyed."""
 
@@ -60,7 +64,7 @@ class BagRecorder(Node):
         discovery_period_s: float = 1.0,
         **node_kwargs,
     ) -> None:
-        super().__init__("bag_recorder", context=context, **node_kwargs)
+        super().__init__(RECORDER_NODE_NAME, context=context, **node_kwargs)
         desc = ParameterDescriptor
         path = self.declare_parameter("bag_path", bag_path or "", desc(description="new dir"))
         prefixes = self.declare_parameter(

@@ -50,6 +50,7 @@ from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_deconflict.protocol import lookahead_setpoint
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
+from l2f_sim.nodes.bag_recorder import RECORDER_NODE_NAME
 from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.world import FleetWorld
 
@@ -160,7 +161,8 @@ class SimulatorNode(Node):
                 self,
                 "wait_for_recorder",
                 False,
-                "also wait at t=0 for a subscriber of the events topic",
+                "also wait at t=0 for a subscriber of the events topic and for the bag "
+                "recorder to read every odometry topic and /clock",
             )
         )
         self._wait_service = str(
@@ -501,7 +503,20 @@ class SimulatorNode(Node):
         return ready
 
     def _recorder_ready(self) -> bool:
-        return not self._wait_subs or self._events.get_subscription_count() > 0
+        if not self._wait_subs:
+            return True
+        if self._events.get_subscription_count() == 0:
+            return False
+        # The recorder subscribes to the topics it discovers once a second: read the events
+        # topic, it could still miss this node's first second of odometry (a CI run's bag
+        # began at 1.0 s). Wait until it reads them too, matched.
+        for pub in (*self._odom, self._clock_pub):
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            if pub.get_subscription_count() < len(infos) or not any(
+                i.node_name == RECORDER_NODE_NAME for i in infos
+            ):
+                return False
+        return True
 
     def _plans_ready(self) -> bool:
         # Discovery between a planner and its UAS' nodes can take seconds on a loaded
