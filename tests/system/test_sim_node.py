@@ -274,13 +274,12 @@ def test_the_clock_waits_until_the_nodes_hold_their_plans(rclpy_context):
         early.destroy_node()
 
 
-@pytest.mark.parametrize("follow", [False, True])
-def test_a_vehicle_whose_setpoints_stop_flies_on_its_intended_look_ahead(
-    rclpy_context, spin_until, follow
-):
+@pytest.mark.parametrize("mode", ["hold", "follow", "track"])
+def test_a_vehicle_flies_on_its_intended_look_ahead(rclpy_context, spin_until, mode):
     # One setpoint at rest, then none: a stalled host. With follow_intended the vehicle
     # flies the look-ahead its CA-MPC node sent (0.5 m/s east from t = 0); without, the
-    # setpoint's hold keeps it where it was.
+    # setpoint's hold keeps it where it was. With track_intended it flies the look-ahead
+    # although setpoints at rest keep coming.
     sim = SimulatorNode(
         context=rclpy_context,
         parameter_overrides=[
@@ -289,7 +288,8 @@ def test_a_vehicle_whose_setpoints_stop_flies_on_its_intended_look_ahead(
             Parameter("lockstep", value=False),
             Parameter("real_time_factor", value=0.0),
             Parameter("setpoint_hold", value="extrapolate"),
-            Parameter("follow_intended", value=follow),
+            Parameter("follow_intended", value=mode == "follow"),
+            Parameter("track_intended", value=mode == "track"),
         ],
     )
     peer = Node("peer", context=rclpy_context)
@@ -318,7 +318,7 @@ def test_a_vehicle_whose_setpoints_stop_flies_on_its_intended_look_ahead(
         assert spin_until(executor, lambda: setpoints.get_subscription_count() > 0, 10.0)
         setpoints.publish(_setpoint((0.0, 0.0, 1.0)))
         assert spin_until(executor, lambda: sim.take_setpoints() or sim.received[0] == 1, 10.0)
-        if follow:
+        if mode != "hold":
             assert spin_until(executor, lambda: intended.get_subscription_count() > 0, 10.0)
             intended.publish(la)
 
@@ -327,12 +327,21 @@ def test_a_vehicle_whose_setpoints_stop_flies_on_its_intended_look_ahead(
                 return sim._intended[0] is not None
 
             assert spin_until(executor, held, 10.0)
-        for _ in range(40):  # 1 s of odometry periods without a setpoint
+        for i in range(40):  # 1 s of odometry periods
+            if mode == "track" and i % 4 == 0:  # the stream goes on, at rest
+                setpoints.publish(_setpoint((0.0, 0.0, 1.0)))
+                count = 2 + i // 4
+                assert spin_until(
+                    executor, lambda c=count: sim.take_setpoints() or sim.received[0] == c, 10.0
+                )
             sim.step()
         x = sim.world.positions[0, 0]
-        if follow:
+        if mode == "follow":
             assert sim.followed[0] > 30  # every period from 0.1 s on
             assert abs(x - 0.5) < 0.1  # on the look-ahead (tracking lags a few cm)
+        elif mode == "track":
+            assert sim.followed[0] >= 40 and sim.received[0] == 11  # every period
+            assert abs(x - 0.5) < 0.1
         else:
             assert sim.followed[0] == 0
             assert abs(x) < 0.05

@@ -744,23 +744,6 @@ def zoh_setpoint(t: float, x0: np.ndarray, x1: np.ndarray, tau: float, dt: float
     return Setpoint(t, p, x0[3:6] + u * tau, u)
 
 
-def lookahead_setpoint(la: LookAheadData, t: float) -> Setpoint | None:
-    """The setpoint a look-ahead's trajectory gives at ``t`` (exact ZOH between its steps).
-
-    It is the setpoint its CA-MPC node sends at ``t`` (:meth:`IntendedTrajectory.setpoint`)
-    while that node's intended trajectory is this look-ahead's. None before its first
-    step; after its last, at rest at its last position.
-    """
-    k = grid_index(t - la.t0, la.dt)
-    n = la.states.shape[0] - 1
-    if k < 0:
-        return None
-    if k >= n:
-        rest = np.concatenate([la.states[n, 0:3], np.zeros(3)])
-        return zoh_setpoint(t, rest, rest, 0.0, la.dt)
-    return zoh_setpoint(t, la.states[k], la.states[k + 1], t - la.t0 - k * la.dt, la.dt)
-
-
 def return_blend(last: np.ndarray, base: np.ndarray, dt: float, limit: float = 0.0) -> np.ndarray:
     """States that take a revision's ``last`` state (6,) back onto ``base`` (M+1, 6).
 

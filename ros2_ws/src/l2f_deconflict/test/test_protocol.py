@@ -23,7 +23,6 @@ from l2f_deconflict.protocol import (
     ProtocolConfig,
     Source,
     grid_index,
-    lookahead_setpoint,
     min_separation,
     on_grid,
     return_blend,
@@ -616,25 +615,3 @@ def test_the_request_names_the_earliest_of_many_conflicts_as_a_dense_check_finds
         assert (single is not None) == (uid in expected), uid
         if single is not None:
             assert single.peer == first  # still the earliest conflict of all
-
-
-def test_a_look_ahead_gives_the_setpoints_its_uas_sends_while_it_holds():
-    # The simulator's follower (follow_intended) flies a UAS on its newest look-ahead while
-    # its setpoints are late: the same exact ZOH evaluation as the agent's own setpoints,
-    # also off the grid and across a revision adopted before the look-ahead was cut.
-    agents = _agents()
-    _share(agents, NOW)
-    _, prop = _propose(agents, 1, NOW)
-    agents[1].on_outcome(agents[2].on_proposal(prop, NOW + 0.01).outcomes[0], NOW + 0.02)
-    la = agents[1].lookahead(NOW)  # cut before apply_at: the plan, then the revision
-    assert la.t0 < prop.apply_at and agents[1].lookahead(prop.apply_at).source is Source.REVISED
-    for t in la.t0 + np.array([0.0, 0.013, 0.1, 0.37, 1.25, 2.0999]):
-        mine, sent = lookahead_setpoint(la, t), agents[1].setpoint(t)
-        for a, b in ((mine.position, sent.position), (mine.velocity, sent.velocity)):
-            np.testing.assert_allclose(a, b, atol=1e-12)
-        np.testing.assert_allclose(mine.acceleration, sent.acceleration, atol=1e-9)
-    assert lookahead_setpoint(la, la.t0 - 0.01) is None
-    end = la.t0 + (la.states.shape[0] - 1) * la.dt
-    after = lookahead_setpoint(la, end + 0.5)
-    np.testing.assert_allclose(after.position, la.states[-1, 0:3])
-    assert not after.velocity.any() and not after.acceleration.any()

@@ -85,6 +85,13 @@ class SimConfig:
     estimate_jerk: bool = False
     """Improvement: when setpoints come without jerk, estimate the jerk feed-forward as the
     backward difference of consecutive accelerations (the message carries none)."""
+    lateral_lead_s: float | None = None
+    """Improvement, for vehicles that follow a trajectory
+    (:meth:`l2f_sim.world.FleetWorld.set_trajectory`): their horizontal acceleration
+    feed-forward is the trajectory's this long ahead [s], because the attitude loop turns
+    the thrust vector about ``K_w / K_R`` late (a second-order loop's delay
+    ``2 zeta / w_n``); vertical thrust acts at once. None: the controller's
+    ``k_rate / k_attitude`` of roll (0.09 s with the default gains); 0: none."""
 
     def __post_init__(self) -> None:
         for name in ("physics_hz", "control_hz"):
@@ -107,6 +114,11 @@ class SimConfig:
         h = self.extrapolation_horizon_s
         if not np.isfinite(h) or h < 0.0:
             raise ValueError(f"extrapolation_horizon_s must be finite and >= 0, got {h!r}")
+        lead = self.lateral_lead_s
+        if lead is not None and (
+            isinstance(lead, bool) or not np.isfinite(lead) or not 0.0 <= lead <= 1.0
+        ):
+            raise ValueError(f"lateral_lead_s must be None or in [0, 1] s, got {lead!r}")
 
     @property
     def physics_dt(self) -> float:

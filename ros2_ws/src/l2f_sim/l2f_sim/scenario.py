@@ -253,7 +253,9 @@ class SimRates:
     jerk feed-forward differenced from consecutive setpoints (smooth streams only);
     ``follow_intended`` (an improvement, off by default) flies a vehicle whose setpoint is a
     period overdue on its CA-MPC node's newest intended look-ahead (the simulator node's
-    ``follow_intended``).
+    ``follow_intended``); ``track_intended`` (an improvement, off by default) flies every
+    vehicle on it, its horizontal acceleration ``lateral_lead_s`` ahead (None: the
+    controller's attitude lag; :attr:`l2f_sim.config.SimConfig.lateral_lead_s`).
     """
 
     physics_hz: int = 240
@@ -263,6 +265,8 @@ class SimRates:
     estimate_jerk: bool = False
     clock_rate_hz: int = 10
     follow_intended: bool = False
+    track_intended: bool = False
+    lateral_lead_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -656,6 +660,8 @@ def parse_scenario(
             "setpoint_hold",
             "estimate_jerk",
             "follow_intended",
+            "track_intended",
+            "lateral_lead_s",
         },
     )
     r = SimRates()
@@ -668,6 +674,14 @@ def parse_scenario(
     follow = sim.get("follow_intended", r.follow_intended)
     if not isinstance(follow, bool):
         raise _err("sim.follow_intended", f"must be true or false, got {follow!r}")
+    track = sim.get("track_intended", r.track_intended)
+    if not isinstance(track, bool):
+        raise _err("sim.track_intended", f"must be true or false, got {track!r}")
+    lead = sim.get("lateral_lead_s", r.lateral_lead_s)
+    if lead is not None:
+        lead = _number(lead, "sim.lateral_lead_s", nonneg=True)
+        if lead > 1.0:
+            raise _err("sim.lateral_lead_s", f"must be <= 1 s, got {lead}")
     rates = SimRates(
         *(
             _integer(sim.get(k, getattr(r, k)), f"sim.{k}")
@@ -677,6 +691,8 @@ def parse_scenario(
         jerk,
         _integer(sim.get("clock_rate_hz", r.clock_rate_hz), "sim.clock_rate_hz"),
         follow,
+        track,
+        lead,
     )
     if rates.physics_hz < 240:
         raise _err("sim.physics_hz", f"must be >= 240, got {rates.physics_hz}")

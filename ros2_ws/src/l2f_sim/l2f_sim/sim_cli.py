@@ -259,6 +259,10 @@ def simulator_params(
                 "setpoint_hold": sc.rates.setpoint_hold,
                 "estimate_jerk": sc.rates.estimate_jerk,
                 "follow_intended": sc.rates.follow_intended,
+                "track_intended": sc.rates.track_intended,
+                "lateral_lead_s": (
+                    -1.0 if sc.rates.lateral_lead_s is None else float(sc.rates.lateral_lead_s)
+                ),
                 "real_time_factor": float(rtf),
                 "duration_s": float(duration_s),
                 "wait_for_recorder": True,

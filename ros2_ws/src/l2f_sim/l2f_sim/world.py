@@ -19,6 +19,9 @@ By default the controller tracks each setpoint as sent until the next one (faith
 a full-state setpoint stream). For 10 Hz streams,
 ``SimConfig(setpoint_hold=SetpointHold.EXTRAPOLATE, estimate_jerk=True)`` tracks about
 seven times tighter (1 m min-jerk flight in 4 s: 2.6 mm instead of 19.8 mm, inf-norm).
+A vehicle handed a whole trajectory (:meth:`FleetWorld.set_trajectory`, an onboard
+follower fed its CA-MPC's look-ahead) has it evaluated at every control tick, its
+horizontal acceleration ``SimConfig.lateral_lead_s`` ahead.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from .mixer import Mixer
 from .params import CrazyflieParams
 from .rotations import quat_to_matrix, yaw_of_matrix, yaw_to_quat
 from .state import CollisionEvent, FleetState
+from .trajectory import ZohTrajectory
 
 _ZERO3 = [0.0, 0.0, 0.0]
 
@@ -227,6 +231,13 @@ class FleetWorld:
         self._direct_rpm = np.zeros((n, 4))
         self._rpm = np.zeros((n, 4))
         self._rejections = np.zeros(n, dtype=np.int64)
+        self._trajectories: list[ZohTrajectory | None] = [None] * n
+        self._following = np.zeros(n, dtype=bool)
+        lead = self.config.lateral_lead_s
+        gains = self.controller.gains
+        self._lead_s = (
+            float(gains.k_rate[0] / gains.k_attitude[0]) if lead is None else float(lead)
+        )
 
         self._rotor_pos = [r.tolist() for r in self.params.rotor_positions]
         # (4, 3) maps: rotor thrusts [N] -> body torque r_i x (0, 0, f_i), and squared
@@ -369,6 +380,16 @@ class FleetWorld:
         return self._sp_jerk.copy()
 
     @property
+    def following(self) -> np.ndarray:
+        """(N,) bool: vehicles flying a trajectory (:meth:`set_trajectory`; a copy)."""
+        return self._following.copy()
+
+    @property
+    def lateral_lead_s(self) -> float:
+        """Horizontal acceleration preview of a followed trajectory [s] (resolved config)."""
+        return self._lead_s
+
+    @property
     def rejected_counts(self) -> np.ndarray:
         """(N,) number of setpoints rejected (non-finite) per vehicle so far."""
         return self._rejections.copy()
@@ -479,6 +500,7 @@ class FleetWorld:
         self._sp_jerk[ok] = rows[:, 10:13]
         self._sp_yaw[ok] = rows[:, 9]
         self._sp_time[ok] = self.time_s
+        self._stop_following(ok)
         if self._direct.any():
             released = ok[self._direct[ok]]
             if released.size:  # back under the controller: start its integrator afresh
@@ -505,6 +527,43 @@ class FleetWorld:
             raise ValueError(f"rpm must be finite and within [{lo}, {hi}], got {w.tolist()!r}")
         self._direct[idx] = True
         self._direct_rpm[idx] = w
+        self._stop_following(idx)
+
+    def set_trajectory(self, vehicle: int, trajectory: ZohTrajectory | None) -> None:
+        """Fly a vehicle along a trajectory until its next setpoint or motor command.
+
+        None stops following: the vehicle holds the trajectory's setpoint of now.
+
+        Every control tick takes the position, velocity and vertical acceleration of
+        ``trajectory`` at that tick, and its horizontal acceleration
+        ``SimConfig.lateral_lead_s`` later (:attr:`lateral_lead_s`).
+
+        Parameters
+        ----------
+        vehicle : int
+            Array index (not id).
+        trajectory : ZohTrajectory or None
+        """
+        (k,) = self._indices([vehicle]).tolist()
+        if trajectory is not None and not isinstance(trajectory, ZohTrajectory):
+            raise ValueError(f"trajectory must be a ZohTrajectory or None, got {trajectory!r}")
+        if trajectory is None:
+            held = self._trajectories[k]
+            if held is not None:
+                p_sp, v_sp, a_sp = held.sample(self.time_s)
+                self.set_setpoints(p_sp[None], v_sp[None], a_sp[None], vehicles=[k])
+            return
+        if self._direct[k]:
+            self._direct[k] = False
+            self.controller.reset([k])
+        self._trajectories[k] = trajectory
+        self._following[k] = True
+
+    def _stop_following(self, idx: np.ndarray) -> None:
+        if self._following[idx].any():
+            self._following[idx] = False
+            for k in idx.tolist():
+                self._trajectories[k] = None
 
     def reset_state(
         self, vehicles, positions, quaternions_xyzw=None, velocities=None, body_rates=None
@@ -636,6 +695,17 @@ class FleetWorld:
                 sp_vel = np.where(stale, 0.0, sp_vel + tau * (sp_acc + 0.5 * tau * sp_jerk))
                 sp_acc = np.where(stale, 0.0, sp_acc + tau * sp_jerk)
                 sp_jerk = np.where(stale, 0.0, sp_jerk)
+        if self._following.any():
+            sp_pos, sp_vel, sp_acc = sp_pos.copy(), sp_vel.copy(), sp_acc.copy()
+            if sp_jerk is not None:
+                sp_jerk = sp_jerk.copy()
+            t = self.time_s
+            for k in np.flatnonzero(self._following).tolist():
+                traj = self._trajectories[k]
+                sp_pos[k], sp_vel[k], sp_acc[k] = traj.sample(t)
+                sp_acc[k, :2] = traj.acceleration(t + self._lead_s)[:2]
+                if sp_jerk is not None:
+                    sp_jerk[k] = 0.0
         rpm = self.controller.compute(
             self._pos,
             self._vel,

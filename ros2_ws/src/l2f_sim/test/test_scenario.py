@@ -161,6 +161,12 @@ def test_circle_swap_scales_from_the_command_line():
             _doc(sim={"follow_intended": "on"}),
             r"sim.follow_intended: must be true or false, got 'on'",
         ),
+        (
+            _doc(sim={"track_intended": 1}),
+            r"sim.track_intended: must be true or false, got 1",
+        ),
+        (_doc(sim={"lateral_lead_s": -0.1}), r"sim.lateral_lead_s: must be >= 0, got -0.1"),
+        (_doc(sim={"lateral_lead_s": 2}), r"sim.lateral_lead_s: must be <= 1 s, got 2.0"),
         (_doc(timing={"real_time_factor": -1}), r"timing.real_time_factor: must be >= 0"),
         (_doc(plan="x.npz"), r"scenario: needs exactly one of mission, plan, generator"),
         (_doc(mission="${nope}"), r"mission: unknown parameter 'nope'"),
@@ -247,3 +253,17 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     bad = _parser().parse_args(["circle_swap", "--others-weight-low", "-1"])
     with pytest.raises(ValueError, match="--others-weight-low must be > 0, got -1.0"):
         _ca_mpc_parameters(sc, bad)
+
+
+def test_follower_settings_reach_the_simulator_parameters():
+    from l2f_sim.sim_cli import simulator_params
+
+    def sim_params(sim):
+        sc = parse_scenario(_doc(sim=sim))
+        return simulator_params(sc, 5.0, 1.0, {})["/**"]["ros__parameters"]
+
+    plain = sim_params({})
+    assert plain["track_intended"] is False and plain["follow_intended"] is False
+    assert plain["lateral_lead_s"] == -1.0  # the node's: from the controller's gains
+    led = sim_params({"track_intended": True, "lateral_lead_s": 0.05})
+    assert led["track_intended"] is True and led["lateral_lead_s"] == 0.05

@@ -10,7 +10,10 @@ twist in the child (body, FLU) frame), and every ``1 / clock_rate_hz`` ``/clock`
 Vehicle-vehicle contacts go to ``/l2f/events`` (code ``collision``) and to the log. With
 ``follow_intended`` (an improvement, off by default) it also reads each vehicle's
 ``/uas_<id>/intended`` look-ahead and flies a vehicle whose setpoint is a period overdue on
-it (:meth:`SimulatorNode.follow_intended`).
+it (:meth:`SimulatorNode.follow_intended`); with ``track_intended`` (an improvement, off by
+default) every vehicle flies its newest look-ahead as an onboard trajectory follower would,
+its horizontal acceleration ``lateral_lead_s`` ahead (``SimConfig.lateral_lead_s``), and
+setpoints act only for a vehicle that has sent no look-ahead.
 
 Why /clock is slower than odometry (10 against 40 Hz by default): every node on
 ``use_sim_time`` wakes for each /clock message, about 1 ms of Python each; the nodes' timers
@@ -48,10 +51,10 @@ from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
-from l2f_deconflict.protocol import lookahead_setpoint
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.nodes.bag_recorder import RECORDER_NODE_NAME
 from l2f_sim.rotations import quat_to_matrix
+from l2f_sim.trajectory import ZohTrajectory
 from l2f_sim.world import FleetWorld
 
 NS = 1_000_000_000
@@ -143,6 +146,25 @@ class SimulatorNode(Node):
                 False,
                 "a vehicle whose setpoint is a period overdue tracks its newest intended "
                 "look-ahead (/uas_<id>/intended), evaluated exactly, until one comes",
+            )
+        )
+        self._track = bool(
+            _param(
+                self,
+                "track_intended",
+                False,
+                "every vehicle flies its newest intended look-ahead (/uas_<id>/intended) as an "
+                "onboard follower, evaluated at each control tick; setpoints act only for a "
+                "vehicle without one",
+            )
+        )
+        lead = float(
+            _param(
+                self,
+                "lateral_lead_s",
+                -1.0,
+                "a followed look-ahead's horizontal acceleration is taken this far ahead [s] "
+                "(the attitude loop's lag); negative: the controller's k_rate / k_attitude",
             )
         )
         force = str(_param(self, "force_model", "per_rotor", "per_rotor | net_wrench"))
@@ -239,6 +261,7 @@ class SimulatorNode(Node):
                 force_model=ForceModel(force),
                 setpoint_hold=SetpointHold(hold),
                 estimate_jerk=jerk,
+                lateral_lead_s=None if lead < 0.0 else lead,
             )
         except ValueError as exc:
             raise ValueError(f"simulator parameters: {exc}") from None
@@ -262,7 +285,7 @@ class SimulatorNode(Node):
         self.rejected = np.zeros(n, dtype=np.int64)
         self.received = np.zeros(n, dtype=np.int64)
         self.followed = np.zeros(n, dtype=np.int64)  # odometry periods flown on the intended
-        self._intended: list = [None] * n  # newest intended look-ahead (LookAheadData)
+        self._intended: list = [None] * n  # newest intended look-ahead (ZohTrajectory)
         self.late_steps = 0
         self.collisions: list = []
         self.finished = False
@@ -276,7 +299,7 @@ class SimulatorNode(Node):
         self._subs = self._per_vehicle(FullStateSetpoint, "setpoint", self._on_setpoint, polled)
         self._intended_subs = (
             self._per_vehicle(LookAhead, "intended", self._on_intended, polled)
-            if self._follow
+            if self._follow or self._track
             else []
         )
         self._holding: dict[int, set[str]] = {i: set() for i in ids}  # uas -> nodes with plan
@@ -285,7 +308,8 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f"{n} vehicles {list(ids)}, physics {physics_hz} Hz, control {control_hz} Hz, "
             f"odom {odom_hz} Hz, /clock {clock_hz} Hz, real-time factor {self._rtf or 'max'}, "
-            f"lockstep {self._lockstep}, setpoint hold {hold}, follow intended {self._follow}"
+            f"lockstep {self._lockstep}, setpoint hold {hold}, follow intended {self._follow}, "
+            f"track intended {self._track} (lead {self.world.lateral_lead_s:.3f} s)"
         )
 
     # --- inputs -------------------------------------------------------------------------
@@ -323,6 +347,8 @@ class SimulatorNode(Node):
                 self.get_logger().warning(text)
             self._event(Event.LEVEL_WARN, "bad_input", text, uas=uas, value=self.rejected[k])
             return
+        if self._track and self._intended[k] is not None:
+            return  # the vehicle flies its look-ahead, which this setpoint was taken from
         self.world.set_setpoints(
             row[None, 0:3], row[None, 3:6], row[None, 6:9], row[None, 9], vehicles=[k]
         )
@@ -338,29 +364,35 @@ class SimulatorNode(Node):
             text = f"intended look-ahead of uas {la.uas_id} on the topic of uas {uas}: ignored"
             self._event(Event.LEVEL_WARN, "bad_input", text, uas=uas)
             return
-        self._intended[k] = la
+        self._intended[k] = ZohTrajectory(la.t0, la.dt, la.states)
+        if self._track:
+            self.world.set_trajectory(k, self._intended[k])
 
     def follow_intended(self) -> None:
-        """Vehicles a period without a setpoint track their intended look-ahead (step).
+        """Vehicles fly their intended look-ahead (step): all, or those a period late.
+
+        With ``track_intended`` every vehicle that has one; with ``follow_intended`` those
+        a period without a setpoint, until one comes.
 
         A host that stalls (every low UAS of a 24-UAS circle swap starts its exchange in
         the first second) leaves its vehicles on their last setpoint for several periods,
         whose hold flies the acceleration of a trajectory already revised: 0.36-0.53 m off
         it, and δ lost, in a run paced at 0.2 of real time (session 17). The look-ahead
         the vehicle's CA-MPC node sends with each setpoint covers the next N steps, as a
-        trajectory uploaded to an onboard follower would.
+        trajectory uploaded to an onboard follower would. Tracking it at every control
+        tick, with the horizontal acceleration previewed by the attitude loop's lag, also
+        removes most of the tracking error of a 10 Hz setpoint stream (session 18).
         """
         for k, sub in enumerate(self._intended_subs):
             for msg, _ in take_all(sub):
                 self._on_intended(k, msg)
+        if self._track:
+            self.followed += self.world.following
+            return
         overdue = self._heard & (self._arrival_ns <= self._t_ns - self._period_ns)
         for k in np.flatnonzero(overdue):
-            la = self._intended[k]
-            sp = None if la is None else lookahead_setpoint(la, self.time_s)
-            if sp is not None:
-                self.world.set_setpoints(
-                    sp.position[None], sp.velocity[None], sp.acceleration[None], vehicles=[k]
-                )
+            if self._intended[k] is not None:
+                self.world.set_trajectory(int(k), self._intended[k])
                 self.followed[k] += 1
 
     def take_setpoints(self) -> None:
@@ -437,7 +469,7 @@ class SimulatorNode(Node):
     def step(self) -> None:
         """Take the setpoints that came, step one odometry period, publish state, collisions."""
         self.take_setpoints()
-        if self._follow:
+        if self._intended_subs:
             self.follow_intended()
         result = self.world.step(self._tick_s)
         self._t_ns += self._tick_ns
