@@ -21,4 +21,9 @@ timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # at 0.2 of real time: δ kept in 3 of 8 runs against 2 of 7, fleet minimum median 0.094
 # against 0.075 m, largest tracking error 142-424 mm against 178-1142 mm
 # (docs/measurements.md, session 17).
-sim: {setpoint_hold: extrapolate, estimate_jerk: false, follow_intended: true}
+# track_intended (an improvement): every vehicle flies its CA-MPC node's newest intended
+# look-ahead at each control tick, as an onboard trajectory follower would, its horizontal
+# acceleration 0.09 s ahead (the attitude loop's lag; sim.lateral_lead_s). Tracking error
+# against the intended trajectory, session 18: case study p50 17 -> 5 mm, p99 81 -> 21 mm;
+# 16-UAS circle swap p50 23-24 -> 3-5 mm, p99 96-114 -> 37-69 mm (docs/measurements.md).
+sim: {setpoint_hold: extrapolate, estimate_jerk: false, follow_intended: true, track_intended: true}
