@@ -295,49 +295,6 @@ def test_a_rejection_with_the_peers_look_ahead_is_retried_at_once_and_timed():
         assert done[0].value > 0.0
 
 
-def test_an_adopted_revision_is_handed_over_at_once_not_at_the_next_cycle():
-    """The outcome that makes the low adopt its revision arrives between cycles: the node
-    publishes its intended look-ahead, with the revision, right then (a host busy with its
-    other UAS can hold the next cycle past the revision's first step)."""
-    with _SimTimeRig() as rig:
-        outcome_pub = rig.probe.create_publisher(
-            ResolutionOutcome, "/l2f/resolution/outcome", PROTOCOL_QOS
-        )
-        las = []
-        rig.probe.create_subscription(LookAhead, "/uas_1/intended", las.append, STATE_QOS)
-        seq = [0]
-
-        def send_peer():  # the clock runs until UAS 1 proposes
-            seq[0] += 1
-            rig.peer_pub.publish(_peer_lookahead(seq[0], rig.t_sim))
-            return bool(rig.proposals)
-
-        assert rig.advance(10.0, send_peer), [e.code for e in rig.events]
-        prop = rig.proposals[0]
-        rig.spin(lambda: False, rounds=40)  # take what the cycles sent so far
-        before = len(las)
-        assert before > 0
-        at = time_to_seconds(prop.apply_at)
-        assert at > rig.t_sim + 0.05  # the revision starts a step or more from now
-        out = Outcome(2, 1, prop.exchange_id, at, OutcomeCode.KEPT_PLAN, 0.0, 0.0, None)
-        outcome_pub.publish(outcome_to_msg(out, "map", seconds_to_time(rig.t_sim)))
-        # The clock is held: no cycle runs, yet the intended look-ahead comes.
-        assert rig.spin(lambda: len(las) > before), [e.code for e in rig.events]
-        assert any("adopted at" in e.detail for e in rig.events)
-        new = las[-1]
-        assert time_to_seconds(new.header.stamp) == pytest.approx(rig.t_sim)
-        revised = msg_to_proposal(prop).revised
-        got = lookahead_to_data(new)
-        ks = np.arange(got.states.shape[0])
-        t = got.t0 + ks * got.dt
-        on = (t >= revised.t0 - 1e-9) & (t <= revised.t0 + (revised.states.shape[0] - 1) * DT)
-        assert on.sum() > 10
-        k_rev = np.round((t[on] - revised.t0) / DT).astype(int)
-        np.testing.assert_allclose(got.states[on], revised.states[k_rev], atol=1e-9)
-        old = lookahead_to_data(las[before - 1])
-        assert np.max(np.abs(old.states[on] - got.states[on])) > 0.01  # it changed
-
-
 def test_a_late_answer_ends_the_fallback_wait_and_a_missing_one_does_not():
     """Several UAS meeting conflicts at once queue at the one server: an answer that
     arrives after ``service_timeout_s`` shows the service busy, not down, so the next

@@ -18,9 +18,7 @@ converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
    Algorithm 1 where the high keeps its trajectory, and the proposal goes as a notice
    (``adopted``) that the high holds as the low's newest look-ahead and does not answer).
 3. Publish ``setpoint`` (FullStateSetpoint: position, velocity and acceleration
-   feed-forward of the intended trajectory now) and ``intended`` (LookAhead). A revision
-   adopted between cycles (on an outcome, or in an exchange a peer's look-ahead started)
-   publishes ``intended`` at once too.
+   feed-forward of the intended trajectory now) and ``intended`` (LookAhead).
 
 Proposals and outcomes of every UAS share two RELIABLE topics; each node answers only
 what is addressed to it (high side: CA-MPC_2 and the ``ResolutionOutcome``). A proposal
@@ -396,7 +394,6 @@ class CaMpcNode(HostableNode):
         self._group = MutuallyExclusiveCallbackGroup()
         self._setpoint_pub = self.create_publisher(FullStateSetpoint, "setpoint", STATE_QOS)
         self._intended_pub = self.create_publisher(LookAhead, INTENDED_TOPIC, STATE_QOS)
-        self._in_cycle = False
         self._proposal_pub = self.create_publisher(
             ResolutionProposal, proposal_topic, PROTOCOL_QOS
         )
@@ -551,12 +548,8 @@ class CaMpcNode(HostableNode):
         started = time.monotonic()
         self._take_odometry()
         now = self._now()
-        self._in_cycle = True  # its adoptions go out with the cycle's look-ahead below
-        try:
-            self._emit(self._agent.tick(now))
-            self._try_exchange(now, started)
-        finally:
-            self._in_cycle = False
+        self._emit(self._agent.tick(now))
+        self._try_exchange(now, started)
         stamp = self.get_clock().now().to_msg()
         sp = self._agent.setpoint(now)
         if sp is not None:
@@ -569,9 +562,6 @@ class CaMpcNode(HostableNode):
                 float(v) for v in sp.acceleration
             )
             self._setpoint_pub.publish(msg)
-        self._publish_intended(now, stamp)
-
-    def _publish_intended(self, now: float, stamp) -> None:
         la = self._agent.lookahead(now)
         if la is not None:
             self._intended_pub.publish(data_to_lookahead(la, self._frame, stamp))
@@ -697,10 +687,6 @@ class CaMpcNode(HostableNode):
             self._outcome_pub.publish(outcome_to_msg(o, self._frame, stamp))
         for e in actions.events:
             self._emit_event(e)
-        if actions.adoptions and not self._in_cycle:
-            # Hand the revision over now, not at the next cycle: a host busy with its
-            # other UAS' exchanges can hold that cycle past the revision's first step.
-            self._publish_intended(self._now(), stamp)
 
     def _count(self, code: str) -> None:
         self.counts[code] = self.counts.get(code, 0) + 1
