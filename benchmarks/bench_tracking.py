@@ -7,7 +7,10 @@ by one PyBullet Crazyflie (cf2x, 240 Hz physics, 48 Hz cascaded controller) from
 full-state setpoints (position, velocity, acceleration of the revision at each step;
 ``SetpointHold.EXTRAPOLATE``, which reproduces the ZOH trajectory exactly between
 setpoints) and the largest inf-norm distance between the vehicle and the revision is
-recorded, for the default controller gains and two stiffer position loops.
+recorded, for the default controller gains and two stiffer position loops. Beside it, the
+improvement: the vehicle follows the whole revision (``FleetWorld.set_trajectory``, the
+simulator's ``track_intended``), evaluated at every control tick with its horizontal
+acceleration previewed by the attitude loop's lag (``SimConfig.lateral_lead_s``).
 
 This is the number a separation margin has to cover (``deconfliction.separation_margin``
 and ``tube_margin`` of a scenario).
@@ -38,6 +41,7 @@ from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402
 from l2f_sim.config import SetpointHold, SimConfig  # noqa: E402
 from l2f_sim.controller import ControllerGains  # noqa: E402
+from l2f_sim.trajectory import ZohTrajectory  # noqa: E402
 from l2f_sim.world import FleetWorld  # noqa: E402
 
 PIPELINES = ("greedy", "greedy-smooth", "greedy-smooth-rate")
@@ -51,8 +55,11 @@ def gains_for(wn: float | None) -> ControllerGains | None:
     return ControllerGains(kp=np.full(3, wn * wn), kv=np.full(3, 1.8 * wn))
 
 
-def fly(x: np.ndarray, u: np.ndarray, gains, substeps: int = 4) -> float:
-    """Largest tracking error [m] of one vehicle flying states ``x`` / inputs ``u``."""
+def fly(x: np.ndarray, u: np.ndarray, gains, follow: bool = False, substeps: int = 4) -> float:
+    """Largest tracking error [m] of one vehicle flying states ``x`` / inputs ``u``.
+
+    From 10 Hz setpoints, or following the whole trajectory (``follow``).
+    """
     dt = 0.1
     p0 = x[0, 0:3] + ALTITUDE
     world = FleetWorld(
@@ -60,9 +67,14 @@ def fly(x: np.ndarray, u: np.ndarray, gains, substeps: int = 4) -> float:
     )
     try:
         world.reset_state([0], p0[None], velocities=x[0, 3:6][None])
+        if follow:
+            states = x.copy()
+            states[:, 0:3] += ALTITUDE
+            world.set_trajectory(0, ZohTrajectory(world.time_s, dt, states))
         worst = 0.0
         for k in range(len(u)):
-            world.set_setpoints((x[k, 0:3] + ALTITUDE)[None], x[k, 3:6][None], u[k][None])
+            if not follow:
+                world.set_setpoints((x[k, 0:3] + ALTITUDE)[None], x[k, 3:6][None], u[k][None])
             for j in range(1, substeps + 1):
                 world.step(dt / substeps)
                 s = j * dt / substeps
@@ -86,6 +98,7 @@ def main(argv=None) -> int:
     pipes = {name: make_pipeline(name, model) for name in PIPELINES}
     loops = {"default (2.5 rad/s)": None, "4 rad/s": 4.0, "6 rad/s": 6.0}
     errors: dict[str, dict[str, list[float]]] = {p: {g: [] for g in loops} for p in PIPELINES}
+    followed: dict[str, dict[str, list[float]]] = {p: {g: [] for g in loops} for p in PIPELINES}
     steps: dict[str, list[float]] = {p: [] for p in PIPELINES}
     for i in range(args.cases):
         case = ConflictCase(ss.x1[i], ss.x2[i], args.rho, args.rho, 0.1, 0.1)
@@ -94,9 +107,11 @@ def main(argv=None) -> int:
             steps[name].append(float(np.max(np.abs(np.diff(r.u1, axis=0)))))
             for label, wn in loops.items():
                 errors[name][label].append(fly(r.x1, r.u1, gains_for(wn)))
+                followed[name][label].append(fly(r.x1, r.u1, gains_for(wn), follow=True))
     rows = []
     print(
-        f"{'pipeline':20s} {'largest input step':>18s} | " + " | ".join(f"{g:>20s}" for g in loops)
+        f"{'pipeline':20s} {'flown from':>10s} {'largest input step':>18s} | "
+        + " | ".join(f"{g:>20s}" for g in loops)
     )
     for name in PIPELINES:
         row = {
@@ -106,11 +121,19 @@ def main(argv=None) -> int:
                 g: {"p50": float(np.median(v)), "max": float(np.max(v))}
                 for g, v in errors[name].items()
             },
+            "max_tracking_error_follower_m": {
+                g: {"p50": float(np.median(v)), "max": float(np.max(v))}
+                for g, v in followed[name].items()
+            },
         }
         rows.append(row)
-        err = row["max_tracking_error_m"]
-        cells = " | ".join(f"{err[g]['p50']:9.4f} (max {err[g]['max']:.3f})" for g in loops)
-        print(f"{name:20s} {row['largest_input_step_p50']:18.2f} | {cells}")
+        for how, key in (
+            ("setpoints", "max_tracking_error_m"),
+            ("follower", "max_tracking_error_follower_m"),
+        ):
+            err = row[key]
+            cells = " | ".join(f"{err[g]['p50']:9.4f} (max {err[g]['max']:.3f})" for g in loops)
+            print(f"{name:20s} {how:>10s} {row['largest_input_step_p50']:18.2f} | {cells}")
     res = {
         "benchmark": "tracking",
         "command": "python benchmarks/bench_tracking.py " + " ".join(argv or sys.argv[1:]),
