@@ -68,6 +68,7 @@ def _fly(scenario: str, extra: list[str], out: Path) -> dict:
         "lowest_rho_flown_m": worst("rho_flown", min),
         "max_setpoint_accel": worst("max_setpoint_accel", max),
         "max_tracking_error_m": worst("max_tracking_error_m", max),
+        "intended_tracking_p99_m": (metrics.get("intended_tracking_m") or {}).get("p99"),
         "fallbacks": events.get("fallback_policy", 0),
         "failed": events.get("resolution_failed", 0),
         "collisions": len(metrics["collisions"]),
@@ -162,17 +163,18 @@ def main(argv=None) -> int:
     )
     print(
         "| variant | separated | missions met | accel <= 5.9 | min sep [m] | lowest rho [m] "
-        "| max accel | max tracking [m] | fallbacks | rejected | latency p99 [ms] "
-        "| conflict duration p99 [ms] | RTF |"
+        "| max accel | max tracking [m] | tracking p99 vs intended [m] | fallbacks | rejected "
+        "| latency p99 [ms] | conflict duration p99 [ms] | RTF |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, rs in rows.items():
         s = summary[name]
         print(
             f"| {name} | {s['separated']}/{s['runs']} | {s['missions_met']}/{s['runs']} | "
             f"{s['accel_within_u_max']}/{s['runs']} | {_range(rs, 'min_separation_m')} | "
             f"{_range(rs, 'lowest_rho_flown_m')} | {_range(rs, 'max_setpoint_accel')} | "
-            f"{_range(rs, 'max_tracking_error_m')} | {s['fallbacks']} | {s['rejected']} | "
+            f"{_range(rs, 'max_tracking_error_m')} | {_range(rs, 'intended_tracking_p99_m')} | "
+            f"{s['fallbacks']} | {s['rejected']} | "
             f"{s['latency_p99_s_median'] * 1e3:.0f} | "
             f"{s['conflict_duration_p99_s_median'] * 1e3:.0f} | "
             f"{_range(rs, 'real_time_factor')} |"

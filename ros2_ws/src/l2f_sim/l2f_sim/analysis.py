@@ -10,7 +10,10 @@ stays within ``rho`` of its plan at every step satisfies the mission); counts of
 look-aheads per UAS and of messages per topic; from the setpoints (``/uas_<id>/setpoint``,
 simulated-time stamps) the share of 10 Hz cycles that sent none, the largest commanded
 acceleration and the largest distance between a setpoint and the flown position at its
-stamp (how well the vehicle could follow what the CA-MPC asked); from the
+stamp (how well the vehicle could follow what the CA-MPC asked); from the intended
+look-aheads (``/uas_<id>/intended``, the newest sent by each odometry sample's stamp,
+evaluated exactly as :class:`l2f_sim.trajectory.ZohTrajectory`) the tracking error at
+every odometry sample, per UAS and over the fleet (p50 / p99 / max); from the
 ``resolution_latency`` events (wall clock, measured by the CA-MPC nodes: from the
 reception of the look-ahead, or the cycle, that revealed a conflict to the lower-priority
 UAS' adoption of the revision) their p50 / p99, also without the time the look-ahead
@@ -29,15 +32,17 @@ import itertools
 import json
 import re
 from collections import Counter, defaultdict
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from l2f_sim.bag import l2f_typestore, read_bag
+from l2f_sim.trajectory import ZohTrajectory
 
 _ODOM = re.compile(r"^/uas_(\d+)/odom$")
 _PLAN = re.compile(r"^/uas_(\d+)/plan$")
 _SETPOINT = re.compile(r"^/uas_(\d+)/setpoint$")
+_INTENDED = re.compile(r"^/uas_(\d+)/intended$")
 CYCLE_S = 0.1
 """Period of the onboard cycle [s] (10 Hz)."""
 
@@ -85,6 +90,9 @@ class VehicleMetrics:
     max_tracking_error_m: float | None = None
     """Largest inf-norm distance setpoint position - flown position at the setpoint's
     stamp [m] (None: no setpoint within the odometry)."""
+    intended_tracking_m: dict = field(default_factory=dict)
+    """``count``, ``p50``, ``p99``, ``max`` of the inf-norm distance flown - intended
+    position at each odometry sample that a sent look-ahead covers [m] (empty: none)."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +124,8 @@ class BagMetrics:
     conflict_duration_s: dict
     """The same of the ``conflict_duration`` events (a conflict's exchanges, retries
     included) [s, wall clock]."""
+    intended_tracking_m: dict = field(default_factory=dict)
+    """:attr:`VehicleMetrics.intended_tracking_m` over every UAS' samples [m]."""
 
     def to_dict(self) -> dict:
         """JSON-ready mapping."""
@@ -149,6 +159,26 @@ def _setpoint_figures(sent: dict, stamps: np.ndarray, pos: np.ndarray):
     return accel, float(np.abs(flown - sp[covered, 0:3]).max())
 
 
+def _intended_errors(sent: list, stamps: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Flown - intended distances [m] at the odometry samples a sent look-ahead covers.
+
+    ``sent``: (stamp [ns], sequence, ZohTrajectory) of each intended look-ahead; a sample
+    is compared with the newest one sent by its stamp.
+    """
+    if not sent:
+        return np.zeros(0)
+    sent = sorted(sent, key=lambda s: (s[0], s[1]))
+    sent_at = np.array([s[0] for s in sent], dtype=np.int64)
+    newest = np.searchsorted(sent_at, stamps, side="right") - 1
+    errors = []
+    for k in np.flatnonzero(newest >= 0):
+        traj = sent[newest[k]][2]
+        t = stamps[k] * 1e-9
+        if traj.t0 - 1e-9 <= t <= traj.end_time + 1e-9:
+            errors.append(np.abs(pos[k] - traj.sample(t)[0]).max())
+    return np.array(errors)
+
+
 def _load_mission(mission):
     if mission is None or hasattr(mission, "uas"):
         return mission
@@ -179,6 +209,7 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
     events: list = []
     # per UAS: stamp [ns] -> (position, acceleration) of the setpoint
     setpoints: dict[int, dict[int, tuple]] = defaultdict(dict)
+    intended: dict[int, list] = defaultdict(list)  # per UAS: (stamp, sequence, trajectory)
     lookaheads: Counter = Counter()
     topics: Counter = Counter()
     first_rx = last_rx = None
@@ -196,6 +227,16 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
             setpoints[int(hit.group(1))].setdefault(
                 _stamp_ns(m.msg.header.stamp), (p.x, p.y, p.z, a.x, a.y, a.z)
             )
+        elif (hit := _INTENDED.match(m.topic)) is not None:
+            la = m.msg
+            states = np.column_stack(
+                [np.reshape(la.positions, (-1, 3)), np.reshape(la.velocities, (-1, 3))]
+            )
+            try:
+                traj = ZohTrajectory(_stamp_ns(la.t0) * 1e-9, float(la.dt), states)
+            except ValueError:
+                continue  # not a trajectory (the simulator rejected it too)
+            intended[int(hit.group(1))].append((_stamp_ns(la.header.stamp), la.sequence, traj))
         elif m.topic == "/l2f/events":
             events.append(m.msg)
         elif m.topic == "/l2f/lookahead":
@@ -246,7 +287,10 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         )
 
     vehicles = []
+    all_errors = []
     for uas, (stamps, pos) in series.items():
+        errors = _intended_errors(intended.get(uas, []), stamps, pos)
+        all_errors.append(errors)
         plan = plans.get(uas)
         rho_plan = rho_flown = dev = inside = None
         if plan is not None and len(plan.positions) >= 2:
@@ -273,6 +317,7 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
                 inside,
                 float(pos[:, 2].min()),
                 *_setpoint_figures(setpoints.get(uas, {}), stamps, pos),
+                _percentiles(errors),
             )
         )
 
@@ -325,6 +370,7 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         resolution_latency_s=latency,
         resolution_latency_after_hold_s=after_hold,
         conflict_duration_s=duration,
+        intended_tracking_m=_percentiles(np.concatenate(all_errors) if all_errors else []),
     )
 
 
@@ -373,9 +419,17 @@ def format_metrics(m: BagMetrics) -> str:
             line += f", max setpoint accel {v.max_setpoint_accel:.1f} m/s^2"
         if v.max_tracking_error_m is not None:
             line += f", max tracking error {v.max_tracking_error_m:.3f} m"
+        if v.intended_tracking_m:
+            line += f", vs intended p99 {v.intended_tracking_m['p99'] * 1e3:.1f} mm"
         lines.append(line)
     lines.append(f"collisions: {len(m.collisions)}; events: {m.event_counts}")
     lines.append(f"look-aheads per uas: {m.lookahead_counts}")
+    if m.intended_tracking_m:
+        e = m.intended_tracking_m
+        lines.append(
+            f"tracking error vs the intended look-ahead: p50 {e['p50'] * 1e3:.1f} mm, "
+            f"p99 {e['p99'] * 1e3:.1f} mm, max {e['max'] * 1e3:.1f} mm over {e['count']} samples"
+        )
     if m.missed_cycles:
         missed = sum(c["missed"] for c in m.missed_cycles.values())
         total = sum(c["cycles"] for c in m.missed_cycles.values())

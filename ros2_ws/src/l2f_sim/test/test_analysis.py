@@ -168,3 +168,58 @@ def test_delta_and_mission_arguments(tmp_path, store):
     m = analyze_bag(tmp_path / "bag", typestore=store, delta=0.04, mission=MISSION)
     assert m.separation_below_delta is False and m.pairs[0].samples_below_delta == 0
     assert m.vehicles[0].rho_flown == pytest.approx(0.2, abs=1e-12)
+
+
+def _intended(store, stamp_ns, seq, t0_ns, states):
+    T = store.types
+    header = T["std_msgs/msg/Header"](stamp=_time(store, stamp_ns), frame_id="map")
+    return T["l2f_interfaces/msg/LookAhead"](
+        header=header,
+        uas_id=1,
+        priority=1,
+        sequence=seq,
+        source=1,
+        t0=_time(store, t0_ns),
+        dt=0.1,
+        rho=0.2,
+        validity=0.5,
+        positions=np.ascontiguousarray(states[:, 0:3]).ravel(),
+        velocities=np.ascontiguousarray(states[:, 3:6]).ravel(),
+        tube_centers=np.zeros(0),
+    )
+
+
+def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
+    # UAS 1 flies x = 0.3 t^2 (constant acceleration: exact under the look-ahead's ZOH).
+    # Its first look-ahead (sent at 0.5 s, from 0.5 s) is what it flies; the second, sent at
+    # 2 s, holds it 0.01 m higher, and one sent later for a time already covered (stamp
+    # 3.1 s) is not newer for the samples before 3.1 s.
+    def states(t0, dz):
+        t = t0 + 0.1 * np.arange(41)
+        return np.column_stack([0.3 * t**2, 0 * t, 1.0 + dz + 0 * t, 0.6 * t, 0 * t, 0 * t])
+
+    path = tmp_path / "bag"
+    with BagWriter(path, store) as bag:
+        bag.add_topic("/uas_1/odom", "nav_msgs/msg/Odometry")
+        bag.add_topic("/uas_1/intended", "l2f_interfaces/msg/LookAhead")
+
+        def put(topic, ns, msg):
+            bag.write(topic, ns, store.serialize_cdr(msg, msg.__msgtype__))
+
+        for stamp, seq, t0, dz in ((0.5, 1, 0.5, 0.0), (2.0, 2, 2.0, 0.01), (3.1, 3, 1.0, 0.03)):
+            ns = int(round(stamp * NS))
+            put("/uas_1/intended", ns, _intended(store, ns, seq, int(t0 * NS), states(t0, dz)))
+        for k in range(161):  # 40 Hz for 4 s
+            ns = k * 25_000_000
+            t = ns / NS
+            put("/uas_1/odom", ns, _odom(store, ns, 1, (0.3 * t * t, 0.0, 1.0)))
+    m = analyze_bag(path, typestore=store)
+    (v,) = m.vehicles
+    e = v.intended_tracking_m
+    # Samples from 0.5 s: 0.5-1.975 s on the first (error 0), 2.0-3.075 s on the second
+    # (0.01 m), 3.1-4.0 s on the third (0.03 m): 60 + 44 + 37 samples.
+    assert e["count"] == 141
+    assert e["max"] == pytest.approx(0.03, abs=1e-9)
+    assert e["p50"] == pytest.approx(0.01, abs=1e-9)
+    assert m.intended_tracking_m == e  # the fleet of one
+    assert "vs intended p99 30.0 mm" in format_metrics(m)
