@@ -99,6 +99,7 @@ def _one(
         "latency_p50_ms": _ms(report["metrics"].get("resolution_latency_s"), "p50"),
         "latency_p99_ms": _ms(report["metrics"].get("resolution_latency_s"), "p99"),
         "exchanges": (report["metrics"].get("resolution_latency_s") or {}).get("count", 0),
+        "tracking_p99_mm": _ms(report["metrics"].get("intended_tracking_m"), "p99"),
         "events": report["metrics"]["event_counts"],
     }
 
@@ -180,11 +181,12 @@ def main(argv=None) -> int:
             "missed_cycle_share",
             "latency_p50_ms",
             "latency_p99_ms",
+            "tracking_p99_mm",
         )
         summary[str(n)] = {
             k: float(np.median([r[k] for r in mine]))
             for k in keys
-            if all(r[k] is not None for r in mine)
+            if all(r.get(k) is not None for r in mine)
         }
         summary[str(n)]["all_separated"] = all(r["separated"] for r in mine)
     result = {
@@ -205,8 +207,8 @@ def main(argv=None) -> int:
     args.out.write_text(json.dumps(result, indent=2))
     print(
         f"{'n':>3} {'nodes':>5} {'command [s]':>11} {'start [s]':>9} {'flight [s]':>10} "
-        f"{'RTF':>6} {'late':>4} {'min sep':>7} {'missed':>6} {'lat p50':>7} {'lat p99':>7}"
-        f"  (medians of {args.repeats})"
+        f"{'RTF':>6} {'late':>4} {'min sep':>7} {'missed':>6} {'lat p50':>7} {'lat p99':>7} "
+        f"{'track p99 [mm]':>14}  (medians of {args.repeats})"
     )
     for n in args.n:
         mine = [r for r in rows if r["n"] == n]
@@ -220,7 +222,8 @@ def main(argv=None) -> int:
             f"{s.get('min_separation_m', float('nan')):>7.3f} "
             f"{s.get('missed_cycle_share', float('nan')):>6.3f} "
             f"{s.get('latency_p50_ms', float('nan')):>7.1f} "
-            f"{s.get('latency_p99_ms', float('nan')):>7.1f}"
+            f"{s.get('latency_p99_ms', float('nan')):>7.1f} "
+            f"{s.get('tracking_p99_mm', float('nan')):>14.1f}"
         )
     print(args.out)
     return 0
