@@ -312,3 +312,16 @@ def test_headon_with_deconfliction_is_separated(tmp_path, ros_env):
     assert m["event_counts"].get("resolved", 0) >= 1
     assert m["min_separation_m"] >= report["delta_m"]
     assert m["collisions"] == []
+    # The bag holds the fleet's topics from their first message: each UAS' first
+    # look-ahead, intended trajectory and setpoint are those of its first cycle (0.1 s).
+    firsts = {}
+    for rec in read_bag(out / "bag", l2f_typestore()):
+        if rec.topic == "/l2f/lookahead":
+            key = ("lookahead", rec.msg.uas_id)
+        elif rec.topic.endswith(("/intended", "/setpoint")):
+            key = (rec.topic.rsplit("/", 1)[1], rec.topic.split("/")[1])
+        else:
+            continue
+        stamp = rec.msg.header.stamp.sec + 1e-9 * rec.msg.header.stamp.nanosec
+        firsts[key] = min(firsts.get(key, stamp), stamp)
+    assert len(firsts) == 6 and max(firsts.values()) <= 0.1 + 1e-6, firsts

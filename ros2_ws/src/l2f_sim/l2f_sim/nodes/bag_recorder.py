@@ -53,6 +53,9 @@ def adapted_qos(publisher_infos) -> QoSProfile:
 RECORDER_NODE_NAME = "bag_recorder"
 """The recorder's node name (the simulator's ``wait_for_recorder`` looks for it)."""
 
+RECORDED_PREFIXES = ("/l2f", "/uas_", "/clock")
+"""Default ``prefixes``: the topics a run's bag holds."""
+
 
 class BagRecorder(Node):
     """Records discovered topics into ``bag_path`` until destroyed."""
@@ -68,7 +71,7 @@ class BagRecorder(Node):
         desc = ParameterDescriptor
         path = self.declare_parameter("bag_path", bag_path or "", desc(description="new dir"))
         prefixes = self.declare_parameter(
-            "prefixes", ["/l2f", "/uas_", "/clock"], desc(description="topic name prefixes")
+            "prefixes", list(RECORDED_PREFIXES), desc(description="topic name prefixes")
         )
         if not path.value:
             raise ValueError("parameter bag_path is empty")

@@ -52,7 +52,7 @@ from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
-from l2f_sim.nodes.bag_recorder import RECORDER_NODE_NAME
+from l2f_sim.nodes.bag_recorder import RECORDED_PREFIXES, RECORDER_NODE_NAME
 from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.trajectory import ZohTrajectory
 from l2f_sim.world import FleetWorld
@@ -184,7 +184,8 @@ class SimulatorNode(Node):
                 "wait_for_recorder",
                 False,
                 "also wait at t=0 for a subscriber of the events topic and for the bag "
-                "recorder to read every odometry topic and /clock",
+                "recorder to read every odometry topic and /clock, and every other /l2f "
+                "or /uas_ topic that has a publisher",
             )
         )
         self._wait_service = str(
@@ -546,6 +547,18 @@ class SimulatorNode(Node):
             infos = self.get_subscriptions_info_by_topic(pub.topic_name)
             if pub.get_subscription_count() < len(infos) or not any(
                 i.node_name == RECORDER_NODE_NAME for i in infos
+            ):
+                return False
+        # The fleet's topics too (look-aheads, setpoints, intended trajectories, exchanges):
+        # their publishers exist before t = 0, and their first messages are the flight's
+        # first conflicts. Only the graph can be read for those: the recorder listed.
+        own = {pub.topic_name for pub in (*self._odom, self._clock_pub)}
+        for topic, _ in self.get_topic_names_and_types():
+            if topic in own or not topic.startswith(RECORDED_PREFIXES):
+                continue
+            if self.count_publishers(topic) and not any(
+                i.node_name == RECORDER_NODE_NAME
+                for i in self.get_subscriptions_info_by_topic(topic)
             ):
                 return False
         return True
