@@ -71,3 +71,40 @@ def test_a_bad_period_is_refused_by_name_before_the_bag_is_created(tmp_path, rcl
             parameter_overrides=[Parameter(name, value=-0.5)],
         )
     assert not (tmp_path / "bag").exists()
+
+
+def test_on_sim_time_held_at_zero_the_recorder_still_discovers_new_topics(tmp_path, rclpy_context):
+    # The simulator holds /clock at t = 0 until the recorder reads the fleet's topics: a
+    # recorder on sim time whose discovery ran on that clock never subscribed (the launch
+    # file's recorder; the flight then started after the simulator's start timeout).
+    from builtin_interfaces.msg import Time
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from l2f_sim.nodes.simulator_node import CLOCK_QOS
+
+    talker = Node("talker", context=rclpy_context)
+    clock = talker.create_publisher(Clock, "/clock", CLOCK_QOS)
+    recorder = BagRecorder(
+        str(tmp_path / "bag"),
+        context=rclpy_context,
+        discovery_period_s=0.2,
+        parameter_overrides=[Parameter("use_sim_time", value=True)],
+    )
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(talker)
+    executor.add_node(recorder)
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and recorder.matched_publishers("/clock") == 0:
+        clock.publish(Clock(clock=Time()))
+        executor.spin_once(timeout_sec=0.05)
+    assert recorder.get_clock().now().nanoseconds == 0  # on /clock, held at 0
+    events = talker.create_publisher(Event, "/l2f/events", PROTOCOL_QOS)  # after the start
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and recorder.matched_publishers("/l2f/events") == 0:
+        clock.publish(Clock(clock=Time()))
+        executor.spin_once(timeout_sec=0.05)
+    assert recorder.matched_publishers("/l2f/events") == 1
+    assert events.get_subscription_count() == 1
+    recorder.destroy_node()
+    talker.destroy_node()

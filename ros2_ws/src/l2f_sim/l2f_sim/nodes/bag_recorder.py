@@ -23,6 +23,7 @@ import importlib
 import time
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -92,8 +93,11 @@ class BagRecorder(Node):
         self._subs = {}
         self._polled = PolledGroup()
         self._discover()
-        self.create_timer(float(period), self._discover)
-        self.create_timer(float(flush), self._bag.flush)
+        # Wall-clock housekeeping: on /clock (use_sim_time) these timers would not fire
+        # while the simulator holds t = 0 waiting for this recorder to subscribe.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(period), self._discover, clock=steady)
+        self.create_timer(float(flush), self._bag.flush, clock=steady)
 
     def _period_parameter(self, name: str, default: float, description: str) -> float:
         value = self.declare_parameter(
