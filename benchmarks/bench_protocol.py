@@ -32,7 +32,7 @@ Usage::
 
     python benchmarks/bench_protocol.py [--pairs 100] [--seeds 10] [--dds] [--out FILE]
         [--scenario circle_swap --set n=16 [--scenario-only] [--candidate-scoring lp|flown]
-         [--avoid-others N] [--others-weight-low W] [--others-weight-high W]
+         [--avoid-others N] [--candidate-search K] [--others-weight-low W] [--others-weight-high W]
          [--others-rule nearest|violated] [--adopt-when-clear on|off]
          [--search-alone-first on|off] [--first-seed K]]
 """
@@ -415,6 +415,12 @@ def main(argv=None) -> int:
         help="--scenario bench: this avoid_others instead of the scenario's",
     )
     ap.add_argument(
+        "--candidate-search",
+        type=int,
+        default=None,
+        help="--scenario bench: this candidate_search instead of the scenario's",
+    )
+    ap.add_argument(
         "--candidate-scoring",
         choices=CANDIDATE_SCORINGS,
         default=None,
@@ -493,6 +499,7 @@ def main(argv=None) -> int:
                 for k in (
                     "terminal_margin",
                     "avoid_others",
+                    "candidate_search",
                     "candidate_scoring",
                     "others_weight_low",
                     "others_weight_high",
