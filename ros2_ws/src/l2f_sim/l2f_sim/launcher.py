@@ -85,6 +85,10 @@ class NodeSpec:
         The run cannot go on without it (a watcher stops everything when it exits). The
         conflict-resolution service is not required: without it the CA-MPC nodes fall
         back to a local policy.
+    prefix : tuple of str
+        Argv the node's command runs under, e.g. ``("ip", "netns", "exec", "uas1")`` for a
+        network namespace of its own (a vehicle's computer) or ``("nice", "-n", "5")``; the
+        command must exec the node, so that signals reach it.
     """
 
     package: str
@@ -95,6 +99,7 @@ class NodeSpec:
     name: str = ""
     required: bool = True
     arguments: tuple[str, ...] = ()
+    prefix: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -103,7 +108,11 @@ class NodeSpec:
 
     def command(self) -> list[str]:
         """Argv of the process."""
-        argv = [str(resolve_executable(self.package, self.executable)), *self.arguments]
+        argv = [
+            *self.prefix,
+            str(resolve_executable(self.package, self.executable)),
+            *self.arguments,
+        ]
         argv.append("--ros-args")
         if self.namespace:
             argv += ["-r", f"__ns:={self.namespace}"]
