@@ -104,6 +104,10 @@ def hosts():
     except subprocess.CalledProcessError as exc:
         pytest.skip(f"cannot build network namespaces here: {exc.stderr.strip()}")
     try:
+        # ip netns exec mounts a sysfs of its own: refused in some containers.
+        probe = subprocess.run([*made.prefix("u1"), "true"], capture_output=True, text=True)
+        if probe.returncode != 0:
+            pytest.skip(f"cannot run in a network namespace here: {probe.stderr.strip()}")
         yield made
     finally:
         made.close()
