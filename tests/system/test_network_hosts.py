@@ -5,11 +5,12 @@ network, not through this machine's shared memory. Here the simulator, the servi
 recorder share one namespace (the ground), each UAS' ``uas_host`` has one of its own, all
 joined by veth pairs to one bridge (10.77.0.0/24, inside the namespaces only), and every
 process is made to use UDP (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``: shared memory would
-bypass the links) with discovery over the subnet. A partition between the two vehicles
-(``bridge link set ... isolated on``: the vehicles' ports can no longer reach each other,
-the ground still reaches both) then behaves as a lost radio link: each UAS' look-ahead of
-the other expires after its validity, events in the bag, and the revisions adopted before
-keep the pair apart.
+bypass the links), with discovery over the subnet by multicast, or, on links without
+multicast (many radio links drop it), through ``ROS_STATIC_PEERS`` alone. A partition
+between the two vehicles (``bridge link set ... isolated on``: the vehicles' ports can no
+longer reach each other, the ground still reaches both) then behaves as a lost radio link:
+each UAS' look-ahead of the other expires after its validity, events in the bag, and the
+revisions adopted before keep the pair apart.
 
 Needs root (network namespaces); skipped otherwise.
 """
@@ -33,10 +34,14 @@ def _ip(*args: str) -> None:
 
 
 class NetworkHosts:
-    """Network namespaces ``<tag><name>`` on one bridge; 10.77.0.<i+1>/24 each."""
+    """Network namespaces ``<tag><name>`` on one bridge; 10.77.0.<i+1>/24 each.
 
-    def __init__(self, tag: str, names: list[str]) -> None:
+    ``multicast`` False: the hosts' interfaces send no multicast (unicast discovery only).
+    """
+
+    def __init__(self, tag: str, names: list[str], multicast: bool = True) -> None:
         self.names = list(names)
+        self.multicast = multicast
         self.bridge = f"{tag}br"
         self.namespaces = {n: f"{tag}{n}" for n in names}
         self._tag = tag
@@ -66,8 +71,14 @@ class NetworkHosts:
             h = ("-n", ns)
             _ip(*h, "link", "set", "lo", "up")
             _ip(*h, "addr", "add", f"10.77.0.{i + 1}/24", "dev", "eth0")
-            _ip(*h, "link", "set", "eth0", "up", "multicast", "on")
-            _ip(*h, "route", "add", "224.0.0.0/4", "dev", "eth0")  # SPDP discovery
+            _ip(*h, "link", "set", "eth0", "up", "multicast", "on" if self.multicast else "off")
+            if self.multicast:
+                _ip(*h, "route", "add", "224.0.0.0/4", "dev", "eth0")  # SPDP discovery
+
+    @property
+    def addresses(self) -> list[str]:
+        """Every host's address, in the order of ``names``."""
+        return [f"10.77.0.{i + 1}" for i in range(len(self.names))]
 
     def port(self, name: str) -> str:
         """The bridge port of host ``name``."""
@@ -94,13 +105,14 @@ class NetworkHosts:
         self._made.clear()
 
 
-@pytest.fixture
-def hosts():
+@pytest.fixture(params=["multicast", "static_peers"])
+def hosts(request):
+    """The ground and two vehicles; discovery by multicast or by static peers only."""
     if os.geteuid() != 0 or not (shutil.which("ip") and shutil.which("bridge")):
         pytest.skip("network namespaces need root and iproute2 (ip, bridge)")
     tag = f"l2f{os.getpid() % 10000}"
     try:
-        made = NetworkHosts(tag, ["gnd", "u1", "u2"])
+        made = NetworkHosts(tag, ["gnd", "u1", "u2"], multicast=request.param == "multicast")
     except subprocess.CalledProcessError as exc:
         pytest.skip(f"cannot build network namespaces here: {exc.stderr.strip()}")
     try:
@@ -162,8 +174,12 @@ def test_vehicles_on_their_own_hosts_resolve_over_udp_and_survive_a_partition(
     host_of = {"/uas_1": "u1", "/uas_2": "u2"}
     placed = [replace(s, prefix=hosts.prefix(host_of.get(s.namespace, "gnd"))) for s in specs]
     env = dict(ros_env)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
     env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    if hosts.multicast:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    else:  # a host's own processes still meet on its loopback
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env["ROS_STATIC_PEERS"] = ";".join(hosts.addresses)
     logs = out / "logs"
     with ProcessGroup(env, logs) as group:
         procs = [group.start(s) for s in placed]
