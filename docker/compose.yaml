@@ -27,7 +27,7 @@ services:
   uas-1:
     <<: *l2f
     command: >-
-      ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_1 -p uas_id:=1
+      ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_1 -p uas_id:=1 -p fleet_size:=2
       -p plan_file:=/opt/l2f/runs/plan.npz -p start_delay_s:=5.0
       -p separation_margin:=0.04 -p tube_margin:=0.02 -p smooth_inputs:=true
       -p segment_separation:=true -p avoid_others:=3
@@ -35,7 +35,7 @@ services:
   uas-2:
     <<: *l2f
     command: >-
-      ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_2 -p uas_id:=2
+      ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_2 -p uas_id:=2 -p fleet_size:=2
       -p plan_file:=/opt/l2f/runs/plan.npz -p start_delay_s:=5.0
       -p separation_margin:=0.04 -p tube_margin:=0.02 -p smooth_inputs:=true
       -p segment_separation:=true -p avoid_others:=3

@@ -13,6 +13,8 @@
     validity_s: 0.5             # look-ahead validity [s]
     service_timeout_s: 0.05     # wait for the conflict-resolution service [s]
     service_wait_s: 5.0         # before t = 0: wait this long for the service to be matched [s, wall]
+    fleet_size: 0               # before t = 0: wait to discover this many UAS' look-ahead broadcasters (0: do not)
+    peer_wait_s: 10.0           # ... at most this long, then a peers_missing event [s, wall]
     decide_onboard: false       # true: this node runs the policy itself (no service round trip)
     fallback_policy: greedy     # decided locally when the service is missing or late
     backend: highs              # CA-MPC LP solver

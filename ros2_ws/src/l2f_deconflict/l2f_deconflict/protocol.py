@@ -206,6 +206,10 @@ class EventCode(StrEnum):
     """The high of a conflict received a low's notice that it adopted a zero-slack
     revision (``adopt_when_clear``); value: the revision's separation to the high's
     current trajectory [m]."""
+    PEERS_MISSING = "peers_missing"
+    """Emitted by the node at start-up: it reported its plan held after ``peer_wait_s``
+    without having discovered the look-ahead broadcasters of all ``fleet_size`` UAS;
+    value: how many it had."""
     CONFLICT_DURATION = "conflict_duration"
     """Emitted by the node (wall clock) [s]: from the first exchange of a run of exchanges
     with one peer (rejected ones retried within ``CONFLICT_RUN_GAP_S``) to the adoption

@@ -427,3 +427,81 @@ def test_the_plan_held_report_waits_for_the_service_to_be_matched():
             if n is not None:
                 n.destroy_node()
         context.try_shutdown()
+
+
+def test_the_plan_held_report_waits_for_the_fleets_broadcasters():
+    """With ``fleet_size`` the plan-held report (the simulator's start) waits until the
+    look-ahead broadcasters of that many UAS are discovered: over lossy links the vehicles
+    would otherwise take off before they hear each other. After ``peer_wait_s`` it reports
+    anyway, with a ``peers_missing`` event that says how many it had."""
+    import time
+
+    from l2f_deconflict.nodes.qos import EVENTS_QOS
+    from l2f_deconflict.nodes.readiness import READY_READER_QOS, READY_TOPIC
+
+    for bad, message in (
+        ({"fleet_size": -1}, "fleet_size must be >= 0, got -1"),
+        ({"peer_wait_s": float("nan")}, "peer_wait_s must be >= 0, got nan"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            _uas_1_node(**bad)
+    topic = "/l2f/fleet_test_lookahead"
+    context, node = _uas_1_node(
+        decide_onboard=True, fleet_size=2, peer_wait_s=60.0, lookahead_topic=topic
+    )
+    probe = Node("probe", context=context)
+    reports, events = [], []
+    probe.create_subscription(Event, READY_TOPIC, reports.append, READY_READER_QOS)
+    probe.create_subscription(Event, "/l2f/events", events.append, EVENTS_QOS)
+    plans = {u: probe.create_publisher(MissionPlan, f"/uas_{u}/plan", LATCHED_QOS) for u in (1, 2)}
+    plans[1].publish(_plan_msg(101.0))
+    executor = SingleThreadedExecutor(context=context)
+    for n in (node, probe):
+        executor.add_node(n)
+    alone = None
+
+    def spin(seconds: float, until) -> bool:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+            if until():
+                return True
+        return False
+
+    try:
+        broadcasters = [probe.create_publisher(LookAhead, topic, LOOKAHEAD_QOS)]
+        assert not spin(2.0, lambda: reports), "reported with 1 of 2 broadcasters"
+        broadcasters.append(probe.create_publisher(LookAhead, topic, LOOKAHEAD_QOS))
+        assert spin(10.0, lambda: reports), "no report with both broadcasters"
+        assert [(r.uas_id, r.detail) for r in reports] == [(1, "/uas_1/ca_mpc")]
+        assert not [e for e in events if e.code == "peers_missing"]
+        # Three expected, two there: the report comes after peer_wait_s, with the event.
+        overrides = {
+            "uas_id": 2,
+            "decide_onboard": True,
+            "fleet_size": 3,
+            "peer_wait_s": 1.0,
+            "lookahead_topic": topic,
+        }
+        alone = CaMpcNode(
+            context=context,
+            namespace="/uas_2",
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        )
+        executor.add_node(alone)
+        plan = _plan_msg(101.0)
+        plan.uas_id = 2
+        plans[2].publish(plan)
+        t0 = time.monotonic()
+        assert spin(15.0, lambda: len(reports) == 2), "no report after peer_wait_s"
+        assert time.monotonic() - t0 >= 1.0 and reports[1].uas_id == 2
+        assert spin(5.0, lambda: any(e.code == "peers_missing" for e in events))
+        missing = [e for e in events if e.code == "peers_missing"]
+        assert [(e.uas_id, e.value) for e in missing] == [(2, 2.0)], missing
+        assert "2 of 3 UAS" in missing[0].detail
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (node, probe, alone):
+            if n is not None:
+                n.destroy_node()
+        context.try_shutdown()

@@ -137,7 +137,13 @@ def fleet_node_specs(
             **({"start_time_s": config.start_time_s} if config.start_time_s > 0.0 else {}),
         },
         "broadcast": {"delta": config.delta, "horizon_steps": config.horizon_steps},
-        "campc": {"delta": config.delta, "policy": config.policy, **config.ca_mpc_parameters},
+        "campc": {
+            "delta": config.delta,
+            "policy": config.policy,
+            # the start waits until every vehicle has discovered the others' broadcasters
+            "fleet_size": len(ids) if config.conflict_detection else 0,
+            **config.ca_mpc_parameters,
+        },
     }
     hosts = config.uas_per_host if composed else 1
     if hosts > 1:

@@ -53,6 +53,7 @@ def test_deconfliction_adds_ca_mpc_only_when_installed(monkeypatch, installed):
             "uas_id": 7,
             "delta": 0.2,
             "policy": "milp",
+            "fleet_size": 2,
             "separation_margin": 0.04,
             "segment_separation": True,
             "use_sim_time": True,
@@ -103,6 +104,7 @@ def test_compose_runs_each_uas_in_one_host_process(monkeypatch):
         "delta": 0.1,
         "horizon_steps": 40,
         "policy": "greedy",
+        "fleet_size": 2,
         "segment_separation": True,
         "use_sim_time": True,
     }

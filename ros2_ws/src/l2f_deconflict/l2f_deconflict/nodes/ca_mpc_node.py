@@ -308,6 +308,26 @@ class CaMpcNode(HostableNode):
                 "do not wait]",
             )
         )
+        self._fleet_size = int(
+            _param(
+                self,
+                "fleet_size",
+                0,
+                "hold this node's plan-held report until the look-ahead broadcasters of "
+                "this many UAS (this one's included) are discovered on lookahead_topic: "
+                "over a lossy network the vehicles may otherwise take off before they hear "
+                "each other (0: do not wait)",
+            )
+        )
+        self._peer_wait = float(
+            _param(
+                self,
+                "peer_wait_s",
+                10.0,
+                "with fleet_size: report the plan held after this long anyway, with a "
+                "peers_missing event [s, wall]",
+            )
+        )
         self._service_down_until = -np.inf  # wall clock (time.monotonic)
         self._late_future = None  # the last request that timed out, until it is answered
         self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
@@ -345,6 +365,11 @@ class CaMpcNode(HostableNode):
             )
         if not np.isfinite(self._service_wait) or self._service_wait < 0.0:
             raise ValueError(f"service_wait_s must be >= 0, got {self._service_wait}")
+        if self._fleet_size < 0:
+            raise ValueError(f"fleet_size must be >= 0, got {self._fleet_size}")
+        if not np.isfinite(self._peer_wait) or self._peer_wait < 0.0:
+            raise ValueError(f"peer_wait_s must be >= 0, got {self._peer_wait}")
+        self._lookahead_topic = lookahead_topic
 
         # The paper's CA-MPC minimises slack only; its LP vertices switch the accelerations
         # between the bounds every step, which a real vehicle cannot track. The smooth
@@ -401,6 +426,7 @@ class CaMpcNode(HostableNode):
         self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._plan_held = PlanHeldReporter(self, uas_id)
         self._plan_since: float | None = None  # wall clock (time.monotonic) of the first plan
+        self._service_warned = False
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         # Polled: the newest sample is taken where it is used (_take_odometry).
@@ -452,11 +478,15 @@ class CaMpcNode(HostableNode):
             )
 
     def _report_ready(self) -> None:
-        """Report the plan held once the service's client is matched too.
+        """Report the plan held once the service's client and the fleet's broadcasters match.
 
-        Without it the first conflicts of a flight would be decided by the fallback: the
-        simulator sees the server on the graph before each client has matched it. After
-        ``service_wait_s`` (or with ``decide_onboard``) the plan alone suffices.
+        Without the service the first conflicts of a flight would be decided by the
+        fallback: the simulator sees the server on the graph before each client has
+        matched it. After ``service_wait_s`` (or with ``decide_onboard``) the plan alone
+        suffices. Without the peers (``fleet_size``) a vehicle would fly blind into its
+        first conflicts: over links that lose a quarter of the frames, discovery between
+        two vehicles took 2 s and a head-on collided unresolved. After ``peer_wait_s`` it
+        reports anyway, with a ``peers_missing`` event.
         """
         if self._plan_held.reported or self._plan_since is None:
             return
@@ -464,10 +494,26 @@ class CaMpcNode(HostableNode):
         if self._onboard is None and not self._client.service_is_ready():
             if waited < self._service_wait:
                 return
-            self.get_logger().warning(
-                f"reporting the plan held after {waited:.1f} s without the conflict-"
-                f"resolution service {self._client.srv_name}: the fallback decides until "
-                "it is matched"
+            if not self._service_warned:
+                self._service_warned = True
+                self.get_logger().warning(
+                    f"reporting the plan held after {waited:.1f} s without the conflict-"
+                    f"resolution service {self._client.srv_name}: the fallback decides "
+                    "until it is matched"
+                )
+        heard = self.count_publishers(self._lookahead_topic)
+        if heard < self._fleet_size:
+            if waited < self._peer_wait:
+                return
+            self._emit_event(
+                ProtocolEvent(
+                    EventCode.PEERS_MISSING,
+                    Level.WARN,
+                    0,
+                    f"reporting the plan held after {waited:.1f} s with the look-ahead "
+                    f"broadcasters of {heard} of {self._fleet_size} UAS discovered",
+                    float(heard),
+                )
             )
         self._plan_held.report()
         self._ready_timer.cancel()
