@@ -10,8 +10,10 @@ whenever one of them is, about ``1 - (1 - loss)^3`` of them.
 
 For each scenario, delay and loss it flies the scenario closed loop in real time and
 reports: the flown minimum pairwise separation (inf-norm, bag odometry) against δ,
-collisions, the protocol's events (resolutions, exchange timeouts, expired look-aheads,
-fallbacks), the resolution latency p50 / p99 and the frames the switch lost.
+collisions, the protocol's events (columns: ``res`` resolved, ``tmo`` exchange timeouts,
+``exp`` expired look-aheads, ``fb`` fallback policy, ``pm`` vehicles that started without
+having discovered the whole fleet), the resolution latency p50 / p99 [ms] and the share of
+V2V frames the switch lost.
 
 Usage::
 
@@ -50,6 +52,7 @@ EVENTS = (
     "fallback_policy",
     "resolution_failed",
     "campc_failed",
+    "peers_missing",
 )
 
 
@@ -111,7 +114,7 @@ def _one(
 def _table(rows: list[dict]) -> str:
     head = (
         f"{'scenario':16s} {'delay':>6s} {'loss':>5s} {'lost':>5s} {'sep m':>7s} {'δ':>3s} "
-        f"{'res':>4s} {'tmo':>4s} {'exp':>4s} {'fb':>3s} {'p50':>6s} {'p99':>6s}"
+        f"{'res':>4s} {'tmo':>4s} {'exp':>4s} {'fb':>3s} {'pm':>3s} {'p50':>6s} {'p99':>6s}"
     )
     lines = [head]
     for r in rows:
@@ -128,6 +131,7 @@ def _table(rows: list[dict]) -> str:
             f"{r['v2v_frames_lost']:5.2f} {r['min_separation_m']:7.3f} "
             f"{'yes' if r['delta_kept'] else 'NO':>3s} {e['resolved']:4d} "
             f"{e['exchange_timeout']:4d} {e['peer_expired']:4d} {e['fallback_policy']:3d} "
+            f"{e['peers_missing']:3d} "
             f"{ms(r['latency_p50_ms'])} {ms(r['latency_p99_ms'])}"
         )
     return "\n".join(lines)
