@@ -10,10 +10,11 @@ whenever one of them is, about ``1 - (1 - loss)^3`` of them.
 
 For each scenario, delay and loss it flies the scenario closed loop in real time and
 reports: the flown minimum pairwise separation (inf-norm, bag odometry) against δ,
-collisions, the protocol's events (columns: ``res`` resolved, ``tmo`` exchange timeouts,
-``exp`` expired look-aheads, ``fb`` fallback policy, ``pm`` vehicles that started without
-having discovered the whole fleet), the resolution latency p50 / p99 [ms] and the share of
-V2V frames the switch lost.
+collisions, how long the simulator held t = 0 for every node's readiness (the fleet's
+discovery over the links, with ``fleet_size``), the protocol's events (columns: ``res``
+resolved, ``tmo`` exchange timeouts, ``exp`` expired look-aheads, ``fb`` fallback policy,
+``pm`` vehicles that started without having discovered the whole fleet), the resolution
+latency p50 / p99 [ms] and the share of V2V frames the switch lost.
 
 Usage::
 
@@ -31,6 +32,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 import tempfile
 import time
@@ -97,6 +99,9 @@ def _one(
     if bag is None:
         row["error"] = error
         return row
+    log = (out / "logs" / "simulator.log").read_text(errors="replace")
+    wait = re.search(r"clock started after ([0-9.]+) s", log)
+    row["start_wait_s"] = float(wait.group(1)) if wait else None  # the held t = 0
     m = analyze_bag(bag, typestore=l2f_typestore())
     row["delta"] = m.delta
     row["min_separation_m"] = m.min_separation_m
