@@ -276,7 +276,9 @@ def test_launcher_killed_outright_takes_every_node_with_it(tmp_path, ros_env):
         _, kids = _wait_for_nodes(proc, expected=9)
         assert len(kids) == 9
         _wait_for_flight(out)
-        time.sleep(2.5)  # the recorder puts its messages on disk every second
+        # The recorder puts its messages on disk every second; 3.5 s of a 6 s flight
+        # leave at least 2 s on disk (after 2.5 s, one run here had 1.8 s).
+        time.sleep(3.5)
         proc.kill()
         proc.wait(timeout=10)
         deadline = time.monotonic() + 10.0
