@@ -36,16 +36,12 @@ from l2f_sim.net_hosts import NetworkHosts, fly_on_hosts
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 
-@pytest.fixture(params=["multicast", "static_peers"])
-def hosts(request):
-    """The ground and two vehicles; discovery by multicast or by static peers only."""
-    if os.geteuid() != 0 or not (shutil.which("ip") and shutil.which("bridge")):
-        pytest.skip("network namespaces need root and iproute2 (ip, bridge)")
-    tag = f"l2f{os.getpid() % 10000}"
+def _usable_hosts(tag: str, **kwargs):
+    """``NetworkHosts(tag, ["gnd", "u1", "u2"], **kwargs)``, closed after; skip where refused."""
     try:
-        made = NetworkHosts(tag, ["gnd", "u1", "u2"], multicast=request.param == "multicast")
-    except subprocess.CalledProcessError as exc:
-        pytest.skip(f"cannot build network namespaces here: {exc.stderr.strip()}")
+        made = NetworkHosts(tag, ["gnd", "u1", "u2"], **kwargs)
+    except (subprocess.CalledProcessError, RuntimeError, OSError) as exc:
+        pytest.skip(f"cannot build network hosts here: {getattr(exc, 'stderr', '') or exc}")
     try:
         # ip netns exec mounts a sysfs of its own: refused in some containers.
         probe = subprocess.run([*made.prefix("u1"), "true"], capture_output=True, text=True)
@@ -54,6 +50,15 @@ def hosts(request):
         yield made
     finally:
         made.close()
+
+
+@pytest.fixture(params=["multicast", "static_peers"])
+def hosts(request):
+    """The ground and two vehicles; discovery by multicast or by static peers only."""
+    if os.geteuid() != 0 or not (shutil.which("ip") and shutil.which("bridge")):
+        pytest.skip("network namespaces need root and iproute2 (ip, bridge)")
+    multicast = request.param == "multicast"
+    yield from _usable_hosts(f"l2f{os.getpid() % 10000}", multicast=multicast)
 
 
 def _fly_headon(out: Path, ros_env: dict, hosts: NetworkHosts, during=None):
@@ -104,18 +109,7 @@ def radio_hosts():
     """The ground and two vehicles on a ``radio_links.py`` switch (multicast discovery)."""
     if os.geteuid() != 0 or not shutil.which("ip") or not os.path.exists("/dev/net/tun"):
         pytest.skip("radio links need root, iproute2 and /dev/net/tun")
-    tag = f"l2r{os.getpid() % 10000}"
-    try:
-        made = NetworkHosts(tag, ["gnd", "u1", "u2"], radio=True)
-    except (subprocess.CalledProcessError, RuntimeError, OSError) as exc:
-        pytest.skip(f"cannot build radio links here: {getattr(exc, 'stderr', '') or exc}")
-    try:
-        probe = subprocess.run([*made.prefix("u1"), "true"], capture_output=True, text=True)
-        if probe.returncode != 0:
-            pytest.skip(f"cannot run in a network namespace here: {probe.stderr.strip()}")
-        yield made
-    finally:
-        made.close()
+    yield from _usable_hosts(f"l2r{os.getpid() % 10000}", radio=True)
 
 
 V2V_DELAY_S = 0.1

@@ -127,6 +127,29 @@ def _uas_1_node(**params) -> tuple[Context, CaMpcNode]:
     return context, CaMpcNode(context=context, namespace="/uas_1", parameter_overrides=overrides)
 
 
+def _spin_until(executor, seconds: float, until) -> bool:
+    """Spin ``executor`` until ``until()`` or ``seconds`` of wall time; whether it came."""
+    import time
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+        if until():
+            return True
+    return False
+
+
+def _uas_2_node(context: Context, executor, plan_pub, **params) -> CaMpcNode:
+    """UAS 2's CA-MPC node with these parameters, on ``executor``, sent its plan."""
+    overrides = [Parameter(k, value=v) for k, v in {"uas_id": 2, **params}.items()]
+    node = CaMpcNode(context=context, namespace="/uas_2", parameter_overrides=overrides)
+    executor.add_node(node)
+    plan = _plan_msg(101.0)
+    plan.uas_id = 2
+    plan_pub.publish(plan)
+    return node
+
+
 def _peer_lookahead(seq: int, t_sim: float) -> LookAhead:
     """UAS 2 (priority 2) flying at UAS 1's plan along -x, from the step of ``t_sim``."""
     k = int(np.floor(t_sim / DT + 1e-6))
@@ -392,12 +415,7 @@ def test_the_plan_held_report_waits_for_the_service_to_be_matched():
     server = alone = None
 
     def spin(seconds: float, until) -> bool:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
-            if until():
-                return True
-        return False
+        return _spin_until(executor, seconds, until)
 
     try:
         assert not spin(2.0, lambda: reports), "reported before the service was matched"
@@ -407,16 +425,13 @@ def test_the_plan_held_report_waits_for_the_service_to_be_matched():
         assert node._client.service_is_ready()
         assert [(r.uas_id, r.detail) for r in reports] == [(1, "/uas_1/ca_mpc")]
         # No server at all: the report comes once service_wait_s has passed.
-        overrides = {"uas_id": 2, "resolve_service": "/l2f/no_such_service", "service_wait_s": 1.0}
-        alone = CaMpcNode(
-            context=context,
-            namespace="/uas_2",
-            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        alone = _uas_2_node(
+            context,
+            executor,
+            plans[2],
+            resolve_service="/l2f/no_such_service",
+            service_wait_s=1.0,
         )
-        executor.add_node(alone)
-        plan = _plan_msg(101.0)
-        plan.uas_id = 2
-        plans[2].publish(plan)
         t0 = time.monotonic()
         assert spin(15.0, lambda: len(reports) == 2), "no report without a service"
         assert time.monotonic() - t0 >= 1.0 and reports[1].uas_id == 2
@@ -461,12 +476,7 @@ def test_the_plan_held_report_waits_for_the_fleets_broadcasters():
     alone = None
 
     def spin(seconds: float, until) -> bool:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
-            if until():
-                return True
-        return False
+        return _spin_until(executor, seconds, until)
 
     try:
         broadcasters = [probe.create_publisher(LookAhead, topic, LOOKAHEAD_QOS)]
@@ -476,22 +486,15 @@ def test_the_plan_held_report_waits_for_the_fleets_broadcasters():
         assert [(r.uas_id, r.detail) for r in reports] == [(1, "/uas_1/ca_mpc")]
         assert not [e for e in events if e.code == "peers_missing"]
         # Three expected, two there: the report comes after peer_wait_s, with the event.
-        overrides = {
-            "uas_id": 2,
-            "decide_onboard": True,
-            "fleet_size": 3,
-            "peer_wait_s": 1.0,
-            "lookahead_topic": topic,
-        }
-        alone = CaMpcNode(
-            context=context,
-            namespace="/uas_2",
-            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        alone = _uas_2_node(
+            context,
+            executor,
+            plans[2],
+            decide_onboard=True,
+            fleet_size=3,
+            peer_wait_s=1.0,
+            lookahead_topic=topic,
         )
-        executor.add_node(alone)
-        plan = _plan_msg(101.0)
-        plan.uas_id = 2
-        plans[2].publish(plan)
         t0 = time.monotonic()
         assert spin(15.0, lambda: len(reports) == 2), "no report after peer_wait_s"
         assert time.monotonic() - t0 >= 1.0 and reports[1].uas_id == 2
