@@ -123,8 +123,8 @@ def test_vehicles_resolve_over_delayed_lossy_radio_links(tmp_path, ros_env, radi
     m, events, sc = _fly_headon(tmp_path / "run", ros_env, radio_hosts)
     radio_hosts.close()
     stats = radio_hosts.radio_stats
-    # The V2V traffic did cross the lossy links (a look-ahead of three fragments is lost
-    # whole when one of them is) ...
+    # The V2V traffic did cross the lossy links (a look-ahead of the plan is one frame, a
+    # revised one two: lost whole when one of them is) ...
     for link in ("u1>u2", "u2>u1"):
         sent, dropped = stats[link]["sent"], stats[link]["dropped"]
         assert sent > 100 and 0.15 < dropped / (sent + dropped) < 0.35, stats

@@ -23,6 +23,7 @@ from rclpy.node import Node
 
 from l2f_deconflict.geometry import separation_inf
 from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_deconflict.nodes.conversions import lookahead_tube_centers
 from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS
 from l2f_deconflict.protocol import PlanGrid, on_grid
 from l2f_sim.bag import l2f_typestore, read_bag
@@ -102,8 +103,10 @@ class _Probe:
         self.node.create_subscription(LookAhead, "/l2f/lookahead", self._on_la, LOOKAHEAD_QOS)
 
     def _on_la(self, msg):
-        if on_grid(_sec(msg.t0), DT) is not None and len(msg.tube_centers) > 0:
-            self.relayed.add(msg.uas_id)  # a CA-MPC node's look-ahead, forwarded
+        # A CA-MPC node's look-ahead, forwarded: it starts on the grid; the broadcast
+        # node's own cuts of the plan start off it (the plan's start is off the grid).
+        if on_grid(_sec(msg.t0), DT) is not None:
+            self.relayed.add(msg.uas_id)
 
     def fleet_up(self) -> bool:
         """Every node but the planners is on the graph and its outputs are recorded."""
@@ -173,8 +176,8 @@ def _check_bag(bag_path, grids: dict[int, PlanGrid]) -> dict:
             assert np.min(separation_inf(x1, x2)) >= DELTA
         for uas, x, la in ((1, x1, p.revised), (2, x2, o.revised)):
             plan = grids[uas]
-            np.testing.assert_allclose(
-                _steps(la.tube_centers), plan.at_steps(ks)[:, 0:3], atol=1e-9
+            np.testing.assert_allclose(  # float32 on the wire
+                lookahead_tube_centers(la), plan.at_steps(ks)[:, 0:3], atol=1e-5
             )
             assert np.max(np.abs(x - plan.at_steps(ks)[:, 0:3])) <= plan.rho + TOL
     assert answered >= 1
@@ -183,7 +186,7 @@ def _check_bag(bag_path, grids: dict[int, PlanGrid]) -> dict:
     flown: dict[int, dict[int, np.ndarray]] = {1: {}, 2: {}}
     for la in by_topic.get("/l2f/lookahead", []):
         k = on_grid(_sec(la.t0), DT)
-        if k is not None and len(la.tube_centers) > 0:
+        if k is not None:  # a CA-MPC node's (see _Probe._on_la)
             flown[la.uas_id][k] = _steps(la.positions)[0]
     common = sorted(set(flown[1]) & set(flown[2]))
     last = min(g.k_hi for g in grids.values())
@@ -218,6 +221,8 @@ def _fly(tmp_path, ros_env, rclpy_context, lead_s: float, kill_service: bool):
             procs = {s.executable + s.namespace: group.start(s) for s in others}
             assert probe.spin_until(probe.fleet_up, 60.0), f"exited {group.check()}"
             start = probe.now() + lead_s
+            if on_grid(start, DT) is not None:
+                start += DT / 2  # see _Probe._on_la
             for s in planners:
                 group.start(replace(s, parameters={**s.parameters, "start_time_s": start}))
             assert probe.spin_until(

@@ -23,11 +23,13 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
 from l2f_deconflict.nodes.ca_mpc_node import CaMpcNode  # noqa: E402
 from l2f_deconflict.nodes.conversions import (  # noqa: E402
+    array_to_flat,
     array_to_points,
     array_to_vectors,
     data_to_lookahead,
@@ -77,15 +79,16 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     back = msg_to_proposal(proposal_to_msg(prop, "map", stamp))
     assert back.exchange_id == prop.exchange_id and back.apply_at == pytest.approx(prop.apply_at)
     np.testing.assert_array_equal(back.decisions, prop.decisions)
-    np.testing.assert_array_equal(back.revised.states, prop.revised.states)
-    np.testing.assert_array_equal(back.revised.tube_centers, prop.revised.tube_centers)
+    # On the wire trajectories are float32 (one Ethernet frame for a plan's look-ahead).
+    np.testing.assert_array_equal(back.revised.states, _f32(prop.revised.states))
+    np.testing.assert_array_equal(back.revised.tube_centers, _f32(prop.revised.tube_centers))
     assert not back.adopted  # an adoption notice (adopt_when_clear) keeps its flag:
     notice = dataclass_replace(prop, adopted=True)
     assert msg_to_proposal(proposal_to_msg(notice, "map", stamp)).adopted
     out = agents[2].on_proposal(back, now + 0.01).outcomes[0]
     out_back = msg_to_outcome(outcome_to_msg(out, "map", stamp))
     assert out_back.outcome is out.outcome and out_back.exchange_id == out.exchange_id
-    np.testing.assert_array_equal(out_back.revised.states, out.revised.states)
+    np.testing.assert_array_equal(out_back.revised.states, _f32(out.revised.states))
     assert len(agents[1].on_outcome(out_back, now + 0.02).adoptions) == 1
     # A REJECTED outcome carries the high's look-ahead or none; a NaN in a look-ahead
     # names its field.
@@ -93,7 +96,7 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     assert msg_to_outcome(outcome_to_msg(rej, "map", stamp)).revised is None
     rej = dataclass_replace(out, outcome=OutcomeCode.REJECTED)
     back_rej = msg_to_outcome(outcome_to_msg(rej, "map", stamp))
-    np.testing.assert_array_equal(back_rej.revised.states, out.revised.states)
+    np.testing.assert_array_equal(back_rej.revised.states, _f32(out.revised.states))
     bad = data_to_lookahead(prop.revised, "map", stamp)
     bad.positions[4 * 3 + 2] = float("nan")  # step 4, z (flat row-major)
     with pytest.raises(ValueError, match=r"revised.positions\[4\]"):
@@ -102,6 +105,34 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     short.velocities = short.velocities[:-1]  # not 3 values per step
     with pytest.raises(ValueError, match=r"revised.velocities must hold 3 values per step"):
         lookahead_to_data(short, "revised")
+
+
+def _f32(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=np.float32).astype(np.float64)
+
+
+def test_a_lookahead_sends_only_the_tube_centres_that_differ_and_fits_one_frame():
+    agents = _pair_agents()
+    now = 5.63
+    la = agents[1].lookahead(now)  # its plan: centres = positions
+    msg = data_to_lookahead(la, "map", seconds_to_time(now))
+    assert len(msg.tube_centers) == 0
+    # 1,500-byte Ethernet MTU less IP, UDP and RTPS headers (about 90 bytes)
+    assert len(serialize_message(msg)) <= 1400
+    np.testing.assert_array_equal(lookahead_to_data(msg).tube_centers, _f32(la.states[:, 0:3]))
+    # A revision of steps 5..20: the centres of steps 0..20 go, the rest are the positions.
+    revised = la.states.copy()
+    revised[5:21, 2] += 0.05
+    la2 = dataclass_replace(la, states=revised)
+    msg2 = data_to_lookahead(la2, "map", seconds_to_time(now))
+    assert len(msg2.tube_centers) == 21 * 3
+    back = lookahead_to_data(msg2)
+    np.testing.assert_array_equal(back.tube_centers, _f32(la.tube_centers))
+    np.testing.assert_array_equal(back.states, _f32(revised))
+    too_many = data_to_lookahead(la2, "map", seconds_to_time(now))
+    too_many.tube_centers = array_to_flat(np.zeros((42, 3)))
+    with pytest.raises(ValueError, match=r"lookahead.tube_centers has 42 steps, positions 41"):
+        lookahead_to_data(too_many)
 
 
 def dataclass_replace(obj, **changes):

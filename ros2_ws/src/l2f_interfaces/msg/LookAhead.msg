@@ -16,7 +16,14 @@ float64 validity           # the look-ahead expires this long after t0 [s]
 # Trajectories as flat row-major (N+1) x 3 arrays: x0 y0 z0 x1 y1 z1 ... A look-ahead is
 # sent 10 times a second to every peer; as geometry_msgs/Point[] each step costs a Python
 # object per point in rclpy, which made building and reading look-aheads a third of a
-# composed UAS process' CPU in a 16-UAS fleet. float64[] converts with one memcpy.
-float64[] positions      # (N+1) x 3 intended positions [m]
-float64[] velocities     # (N+1) x 3 intended velocities [m/s]
-float64[] tube_centers   # (N+1) x 3 mission-plan positions the tube is built on; empty = positions
+# composed UAS process' CPU in a 16-UAS fleet; flat arrays convert with one memcpy.
+# float32, not float64, and tube centres only where they differ from the positions: a
+# look-ahead of the plan (N = 40) is then 1,064 bytes serialised and travels in one
+# 1,500-byte Ethernet frame, where float64 with every centre took 3,044 bytes, three IP
+# fragments, and a look-ahead is lost if any of them is (on a radio link losing 25 % of
+# its frames, 58 % of look-aheads against 25 %). The rounding is 4 um at 100 m.
+float32[] positions      # (N+1) x 3 intended positions [m]
+float32[] velocities     # (N+1) x 3 intended velocities [m/s]
+float32[] tube_centers   # M x 3 mission-plan positions of steps 0..M-1 (0 <= M <= N+1), the
+                         # tube's centres; from step M on they are the positions (the UAS
+                         # flies its plan there), so a look-ahead of the plan sends none

@@ -229,9 +229,9 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
             )
         elif (hit := _INTENDED.match(m.topic)) is not None:
             la = m.msg
-            states = np.column_stack(
+            states = np.column_stack(  # float32 on the wire
                 [np.reshape(la.positions, (-1, 3)), np.reshape(la.velocities, (-1, 3))]
-            )
+            ).astype(float)
             try:
                 traj = ZohTrajectory(_stamp_ns(la.t0) * 1e-9, float(la.dt), states)
             except ValueError:

@@ -183,9 +183,9 @@ def _intended(store, stamp_ns, seq, t0_ns, states):
         dt=0.1,
         rho=0.2,
         validity=0.5,
-        positions=np.ascontiguousarray(states[:, 0:3]).ravel(),
-        velocities=np.ascontiguousarray(states[:, 3:6]).ravel(),
-        tube_centers=np.zeros(0),
+        positions=np.ascontiguousarray(states[:, 0:3], dtype=np.float32).ravel(),
+        velocities=np.ascontiguousarray(states[:, 3:6], dtype=np.float32).ravel(),
+        tube_centers=np.zeros(0, dtype=np.float32),
     )
 
 
@@ -219,7 +219,7 @@ def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
     # Samples from 0.5 s: 0.5-1.975 s on the first (error 0), 2.0-3.075 s on the second
     # (0.01 m), 3.1-4.0 s on the third (0.03 m): 60 + 44 + 37 samples.
     assert e["count"] == 141
-    assert e["max"] == pytest.approx(0.03, abs=1e-9)
-    assert e["p50"] == pytest.approx(0.01, abs=1e-9)
+    assert e["max"] == pytest.approx(0.03, abs=1e-6)  # look-aheads are float32
+    assert e["p50"] == pytest.approx(0.01, abs=1e-6)
     assert m.intended_tracking_m == e  # the fleet of one
     assert "vs intended p99 30.0 mm" in format_metrics(m)

@@ -36,7 +36,7 @@ def points_to_array(points, field: str) -> np.ndarray:
 
 
 def flat_to_array(values, field: str) -> np.ndarray:
-    """Flat row-major ``float64[]`` field -> (K, 3) array.
+    """Flat row-major ``float32[]``/``float64[]`` field -> (K, 3) float64 array.
 
     A length that is no multiple of 3, or a non-finite value, raises naming ``field`` (and
     the step of the first non-finite value).
@@ -52,8 +52,20 @@ def flat_to_array(values, field: str) -> np.ndarray:
 
 
 def array_to_flat(arr: np.ndarray) -> array.array:
-    """(K, 3) array -> the flat ``float64[]`` value of a message field (one copy)."""
-    return array.array("d", np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    """(K, 3) array -> the flat ``float32[]`` value of a look-ahead field (one copy)."""
+    return array.array("f", np.ascontiguousarray(arr, dtype=np.float32).tobytes())
+
+
+def trimmed_tube_centers(centers: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """The (M, 3) float32 prefix of ``centers`` a LookAhead carries.
+
+    From step M on the centres equal the positions as sent (float32), so the receiver
+    takes them from the positions (:func:`lookahead_tube_centers`): a UAS flying its plan
+    sends none.
+    """
+    c32 = np.asarray(centers, dtype=np.float32)
+    differ = np.flatnonzero(np.any(c32 != np.asarray(positions, dtype=np.float32), axis=1))
+    return c32[: differ[-1] + 1 if differ.size else 0]
 
 
 def array_to_points(arr: np.ndarray) -> list[Point]:
@@ -80,16 +92,21 @@ def lookahead_states(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
 
 
 def lookahead_tube_centers(msg: LookAhead, name: str = "lookahead") -> np.ndarray:
-    """(N+1, 3) mission-plan positions the tube is built on (positions when empty)."""
+    """(N+1, 3) mission-plan positions the tube is built on.
+
+    The message holds those of the first M steps (M <= N+1); the later ones are the
+    positions (a fresh float64 array: the message's are float32).
+    """
+    positions = flat_to_array(msg.positions, f"{name}.positions")
     if len(msg.tube_centers) == 0:
-        return flat_to_array(msg.positions, f"{name}.positions")
+        return positions
     centers = flat_to_array(msg.tube_centers, f"{name}.tube_centers")
-    if len(msg.tube_centers) != len(msg.positions):
+    if centers.shape[0] > positions.shape[0]:
         raise ValueError(
-            f"{name}.tube_centers has {centers.shape[0]} steps, "
-            f"positions {len(msg.positions) // 3}"
+            f"{name}.tube_centers has {centers.shape[0]} steps, positions {positions.shape[0]}"
         )
-    return centers
+    positions[: centers.shape[0]] = centers
+    return positions
 
 
 def make_lookahead(
@@ -107,7 +124,11 @@ def make_lookahead(
     frame_id: str,
     stamp: Time,
 ) -> LookAhead:
-    """Build a LookAhead from (N+1, 6) states [m, m/s] and optional (N+1, 3) tube centres."""
+    """Build a LookAhead from (N+1, 6) states [m, m/s] and optional (N+1, 3) tube centres.
+
+    None: the centres are the positions. Only the steps up to the last whose centre
+    differs from its position are sent (:func:`trimmed_tube_centers`).
+    """
     msg = LookAhead()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
@@ -122,7 +143,7 @@ def make_lookahead(
     msg.positions = array_to_flat(states[:, 0:3])
     msg.velocities = array_to_flat(states[:, 3:6])
     if tube_centers is not None:
-        msg.tube_centers = array_to_flat(tube_centers)
+        msg.tube_centers = array_to_flat(trimmed_tube_centers(tube_centers, states[:, 0:3]))
     return msg
 
 
@@ -187,7 +208,7 @@ def lookahead_to_data(msg: LookAhead, name: str = "lookahead") -> LookAheadData:
 
 
 def data_to_lookahead(data: LookAheadData, frame_id: str, stamp: Time) -> LookAhead:
-    """:class:`LookAheadData` -> LookAhead (tube centres always filled)."""
+    """:class:`LookAheadData` -> LookAhead (tube centres where they differ from the positions)."""
     return make_lookahead(
         uas_id=data.uas_id,
         priority=data.priority,
