@@ -475,11 +475,12 @@ def test_the_plan_held_report_waits_for_the_service_to_be_matched():
         context.try_shutdown()
 
 
-def test_the_plan_held_report_waits_for_the_fleets_broadcasters():
-    """With ``fleet_size`` the plan-held report (the simulator's start) waits until the
-    look-ahead broadcasters of that many UAS are discovered: over lossy links the vehicles
-    would otherwise take off before they hear each other. After ``peer_wait_s`` it reports
-    anyway, with a ``peers_missing`` event that says how many it had."""
+def test_the_plan_held_report_waits_for_the_fleets_lookaheads():
+    """With ``fleet_size`` the plan-held report (the simulator's start) waits until
+    look-aheads of that many UAS have arrived: over lossy links the vehicles would otherwise
+    take off before they hear each other (a discovered writer is not enough: it may not have
+    matched the reader yet). After ``peer_wait_s`` it reports anyway, with a
+    ``peers_missing`` event that says how many it had."""
     import time
 
     from l2f_deconflict.nodes.qos import EVENTS_QOS
@@ -510,10 +511,11 @@ def test_the_plan_held_report_waits_for_the_fleets_broadcasters():
         return _spin_until(executor, seconds, until)
 
     try:
-        broadcasters = [probe.create_publisher(LookAhead, topic, LOOKAHEAD_QOS)]
-        assert not spin(2.0, lambda: reports), "reported with 1 of 2 broadcasters"
-        broadcasters.append(probe.create_publisher(LookAhead, topic, LOOKAHEAD_QOS))
-        assert spin(10.0, lambda: reports), "no report with both broadcasters"
+        peer = probe.create_publisher(LookAhead, topic, LOOKAHEAD_QOS)
+        assert spin(10.0, lambda: node.count_publishers(topic) >= 1)  # discovered ...
+        assert not spin(2.0, lambda: reports), "reported with no look-ahead heard"
+        peer.publish(_peer_lookahead(1, 0.0))  # ... and heard
+        assert spin(10.0, lambda: reports), "no report with both UAS heard"
         assert [(r.uas_id, r.detail) for r in reports] == [(1, "/uas_1/ca_mpc")]
         assert not [e for e in events if e.code == "peers_missing"]
         # Three expected, two there: the report comes after peer_wait_s, with the event.
@@ -527,11 +529,15 @@ def test_the_plan_held_report_waits_for_the_fleets_broadcasters():
             lookahead_topic=topic,
         )
         t0 = time.monotonic()
+        assert spin(10.0, lambda: alone.count_publishers(topic) >= 1)
+        from_1 = _peer_lookahead(2, 0.0)
+        from_1.uas_id = 1
+        peer.publish(from_1)  # UAS 2 hears UAS 1, not a third
         assert spin(15.0, lambda: len(reports) == 2), "no report after peer_wait_s"
         assert time.monotonic() - t0 >= 1.0 and reports[1].uas_id == 2
         assert spin(5.0, lambda: any(e.code == "peers_missing" for e in events))
         missing = [e for e in events if e.code == "peers_missing"]
-        assert [(e.uas_id, e.value) for e in missing] == [(2, 2.0)], missing
+        assert [(e.uas_id, e.value) for e in missing] == [(2, 2.0)], missing  # UAS 1 and 2
         assert "2 of 3 UAS" in missing[0].detail
     finally:
         executor.shutdown(timeout_sec=1.0)

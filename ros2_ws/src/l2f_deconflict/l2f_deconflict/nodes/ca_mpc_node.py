@@ -108,6 +108,9 @@ INTENDED_TOPIC = "intended"
 CONFLICT_RUN_GAP_S = 1.0
 """Exchanges with one peer this close (wall clock [s]) count as one conflict's retries."""
 
+BEACON_PERIOD_S = 0.1
+"""With ``fleet_size``, before the clock starts: how often the look-ahead is sent [s, wall]."""
+
 
 def _param(node: Node, name: str, default, text: str):
     return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
@@ -313,10 +316,10 @@ class CaMpcNode(HostableNode):
                 self,
                 "fleet_size",
                 0,
-                "hold this node's plan-held report until the look-ahead broadcasters of "
-                "this many UAS (this one's included) are discovered on lookahead_topic: "
-                "over a lossy network the vehicles may otherwise take off before they hear "
-                "each other (0: do not wait)",
+                "hold this node's plan-held report until look-aheads of this many UAS "
+                "(this one's included) have arrived on lookahead_topic: over a lossy network "
+                "the vehicles may otherwise take off before they hear each other (0: do not "
+                "wait)",
             )
         )
         self._peer_wait = float(
@@ -427,6 +430,9 @@ class CaMpcNode(HostableNode):
         self._plan_held = PlanHeldReporter(self, uas_id)
         self._plan_since: float | None = None  # wall clock (time.monotonic) of the first plan
         self._service_warned = False
+        self._heard: set[int] = set()  # peers whose look-aheads arrived (fleet_size)
+        self._cycled = False  # a cycle has run: the clock is going
+        self._beacon_at = -np.inf  # wall clock of the last look-ahead sent before t = 0
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         # Polled: the newest sample is taken where it is used (_take_odometry).
@@ -485,10 +491,21 @@ class CaMpcNode(HostableNode):
         matched it. After ``service_wait_s`` (or with ``decide_onboard``) the plan alone
         suffices. Without the peers (``fleet_size``) a vehicle would fly blind into its
         first conflicts: over links that lose a quarter of the frames, discovery between
-        two vehicles took 2 s and a head-on collided unresolved. After ``peer_wait_s`` it
-        reports anyway, with a ``peers_missing`` event.
+        two vehicles took 2 s and a head-on collided unresolved. It waits for their
+        look-aheads themselves, not for their writers' discovery: at 40 % frame loss a
+        vehicle whose peer's writer had been discovered heard none of its look-aheads in a
+        whole flight (the writer had not yet matched its reader). Until the clock starts
+        this node therefore sends its own look-ahead every 0.1 s, so that the peers hear it
+        too (no exchange starts before the first cycle). After ``peer_wait_s`` it reports
+        anyway, with a ``peers_missing`` event.
         """
-        if self._plan_held.reported or self._plan_since is None:
+        if self._plan_since is None:
+            return
+        if self._fleet_size > 1 and not self._cycled:
+            self._send_beacon()
+        if self._plan_held.reported:
+            if self._cycled or self._fleet_size <= 1:
+                self._ready_timer.cancel()
             return
         waited = time.monotonic() - self._plan_since
         if self._onboard is None and not self._client.service_is_ready():
@@ -501,7 +518,7 @@ class CaMpcNode(HostableNode):
                     f"resolution service {self._client.srv_name}: the fallback decides "
                     "until it is matched"
                 )
-        heard = self.count_publishers(self._lookahead_topic)
+        heard = len(self._heard) + 1  # this UAS included
         if heard < self._fleet_size:
             if waited < self._peer_wait:
                 return
@@ -510,13 +527,23 @@ class CaMpcNode(HostableNode):
                     EventCode.PEERS_MISSING,
                     Level.WARN,
                     0,
-                    f"reporting the plan held after {waited:.1f} s with the look-ahead "
-                    f"broadcasters of {heard} of {self._fleet_size} UAS discovered",
+                    f"reporting the plan held after {waited:.1f} s with look-aheads heard "
+                    f"from {heard} of {self._fleet_size} UAS (this one included)",
                     float(heard),
                 )
             )
         self._plan_held.report()
-        self._ready_timer.cancel()
+
+    def _send_beacon(self) -> None:
+        """Before the clock starts: this UAS' look-ahead, for the peers' ``fleet_size``."""
+        now = time.monotonic()
+        if now - self._beacon_at < BEACON_PERIOD_S:
+            return
+        self._beacon_at = now
+        la = self._agent.lookahead(self._now())
+        if la is not None:
+            stamp = self.get_clock().now().to_msg()
+            self._intended_pub.publish(data_to_lookahead(la, self._frame, stamp))
 
     def _take_odometry(self) -> None:
         """Hand the agent the newest odometry sample, if one came since the last take."""
@@ -541,10 +568,12 @@ class CaMpcNode(HostableNode):
         if data is None:
             self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, msg.uas_id, error))
             return
+        self._heard.add(msg.uas_id)
         now = self._now()
         self._emit(self._agent.on_lookahead(data, now))
-        if msg.priority > self._agent.config.priority or (
-            msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id
+        if self._cycled and (
+            msg.priority > self._agent.config.priority
+            or (msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id)
         ):
             self._try_exchange(now, received, msg.uas_id)  # a peer we may yield to: react now
 
@@ -591,6 +620,7 @@ class CaMpcNode(HostableNode):
 
     # --- cycle --------------------------------------------------------------------------
     def _on_cycle(self) -> None:
+        self._cycled = True
         started = time.monotonic()
         self._take_odometry()
         now = self._now()
