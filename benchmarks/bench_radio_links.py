@@ -5,22 +5,25 @@ service and the recorder in a ground namespace, all on the TAP interfaces of an
 :mod:`l2f_sim.radio_links` switch (:mod:`l2f_sim.net_hosts`, UDP only, multicast
 discovery). Every link between two vehicles delays each frame by ``delay`` and loses a
 share ``loss`` of them; the ground's links are clean (the simulator stands for each
-vehicle's own sensors and motors). A look-ahead is ~3 KB, three IP fragments: it is lost
-whenever one of them is, about ``1 - (1 - loss)^3`` of them.
+vehicle's own sensors and motors). A look-ahead of the plan is one frame (1,064 bytes), a
+revised one two (float32, tube centres where they differ from the positions; before
+session 21 every look-ahead was 3,044 bytes, three IP fragments, and was lost whenever one
+of them was, about ``1 - (1 - loss)^3`` of them).
 
 For each scenario, delay and loss it flies the scenario closed loop in real time and
 reports: the flown minimum pairwise separation (inf-norm, bag odometry) against δ,
 collisions, how long the simulator held t = 0 for every node's readiness (the fleet's
 discovery over the links, with ``fleet_size``), the protocol's events (columns: ``res``
-resolved, ``tmo`` exchange timeouts, ``exp`` expired look-aheads, ``fb`` fallback policy,
-``pm`` vehicles that started without having discovered the whole fleet), the resolution
+resolved, ``rt`` proposals sent, i.e. exchanges that waited for the high's outcome,
+``tmo`` exchange timeouts, ``exp`` expired look-aheads, ``fb`` fallback policy, ``pm``
+vehicles that started without having discovered the whole fleet), the resolution
 latency p50 / p99 [ms] and the share of V2V frames the switch lost.
 
 Usage::
 
     sudo python benchmarks/bench_radio_links.py [--scenarios headon_2uas crossing_2uas]
         [--delays 0 0.1 0.2] [--losses 0 0.25] [--repeats 1] [--peer-wait on|off]
-        [--out runs/bench/radio_links.json]
+        [--param KEY=VALUE ...] [--out runs/bench/radio_links.json]
 
 ``--peer-wait off`` flies without the start-up wait for the fleet's broadcasters
 (``fleet_size`` 0), as before it existed.
@@ -37,6 +40,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 for _pkg in ("l2f_sim", "l2f_deconflict", "l2f_planner"):
@@ -55,11 +60,19 @@ EVENTS = (
     "resolution_failed",
     "campc_failed",
     "peers_missing",
+    "repeat_answered",
+    "late_proposal_followed",
 )
 
 
 def _one(
-    scenario: str, delay: float, loss: float, seed: int, work: Path, peer_wait: bool = True
+    scenario: str,
+    delay: float,
+    loss: float,
+    seed: int,
+    work: Path,
+    peer_wait: bool = True,
+    params: dict | None = None,
 ) -> dict:
     from l2f_sim.analysis import analyze_bag
     from l2f_sim.bag import l2f_typestore
@@ -81,7 +94,7 @@ def _one(
                 if a != b:
                     hosts.set_link(a, b, delay, loss)
         try:
-            overrides = None if peer_wait else {"fleet_size": 0}
+            overrides = {**(params or {}), **({} if peer_wait else {"fleet_size": 0})}
             bag = fly_on_hosts(sc, out, env, hosts, ca_mpc_overrides=overrides)
             error = None
         except RuntimeError as exc:
@@ -90,6 +103,7 @@ def _one(
         stats = hosts.radio_stats or {}
     row = {"scenario": scenario, "delay_s": delay, "loss": loss, "seed": seed}
     row["peer_wait"] = peer_wait
+    row["params"] = params or {}
     row["wall_s"] = time.monotonic() - t0
     v2v = [v for k, v in stats.items() if "gnd" not in k]
     sent = sum(v["sent"] for v in v2v)
@@ -119,7 +133,8 @@ def _one(
 def _table(rows: list[dict]) -> str:
     head = (
         f"{'scenario':16s} {'delay':>6s} {'loss':>5s} {'lost':>5s} {'sep m':>7s} {'δ':>3s} "
-        f"{'res':>4s} {'tmo':>4s} {'exp':>4s} {'fb':>3s} {'pm':>3s} {'p50':>6s} {'p99':>6s}"
+        f"{'res':>4s} {'rt':>3s} {'tmo':>4s} {'exp':>4s} {'fb':>3s} {'pm':>3s} {'p50':>6s} "
+        f"{'p99':>6s}"
     )
     lines = [head]
     for r in rows:
@@ -135,6 +150,7 @@ def _table(rows: list[dict]) -> str:
             f"{r['scenario']:16s} {r['delay_s']:6.2f} {r['loss']:5.2f} "
             f"{r['v2v_frames_lost']:5.2f} {r['min_separation_m']:7.3f} "
             f"{'yes' if r['delta_kept'] else 'NO':>3s} {e['resolved']:4d} "
+            f"{e['proposal_sent']:3d} "
             f"{e['exchange_timeout']:4d} {e['peer_expired']:4d} {e['fallback_policy']:3d} "
             f"{e['peers_missing']:3d} "
             f"{ms(r['latency_p50_ms'])} {ms(r['latency_p99_ms'])}"
@@ -154,8 +170,22 @@ def main(argv=None) -> int:
         default="on",
         help="off: the CA-MPC nodes do not wait to discover the fleet (fleet_size 0)",
     )
+    ap.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a CA-MPC node parameter over the scenario's (YAML value), e.g. "
+        "adopt_when_clear=false: every exchange then waits for the high's outcome",
+    )
     ap.add_argument("--out", default="runs/bench/radio_links.json")
     args = ap.parse_args(argv)
+    params = {}
+    for item in args.param:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            ap.error(f"--param must be KEY=VALUE, got {item!r}")
+        params[key] = yaml.safe_load(value)
     if os.geteuid() != 0 or not os.path.exists("/dev/net/tun"):
         print("bench_radio_links: needs root and /dev/net/tun", file=sys.stderr)
         return 2
@@ -165,9 +195,8 @@ def main(argv=None) -> int:
             for delay in args.delays:
                 for loss in args.losses:
                     for seed in range(args.repeats):
-                        rows.append(
-                            _one(scenario, delay, loss, seed, Path(tmp), args.peer_wait == "on")
-                        )
+                        wait = args.peer_wait == "on"
+                        rows.append(_one(scenario, delay, loss, seed, Path(tmp), wait, params))
                         print(_table(rows[-1:]).splitlines()[-1], flush=True)
     print(_table(rows))
     result = {

@@ -16,7 +16,8 @@ Radio links with delay and loss: this kernel has no ``netem``, so the second kin
 net replaces the bridge by :mod:`l2f_sim.radio_links` (a user-space switch between TAP
 interfaces with a delay and a loss per direction). Over V2V links that delay every frame
 and lose a share of them, the head-on is still resolved and the pair kept apart; the
-switch's counters show that frames were delayed and lost.
+switch's counters show that frames were delayed and lost. Over V2V links slower than the
+lead, the high follows the proposals that reach it after their ``apply_at``.
 
 Needs root (network namespaces); skipped otherwise.
 """
@@ -61,8 +62,11 @@ def hosts(request):
     yield from _usable_hosts(f"l2f{os.getpid() % 10000}", multicast=multicast)
 
 
-def _fly_headon(out: Path, ros_env: dict, hosts: NetworkHosts, during=None):
-    """Fly the 2-UAS head-on across ``hosts``; (bag metrics, events, scenario)."""
+def _fly_headon(out: Path, ros_env: dict, hosts: NetworkHosts, during=None, overrides=None):
+    """Fly the 2-UAS head-on across ``hosts``; (bag metrics, events, scenario).
+
+    ``overrides``: CA-MPC node parameters over the scenario's.
+    """
     from l2f_sim.analysis import analyze_bag
     from l2f_sim.bag import l2f_typestore, read_bag
     from l2f_sim.fleet import CA_MPC, executable_installed
@@ -71,7 +75,7 @@ def _fly_headon(out: Path, ros_env: dict, hosts: NetworkHosts, during=None):
     if not executable_installed(*CA_MPC):
         pytest.skip("l2f_deconflict's ca_mpc_node is not installed")
     sc = load_scenario("headon_2uas")
-    bag = fly_on_hosts(sc, out, ros_env, hosts, during)
+    bag = fly_on_hosts(sc, out, ros_env, hosts, during, ca_mpc_overrides=overrides)
     events = [r.msg for r in read_bag(bag, l2f_typestore(), ["/l2f/events"])]
     return analyze_bag(bag, typestore=l2f_typestore()), events, sc
 
@@ -135,3 +139,17 @@ def test_vehicles_resolve_over_delayed_lossy_radio_links(tmp_path, ros_env, radi
     assert not m.collisions
     # The ground's links are clean: it heard every look-ahead of both.
     assert all(n >= 55 for n in m.lookahead_counts.values()), m.lookahead_counts
+
+
+def test_a_proposal_slower_than_the_lead_is_followed_by_the_high(tmp_path, ros_env, radio_hosts):
+    """V2V frames 0.3 s late, longer than the 0.2 s lead, and every exchange through the high
+    (``adopt_when_clear`` off): each proposal reaches the high after its ``apply_at``. The
+    low, timed out, flies its revision; the high revises against it on arrival."""
+    for a, b in (("u1", "u2"), ("u2", "u1")):
+        radio_hosts.set_link(a, b, 0.3, 0.0)
+    overrides = {"adopt_when_clear": False, "repeat_proposal": True, "follow_late_proposal": True}
+    m, events, sc = _fly_headon(tmp_path / "run", ros_env, radio_hosts, overrides=overrides)
+    codes = {(e.uas_id, e.code) for e in events}
+    assert (1, "exchange_timeout") in codes and (2, "late_proposal_followed") in codes, codes
+    assert m.min_separation_m >= sc.delta, m.pairs
+    assert not m.collisions

@@ -46,4 +46,7 @@ def test_parameter_files_set_declared_parameters(name, rclpy_context):
         "segment_separation",
         "avoid_others",
         "candidate_search",
+        "repeat_proposal",
+        "follow_late_proposal",
+        "high_acts_after_s",
     }

@@ -31,6 +31,9 @@
     others_rule: violated       # with avoid_others: further UAS added where a revision meets them (nearest: in every solve)
     adopt_when_clear: true      # zero-slack CA-MPC_1 revisions adopted at once, unproposed (Algorithm 1)
     search_alone_first: false   # true: candidates that separate alone first (less CPU for a few UAS; worse in dense fleets)
+    repeat_proposal: true       # an unanswered proposal sent again each cycle (lost messages on lossy links)
+    follow_late_proposal: true  # a proposal that came after apply_at followed by the high (slow links)
+    high_acts_after_s: 0.5      # a conflict a lower-priority peer leaves unanswered this long: resolved alone [s]
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

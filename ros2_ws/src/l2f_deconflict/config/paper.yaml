@@ -31,6 +31,9 @@
     others_rule: violated       # only used with avoid_others > 0
     adopt_when_clear: true      # Algorithm 1: UAS 1 alone separated, nothing sent
     search_alone_first: false   # only used with candidate_search > 0
+    repeat_proposal: false      # Algorithm 1: one proposal an exchange
+    follow_late_proposal: false # Algorithm 1: a late message is refused
+    high_acts_after_s: 0.0      # Algorithm 1: the high waits for the low
 /**/trajectory_broadcast:
   ros__parameters:
     delta: 0.1

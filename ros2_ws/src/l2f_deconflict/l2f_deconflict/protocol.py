@@ -60,9 +60,16 @@ Degradation
       reason a high whose CA-MPC_2 finishes after ``apply_at`` (a proposal accepted just
       in time) still adopts its answer: the low flies x1' in every case but
       ``REJECTED``, and x2' was computed against x1'.
+    * With ``high_acts_after_s`` a high resolves alone a conflict with a lower-priority
+      peer that has sent nothing about it for that long (it may not hear the high).
+    * With ``follow_late_proposal`` a high that gets a proposal after its ``apply_at``
+      revises against it from its next step (its low, timed out, flies that revision).
     * A peer silent longer than its look-ahead validity is dropped (``peer_expired``):
       its look-ahead expires at ``t0 + validity`` (counted from reception when t0 is
       still ahead, as for a look-ahead cut before its plan starts).
+    * With ``repeat_proposal`` a low still unanswered at its next cycle sends the same
+      proposal again, and the high answers a repeat with the outcome it gave (lossy links:
+      a lost message costs a cycle, not the exchange).
     * A late, duplicated, stale or misaddressed proposal/outcome is never applied: ids
       are ``(session << 32) | counter`` per sender, every handled id is remembered, an
       outcome must match the pending exchange and arrive before ``apply_at``.
@@ -100,7 +107,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections import Counter, deque
+from collections import Counter, OrderedDict, deque
 from dataclasses import dataclass, field, replace
 from enum import IntEnum, StrEnum
 
@@ -152,6 +159,8 @@ _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 _BLEND_STEPS = 10
 """Longest return from the end of a revision to the plan [steps]."""
+_ANSWERS_KEPT = 256
+"""Outcomes a high keeps to answer repeated proposals again (``repeat_proposal``)."""
 _SLACK_TOL = 1e-6
 """Slack [m] below which an emulated exchange of the candidate search counts as clean."""
 
@@ -210,6 +219,15 @@ class EventCode(StrEnum):
     """Emitted by the node at start-up: it reported its plan held after ``peer_wait_s``
     without having discovered the look-ahead broadcasters of all ``fleet_size`` UAS;
     value: how many it had."""
+    REPEAT_ANSWERED = "repeat_answered"
+    """The high got a proposal again (``repeat_proposal``: its outcome may have been lost)
+    and sent the same outcome again."""
+    UNANSWERED_CONFLICT = "unanswered_conflict"
+    """A high resolved alone a conflict its lower-priority peer left unanswered
+    (``high_acts_after_s``); value: the separation to the peer's look-ahead [m]."""
+    LATE_PROPOSAL_FOLLOWED = "late_proposal_followed"
+    """The high got a proposal after its ``apply_at`` and revised against it from its next
+    step (``follow_late_proposal``); value: the pair's separation [m]."""
     CONFLICT_DURATION = "conflict_duration"
     """Emitted by the node (wall clock) [s]: from the first exchange of a run of exchanges
     with one peer (rejected ones retried within ``CONFLICT_RUN_GAP_S``) to the adoption
@@ -353,6 +371,26 @@ class ProtocolConfig:
         its tube on one conflict alone and has none left for the next), so the shipped
         case study and 2-UAS scenarios set it, the circle swap does not. False: the
         policy's decisions' emulated exchange first (sessions 7-11).
+    repeat_proposal : bool
+        A low still waiting for its outcome at a later cycle, with ``apply_at`` ahead,
+        sends its proposal again (same exchange id); the high answers a repeat with the
+        outcome it gave, never solving or adopting twice. Over a link that loses frames a
+        lost proposal or outcome then costs a cycle, not the exchange: a RELIABLE DDS
+        writer repairs a loss only at its next heartbeat (3 s by default in Fast DDS), far
+        beyond ``apply_at``. False: one proposal per exchange, as in Algorithm 1.
+    follow_late_proposal : bool
+        A proposal that reaches the high after its ``apply_at`` (a link slower than the
+        lead) is not refused: its low, timed out, flies the proposed revision from
+        ``apply_at``, so the high solves its CA-MPC_2 against it from its own next step
+        boundary and adopts the answer (event ``late_proposal_followed``), unless it is
+        busy with an exchange of its own. Only the proposal then has to beat the lead,
+        not the round trip. False: refused, as any late message.
+    high_acts_after_s : float
+        A conflict with a lower-priority peer that this UAS has seen for this long [s]
+        without a proposal or notice from that peer (it may not hear this UAS: links
+        are not symmetric) is resolved by this UAS alone, against the peer's look-ahead
+        with the full delta, as a timed-out low would (event ``unanswered_conflict``).
+        0: never; Algorithm 1 leaves the high nothing to do until the low proposes.
     """
 
     uas_id: int
@@ -380,6 +418,9 @@ class ProtocolConfig:
     others_rule: str = "violated"
     adopt_when_clear: bool = False
     search_alone_first: bool = False
+    repeat_proposal: bool = False
+    follow_late_proposal: bool = False
+    high_acts_after_s: float = 0.0
 
     @property
     def resolve_delta(self) -> float:
@@ -415,7 +456,7 @@ class ProtocolConfig:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
-        for name in ("separation_margin", "tube_margin", "terminal_margin"):
+        for name in ("separation_margin", "tube_margin", "terminal_margin", "high_acts_after_s"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0.0:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
@@ -599,6 +640,9 @@ class DecisionRequest:
         Time of the cycle [s].
     lookahead_received_at : float
         When the peer's look-ahead that shows the conflict was received [s].
+    alone : bool
+        From :meth:`ProtocolAgent.unanswered_request`: this UAS is the pair's high and
+        resolves alone (``low`` is then this UAS, ``high`` the peer, as for any reviser).
     """
 
     peer: int
@@ -610,6 +654,7 @@ class DecisionRequest:
     case: ConflictCase
     created_at: float
     lookahead_received_at: float = float("nan")
+    alone: bool = False
 
 
 @dataclass(frozen=True)
@@ -879,6 +924,7 @@ class _Pending:
     slack: float
     sent_at: float
     received_at: float
+    proposal: Proposal | None = None  # sent again with repeat_proposal
 
 
 @dataclass
@@ -969,10 +1015,13 @@ class ProtocolAgent:
         self._peers: dict[int, _PeerView] = {}
         self._pending: _Pending | None = None
         self._blocked: dict[int, float] = {}  # peer -> apply_at of the last exchange
+        self._unanswered: dict[int, float] = {}  # lower-priority peer -> conflict seen since
         # k_a of the last CA-MPC_1 without a solution: until the next cycle only the cycle
         # tries again, not every peer look-ahead of the step (the same start, the same tube)
         self._failed_at: int | None = None
         self._seen: deque[tuple[int, int]] = deque(maxlen=4096)
+        # (low, exchange id) -> the outcome sent, answered again to a repeated proposal
+        self._answers: OrderedDict[tuple[int, int], Outcome] = OrderedDict()
         self._seen_set: set[tuple[int, int]] = set()
         self._sequence = 0
         self._changed_since_seq = 0
@@ -1152,7 +1201,11 @@ class ProtocolAgent:
 
     # --- cycle --------------------------------------------------------------------------
     def tick(self, now: float) -> Actions:
-        """Expire silent peers and time out an exchange whose ``apply_at`` has come."""
+        """Expire silent peers; time out an exchange whose ``apply_at`` has come.
+
+        With ``repeat_proposal`` an exchange still unanswered sends its proposal again.
+        """
+        cfg = self.config
         events = []
         for uid in sorted(self._peers):
             view = self._peers[uid]
@@ -1168,8 +1221,13 @@ class ProtocolAgent:
                     )
                 )
         out = self._events(*events)
-        if self._pending is not None and now >= self._pending.apply_at - 1e-9:
+        p = self._pending
+        if p is not None and now >= p.apply_at - 1e-9:
             out = out + self._resolve_alone(now)
+        elif p is not None and cfg.repeat_proposal and now - p.sent_at >= cfg.dt / 2:
+            # Unanswered a cycle on: the proposal or its outcome may have been lost.
+            self.stats.counts["proposal_repeated"] += 1
+            out = out + Actions(proposals=(p.proposal,))
         return out
 
     def _resolve_alone(self, now: float) -> Actions:
@@ -1228,14 +1286,7 @@ class ProtocolAgent:
         """
         if self.intended is None or self._pending is not None:
             return None
-        cfg = self.config
-        k_a = grid_index(now, cfg.dt) + cfg.lead_steps
-        ks = np.arange(k_a, k_a + cfg.horizon + 1)
-        # Called on every peer look-ahead: the own window is built once per step and intent.
-        window_key = (k_a, self._intent_version)
-        if self._window is None or self._window[0] != window_key:
-            self._window = (window_key, self.intended.at_steps(ks))
-        mine = self._window[1]
+        k_a, ks, mine = self._own_window(now)
         if peer is not None and (
             k_a == self._failed_at or not self._peer_hits([peer], now, k_a, ks, mine)
         ):
@@ -1246,6 +1297,58 @@ class ProtocolAgent:
                 best = (hit[0], uid, hit[1], hit[2])
         if best is None:
             return None
+        return self._request(best, k_a, ks, mine, now)
+
+    def unanswered_request(self, now: float) -> DecisionRequest | None:
+        """``high_acts_after_s``: a conflict with a lower-priority peer it leaves unanswered.
+
+        Checked at the cycle, against the peers that yield to this UAS: a conflict seen
+        for ``high_acts_after_s`` without a proposal or notice from that peer is resolved
+        by this UAS alone (:meth:`begin_exchange` adopts its CA-MPC_1 revision, slack or
+        not, and sends nothing). Over an asymmetric link the high hears the conflict and
+        the low does not: at 40 % frame loss one vehicle of a head-on had heard none of
+        its peer's look-aheads in 16 s while the peer heard its own (session 21).
+        """
+        cfg = self.config
+        if cfg.high_acts_after_s <= 0 or self.intended is None or self._pending is not None:
+            return None
+        k_a, ks, mine = self._own_window(now)
+        lows = [
+            uid
+            for uid, view in sorted(self._peers.items())
+            if view.expires_at >= now
+            and not yields_to(cfg.priority, self.uas_id, view.la.priority, uid)
+            and view.la.t0 >= self._blocked.get(uid, -np.inf) - 1e-9
+        ]
+        hits = self._check_peers(mine, [self._peers[u].la for u in lows], ks) if lows else []
+        best = None
+        for uid, hit in zip(lows, hits, strict=True):
+            if hit is None:
+                self._unanswered.pop(uid, None)
+                continue
+            since = self._unanswered.setdefault(uid, now)
+            if now - since >= cfg.high_acts_after_s - 1e-9 and (best is None or hit[0] < best[0]):
+                best = (hit[0], uid, hit[1], hit[2])
+        for uid in set(self._unanswered) - set(lows):
+            del self._unanswered[uid]  # expired or since resolved
+        if best is None:
+            return None
+        return replace(self._request(best, k_a, ks, mine, now), alone=True)
+
+    def _own_window(self, now: float) -> tuple[int, np.ndarray, np.ndarray]:
+        """(k_a, its steps, this UAS' intended states on them) for a request at ``now``."""
+        cfg = self.config
+        k_a = grid_index(now, cfg.dt) + cfg.lead_steps
+        ks = np.arange(k_a, k_a + cfg.horizon + 1)
+        # Called on every peer look-ahead: the own window is built once per step and intent.
+        window_key = (k_a, self._intent_version)
+        if self._window is None or self._window[0] != window_key:
+            self._window = (window_key, self.intended.at_steps(ks))
+        return k_a, ks, self._window[1]
+
+    def _request(self, best: tuple, k_a: int, ks: np.ndarray, mine: np.ndarray, now: float):
+        """The DecisionRequest of conflict ``best`` = (first step, peer, its states, gap)."""
+        cfg = self.config
         first, uid, theirs, gap = best
         la = self._peers[uid].la
         mine = mine.copy()
@@ -1439,6 +1542,8 @@ class ProtocolAgent:
             return self._events(*events)
         self._counter += 1
         xid = (self._session << 32) | (self._counter & 0xFFFFFFFF)
+        if request.alone:
+            return self._adopt_unanswered(request, xid, res, now, events)
         t_a = request.first_step * cfg.dt
         revised = LookAheadData(
             self.uas_id,
@@ -1478,6 +1583,7 @@ class ProtocolAgent:
             float(res.slack),
             now,
             request.lookahead_received_at,
+            prop,
         )
         events.append(
             ProtocolEvent(
@@ -1522,6 +1628,31 @@ class ProtocolAgent:
         )
         return Actions(proposals=(notice,), adoptions=(adoption,)) + self._events(*events)
 
+    def _adopt_unanswered(self, request, xid: int, res, now: float, events: list) -> Actions:
+        """``high_acts_after_s``: adopt the CA-MPC_1 revision of an unanswered conflict."""
+        k_a, peer = request.first_step, request.peer
+        since = self._unanswered.pop(peer, now)
+        self._blocked[peer] = k_a * self.config.dt
+        self._adopt(k_a, res.states)
+        theirs = request.high.states
+        sep = self._separation(res.states, theirs)
+        code = OutcomeCode.REVISED if res.zero_slack else OutcomeCode.FAILED
+        tube = request.low.tube_centers
+        adoption = Adoption(xid, peer, "high", code, k_a, res.states, theirs, tube, sep)
+        self.adoptions.append(adoption)
+        events.append(
+            ProtocolEvent(
+                EventCode.UNANSWERED_CONFLICT,
+                Level.WARN,
+                peer,
+                f"conflict with lower-priority uas {peer} unanswered for {now - since:.2f} s: "
+                f"resolved alone from {k_a * self.config.dt:.3f} s (slack {res.slack:.4g} m, "
+                f"min separation {sep:.4f} m)",
+                sep,
+            )
+        )
+        return Actions(adoptions=(adoption,)) + self._events(*events)
+
     # --- high side -----------------------------------------------------------------------
     def _reject(
         self,
@@ -1547,25 +1678,50 @@ class ProtocolAgent:
         return Actions(outcomes=(out,)) + self._events(ev)
 
     def on_proposal(self, p: Proposal, now: float) -> Actions:
-        """Step 3 on the high side: validate, solve CA-MPC_2 if needed, answer."""
-        cfg = self.config
+        """Step 3 on the high side: validate, solve CA-MPC_2 if needed, answer.
+
+        A repeated proposal gets the outcome it had before, while ``apply_at`` is ahead.
+        """
         if p.from_uas == self.uas_id:
             return Actions()
         if p.to_uas != self.uas_id:
             self.stats.counts["proposal_misaddressed"] += 1
             return Actions()
+        self._unanswered.pop(p.from_uas, None)  # the low is on it
         key = (p.from_uas, p.exchange_id)
         if key in self._seen_set:
             self.stats.counts["proposal_duplicate"] += 1
-            return self._events(
+            answer = self._answers.get(key)
+            if answer is None or now >= p.apply_at - 1e-9:
+                return self._events(
+                    ProtocolEvent(
+                        EventCode.DUPLICATE,
+                        Level.WARN,
+                        p.from_uas,
+                        f"proposal {p.exchange_id:#x} already handled",
+                    )
+                )
+            # A repeat (repeat_proposal): the outcome may have been lost; the same again.
+            return Actions(outcomes=(answer,)) + self._events(
                 ProtocolEvent(
-                    EventCode.DUPLICATE,
-                    Level.WARN,
+                    EventCode.REPEAT_ANSWERED,
+                    Level.INFO,
                     p.from_uas,
-                    f"proposal {p.exchange_id:#x} already handled",
+                    f"proposal {p.exchange_id:#x} repeated: answered again "
+                    f"({OutcomeCode(answer.outcome).name})",
                 )
             )
         self._remember(key)
+        acts = self._answer(p, now)
+        for o in acts.outcomes:
+            self._answers[key] = o
+            if len(self._answers) > _ANSWERS_KEPT:
+                self._answers.popitem(last=False)
+        return acts
+
+    def _answer(self, p: Proposal, now: float) -> Actions:
+        """:meth:`on_proposal` for a proposal not handled before."""
+        cfg = self.config
         if p.adopted:
             return self._note_adoption(p, now)
         if self.intended is None:
@@ -1577,8 +1733,21 @@ class ProtocolAgent:
             return self._reject(
                 p, f"apply_at {p.apply_at!r} is not a step boundary", EventCode.BAD_INPUT
             )
+        n1 = cfg.horizon + 1
+        if p.revised.states.shape != (n1, 6) or np.asarray(p.decisions).shape != (n1,):
+            return self._reject(
+                p,
+                f"shapes {p.revised.states.shape}, {np.asarray(p.decisions).shape}",
+                EventCode.BAD_INPUT,
+            )
+        try:
+            d = check_decisions(np.asarray(p.decisions), cfg.horizon)
+        except ValueError as exc:
+            return self._reject(p, str(exc), EventCode.BAD_INPUT)
         if now >= p.apply_at - 1e-9:
             self.stats.counts["proposal_late"] += 1
+            if cfg.follow_late_proposal and self._pending is None:
+                return self._follow_late(p, d, k_a, now)
             return self._reject(p, f"apply_at {p.apply_at:.3f} s already passed ({now:.3f} s)")
         if p.to_lookahead_sequence < self._changed_since_seq:
             # Its CA-MPC_1 aimed at a trajectory this UAS has since left: the low retries
@@ -1599,44 +1768,9 @@ class ProtocolAgent:
                 f"busy with exchange {self._pending.exchange_id:#x}",
                 EventCode.EXCHANGE_REJECTED,
             )
-        n1 = cfg.horizon + 1
-        if p.revised.states.shape != (n1, 6) or np.asarray(p.decisions).shape != (n1,):
-            return self._reject(
-                p,
-                f"shapes {p.revised.states.shape}, {np.asarray(p.decisions).shape}",
-                EventCode.BAD_INPUT,
-            )
-        try:
-            d = check_decisions(np.asarray(p.decisions), cfg.horizon)
-        except ValueError as exc:
-            return self._reject(p, str(exc), EventCode.BAD_INPUT)
-        ks = np.arange(k_a, k_a + n1)
         x1 = p.revised.states
-        current = self.intended.at_steps(ks)
-        tube = self.intended.plan.at_steps(ks)[:, 0:3]
-        sep0 = self._separation(x1, current)
-        unsmoothed = ""
-        if not p.needs_peer and sep0 >= cfg.resolve_delta:
-            code, mine, slack, sep = OutcomeCode.KEPT_PLAN, current, 0.0, sep0
-        else:
-            x_plan = np.hstack([tube, current[:, 3:6]])
-            x_plan[0] = self._start_state(k_a)
-            self._end_at_plan_velocity(x_plan, k_a)
-            others = self._others(p.from_uas, k_a, current, now)
-            res = self._solve(1, others, x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d)
-            unsmoothed = self._unsmoothed(res)
-            if not res.status.has_solution:
-                code, mine, slack, sep = OutcomeCode.FAILED, current, float("inf"), sep0
-            else:
-                mine, slack = res.states, float(res.slack)
-                sep = self._separation(x1, mine)
-                if res.zero_slack:
-                    code = OutcomeCode.REVISED
-                elif sep >= cfg.resolve_delta:
-                    code = OutcomeCode.JOINT
-                else:
-                    code = OutcomeCode.FAILED
-                self._adopt(k_a, mine)
+        code, mine, slack, sep, unsmoothed = self._campc2(p, k_a, x1, d, now)
+        tube = self.intended.plan.at_steps(np.arange(k_a, k_a + n1))[:, 0:3]
         revised = LookAheadData(
             self.uas_id,
             int(cfg.priority),
@@ -1663,6 +1797,64 @@ class ProtocolAgent:
             sep,
         )
         return Actions(outcomes=(out,), adoptions=(adoption,)) + self._events(ev)
+
+    def _follow_late(self, p: Proposal, d: np.ndarray, k_a: int, now: float) -> Actions:
+        """``follow_late_proposal``: revise against a proposal that came after ``apply_at``.
+
+        Its low has by now resolved alone (``exchange_timeout``): it flies the proposed
+        revision from ``apply_at``. So this UAS solves CA-MPC_2 against that revision from
+        its own next step boundary, as it would have in time, and adopts the answer;
+        nothing is sent (the low no longer waits for an outcome).
+        """
+        cfg = self.config
+        n1 = cfg.horizon + 1
+        k = grid_index(now, cfg.dt) + 1
+        ks = np.arange(k, k + n1)
+        x1 = peer_window(p.revised, k, n1, cfg.dt)  # past its end: at constant velocity
+        shifted = d[np.minimum(np.arange(k - k_a, k - k_a + n1), cfg.horizon)]
+        code, mine, slack, sep, _ = self._campc2(p, k, x1, shifted, now)
+        tube = self.intended.plan.at_steps(ks)[:, 0:3]
+        adoption = Adoption(p.exchange_id, p.from_uas, "high", code, k, mine, x1, tube, sep)
+        self.adoptions.append(adoption)
+        ok = code is not OutcomeCode.FAILED
+        ev = ProtocolEvent(
+            EventCode.LATE_PROPOSAL_FOLLOWED if ok else EventCode.RESOLUTION_FAILED,
+            Level.WARN,
+            p.from_uas,
+            f"proposal {p.exchange_id:#x} came {now - p.apply_at:.3f} s after apply_at: its "
+            f"revision followed from {k * cfg.dt:.3f} s, {code.name} (slack {slack:.4g} m)",
+            sep,
+        )
+        return Actions(adoptions=(adoption,)) + self._events(ev)
+
+    def _campc2(self, p: Proposal, k: int, x1: np.ndarray, d: np.ndarray, now: float):
+        """The high's part from step ``k`` against the low's revision ``x1`` (adopted).
+
+        Returns (outcome code, own states, slack, separation, unsmoothed note): its
+        trajectory kept if the low needs no help and already clears it, else CA-MPC_2.
+        """
+        cfg = self.config
+        ks = np.arange(k, k + cfg.horizon + 1)
+        current = self.intended.at_steps(ks)
+        sep0 = self._separation(x1, current)
+        if not p.needs_peer and sep0 >= cfg.resolve_delta:
+            return OutcomeCode.KEPT_PLAN, current, 0.0, sep0, ""
+        x_plan = np.hstack([self.intended.plan.at_steps(ks)[:, 0:3], current[:, 3:6]])
+        x_plan[0] = self._start_state(k)
+        self._end_at_plan_velocity(x_plan, k)
+        others = self._others(p.from_uas, k, current, now)
+        res = self._solve(1, others, x_plan, x1, cfg.tube_radius(self.intended.plan.rho), d)
+        if not res.status.has_solution:
+            return OutcomeCode.FAILED, current, float("inf"), sep0, self._unsmoothed(res)
+        sep = self._separation(x1, res.states)
+        if res.zero_slack:
+            code = OutcomeCode.REVISED
+        elif sep >= cfg.resolve_delta:
+            code = OutcomeCode.JOINT
+        else:
+            code = OutcomeCode.FAILED
+        self._adopt(k, res.states)
+        return code, res.states, float(res.slack), sep, self._unsmoothed(res)
 
     def _note_adoption(self, p: Proposal, now: float) -> Actions:
         """A low's notice of a revision it adopted alone: hold it as its newest look-ahead.

@@ -16,6 +16,7 @@ from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     EventCode,
     IntendedTrajectory,
+    Level,
     LookAheadData,
     OutcomeCode,
     PlanGrid,
@@ -40,8 +41,8 @@ def _headon(rho=(0.06, 0.07)):
     return {1: (T0[0], np.hstack([p1, v1]), rho[0]), 2: (T0[1], np.hstack([p2, v2]), rho[1])}
 
 
-def _agents(priorities=(1, 2), **overrides):
-    plans = _headon()
+def _agents(priorities=(1, 2), rho=(0.06, 0.07), **overrides):
+    plans = _headon(rho)
     out = {}
     for uid, prio in zip((1, 2), priorities):
         cfg = ProtocolConfig(uas_id=uid, priority=prio, delta=DELTA, **overrides)
@@ -265,9 +266,14 @@ def test_duplicates_stale_and_misaddressed_messages_are_never_applied():
     out = agents[2].on_proposal(prop, NOW + 0.01).outcomes[0]
     n_high = len(agents[2].adoptions)
 
-    # Duplicate proposal: no second answer, no second adoption.
+    # Duplicate proposal: the same answer again (its outcome may have been lost), no
+    # second solve, no second adoption; after apply_at no answer at all.
     dup = agents[2].on_proposal(prop, NOW + 0.02)
-    assert dup.outcomes == () and EventCode.DUPLICATE in _codes(dup)
+    assert len(dup.outcomes) == 1 and dup.outcomes[0] is out
+    assert _codes(dup) == [EventCode.REPEAT_ANSWERED]
+    assert len(agents[2].adoptions) == n_high
+    late = agents[2].on_proposal(prop, prop.apply_at + 0.01)
+    assert late.outcomes == () and EventCode.DUPLICATE in _codes(late)
     assert len(agents[2].adoptions) == n_high
 
     # Misaddressed: a proposal for UAS 3 and an outcome for UAS 3 are ignored.
@@ -378,6 +384,103 @@ def test_exchange_timeout_resolves_alone_with_the_campc1_revision():
     # The outcome, if it ever comes, is then late and changes nothing.
     out = agents[2].on_proposal(prop, NOW + 0.01).outcomes[0]
     assert agents[1].on_outcome(out, prop.apply_at + 0.05).adoptions == ()
+
+
+def test_a_lost_outcome_is_recovered_by_repeating_the_proposal():
+    agents = _agents(repeat_proposal=True)
+    _share(agents, NOW)
+    _, prop = _propose(agents, 1, NOW)
+    assert agents[1].tick(NOW + 0.02).proposals == ()  # not within half a cycle
+    (out,) = agents[2].on_proposal(prop, NOW + 0.01).outcomes  # answered; the answer is lost
+    n_high = len(agents[2].adoptions)
+    acts = agents[1].tick(NOW + 0.07)  # the next cycle, apply_at still ahead
+    assert len(acts.proposals) == 1 and acts.proposals[0] is prop
+    assert agents[1].stats["proposal_repeated"] == 1
+    repeat = agents[2].on_proposal(acts.proposals[0], NOW + 0.08)
+    assert len(repeat.outcomes) == 1 and repeat.outcomes[0] is out
+    assert len(agents[2].adoptions) == n_high  # not solved, not adopted twice
+    assert [(e.code, e.level) for e in repeat.events] == [(EventCode.REPEAT_ANSWERED, Level.INFO)]
+    (adoption,) = agents[1].on_outcome(repeat.outcomes[0], NOW + 0.09).adoptions
+    assert not adoption.timed_out and adoption.outcome is out.outcome
+    k = adoption.first_step
+    x2 = agents[2].intended.at_steps(np.arange(k, k + 41))
+    assert min_separation(adoption.mine, x2) >= DELTA
+    assert agents[1].tick(prop.apply_at + 0.01) == type(acts)()  # nothing left to time out
+    # Without repeat_proposal the low only waits, and times out at apply_at.
+    plain = _agents()
+    _share(plain, NOW)
+    _propose(plain, 1, NOW)
+    assert plain[1].tick(NOW + 0.07).proposals == ()
+    assert EventCode.EXCHANGE_TIMEOUT in _codes(plain[1].tick(prop.apply_at + 0.01))
+
+
+@pytest.mark.parametrize("follow", [False, True])
+def test_a_proposal_after_apply_at_is_followed_by_the_high(follow):
+    agents = _agents(follow_late_proposal=follow)
+    _share(agents, NOW)
+    req, prop = _propose(agents, 1, NOW)
+    assert prop.needs_peer  # the low alone cannot make delta
+    # A link slower than the lead: the low times out and flies its revision alone ...
+    (alone,) = agents[1].tick(prop.apply_at + 0.01).adoptions
+    assert alone.timed_out
+    arrived = prop.apply_at + 0.13  # ... and the proposal reaches the high after that.
+    acts = agents[2].on_proposal(prop, arrived)
+    k = grid_index(arrived, DT) + 1  # the high's next step boundary
+    ks = np.arange(k, req.first_step + 41)  # steps both fly the exchange's trajectories
+    apart = min_separation(agents[1].intended.at_steps(ks), agents[2].intended.at_steps(ks))
+    if not follow:
+        assert [o.outcome for o in acts.outcomes] == [OutcomeCode.REJECTED]
+        assert agents[2].adoptions == [] and apart < DELTA  # the pair is not separated
+        return
+    assert acts.outcomes == ()  # nobody waits for an answer any more
+    (a,) = acts.adoptions
+    assert a.role == "high" and a.first_step == k and a.outcome is not OutcomeCode.FAILED
+    assert _codes(acts) == [EventCode.LATE_PROPOSAL_FOLLOWED]
+    assert apart >= DELTA  # the low's lone revision and the high's answer to it
+    plan = agents[2].intended.plan
+    off = np.max(np.abs(agents[2].intended.at_steps(ks)[:, 0:3] - plan.at_steps(ks)[:, 0:3]))
+    assert off <= plan.rho + 1e-6  # inside its tube
+
+
+@pytest.mark.parametrize("wait", [0.0, 0.2])
+def test_the_high_resolves_alone_a_conflict_its_low_leaves_unanswered(wait):
+    agents = _agents(rho=(0.06, 0.2), high_acts_after_s=wait)
+    # An asymmetric link: UAS 2 (the high) hears UAS 1, UAS 1 hears nothing.
+    agents[2].on_lookahead(agents[1].lookahead(NOW), NOW)
+    assert agents[1].conflict_request(NOW) is None  # the low knows of no peer
+    assert agents[2].conflict_request(NOW) is None  # the high yields to nobody
+    assert agents[2].unanswered_request(NOW) is None  # seen now: not yet due (or never)
+    t = NOW + 0.2
+    agents[2].on_lookahead(agents[1].lookahead(t), t)
+    req = agents[2].unanswered_request(t)
+    if wait == 0.0:
+        assert req is None  # Algorithm 1: the high waits for the low, whatever comes
+        return
+    assert req is not None and req.alone and req.peer == 1
+    d = make_policy("greedy", DoubleIntegrator(dt=DT)).decide(req.case)
+    acts = agents[2].begin_exchange(req, d, "greedy", t)
+    assert acts.proposals == () and acts.outcomes == ()  # nobody to tell: it is not heard
+    (a,) = acts.adoptions
+    assert a.role == "high" and a.outcome is OutcomeCode.REVISED
+    assert EventCode.UNANSWERED_CONFLICT in _codes(acts)
+    ks = np.arange(req.first_step, req.first_step + 41)
+    x1, x2 = agents[1].intended.at_steps(ks), agents[2].intended.at_steps(ks)
+    assert min_separation(x1, x2) >= DELTA - 1e-9
+    # Not again on the same look-ahead of the peer, nor on a newer one: the conflict is gone.
+    assert agents[2].unanswered_request(t + 0.05) is None
+    t2 = t + 0.1
+    agents[2].on_lookahead(agents[1].lookahead(t2), t2)
+    assert agents[2].unanswered_request(t2 + 0.4) is None
+
+
+def test_a_low_that_proposes_keeps_the_high_from_acting_alone():
+    agents = _agents(high_acts_after_s=0.3)
+    _share(agents, NOW)
+    assert agents[2].unanswered_request(NOW) is None  # the conflict is seen from NOW
+    _, prop = _propose(agents, 1, NOW + 0.25)
+    rejected = dataclasses.replace(prop, to_lookahead_sequence=0)  # any proposal: it is on it
+    agents[2].on_proposal(rejected, NOW + 0.26)
+    assert agents[2].unanswered_request(NOW + 0.35) is None  # the wait starts again
 
 
 def test_late_outcome_counts_as_timeout():

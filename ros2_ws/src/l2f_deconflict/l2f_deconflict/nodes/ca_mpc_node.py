@@ -287,6 +287,33 @@ class CaMpcNode(HostableNode):
                     "alone before solving emulated exchanges (false: sessions 7-11's order)",
                 )
             ),
+            repeat_proposal=bool(
+                _param(
+                    self,
+                    "repeat_proposal",
+                    False,
+                    "send an unanswered proposal again at each cycle before apply_at (the high "
+                    "answers a repeat with its outcome): lossy links",
+                )
+            ),
+            follow_late_proposal=bool(
+                _param(
+                    self,
+                    "follow_late_proposal",
+                    False,
+                    "as the high, revise against a proposal that came after its apply_at (its "
+                    "low flies it, timed out) instead of refusing it: links slower than the lead",
+                )
+            ),
+            high_acts_after_s=float(
+                _param(
+                    self,
+                    "high_acts_after_s",
+                    0.0,
+                    "resolve alone a conflict with a lower-priority peer that has sent no "
+                    "proposal about it for this long [s, sim time]: asymmetric links (0: never)",
+                )
+            ),
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
@@ -651,6 +678,8 @@ class CaMpcNode(HostableNode):
         """
         checked = time.monotonic()
         request = self._agent.conflict_request(now, peer)
+        if request is None and peer is None:
+            request = self._agent.unanswered_request(now)  # as the high (high_acts_after_s)
         if request is not None:
             decide = self._ask_service if self._onboard is None else self._decide_onboard
             decisions, policy, why = decide(request)
