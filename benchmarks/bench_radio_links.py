@@ -62,6 +62,7 @@ EVENTS = (
     "peers_missing",
     "repeat_answered",
     "late_proposal_followed",
+    "unanswered_conflict",
 )
 
 
