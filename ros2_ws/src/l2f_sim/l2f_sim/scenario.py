@@ -179,6 +179,15 @@ class Deconfliction:
         emulated exchanges
         (:attr:`l2f_deconflict.protocol.ProtocolConfig.search_alone_first`). None: the
         CA-MPC node's default.
+    repeat_proposal, follow_late_proposal : bool or None
+        For lossy and slow links: an unanswered proposal sent again each cycle; a
+        proposal that reaches the high after its ``apply_at`` followed
+        (:attr:`l2f_deconflict.protocol.ProtocolConfig.repeat_proposal`). None: the
+        CA-MPC node's default (off).
+    high_acts_after_s : float or None
+        A high resolves alone a conflict its lower-priority peer has left unanswered this
+        long [s] (:attr:`l2f_deconflict.protocol.ProtocolConfig.high_acts_after_s`);
+        None: the CA-MPC node's default (0, never).
     """
 
     enabled: bool = True
@@ -197,6 +206,9 @@ class Deconfliction:
     others_rule: str | None = None
     adopt_when_clear: bool | None = None
     search_alone_first: bool | None = None
+    repeat_proposal: bool | None = None
+    follow_late_proposal: bool | None = None
+    high_acts_after_s: float | None = None
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -218,6 +230,9 @@ class Deconfliction:
             "others_rule": str,
             "adopt_when_clear": bool,
             "search_alone_first": bool,
+            "repeat_proposal": bool,
+            "follow_late_proposal": bool,
+            "high_acts_after_s": float,
         }
         for key, cast in optional.items():
             if (value := getattr(self, key)) is not None:
@@ -611,6 +626,9 @@ def parse_scenario(
             "others_rule",
             "adopt_when_clear",
             "search_alone_first",
+            "repeat_proposal",
+            "follow_late_proposal",
+            "high_acts_after_s",
         },
     )
     flags = ("smooth_inputs", "segment_separation")
@@ -625,7 +643,15 @@ def parse_scenario(
     scoring = dec.get("candidate_scoring", "flown")
     if scoring not in SCORINGS:
         raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
-    switches = {k: dec.get(k) for k in ("adopt_when_clear", "search_alone_first")}  # None: unset
+    switches = {  # None: unset
+        k: dec.get(k)
+        for k in (
+            "adopt_when_clear",
+            "search_alone_first",
+            "repeat_proposal",
+            "follow_late_proposal",
+        )
+    }
     for key, value in switches.items():
         if value is not None and not isinstance(value, bool):
             raise _err(f"deconfliction.{key}", f"must be true or false, got {value!r}")
@@ -742,6 +768,9 @@ def parse_scenario(
                 else _number(dec[k], f"deconfliction.{k}", positive=True)
                 for k in ("others_weight_low", "others_weight_high")
             },
+            high_acts_after_s=None
+            if dec.get("high_acts_after_s") is None
+            else _number(dec["high_acts_after_s"], "deconfliction.high_acts_after_s", nonneg=True),
             others_rule=others_rule,
             **switches,
         ),

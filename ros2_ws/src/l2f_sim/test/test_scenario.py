@@ -153,6 +153,14 @@ def test_circle_swap_scales_from_the_command_line():
             r"deconfliction.search_alone_first: must be true or false, got 1",
         ),
         (
+            _doc(deconfliction={"repeat_proposal": "on"}),
+            r"deconfliction.repeat_proposal: must be true or false, got 'on'",
+        ),
+        (
+            _doc(deconfliction={"high_acts_after_s": -0.5}),
+            r"deconfliction.high_acts_after_s: must be >= 0, got -0.5",
+        ),
+        (
             _doc(deconfliction={"others_rule": "all"}),
             r"deconfliction.others_rule: must be one of nearest, violated, got 'all'",
         ),
@@ -250,6 +258,12 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     assert params["others_weight_high"] == 0.5 and params["avoid_others"] == 8
     assert params["others_rule"] == "nearest"
     assert "others_weight_low" not in params  # the node's default
+    # The radio-link switches: set in a scenario file, they reach the node; unset, its default.
+    radio = parse_scenario(
+        _doc(deconfliction={"repeat_proposal": True, "follow_late_proposal": False})
+    ).deconfliction.ca_mpc_parameters()
+    assert radio["repeat_proposal"] is True and radio["follow_late_proposal"] is False
+    assert "high_acts_after_s" not in radio
     bad = _parser().parse_args(["circle_swap", "--others-weight-low", "-1"])
     with pytest.raises(ValueError, match="--others-weight-low must be > 0, got -1.0"):
         _ca_mpc_parameters(sc, bad)
