@@ -8,7 +8,10 @@
 * the case study without deconfliction violates delta (so the test above can fail);
 * the conflict-resolution service killed while the fleet starts: the CA-MPC nodes fall
   back to their local policy (events in the bag) and the fleet still separates;
-* the same per-UAS nodes composed into one ``uas_host`` process per UAS separate too.
+* the same per-UAS nodes composed into one ``uas_host`` process per UAS separate too;
+* a lower-priority UAS that detects the head-on too late (a vehicle setting of its own, a
+  short ``comm_range``): the high resolves it alone after ``high_acts_after_s``, and without
+  that switch the pair loses delta.
 """
 
 from __future__ import annotations
@@ -121,6 +124,33 @@ def test_case_study_without_deconfliction_violates_delta(tmp_path, ros_env):
     )
     report = _report(out)
     assert report["plan"]["conflicts"], "the independent plans must conflict"
+    assert report["metrics"]["min_separation_m"] < report["delta_m"], done.stdout
+
+
+def test_a_conflict_the_low_detects_too_late_is_resolved_by_the_high(tmp_path, ros_env):
+    # headon_short_range: UAS 1 (the low) checks peers within 0.5 m only. Both UAS in one
+    # uas_host process: UAS 1's range reaches it through a parameter file by node name.
+    from l2f_sim.bag import l2f_typestore, read_bag
+
+    _need_ca_mpc()
+    out = tmp_path / "run"
+    args = ["headon_short_range", "--compose", "--uas-per-host", "2", "--no-viz"]
+    done = _sim(args + ["--real-time-factor", "1", "--out", str(out)], ros_env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = _report(out)
+    events = [m.msg for m in read_bag(out / "bag", l2f_typestore(), ["/l2f/events"])]
+    codes = {(e.uas_id, e.code) for e in events}
+    assert (2, "unanswered_conflict") in codes, sorted(codes)
+    assert (1, "proposal_sent") not in codes, sorted(codes)  # the low never saw it
+    _assert_separated(report)
+    # The same flight without the switch (one process a node): the high waits, the low
+    # sees the conflict too late and the pair loses delta.
+    out = tmp_path / "off"
+    args = ["headon_short_range", "--set", "after=0", "--no-viz", "--real-time-factor", "1"]
+    done = _sim(args + ["--out", str(out)], ros_env)
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = _report(out)
+    assert report["metrics"]["event_counts"].get("unanswered_conflict", 0) == 0
     assert report["metrics"]["min_separation_m"] < report["delta_m"], done.stdout
 
 

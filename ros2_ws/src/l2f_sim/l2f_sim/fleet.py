@@ -13,6 +13,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
 
 from l2f_sim.launcher import NodeSpec, resolve_executable
 
@@ -24,6 +27,8 @@ VIZ = ("l2f_sim", "viz_node")
 UAS_HOST = ("l2f_sim", "uas_host")
 RESOLVE_SERVICE = "/l2f/resolve_conflict"
 """The conflict-resolution service as the fleet runs it (the server in namespace /l2f)."""
+BROADCAST_KEYS = ("comm_range",)
+"""CA-MPC parameters the trajectory-broadcast node declares too (same meaning)."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +57,13 @@ class FleetConfig:
     conflict_detection : bool
         Include the conflict-resolution service and the trajectory-broadcast nodes.
     ca_mpc_parameters : dict
-        Further parameters of every CA-MPC node (margins, ``smooth_inputs``, ...).
+        Further parameters of every CA-MPC node (margins, ``smooth_inputs``, ...); those
+        of :data:`BROADCAST_KEYS` go to the broadcast nodes too.
+    vehicle_parameters : dict
+        UAS id -> parameters over ``ca_mpc_parameters`` for that UAS' CA-MPC and broadcast
+        nodes (a vehicle with settings of its own, e.g. a shorter ``comm_range``). A
+        process hosting several UAS gets them from a parameter file keyed by each node's
+        fully qualified name (``fleet_node_specs``' ``params_dir``).
     visualization : bool
         Add the visualisation node (paths and markers for RViz / Foxglove).
     mission_file : str
@@ -77,6 +88,7 @@ class FleetConfig:
     use_sim_time: bool = False
     conflict_detection: bool = True
     ca_mpc_parameters: dict = field(default_factory=dict)
+    vehicle_parameters: dict = field(default_factory=dict)
     visualization: bool = False
     mission_file: str = ""
     compose_uas: bool = False
@@ -109,13 +121,46 @@ def executable_installed(package: str, executable: str) -> bool:
     return True
 
 
+def _vehicle_params_file(path: Path, chunk: list[int], config: FleetConfig) -> None:
+    """The parameter file of a process hosting ``chunk``: every key a vehicle of it sets.
+
+    Each node of the chunk gets each such key it declares (its vehicle's value, else the
+    fleet's; a key the fleet leaves unset keeps the node's default), by exact name: a
+    ``-p`` on the command line would outrank a named entry listed before it.
+    """
+    own = {u: config.vehicle_parameters.get(u, {}) for u in chunk}
+    keys = sorted({k for params in own.values() for k in params})
+    doc = {}
+    for uas in chunk:
+        values = {k: own[uas].get(k, config.ca_mpc_parameters.get(k)) for k in keys}
+        values = {k: v for k, v in values.items() if v is not None}
+        by_node = {
+            "ca_mpc": values,
+            "trajectory_broadcast": {k: v for k, v in values.items() if k in BROADCAST_KEYS},
+        }
+        for name, params in by_node.items():
+            if params:
+                doc[f"/uas_{uas}/{name}"] = {"ros__parameters": params}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+
 def fleet_node_specs(
-    plan_file: str, uas_ids: Sequence[int], config: FleetConfig = FleetConfig()
+    plan_file: str,
+    uas_ids: Sequence[int],
+    config: FleetConfig = FleetConfig(),
+    params_dir: Path | None = None,
 ) -> list[NodeSpec]:
-    """Node processes of a fleet flying the plans of ``plan_file``."""
+    """Node processes of a fleet flying the plans of ``plan_file``.
+
+    ``params_dir``: where the parameter files of processes hosting several UAS with
+    ``config.vehicle_parameters`` are written (``uas_host_<first id>.yaml``).
+    """
     ids = [int(i) for i in uas_ids]
     if not ids or len(set(ids)) != len(ids) or min(ids) <= 0:
         raise ValueError(f"uas_ids must be distinct positive ids, got {list(uas_ids)}")
+    unknown = sorted(set(config.vehicle_parameters) - set(ids))
+    if unknown:
+        raise ValueError(f"vehicle_parameters: uas {unknown[0]} is not in the fleet {ids}")
     sim = {"use_sim_time": True} if config.use_sim_time else {}
     ca_mpc = config.deconfliction and executable_installed(*CA_MPC)
     specs = []
@@ -136,7 +181,15 @@ def fleet_node_specs(
             "start_delay_s": config.start_delay_s,
             **({"start_time_s": config.start_time_s} if config.start_time_s > 0.0 else {}),
         },
-        "broadcast": {"delta": config.delta, "horizon_steps": config.horizon_steps},
+        "broadcast": {
+            "delta": config.delta,
+            "horizon_steps": config.horizon_steps,
+            **{
+                k: config.ca_mpc_parameters[k]
+                for k in BROADCAST_KEYS
+                if k in config.ca_mpc_parameters
+            },
+        },
         "campc": {
             "delta": config.delta,
             "policy": config.policy,
@@ -150,20 +203,33 @@ def fleet_node_specs(
         # Several UAS per process: their namespaces and uas_ids come from --uas-ids.
         for i in range(0, len(ids), hosts):
             chunk = ids[i : i + hosts]
+            params = {k: v for kind in shared.values() for k, v in kind.items()}
+            params_file = ""
+            if any(u in config.vehicle_parameters for u in chunk):
+                if params_dir is None:
+                    raise ValueError("vehicle_parameters of a multi-UAS host need a params_dir")
+                path = Path(params_dir) / f"uas_host_{chunk[0]}.yaml"
+                _vehicle_params_file(path, chunk, config)
+                params_file = str(path)
+                for u in chunk:
+                    for k in config.vehicle_parameters.get(u, {}):
+                        params.pop(k, None)  # in the file, by node
             specs.append(
                 NodeSpec(
                     *UAS_HOST,
                     "",
-                    {k: v for kind in shared.values() for k, v in kind.items()}
-                    | {"lean_uas_nodes": True, "log_info_events": False}
-                    | sim,
+                    params | {"lean_uas_nodes": True, "log_info_events": False} | sim,
+                    params_file=params_file,
                     name=f"uas_host_{chunk[0]}",
                     arguments=("--uas-ids", ",".join(map(str, chunk))),
                 )
             )
     for uas in ids if hosts == 1 else []:
         ns = uas_namespace(uas)
+        own = config.vehicle_parameters.get(uas, {})
         planner, broadcast, campc = ({"uas_id": uas, **shared[k]} for k in shared)
+        broadcast.update({k: v for k, v in own.items() if k in BROADCAST_KEYS})
+        campc.update(own)
         if composed:
             # One process, the same three nodes: each takes the parameters it declares.
             specs.append(NodeSpec(*UAS_HOST, ns, {**planner, **broadcast, **campc, **sim}))

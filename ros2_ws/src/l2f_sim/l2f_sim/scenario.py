@@ -17,7 +17,7 @@ import copy
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +56,30 @@ _TOP_KEYS = {
     "timing",
     "sim",
 }
+_DECONFLICTION_KEYS = {
+    "enabled",
+    "policy",
+    "separation_margin",
+    "tube_margin",
+    "smooth_inputs",
+    "input_rate_weight",
+    "segment_separation",
+    "avoid_others",
+    "candidate_search",
+    "terminal_margin",
+    "candidate_scoring",
+    "others_weight_low",
+    "others_weight_high",
+    "others_rule",
+    "adopt_when_clear",
+    "search_alone_first",
+    "repeat_proposal",
+    "follow_late_proposal",
+    "high_acts_after_s",
+    "comm_range",
+}
+# A vehicle's own settings: its CA-MPC and broadcast nodes' (the service is the fleet's).
+_VEHICLE_DECONFLICTION_KEYS = _DECONFLICTION_KEYS - {"enabled", "policy"}
 _PARAM_RE = re.compile(r"^\$\{([A-Za-z_][A-Za-z0-9_]*)\}$")
 
 
@@ -113,12 +137,16 @@ class VehicleSpec:
         Initial velocity [m/s] (the planner's initial state; the vehicle spawns at rest).
     yaw : float
         Spawn yaw [rad].
+    ca_mpc_parameters : tuple of (name, value) pairs
+        Parameters of this vehicle's CA-MPC and broadcast nodes that differ from the
+        fleet's (its own ``deconfliction`` settings in the file); empty: the fleet's.
     """
 
     uas_id: int
     position: tuple[float, float, float]
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw: float = 0.0
+    ca_mpc_parameters: tuple[tuple[str, object], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -188,6 +216,10 @@ class Deconfliction:
         A high resolves alone a conflict its lower-priority peer has left unanswered this
         long [s] (:attr:`l2f_deconflict.protocol.ProtocolConfig.high_acts_after_s`);
         None: the CA-MPC node's default (0, never).
+    comm_range : float or None
+        Peers farther than this at the look-ahead window's start are not checked for
+        conflicts [m, inf-norm] (the CA-MPC and broadcast nodes' ``comm_range``); None:
+        the nodes' default (10 m). Set per vehicle it models a shorter radio.
     """
 
     enabled: bool = True
@@ -209,6 +241,7 @@ class Deconfliction:
     repeat_proposal: bool | None = None
     follow_late_proposal: bool | None = None
     high_acts_after_s: float | None = None
+    comm_range: float | None = None
 
     def ca_mpc_parameters(self) -> dict:
         """The CA-MPC node parameters these settings stand for."""
@@ -233,6 +266,7 @@ class Deconfliction:
             "repeat_proposal": bool,
             "follow_late_proposal": bool,
             "high_acts_after_s": float,
+            "comm_range": float,
         }
         for key, cast in optional.items():
             if (value := getattr(self, key)) is not None:
@@ -336,6 +370,10 @@ class Scenario:
     def initial_positions(self) -> np.ndarray:
         """(U, 3) spawn positions [m, ENU]."""
         return np.array([v.position for v in self.vehicles], dtype=float)
+
+    def vehicle_ca_mpc_parameters(self) -> dict[int, dict]:
+        """UAS id -> the CA-MPC node parameters it has over the fleet's (its own settings)."""
+        return {v.uas_id: dict(v.ca_mpc_parameters) for v in self.vehicles if v.ca_mpc_parameters}
 
     def mission(self):
         """The :class:`l2f_planner.mission.Mission` with the vehicles' initial positions.
@@ -459,7 +497,7 @@ def _vehicles(raw, path: str, defaults: list[VehicleSpec]) -> list[VehicleSpec]:
     seen: dict[int, int] = {}
     for j, spec in enumerate(raw):
         vpath = f"{path}[{j}]"
-        spec = _mapping(spec, vpath, {"id", "initial"})
+        spec = _mapping(spec, vpath, {"id", "initial", "deconfliction"})
         if "id" not in spec:
             raise _err(vpath, "missing key 'id'")
         uid = _integer(spec["id"], f"{vpath}.id")
@@ -513,6 +551,87 @@ def check_spawn(vehicles, path: str = "vehicles", params: CrazyflieParams | None
                     f"uas {vehicles[j].uas_id} at {pos[j].tolist()} spawns inside "
                     f"{path}[{i}] (uas {vehicles[i].uas_id} at {pos[i].tolist()})",
                 )
+
+
+def _deconfliction(dec: dict, path: str) -> Deconfliction:
+    """The ``deconfliction`` settings of a mapping already checked against its keys.
+
+    ``path`` names the mapping in errors (``deconfliction``, ``vehicles[0].deconfliction``).
+    """
+    flags = ("smooth_inputs", "segment_separation")
+    for key, default in (("enabled", True), *((f, False) for f in flags)):
+        if not isinstance(dec.get(key, default), bool):
+            raise _err(f"{path}.{key}", f"must be true or false, got {dec[key]!r}")
+    margins = {
+        k: _number(dec.get(k, 0.0), f"{path}.{k}", nonneg=True)
+        for k in ("separation_margin", "tube_margin", "input_rate_weight", "terminal_margin")
+    }
+    scoring = dec.get("candidate_scoring", "flown")
+    if scoring not in SCORINGS:
+        raise _err(f"{path}.candidate_scoring", f"must be lp or flown, got {scoring!r}")
+    switches = {  # None: unset
+        k: dec.get(k)
+        for k in (
+            "adopt_when_clear",
+            "search_alone_first",
+            "repeat_proposal",
+            "follow_late_proposal",
+        )
+    }
+    for key, value in switches.items():
+        if value is not None and not isinstance(value, bool):
+            raise _err(f"{path}.{key}", f"must be true or false, got {value!r}")
+    others_rule = dec.get("others_rule")
+    if others_rule is not None and others_rule not in OTHERS_RULES:
+        raise _err(
+            f"{path}.others_rule",
+            f"must be one of {', '.join(OTHERS_RULES)}, got {others_rule!r}",
+        )
+    policy = dec.get("policy", "greedy")
+    if policy not in POLICIES:
+        raise _err(f"{path}.policy", f"unknown policy {policy!r} (known: {', '.join(POLICIES)})")
+
+    def optional_number(key: str, **sign) -> float | None:
+        return None if dec.get(key) is None else _number(dec[key], f"{path}.{key}", **sign)
+
+    return Deconfliction(
+        dec.get("enabled", True),
+        policy,
+        **{f: dec.get(f, False) for f in flags},
+        **margins,
+        avoid_others=_integer(dec.get("avoid_others", 0), f"{path}.avoid_others", 0),
+        candidate_search=_integer(dec.get("candidate_search", 0), f"{path}.candidate_search", 0),
+        candidate_scoring=scoring,
+        others_weight_low=optional_number("others_weight_low", positive=True),
+        others_weight_high=optional_number("others_weight_high", positive=True),
+        high_acts_after_s=optional_number("high_acts_after_s", nonneg=True),
+        comm_range=optional_number("comm_range", positive=True),
+        others_rule=others_rule,
+        **switches,
+    )
+
+
+def _vehicle_parameters(
+    vehicles: list[VehicleSpec], raw, fleet: dict, deconfliction: Deconfliction
+) -> list[VehicleSpec]:
+    """``vehicles`` with the CA-MPC parameters their own ``deconfliction`` changes.
+
+    ``raw``: the file's ``vehicles`` list (None: no vehicle has settings of its own);
+    ``fleet``: the file's ``deconfliction`` mapping, which each vehicle's keys override.
+    """
+    if raw is None:
+        return vehicles
+    shared = deconfliction.ca_mpc_parameters()
+    by_id = {}
+    for j, spec in enumerate(raw):
+        path = f"vehicles[{j}].deconfliction"
+        own = _mapping(spec.get("deconfliction"), path, _VEHICLE_DECONFLICTION_KEYS)
+        if own:
+            params = _deconfliction({**fleet, **own}, path).ca_mpc_parameters()
+            by_id[int(spec["id"])] = tuple(
+                (k, v) for k, v in params.items() if k not in shared or shared[k] != v
+            )
+    return [replace(v, ca_mpc_parameters=by_id.get(v.uas_id, ())) for v in vehicles]
 
 
 def parse_scenario(
@@ -606,66 +725,9 @@ def parse_scenario(
     delta = _number(
         top.get("delta", mission_delta if mission_delta else 0.1), "delta", positive=True
     )
-    dec = _mapping(
-        top.get("deconfliction"),
-        "deconfliction",
-        {
-            "enabled",
-            "policy",
-            "separation_margin",
-            "tube_margin",
-            "smooth_inputs",
-            "input_rate_weight",
-            "segment_separation",
-            "avoid_others",
-            "candidate_search",
-            "terminal_margin",
-            "candidate_scoring",
-            "others_weight_low",
-            "others_weight_high",
-            "others_rule",
-            "adopt_when_clear",
-            "search_alone_first",
-            "repeat_proposal",
-            "follow_late_proposal",
-            "high_acts_after_s",
-        },
-    )
-    flags = ("smooth_inputs", "segment_separation")
-    for key, default in (("enabled", True), *((f, False) for f in flags)):
-        if not isinstance(dec.get(key, default), bool):
-            raise _err(f"deconfliction.{key}", f"must be true or false, got {dec[key]!r}")
-    enabled = dec.get("enabled", True)
-    margins = {
-        k: _number(dec.get(k, 0.0), f"deconfliction.{k}", nonneg=True)
-        for k in ("separation_margin", "tube_margin", "input_rate_weight", "terminal_margin")
-    }
-    scoring = dec.get("candidate_scoring", "flown")
-    if scoring not in SCORINGS:
-        raise _err("deconfliction.candidate_scoring", f"must be lp or flown, got {scoring!r}")
-    switches = {  # None: unset
-        k: dec.get(k)
-        for k in (
-            "adopt_when_clear",
-            "search_alone_first",
-            "repeat_proposal",
-            "follow_late_proposal",
-        )
-    }
-    for key, value in switches.items():
-        if value is not None and not isinstance(value, bool):
-            raise _err(f"deconfliction.{key}", f"must be true or false, got {value!r}")
-    others_rule = dec.get("others_rule")
-    if others_rule is not None and others_rule not in OTHERS_RULES:
-        raise _err(
-            "deconfliction.others_rule",
-            f"must be one of {', '.join(OTHERS_RULES)}, got {others_rule!r}",
-        )
-    policy = dec.get("policy", "greedy")
-    if policy not in POLICIES:
-        raise _err(
-            "deconfliction.policy", f"unknown policy {policy!r} (known: {', '.join(POLICIES)})"
-        )
+    fleet = _mapping(top.get("deconfliction"), "deconfliction", _DECONFLICTION_KEYS)
+    deconfliction = _deconfliction(fleet, "deconfliction")
+    vehicles = _vehicle_parameters(vehicles, top.get("vehicles"), fleet, deconfliction)
     tim = _mapping(top.get("timing"), "timing", {"start_delay_s", "settle_s", "real_time_factor"})
     d = Timing()
     timing = Timing(
@@ -752,28 +814,7 @@ def parse_scenario(
         plan_path=plan_path,
         delta=delta,
         vehicles=tuple(vehicles),
-        deconfliction=Deconfliction(
-            enabled,
-            policy,
-            **{f: dec.get(f, False) for f in flags},
-            **margins,
-            avoid_others=_integer(dec.get("avoid_others", 0), "deconfliction.avoid_others", 0),
-            candidate_search=_integer(
-                dec.get("candidate_search", 0), "deconfliction.candidate_search", 0
-            ),
-            candidate_scoring=scoring,
-            **{
-                k: None
-                if dec.get(k) is None
-                else _number(dec[k], f"deconfliction.{k}", positive=True)
-                for k in ("others_weight_low", "others_weight_high")
-            },
-            high_acts_after_s=None
-            if dec.get("high_acts_after_s") is None
-            else _number(dec["high_acts_after_s"], "deconfliction.high_acts_after_s", nonneg=True),
-            others_rule=others_rule,
-            **switches,
-        ),
+        deconfliction=deconfliction,
         timing=timing,
         rates=rates,
         parameters=params,

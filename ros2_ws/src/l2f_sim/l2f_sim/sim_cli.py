@@ -380,11 +380,14 @@ def run_node_specs(
     compose: bool = False,
     uas_per_host: int = 1,
     visualization: bool = True,
+    vehicle_ca_mpc: dict | None = None,
 ) -> list:
     """Every node of a planned scenario run (``out/plan.npz``): simulator first.
 
-    Writes the simulator's parameter file ``out/params/simulator.yaml``. Used by
-    ``./l2f sim`` (processes) and by ``fleet.launch.py scenario:=...`` (launch).
+    Writes the simulator's parameter file ``out/params/simulator.yaml`` (and those of
+    hosts of several UAS with settings of their own). Used by ``./l2f sim`` (processes)
+    and by ``fleet.launch.py scenario:=...`` (launch). ``vehicle_ca_mpc``: UAS id -> its
+    CA-MPC parameters over ``ca_mpc``; None: the scenario's vehicles' own settings.
     """
     from l2f_sim.fleet import RESOLVE_SERVICE, FleetConfig, fleet_node_specs, simulator_node_spec
 
@@ -409,13 +412,16 @@ def run_node_specs(
         use_sim_time=True,
         conflict_detection=conflict_detection,
         ca_mpc_parameters=ca_mpc,
+        vehicle_parameters=sc.vehicle_ca_mpc_parameters()
+        if vehicle_ca_mpc is None
+        else vehicle_ca_mpc,
         visualization=visualization,
         compose_uas=compose,
         uas_per_host=uas_per_host,
         mission_file=str(out / "mission.yaml") if (out / "mission.yaml").is_file() else "",
     )
     return [simulator_node_spec(str(sim_params))] + fleet_node_specs(
-        str(out / "plan.npz"), sc.uas_ids, config
+        str(out / "plan.npz"), sc.uas_ids, config, params_dir
     )
 
 
@@ -453,6 +459,7 @@ def fly(
         args.compose,
         args.uas_per_host,
         not args.no_viz,
+        {} if args.paper_campc else None,  # the paper's CA-MPC on every vehicle
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:

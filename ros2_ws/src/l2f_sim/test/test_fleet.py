@@ -1,6 +1,7 @@
 """Fleet node lists: today's specs unchanged, CA-MPC only when installed, plan followers."""
 
 import pytest
+import yaml
 
 from l2f_sim import fleet
 from l2f_sim.fleet import FleetConfig, fleet_node_specs, simulator_node_spec
@@ -108,6 +109,39 @@ def test_compose_runs_each_uas_in_one_host_process(monkeypatch):
         "segment_separation": True,
         "use_sim_time": True,
     }
+
+
+def test_a_vehicle_s_own_parameters_reach_its_nodes_only(monkeypatch, tmp_path):
+    monkeypatch.setattr(fleet, "executable_installed", lambda pkg, exe: True)
+    own = {2: {"comm_range": 0.3, "high_acts_after_s": 0.0}}
+    base = dict(deconfliction=True, ca_mpc_parameters={"high_acts_after_s": 0.5})
+    # One process a node: UAS 2's CA-MPC gets both, its broadcast node the range only.
+    specs = fleet_node_specs("p.npz", [1, 2], FleetConfig(**base, vehicle_parameters=own))
+    by = {(s.namespace, s.executable): s.parameters for s in specs}
+    assert by[("/uas_2", "ca_mpc_node")]["comm_range"] == 0.3
+    assert by[("/uas_2", "ca_mpc_node")]["high_acts_after_s"] == 0.0
+    assert by[("/uas_2", "trajectory_broadcast_node")]["comm_range"] == 0.3
+    assert "high_acts_after_s" not in by[("/uas_2", "trajectory_broadcast_node")]
+    assert by[("/uas_1", "ca_mpc_node")]["high_acts_after_s"] == 0.5
+    assert "comm_range" not in by[("/uas_1", "ca_mpc_node")]
+    # Three UAS a host: those keys leave the shared -p for a file naming every node.
+    config = FleetConfig(**base, compose_uas=True, uas_per_host=3, vehicle_parameters=own)
+    host = fleet_node_specs("p.npz", [1, 2, 3, 4], config, tmp_path)[1]
+    assert host.arguments == ("--uas-ids", "1,2,3")
+    assert "high_acts_after_s" not in host.parameters and "comm_range" not in host.parameters
+    assert host.command()[host.command().index("--params-file") + 1] == host.params_file
+    doc = yaml.safe_load(open(host.params_file))
+    assert doc["/uas_2/ca_mpc"]["ros__parameters"] == {"comm_range": 0.3, "high_acts_after_s": 0.0}
+    assert doc["/uas_1/ca_mpc"]["ros__parameters"] == {"high_acts_after_s": 0.5}  # the fleet's
+    assert doc["/uas_2/trajectory_broadcast"]["ros__parameters"] == {"comm_range": 0.3}
+    assert "/uas_1/trajectory_broadcast" not in doc and "/uas_4/ca_mpc" not in doc
+    # The last host has no vehicle of its own: no file, the fleet's value on -p.
+    last = fleet_node_specs("p.npz", [1, 2, 3, 4], config, tmp_path)[2]
+    assert not last.params_file and last.parameters["high_acts_after_s"] == 0.5
+    with pytest.raises(ValueError, match="need a params_dir"):
+        fleet_node_specs("p.npz", [1, 2, 3, 4], config)
+    with pytest.raises(ValueError, match="vehicle_parameters: uas 9 is not in the fleet"):
+        fleet_node_specs("p.npz", [1, 2], FleetConfig(vehicle_parameters={9: {"x": 1}}))
 
 
 def test_several_uas_per_host_share_one_process_per_chunk(monkeypatch):

@@ -164,6 +164,22 @@ def test_circle_swap_scales_from_the_command_line():
             _doc(deconfliction={"others_rule": "all"}),
             r"deconfliction.others_rule: must be one of nearest, violated, got 'all'",
         ),
+        (
+            _doc(deconfliction={"comm_range": 0}),
+            r"deconfliction.comm_range: must be > 0, got 0",
+        ),
+        (
+            _doc(vehicles=[{"id": 1, "deconfliction": {"comm_range": -1}}, {"id": 2}]),
+            r"vehicles\[0\].deconfliction.comm_range: must be > 0, got -1",
+        ),
+        (
+            _doc(vehicles=[{"id": 1}, {"id": 2, "deconfliction": {"policy": "milp"}}]),
+            r"vehicles\[1\].deconfliction: unknown key 'policy'",
+        ),
+        (
+            _doc(vehicles=[{"id": 1, "deconfliction": {"repeat_proposal": 1}}, {"id": 2}]),
+            r"vehicles\[0\].deconfliction.repeat_proposal: must be true or false, got 1",
+        ),
         (_doc(sim={"setpoint_hold": "spline"}), r"sim.setpoint_hold: unknown hold 'spline'"),
         (
             _doc(sim={"follow_intended": "on"}),
@@ -267,6 +283,29 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
     bad = _parser().parse_args(["circle_swap", "--others-weight-low", "-1"])
     with pytest.raises(ValueError, match="--others-weight-low must be > 0, got -1.0"):
         _ca_mpc_parameters(sc, bad)
+
+
+def test_a_vehicle_s_own_settings_are_what_it_changes_over_the_fleet():
+    doc = _doc(
+        deconfliction={"enabled": True, "separation_margin": 0.04, "high_acts_after_s": 0.5},
+        vehicles=[
+            # Same margin as the fleet's (no change), its own range and switch.
+            {"id": 1, "deconfliction": {"separation_margin": 0.04, "comm_range": 0.3}},
+            {"id": 2, "deconfliction": {"high_acts_after_s": 0.0, "repeat_proposal": True}},
+        ],
+    )
+    sc = parse_scenario(doc)
+    assert sc.deconfliction.ca_mpc_parameters()["high_acts_after_s"] == 0.5
+    assert "comm_range" not in sc.deconfliction.ca_mpc_parameters()  # the nodes' default
+    assert sc.vehicle_ca_mpc_parameters() == {
+        1: {"comm_range": 0.3},
+        2: {"high_acts_after_s": 0.0, "repeat_proposal": True},
+    }
+    assert parse_scenario(_doc()).vehicle_ca_mpc_parameters() == {}
+    # The shipped short-range head-on: the low's range from a scenario parameter.
+    short = load_scenario("headon_short_range", {"range": 0.4, "after": 0})
+    assert short.vehicle_ca_mpc_parameters() == {1: {"comm_range": 0.4}}
+    assert short.deconfliction.ca_mpc_parameters()["high_acts_after_s"] == 0.0
 
 
 def test_follower_settings_reach_the_simulator_parameters():
