@@ -138,6 +138,8 @@ def test_a_conflict_the_low_detects_too_late_is_resolved_by_the_high(tmp_path, r
     done = _sim(args + ["--real-time-factor", "1", "--out", str(out)], ros_env)
     assert done.returncode == 0, done.stdout + done.stderr
     report = _report(out)
+    assert report["vehicle_ca_mpc_parameters"] == {"1": {"comm_range": 0.5}}
+    assert report["ca_mpc_parameters"]["high_acts_after_s"] == 0.5
     events = [m.msg for m in read_bag(out / "bag", l2f_typestore(), ["/l2f/events"])]
     codes = {(e.uas_id, e.code) for e in events}
     assert (2, "unanswered_conflict") in codes, sorted(codes)

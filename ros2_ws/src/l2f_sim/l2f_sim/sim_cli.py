@@ -50,9 +50,56 @@ class _TerminatedError(Exception):
     """SIGTERM turned into an exception, so the clean-up of a Ctrl-C also runs for it."""
 
 
+_CA_MPC_ENTRIES = ("/**", "/**/ca_mpc", "/*/ca_mpc", "ca_mpc")
+"""Entries of a parameter file that apply to every UAS' CA-MPC node (``/uas_<id>/ca_mpc``)."""
+RUN_OWNED = ("uas_id", "delta", "policy", "fleet_size", "use_sim_time", "horizon_steps", "dt")
+"""CA-MPC parameters a run sets itself (from the scenario and the fleet): a file's are left out."""
+
+
+def read_ca_mpc_parameters(path: Path) -> dict:
+    """The CA-MPC node parameters a ROS 2 parameter file gives every UAS (``--ca-mpc-params``).
+
+    Its ``/**``, ``/**/ca_mpc``, ``/*/ca_mpc`` and ``ca_mpc`` entries, a later one over an
+    earlier one (as rcl applies them), without :data:`RUN_OWNED` keys. Raises
+    ``ValueError`` naming the file and entry when it cannot be read or holds none.
+    """
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"--ca-mpc-params {path}: {exc}") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"--ca-mpc-params {path}: must be a mapping of node names")
+    params: dict = {}
+    found = False
+    for node, entry in doc.items():
+        if node not in _CA_MPC_ENTRIES:
+            continue
+        values = entry.get("ros__parameters") if isinstance(entry, dict) else None
+        if not isinstance(values, dict):
+            raise ValueError(f"--ca-mpc-params {path}: {node}: needs a ros__parameters mapping")
+        found = True
+        for key, value in values.items():
+            if isinstance(value, dict | list) or value is None:
+                raise ValueError(
+                    f"--ca-mpc-params {path}: {node}.{key}: must be a scalar, got {value!r}"
+                )
+            if key not in RUN_OWNED:
+                params[key] = value
+    if not found:
+        known = ", ".join(_CA_MPC_ENTRIES)
+        raise ValueError(f"--ca-mpc-params {path}: no entry for the CA-MPC node ({known})")
+    return params
+
+
 def _ca_mpc_parameters(sc, args) -> dict:
-    """CA-MPC node parameters of the run: the scenario's, or the paper's with --paper-campc."""
+    """CA-MPC node parameters of the run.
+
+    The scenario's (the paper's with ``--paper-campc``), then ``--ca-mpc-params``', then
+    the flags'.
+    """
     params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
+    if args.ca_mpc_params is not None:
+        params.update(read_ca_mpc_parameters(args.ca_mpc_params))
     for key in ("separation_margin", "tube_margin", "terminal_margin"):
         value = getattr(args, key)
         if value is not None:
@@ -109,6 +156,14 @@ def _parser() -> argparse.ArgumentParser:
         "--paper-campc",
         action="store_true",
         help="the paper's CA-MPC: no tracking margins, no input objective (scenario's off)",
+    )
+    p.add_argument(
+        "--ca-mpc-params",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="CA-MPC node parameters from a ROS 2 parameter file (e.g. l2f_deconflict's "
+        "config/onboard.yaml) over the scenario's; the flags below override it",
     )
     p.add_argument("--separation-margin", type=float, default=None, help="override [m]")
     p.add_argument("--tube-margin", type=float, default=None, help="override [m]")
@@ -446,6 +501,7 @@ def fly(
     from l2f_sim.launcher import ProcessGroup
     from l2f_sim.nodes.bag_recorder import BagRecorder, record_for
 
+    vehicle_ca_mpc = {} if args.paper_campc else sc.vehicle_ca_mpc_parameters()
     specs = run_node_specs(
         sc,
         out,
@@ -459,7 +515,7 @@ def fly(
         args.compose,
         args.uas_per_host,
         not args.no_viz,
-        {} if args.paper_campc else None,  # the paper's CA-MPC on every vehicle
+        vehicle_ca_mpc,
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:
@@ -477,6 +533,11 @@ def fly(
     facts = {
         "nodes": [s.label for s in specs],
         "ca_mpc_active": ca_mpc_active,
+        # what every CA-MPC node was given over its defaults, and per vehicle over that
+        "ca_mpc_parameters": ca_mpc if ca_mpc_active else {},
+        "vehicle_ca_mpc_parameters": {str(u): p for u, p in vehicle_ca_mpc.items()}
+        if ca_mpc_active
+        else {},
         "node_exits": [],
         "pids": [],
     }

@@ -308,6 +308,46 @@ def test_a_vehicle_s_own_settings_are_what_it_changes_over_the_fleet():
     assert short.deconfliction.ca_mpc_parameters()["high_acts_after_s"] == 0.0
 
 
+def test_a_parameter_file_gives_every_ca_mpc_node_its_settings(tmp_path):
+    from pathlib import Path
+
+    from l2f_sim.sim_cli import RUN_OWNED, _ca_mpc_parameters, _parser, read_ca_mpc_parameters
+
+    config = Path(__file__).resolve().parents[2] / "l2f_deconflict" / "config"
+    onboard = read_ca_mpc_parameters(config / "onboard.yaml")
+    # The radio-link switches come from the file; what the run sets itself does not.
+    assert onboard["repeat_proposal"] is True and onboard["high_acts_after_s"] == 0.5
+    assert not set(RUN_OWNED) & set(onboard)
+    assert read_ca_mpc_parameters(config / "paper.yaml")["smooth_inputs"] is False
+    sc = load_scenario("headon_2uas")
+    args = _parser().parse_args(
+        ["headon_2uas", "--ca-mpc-params", str(config / "onboard.yaml"), "--avoid-others", "2"]
+    )
+    params = _ca_mpc_parameters(sc, args)
+    assert params["follow_late_proposal"] is True and "fleet_size" not in params
+    assert params["avoid_others"] == 2  # the flag over the file (16)
+    # A later matching entry overrides an earlier one; other nodes' entries are not read.
+    path = tmp_path / "p.yaml"
+    path.write_text(
+        "/**:\n  ros__parameters: {tube_margin: 0.01, delta: 0.3}\n"
+        "/**/ca_mpc:\n  ros__parameters: {tube_margin: 0.03}\n"
+        "/**/trajectory_broadcast:\n  ros__parameters: {tube_margin: 9.0}\n"
+    )
+    assert read_ca_mpc_parameters(path) == {"tube_margin": 0.03}
+    for text, match in (
+        ("[1, 2]", "must be a mapping of node names"),
+        ("/**/planner: {ros__parameters: {}}", "no entry for the CA-MPC node"),
+        ("/**/ca_mpc: {tube_margin: 1}", r"/\*\*/ca_mpc: needs a ros__parameters mapping"),
+        ("/**: {ros__parameters: {avoid: [1]}}", r"/\*\*.avoid: must be a scalar, got \[1\]"),
+        ("/**: [", "while parsing"),
+    ):
+        path.write_text(text)
+        with pytest.raises(ValueError, match=match):
+            read_ca_mpc_parameters(path)
+    with pytest.raises(ValueError, match="No such file"):
+        read_ca_mpc_parameters(tmp_path / "none.yaml")
+
+
 def test_follower_settings_reach_the_simulator_parameters():
     from l2f_sim.sim_cli import simulator_params
 
