@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import time
 
 import pytest
@@ -108,3 +110,38 @@ def test_on_sim_time_held_at_zero_the_recorder_still_discovers_new_topics(tmp_pa
     assert events.get_subscription_count() == 1
     recorder.destroy_node()
     talker.destroy_node()
+
+
+@pytest.mark.parametrize("sigint_ignored", [False, True])
+def test_ctrl_c_stops_the_recorder_process_cleanly_with_its_bag_closed(
+    tmp_path, ros_env, sigint_ignored
+):
+    # The bag_recorder executable (the launch file's and the network hosts' recorder):
+    # SIGINT ends it with status 0 and no traceback. A process started as a shell's
+    # background job (or by one) inherits SIGINT ignored: Python raises no
+    # KeyboardInterrupt, and rclpy's own handler shuts the context down under the loop.
+    from l2f_sim.launcher import resolve_executable
+
+    def start_like_a_background_job():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen(
+        [str(resolve_executable("l2f_sim", "bag_recorder")), "--ros-args"]
+        + ["-p", f"bag_path:={bag}"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=start_like_a_background_job if sigint_ignored else None,
+    )
+    deadline = time.monotonic() + 30.0
+    while not (bag / "metadata.yaml").exists() and not any(bag.glob("*.mcap")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()[0]
+        time.sleep(0.1)
+    time.sleep(1.0)  # the recording loop under way
+    proc.send_signal(signal.SIGINT)
+    out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out, out
+    assert (bag / "metadata.yaml").is_file()

@@ -26,6 +26,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -194,8 +195,15 @@ def record_for(executor, recorder: BagRecorder, seconds: float) -> None:
     end = time.monotonic() + seconds
     while recorder.context.ok():
         time.sleep(max(0.0, min(recorder.drain_period_s, end - time.monotonic())))
-        recorder.drain()
-        executor.spin_once(timeout_sec=0.0)
+        try:
+            recorder.drain()
+            executor.spin_once(timeout_sec=0.0)
+        except _rclpy.RCLError:
+            # Ctrl-C shuts the context down from the signal handler, most often while this
+            # loop sleeps: the next wait set or take then fails. That is the end, not an error.
+            if recorder.context.ok():
+                raise
+            return
         if time.monotonic() >= end:
             return
 
