@@ -73,9 +73,20 @@ def _run(argv, env, timeout: float) -> subprocess.CompletedProcess:
     return subprocess.run(argv, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def _sigint_default() -> None:
+    # As a foreground command gets it: a suite run as a shell's background job would
+    # otherwise start `l2f sim` with SIGINT ignored, and Ctrl-C would not reach it.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args, env) -> subprocess.Popen:
     return subprocess.Popen(
-        SIM + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        SIM + args,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=_sigint_default,
     )
 
 
