@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
@@ -100,6 +101,16 @@ def _assert_visualisation_recorded(out: Path, report: dict) -> None:
     tubes = [m for m in markers if m.ns == "tubes"]
     assert len(tubes) == len(report["plan"]["uas_ids"]) and all(m.points for m in tubes)
     assert any(m.ns == "regions" for m in markers)
+    # The run's RViz configuration shows topics the run published, every one of them.
+    doc = yaml.safe_load((out / "l2f.rviz").read_text())
+    shown = {d["Topic"]["Value"] for d in doc["Visualization Manager"]["Displays"] if "Topic" in d}
+    info = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"]
+        for t in info["rosbag2_bagfile_information"]["topics_with_message_count"]
+    }
+    assert len(shown) == 1 + 2 * len(report["plan"]["uas_ids"])
+    assert all(counts.get(t, 0) > 0 for t in shown), {t: counts.get(t) for t in shown}
 
 
 def test_composed_uas_hosts_fly_the_same_protocol(tmp_path, ros_env):
@@ -138,8 +149,8 @@ def test_a_conflict_the_low_detects_too_late_is_resolved_by_the_high(tmp_path, r
     done = _sim(args + ["--real-time-factor", "1", "--out", str(out)], ros_env)
     assert done.returncode == 0, done.stdout + done.stderr
     report = _report(out)
-    assert report["vehicle_ca_mpc_parameters"] == {"1": {"comm_range": 0.5}}
-    assert report["ca_mpc_parameters"]["high_acts_after_s"] == 0.5
+    assert report["deconfliction"]["ca_mpc_by_vehicle"] == {"1": {"comm_range": 0.5}}
+    assert report["deconfliction"]["ca_mpc"]["high_acts_after_s"] == 0.5
     events = [m.msg for m in read_bag(out / "bag", l2f_typestore(), ["/l2f/events"])]
     codes = {(e.uas_id, e.code) for e in events}
     assert (2, "unanswered_conflict") in codes, sorted(codes)

@@ -12,7 +12,8 @@
    reaches the end of the plans; a node that exits before stops the run, naming it; Ctrl-C
    stops it too. Every process is stopped (no orphans) and the bag closed in all cases.
 4. Write ``DIR/report.json`` (:mod:`l2f_sim.analysis` on the bag, plus the run's facts) and
-   print ``DIR`` on the last line.
+   print ``DIR`` on the last line. ``DIR/l2f.rviz`` (:mod:`l2f_sim.rviz_config`) shows the
+   run in RViz 2, live or from ``./l2f bag replay DIR/bag``.
 
 Exit status: 0 completed; 1 stopped early (a node exited, timeout, Ctrl-C) with the bag and
 report still written; 2 invalid input (the message names the entry). Run as
@@ -34,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from l2f_sim.rviz_config import write_rviz_config
 from l2f_sim.scenario import (
     OTHERS_RULES,
     SCORINGS,
@@ -132,6 +134,11 @@ def _ca_mpc_parameters(sc, args) -> dict:
     if args.others_rule is not None:
         params["others_rule"] = args.others_rule
     return params
+
+
+def _vehicle_ca_mpc_parameters(sc, args) -> dict[int, dict]:
+    """Each vehicle's own CA-MPC parameters (the scenario's; none with --paper-campc)."""
+    return {} if args.paper_campc else sc.vehicle_ca_mpc_parameters()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -377,13 +384,16 @@ def run(args) -> int:
         "deconfliction": {
             "requested": deconflict,
             "policy": policy,
-            "ca_mpc": ca_mpc,
+            "ca_mpc": ca_mpc,  # every CA-MPC node's parameters over its defaults
+            # UAS id -> its own over those
+            "ca_mpc_by_vehicle": _vehicle_ca_mpc_parameters(sc, args),
         },
         "real_time_factor_requested": rtf,
         "sim_duration_s": duration,
         "plan": plan,
     }
     mission_file = out / "mission.yaml"
+    write_rviz_config(out / "l2f.rviz", sc.uas_ids)  # rviz2 -d DIR/l2f.rviz
     run_info = run_info_of(sc, out, deconflict, policy)
     flight = fly(sc, out, duration, rtf, deconflict, policy, ca_mpc, run_info, args)
     report.update(flight)
@@ -501,7 +511,6 @@ def fly(
     from l2f_sim.launcher import ProcessGroup
     from l2f_sim.nodes.bag_recorder import BagRecorder, record_for
 
-    vehicle_ca_mpc = {} if args.paper_campc else sc.vehicle_ca_mpc_parameters()
     specs = run_node_specs(
         sc,
         out,
@@ -515,7 +524,7 @@ def fly(
         args.compose,
         args.uas_per_host,
         not args.no_viz,
-        vehicle_ca_mpc,
+        _vehicle_ca_mpc_parameters(sc, args),
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:
@@ -533,11 +542,6 @@ def fly(
     facts = {
         "nodes": [s.label for s in specs],
         "ca_mpc_active": ca_mpc_active,
-        # what every CA-MPC node was given over its defaults, and per vehicle over that
-        "ca_mpc_parameters": ca_mpc if ca_mpc_active else {},
-        "vehicle_ca_mpc_parameters": {str(u): p for u, p in vehicle_ca_mpc.items()}
-        if ca_mpc_active
-        else {},
         "node_exits": [],
         "pids": [],
     }

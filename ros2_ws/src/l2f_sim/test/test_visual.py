@@ -37,3 +37,27 @@ def test_flown_track_keeps_one_point_per_spacing():
     assert sum(kept) == 20 and not t.add(9.9, (np.nan, 0, 0))
     with pytest.raises(ValueError, match="spacing_m"):
         FlownTrack(spacing_m=0.0)
+
+
+def test_the_rviz_configuration_shows_every_uas_in_its_colour(tmp_path):
+    import yaml
+
+    from l2f_sim.rviz_config import rviz_config, write_rviz_config
+
+    doc = rviz_config([3, 1], frame_id="world")
+    manager = doc["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == "world"
+    paths = [d for d in manager["Displays"] if d["Class"] == "rviz_default_plugins/Path"]
+    assert [d["Topic"]["Value"] for d in paths] == [
+        "/uas_3/path/planned",
+        "/uas_3/path/flown",
+        "/uas_1/path/planned",
+        "/uas_1/path/flown",
+    ]
+    # A UAS' two paths share its colour; two UAS differ.
+    assert paths[0]["Color"] == paths[1]["Color"] != paths[2]["Color"]
+    write_rviz_config(tmp_path / "l2f.rviz", [1, 2])
+    assert yaml.safe_load((tmp_path / "l2f.rviz").read_text())["Panels"]
+    for bad in ([], [0], [1, 1]):
+        with pytest.raises(ValueError, match="uas_ids must be distinct positive ids"):
+            rviz_config(bad)
