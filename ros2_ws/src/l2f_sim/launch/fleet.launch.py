@@ -14,6 +14,10 @@ Native installs only (launch is not on PyPI): the node list comes from
 Closed loop in simulation: ``sim_params:=DIR/params/simulator.yaml`` (written by
 ``./l2f sim``) adds the simulator node, and every node then runs on its ``/clock``;
 ``deconfliction:=true`` adds the CA-MPC nodes, otherwise plan followers fly the plans.
+
+``rviz:=true`` also starts RViz 2 on the run's configuration (:mod:`l2f_sim.rviz_config`:
+every UAS' planned and flown paths and the markers); a scenario launch writes it as
+``out/l2f.rviz`` either way.
 """
 
 import tempfile
@@ -42,6 +46,16 @@ def _launch_node(s) -> Node:
     )
 
 
+def _rviz_nodes(context, path: Path, uas_ids) -> list:
+    """The run's RViz configuration written to ``path``; RViz 2 on it with ``rviz:=true``."""
+    from l2f_sim.rviz_config import write_rviz_config
+
+    write_rviz_config(path, uas_ids)
+    if not _flag(context, "rviz"):
+        return []
+    return [Node(package="rviz2", executable="rviz2", arguments=["-d", str(path)])]
+
+
 def _scenario_nodes(context, scenario: str):
     from l2f_sim.launcher import NodeSpec
     from l2f_sim.scenario import Deconfliction, load_scenario
@@ -68,7 +82,7 @@ def _scenario_nodes(context, scenario: str):
             "l2f_sim", "bag_recorder", "", {"bag_path": str(out / "bag"), "use_sim_time": True}
         )
     )
-    return [_launch_node(s) for s in specs]
+    return [_launch_node(s) for s in specs] + _rviz_nodes(context, out / "l2f.rviz", sc.uas_ids)
 
 
 def _nodes(context):
@@ -89,7 +103,10 @@ def _nodes(context):
     specs = fleet_node_specs(plan_file, ids, config)
     if sim_params:
         specs.insert(0, simulator_node_spec(sim_params))
-    return [_launch_node(s) for s in specs]
+    viz = []
+    if _flag(context, "rviz"):
+        viz = _rviz_nodes(context, Path(tempfile.mkdtemp(prefix="l2f-launch-")) / "l2f.rviz", ids)
+    return [_launch_node(s) for s in specs] + viz
 
 
 def generate_launch_description():
@@ -120,6 +137,9 @@ def generate_launch_description():
                 "follow_plans",
                 default_value="false",
                 description="add a plan_follower_node per UAS without CA-MPC",
+            ),
+            DeclareLaunchArgument(
+                "rviz", default_value="false", description="also start RViz 2 on the run"
             ),
             DeclareLaunchArgument(
                 "sim_params",

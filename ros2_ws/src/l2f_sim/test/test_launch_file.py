@@ -68,6 +68,7 @@ def test_scenario_launch_plans_and_starts_what_l2f_sim_starts(monkeypatch, tmp_p
         "deconfliction": "scenario",
         "policy": "",
         "plan_file": "",
+        "rviz": "false",
     }
     nodes = mod._nodes(context)
     got = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["namespace"]) for n in nodes]
@@ -93,3 +94,32 @@ def test_scenario_launch_plans_and_starts_what_l2f_sim_starts(monkeypatch, tmp_p
     context.update(deconfliction="false", out=str(tmp_path / "off"))
     off = [n.kwargs["executable"] for n in mod._nodes(context)]
     assert "ca_mpc_node" not in off and off.count("plan_follower_node") == 2
+
+
+def test_rviz_true_adds_rviz_on_the_run_s_configuration(monkeypatch, tmp_path):
+    mod = _load(monkeypatch)
+    context = {
+        "scenario": "crossing_2uas",
+        "out": str(tmp_path),
+        "deconfliction": "scenario",
+        "policy": "",
+        "plan_file": "",
+        "rviz": "true",
+    }
+    rviz = mod._nodes(context)[-1]
+    assert (rviz.kwargs["package"], rviz.kwargs["executable"]) == ("rviz2", "rviz2")
+    assert rviz.kwargs["arguments"] == ["-d", str(tmp_path / "l2f.rviz")]
+    doc = yaml.safe_load((tmp_path / "l2f.rviz").read_text())
+    topics = [
+        d["Topic"]["Value"] for d in doc["Visualization Manager"]["Displays"] if "Topic" in d
+    ]
+    assert "/uas_2/path/flown" in topics
+    # From a plan file too: the configuration of the UAS given.
+    context.update(scenario="", plan_file="p.npz", uas_ids="3,4", delta="0.1")
+    context.update(start_delay_s="3.0", follow_plans="false", sim_params="", deconfliction="0")
+    rviz = mod._nodes(context)[-1]
+    doc = yaml.safe_load(open(rviz.kwargs["arguments"][1]).read())
+    topics = [
+        d["Topic"]["Value"] for d in doc["Visualization Manager"]["Displays"] if "Topic" in d
+    ]
+    assert "/uas_4/path/planned" in topics and "/uas_1/path/planned" not in topics
