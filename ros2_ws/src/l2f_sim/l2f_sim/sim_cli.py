@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import signal
 import sys
@@ -54,16 +55,21 @@ class _TerminatedError(Exception):
 
 _CA_MPC_ENTRIES = ("/**", "/**/ca_mpc", "/*/ca_mpc", "ca_mpc")
 """Entries of a parameter file that apply to every UAS' CA-MPC node (``/uas_<id>/ca_mpc``)."""
+_VEHICLE_ENTRY = re.compile(r"^/?uas_([0-9]+)/ca_mpc$")
+"""An entry for one UAS' CA-MPC node: ``/uas_<id>/ca_mpc`` (or without the leading slash)."""
 RUN_OWNED = ("uas_id", "delta", "policy", "fleet_size", "use_sim_time", "horizon_steps", "dt")
 """CA-MPC parameters a run sets itself (from the scenario and the fleet): a file's are left out."""
 
 
-def read_ca_mpc_parameters(path: Path) -> dict:
-    """The CA-MPC node parameters a ROS 2 parameter file gives every UAS (``--ca-mpc-params``).
+def read_ca_mpc_parameters(path: Path) -> tuple[dict, dict[int, dict]]:
+    """(every UAS' CA-MPC parameters, UAS id -> its own over them) of a ROS 2 parameter file.
 
-    Its ``/**``, ``/**/ca_mpc``, ``/*/ca_mpc`` and ``ca_mpc`` entries, a later one over an
-    earlier one (as rcl applies them), without :data:`RUN_OWNED` keys. Raises
-    ``ValueError`` naming the file and entry when it cannot be read or holds none.
+    For ``--ca-mpc-params``. The entries that name every UAS' CA-MPC node (``/**``,
+    ``/**/ca_mpc``, ``/*/ca_mpc``, ``ca_mpc``) or one of them (``/uas_<id>/ca_mpc``) are
+    applied as rcl applies them to a node: in the file's order, a later entry over an
+    earlier one (so an id's entry listed before a ``/**`` loses the keys both set). Keys of
+    :data:`RUN_OWNED` are left out. Raises ``ValueError`` naming the file and entry when it
+    cannot be read or holds no such entry.
     """
     try:
         doc = yaml.safe_load(Path(path).read_text())
@@ -71,26 +77,38 @@ def read_ca_mpc_parameters(path: Path) -> dict:
         raise ValueError(f"--ca-mpc-params {path}: {exc}") from None
     if not isinstance(doc, dict):
         raise ValueError(f"--ca-mpc-params {path}: must be a mapping of node names")
-    params: dict = {}
-    found = False
+    entries: list[tuple[int | None, dict]] = []  # (UAS id or None: every UAS, parameters)
     for node, entry in doc.items():
-        if node not in _CA_MPC_ENTRIES:
+        one = _VEHICLE_ENTRY.match(str(node))
+        if node not in _CA_MPC_ENTRIES and one is None:
             continue
         values = entry.get("ros__parameters") if isinstance(entry, dict) else None
         if not isinstance(values, dict):
             raise ValueError(f"--ca-mpc-params {path}: {node}: needs a ros__parameters mapping")
-        found = True
         for key, value in values.items():
             if isinstance(value, dict | list) or value is None:
                 raise ValueError(
                     f"--ca-mpc-params {path}: {node}.{key}: must be a scalar, got {value!r}"
                 )
-            if key not in RUN_OWNED:
-                params[key] = value
-    if not found:
-        known = ", ".join(_CA_MPC_ENTRIES)
+        kept = {k: v for k, v in values.items() if k not in RUN_OWNED}
+        entries.append((int(one.group(1)) if one else None, kept))
+    if not entries:
+        known = ", ".join((*_CA_MPC_ENTRIES, "/uas_<id>/ca_mpc"))
         raise ValueError(f"--ca-mpc-params {path}: no entry for the CA-MPC node ({known})")
-    return params
+
+    def applied(uas: int | None) -> dict:
+        params: dict = {}
+        for target, values in entries:
+            if target is None or target == uas:
+                params.update(values)
+        return params
+
+    shared = applied(None)
+    own = {}
+    for uas in sorted({t for t, _ in entries if t is not None}):
+        full = applied(uas)
+        own[uas] = {k: v for k, v in full.items() if k not in shared or shared[k] != v}
+    return shared, own
 
 
 def _ca_mpc_parameters(sc, args) -> dict:
@@ -101,7 +119,7 @@ def _ca_mpc_parameters(sc, args) -> dict:
     """
     params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
     if args.ca_mpc_params is not None:
-        params.update(read_ca_mpc_parameters(args.ca_mpc_params))
+        params.update(read_ca_mpc_parameters(args.ca_mpc_params)[0])
     for key in ("separation_margin", "tube_margin", "terminal_margin"):
         value = getattr(args, key)
         if value is not None:
@@ -137,8 +155,22 @@ def _ca_mpc_parameters(sc, args) -> dict:
 
 
 def _vehicle_ca_mpc_parameters(sc, args) -> dict[int, dict]:
-    """Each vehicle's own CA-MPC parameters (the scenario's; none with --paper-campc)."""
-    return {} if args.paper_campc else sc.vehicle_ca_mpc_parameters()
+    """UAS id -> its own CA-MPC parameters.
+
+    The scenario's (none with ``--paper-campc``), then ``--ca-mpc-params``' entries for it
+    (``/uas_<id>/ca_mpc``).
+    """
+    own = {} if args.paper_campc else sc.vehicle_ca_mpc_parameters()
+    if args.ca_mpc_params is None:
+        return own
+    for uas, params in read_ca_mpc_parameters(args.ca_mpc_params)[1].items():
+        if uas not in sc.uas_ids:
+            raise ValueError(
+                f"--ca-mpc-params {args.ca_mpc_params}: /uas_{uas}/ca_mpc: uas {uas} is not "
+                f"in the scenario (has {sc.uas_ids})"
+            )
+        own[uas] = {**own.get(uas, {}), **params}
+    return {u: p for u, p in own.items() if p}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -347,6 +379,7 @@ def run(args) -> int:
         return EXIT_INPUT
     try:
         ca_mpc = _ca_mpc_parameters(sc, args)
+        vehicle_ca_mpc = _vehicle_ca_mpc_parameters(sc, args)
     except ValueError as exc:
         print(f"l2f sim: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -386,7 +419,7 @@ def run(args) -> int:
             "policy": policy,
             "ca_mpc": ca_mpc,  # every CA-MPC node's parameters over its defaults
             # UAS id -> its own over those
-            "ca_mpc_by_vehicle": _vehicle_ca_mpc_parameters(sc, args),
+            "ca_mpc_by_vehicle": vehicle_ca_mpc,
         },
         "real_time_factor_requested": rtf,
         "sim_duration_s": duration,
@@ -395,7 +428,9 @@ def run(args) -> int:
     mission_file = out / "mission.yaml"
     write_rviz_config(out / "l2f.rviz", sc.uas_ids)  # rviz2 -d DIR/l2f.rviz
     run_info = run_info_of(sc, out, deconflict, policy)
-    flight = fly(sc, out, duration, rtf, deconflict, policy, ca_mpc, run_info, args)
+    flight = fly(
+        sc, out, duration, rtf, deconflict, policy, ca_mpc, vehicle_ca_mpc, run_info, args
+    )
     report.update(flight)
     metrics = None
     try:
@@ -498,10 +533,14 @@ def fly(
     deconflict: bool,
     policy: str,
     ca_mpc: dict,
+    vehicle_ca_mpc: dict,
     run_info: dict,
     args,
 ) -> dict:
-    """Start the processes, record the bag, watch, stop; facts of the flight."""
+    """Start the processes, record the bag, watch, stop; facts of the flight.
+
+    ``ca_mpc``: every CA-MPC node's parameters; ``vehicle_ca_mpc``: UAS id -> its own.
+    """
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -524,7 +563,7 @@ def fly(
         args.compose,
         args.uas_per_host,
         not args.no_viz,
-        _vehicle_ca_mpc_parameters(sc, args),
+        vehicle_ca_mpc,
     )
     ca_mpc_active = deconflict and executable_installed(*CA_MPC)
     if deconflict and not ca_mpc_active:

@@ -314,11 +314,12 @@ def test_a_parameter_file_gives_every_ca_mpc_node_its_settings(tmp_path):
     from l2f_sim.sim_cli import RUN_OWNED, _ca_mpc_parameters, _parser, read_ca_mpc_parameters
 
     config = Path(__file__).resolve().parents[2] / "l2f_deconflict" / "config"
-    onboard = read_ca_mpc_parameters(config / "onboard.yaml")
+    onboard, own = read_ca_mpc_parameters(config / "onboard.yaml")
+    assert own == {}
     # The radio-link switches come from the file; what the run sets itself does not.
     assert onboard["repeat_proposal"] is True and onboard["high_acts_after_s"] == 0.5
     assert not set(RUN_OWNED) & set(onboard)
-    assert read_ca_mpc_parameters(config / "paper.yaml")["smooth_inputs"] is False
+    assert read_ca_mpc_parameters(config / "paper.yaml")[0]["smooth_inputs"] is False
     sc = load_scenario("headon_2uas")
     args = _parser().parse_args(
         ["headon_2uas", "--ca-mpc-params", str(config / "onboard.yaml"), "--avoid-others", "2"]
@@ -333,7 +334,28 @@ def test_a_parameter_file_gives_every_ca_mpc_node_its_settings(tmp_path):
         "/**/ca_mpc:\n  ros__parameters: {tube_margin: 0.03}\n"
         "/**/trajectory_broadcast:\n  ros__parameters: {tube_margin: 9.0}\n"
     )
-    assert read_ca_mpc_parameters(path) == {"tube_margin": 0.03}
+    assert read_ca_mpc_parameters(path) == ({"tube_margin": 0.03}, {})
+    # An entry for one UAS' node: as rcl applies it, in the file's order.
+    path.write_text(
+        "/uas_2/ca_mpc:\n  ros__parameters: {tube_margin: 0.05, comm_range: 1.0}\n"
+        "/**:\n  ros__parameters: {tube_margin: 0.01}\n"
+        "uas_1/ca_mpc:\n  ros__parameters: {comm_range: 0.5, fleet_size: 9}\n"
+    )
+    shared, own = read_ca_mpc_parameters(path)
+    # UAS 2's tube margin came before /** and lost to it; fleet_size is the run's.
+    assert shared == {"tube_margin": 0.01}
+    assert own == {1: {"comm_range": 0.5}, 2: {"comm_range": 1.0}}
+    from l2f_sim.sim_cli import _vehicle_ca_mpc_parameters
+
+    short = load_scenario("headon_short_range")  # UAS 1's own comm_range 0.5
+    args = _parser().parse_args(["headon_short_range", "--ca-mpc-params", str(path)])
+    assert _vehicle_ca_mpc_parameters(short, args) == {
+        1: {"comm_range": 0.5},
+        2: {"comm_range": 1.0},
+    }
+    path.write_text("/uas_7/ca_mpc:\n  ros__parameters: {comm_range: 1.0}\n")
+    with pytest.raises(ValueError, match=r"/uas_7/ca_mpc: uas 7 is not in the scenario"):
+        _vehicle_ca_mpc_parameters(short, args)
     for text, match in (
         ("[1, 2]", "must be a mapping of node names"),
         ("/**/planner: {ros__parameters: {}}", "no entry for the CA-MPC node"),
