@@ -123,3 +123,23 @@ def test_rviz_true_adds_rviz_on_the_run_s_configuration(monkeypatch, tmp_path):
         d["Topic"]["Value"] for d in doc["Visualization Manager"]["Displays"] if "Topic" in d
     ]
     assert "/uas_4/path/planned" in topics and "/uas_1/path/planned" not in topics
+
+
+def test_a_vehicle_s_own_settings_reach_its_launched_nodes(monkeypatch, tmp_path):
+    mod = _load(monkeypatch)
+    context = {
+        "scenario": "headon_short_range",  # UAS 1 checks peers within 0.5 m only
+        "out": str(tmp_path),
+        "deconfliction": "scenario",
+        "policy": "",
+        "plan_file": "",
+        "rviz": "false",
+    }
+    params = {
+        (n.kwargs["namespace"], n.kwargs["executable"]): n.kwargs["parameters"][-1]
+        for n in mod._nodes(context)
+    }
+    for executable in ("ca_mpc_node", "trajectory_broadcast_node"):
+        assert params[("/uas_1", executable)]["comm_range"] == 0.5
+        assert "comm_range" not in params[("/uas_2", executable)]
+    assert params[("/uas_2", "ca_mpc_node")]["high_acts_after_s"] == 0.5
