@@ -136,3 +136,13 @@ def test_a_hub_whose_message_handlers_want_none_drops_what_it_takes(host):
     pub.publish(_lookahead(3, 3))
     _spin_until(executor, lambda: got)
     assert got == [3]
+
+
+def test_the_cycles_of_one_clock_time_count_from_the_first_of_them(host):
+    # A host's UAS run their cycles of a clock time one after the other: a later one's
+    # latency starts with the first one, as a look-ahead's starts when the hub took it.
+    hub = LookAheadHub(host[0], TOPIC)
+    assert hub.cycle_began(100_000_000, 5.00) == 5.00
+    assert hub.cycle_began(100_000_000, 5.03) == 5.00  # same clock time: the first's start
+    assert hub.cycle_began(200_000_000, 5.10) == 5.10  # the next tick begins anew
+    assert hub.cycle_began(200_000_000, 5.18) == 5.10

@@ -469,6 +469,7 @@ class CaMpcNode(HostableNode):
         hub = lookahead_hub or LookAheadHub(self, lookahead_topic, callback_group=g)
         hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
         hub.add_decoded(self._on_peer_lookahead)
+        self._hub = hub
         # Shared by every UAS: each callback also takes what is held behind its message.
         self._proposal_sub = self.create_subscription(
             ResolutionProposal, proposal_topic, self._on_proposals, PROTOCOL_QOS, callback_group=g
@@ -648,7 +649,9 @@ class CaMpcNode(HostableNode):
     # --- cycle --------------------------------------------------------------------------
     def _on_cycle(self) -> None:
         self._cycled = True
-        started = time.monotonic()
+        # The latency of a conflict this cycle reveals starts when the host began the cycles
+        # of this clock time, not when this UAS' turn came after its host's other UAS.
+        started = self._hub.cycle_began(self.get_clock().now().nanoseconds, time.monotonic())
         self._take_odometry()
         now = self._now()
         self._emit(self._agent.tick(now))

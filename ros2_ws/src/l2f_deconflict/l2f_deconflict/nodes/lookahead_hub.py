@@ -64,6 +64,7 @@ class LookAheadHub:
         self._waiting: dict[int, tuple[LookAhead, float]] = {}
         self.superseded = 0
         """Look-aheads taken and never handed on: a newer one of the same UAS came first."""
+        self._tick: tuple[int, float] | None = None  # (clock time [ns], first cycle's start)
         self._sub = node.create_subscription(
             LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
         )
@@ -88,6 +89,18 @@ class LookAheadHub:
         ``taken_at`` is the ``time.monotonic()`` at which the hub took it from the reader.
         """
         self._decoded.append(handler)
+
+    def cycle_began(self, clock_ns: int, started: float) -> float:
+        """When this host began its UAS' cycles of clock time ``clock_ns``: a ``time.monotonic()``.
+
+        The first cycle of a clock time keeps its own ``started``; the later ones of the
+        same time, which ran after it on the host's thread, get that one. A conflict a
+        cycle reveals then counts the wait behind the host's other UAS, as one a
+        look-ahead reveals counts it from when the hub took the look-ahead.
+        """
+        if self._tick is None or self._tick[0] != clock_ns:
+            self._tick = (int(clock_ns), float(started))
+        return self._tick[1]
 
     def check_topic(self, topic: str, owner: str) -> None:
         """Raise when a node configured for another topic is handed this hub."""
