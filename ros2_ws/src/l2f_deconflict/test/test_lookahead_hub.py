@@ -146,3 +146,22 @@ def test_the_cycles_of_one_clock_time_count_from_the_first_of_them(host):
     assert hub.cycle_began(100_000_000, 5.03) == 5.00  # same clock time: the first's start
     assert hub.cycle_began(200_000_000, 5.10) == 5.10  # the next tick begins anew
     assert hub.cycle_began(200_000_000, 5.18) == 5.10
+
+
+def test_a_message_that_does_not_deserialise_is_reported_and_the_hub_goes_on(host):
+    # Bytes on the topic that are no LookAhead (a truncated or foreign payload): each
+    # undecodable handler is told why (a CA-MPC node's: a bad_input event), nothing is
+    # handed on, and the next look-ahead is.
+    node, probe, executor = host
+    hub = LookAheadHub(node, TOPIC)
+    errors, decoded = [], []
+    hub.add_undecodable(errors.append)
+    hub.add_decoded(lambda msg, data, error, taken: decoded.append(msg.uas_id))
+    pub = _publisher(probe)
+    pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 8)  # a CDR header, then garbage
+    _spin_until(executor, lambda: errors)
+    assert len(errors) == 1 and "undecodable look-ahead dropped (12 bytes)" in errors[0]
+    assert hub.undecodable == 1 and decoded == []
+    pub.publish(_lookahead(4, 1))
+    _spin_until(executor, lambda: decoded)
+    assert decoded == [4] and len(errors) == 1

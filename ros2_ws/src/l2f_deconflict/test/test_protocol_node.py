@@ -545,3 +545,21 @@ def test_the_plan_held_report_waits_for_the_fleets_lookaheads():
             if n is not None:
                 n.destroy_node()
         context.try_shutdown()
+
+
+def test_a_look_ahead_that_does_not_deserialise_is_a_bad_input_event():
+    # Raw bytes on the shared topic that are no LookAhead: the node reports them on the
+    # events topic (peer 0: they name no UAS) and keeps handling what comes after.
+    with _SimTimeRig() as rig:
+        assert rig.spin(lambda: rig.peer_pub.get_subscription_count() > 0)
+        rig.peer_pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 8)
+
+        def bad():
+            return [e for e in rig.events if e.code == "bad_input"]
+
+        assert rig.spin(lambda: bad()), [e.code for e in rig.events]
+        (event,) = bad()
+        assert event.uas_id == 1 and event.peer_id == 0 and event.level == Event.LEVEL_WARN
+        assert "undecodable look-ahead dropped (12 bytes)" in event.detail
+        rig.peer_pub.publish(_peer_lookahead(1, 100.5))
+        assert not rig.spin(lambda: len(bad()) > 1, rounds=50)

@@ -469,6 +469,7 @@ class CaMpcNode(HostableNode):
         hub = lookahead_hub or LookAheadHub(self, lookahead_topic, callback_group=g)
         hub.check_topic(lookahead_topic, self.get_fully_qualified_name())
         hub.add_decoded(self._on_peer_lookahead)
+        hub.add_undecodable(self._on_undecodable_lookahead)
         self._hub = hub
         # Shared by every UAS: each callback also takes what is held behind its message.
         self._proposal_sub = self.create_subscription(
@@ -604,6 +605,9 @@ class CaMpcNode(HostableNode):
             or (msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id)
         ):
             self._try_exchange(now, received, msg.uas_id)  # a peer we may yield to: react now
+
+    def _on_undecodable_lookahead(self, error: str) -> None:
+        self._emit_event(ProtocolEvent(EventCode.BAD_INPUT, Level.WARN, 0, error))
 
     def _on_proposals(self, msg: ResolutionProposal) -> None:
         for m in with_held(self._proposal_sub, msg):

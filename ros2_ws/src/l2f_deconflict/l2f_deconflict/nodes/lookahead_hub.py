@@ -60,10 +60,13 @@ class LookAheadHub:
         self._node = node
         self._messages: list[tuple[Callable[[LookAhead], None], Callable[[], bool]]] = []
         self._decoded: list[Callable] = []
+        self._undecodable: list[Callable[[str], None]] = []
         # uas_id -> (newest message, time.monotonic() when taken); the longest waiting first.
         self._waiting: dict[int, tuple[LookAhead, float]] = {}
         self.superseded = 0
         """Look-aheads taken and never handed on: a newer one of the same UAS came first."""
+        self.undecodable = 0
+        """Messages taken that did not deserialise as a LookAhead (dropped)."""
         self._tick: tuple[int, float] | None = None  # (clock time [ns], first cycle's start)
         self._sub = node.create_subscription(
             LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
@@ -102,6 +105,14 @@ class LookAheadHub:
             self._tick = (int(clock_ns), float(started))
         return self._tick[1]
 
+    def add_undecodable(self, handler: Callable[[str], None]) -> None:
+        """Call ``handler(error)`` for every message taken that does not deserialise.
+
+        Such a message names no UAS: it is dropped, and each handler (a CA-MPC node's:
+        a ``bad_input`` event) says why.
+        """
+        self._undecodable.append(handler)
+
     def check_topic(self, topic: str, owner: str) -> None:
         """Raise when a node configured for another topic is handed this hub."""
         if topic != self.topic:
@@ -123,10 +134,13 @@ class LookAheadHub:
         for raw in held:
             try:
                 msg = deserialize_message(raw, LookAhead)
-            except Exception as exc:  # noqa: BLE001 -- a malformed message is logged, not fatal
-                self._node.get_logger().warning(
-                    f"undecodable look-ahead dropped: {exc}", throttle_duration_sec=5.0
-                )
+            except Exception as exc:  # noqa: BLE001 -- a malformed message is reported, not fatal
+                self.undecodable += 1
+                why = f"undecodable look-ahead dropped ({len(raw)} bytes): {exc}"
+                for handler in self._undecodable:
+                    handler(why)
+                if not self._undecodable:  # else the handlers report it (events)
+                    self._node.get_logger().warning(why, throttle_duration_sec=5.0)
                 continue
             # Replacing a value keeps its key's place: a UAS does not lose its turn.
             self.superseded += msg.uas_id in self._waiting
