@@ -60,16 +60,15 @@ def _load(monkeypatch):
     return mod
 
 
+def _scenario_context(scenario: str, out, **more) -> dict:
+    """The launch arguments of ``scenario:=SCENARIO out:=OUT`` (``more`` over the defaults)."""
+    base = {"deconfliction": "scenario", "policy": "", "plan_file": "", "rviz": "false"}
+    return {"scenario": scenario, "out": str(out), **base, **more}
+
+
 def test_scenario_launch_plans_and_starts_what_l2f_sim_starts(monkeypatch, tmp_path):
     mod = _load(monkeypatch)
-    context = {
-        "scenario": "headon_2uas",
-        "out": str(tmp_path),
-        "deconfliction": "scenario",
-        "policy": "",
-        "plan_file": "",
-        "rviz": "false",
-    }
+    context = _scenario_context("headon_2uas", tmp_path)
     nodes = mod._nodes(context)
     got = [(n.kwargs["package"], n.kwargs["executable"], n.kwargs["namespace"]) for n in nodes]
     assert got == [
@@ -98,14 +97,7 @@ def test_scenario_launch_plans_and_starts_what_l2f_sim_starts(monkeypatch, tmp_p
 
 def test_rviz_true_adds_rviz_on_the_run_s_configuration(monkeypatch, tmp_path):
     mod = _load(monkeypatch)
-    context = {
-        "scenario": "crossing_2uas",
-        "out": str(tmp_path),
-        "deconfliction": "scenario",
-        "policy": "",
-        "plan_file": "",
-        "rviz": "true",
-    }
+    context = _scenario_context("crossing_2uas", tmp_path, rviz="true")
     rviz = mod._nodes(context)[-1]
     assert (rviz.kwargs["package"], rviz.kwargs["executable"]) == ("rviz2", "rviz2")
     assert rviz.kwargs["arguments"] == ["-d", str(tmp_path / "l2f.rviz")]
@@ -127,14 +119,8 @@ def test_rviz_true_adds_rviz_on_the_run_s_configuration(monkeypatch, tmp_path):
 
 def test_a_vehicle_s_own_settings_reach_its_launched_nodes(monkeypatch, tmp_path):
     mod = _load(monkeypatch)
-    context = {
-        "scenario": "headon_short_range",  # UAS 1 checks peers within 0.5 m only
-        "out": str(tmp_path),
-        "deconfliction": "scenario",
-        "policy": "",
-        "plan_file": "",
-        "rviz": "false",
-    }
+    # headon_short_range: UAS 1 checks peers within 0.5 m only
+    context = _scenario_context("headon_short_range", tmp_path)
     params = {
         (n.kwargs["namespace"], n.kwargs["executable"]): n.kwargs["parameters"][-1]
         for n in mod._nodes(context)
