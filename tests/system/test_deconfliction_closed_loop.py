@@ -11,7 +11,7 @@
 * the same per-UAS nodes composed into one ``uas_host`` process per UAS separate too;
 * a lower-priority UAS that detects the head-on too late (a vehicle setting of its own, a
   short ``comm_range``): the high resolves it alone after ``high_acts_after_s``, and without
-  that switch the pair loses delta.
+  that switch the pair touches.
 """
 
 from __future__ import annotations
@@ -157,14 +157,17 @@ def test_a_conflict_the_low_detects_too_late_is_resolved_by_the_high(tmp_path, r
     assert (1, "proposal_sent") not in codes, sorted(codes)  # the low never saw it
     _assert_separated(report)
     # The same flight without the switch (one process a node): the high waits, the low
-    # sees the conflict too late and the pair loses delta.
+    # sees the conflict too late and the pair does not keep apart.
     out = tmp_path / "off"
     args = ["headon_short_range", "--set", "after=0", "--no-viz", "--real-time-factor", "1"]
     done = _sim(args + ["--out", str(out)], ros_env)
     assert done.returncode == 0, done.stdout + done.stderr
     report = _report(out)
-    assert report["metrics"]["event_counts"].get("unanswered_conflict", 0) == 0
-    assert report["metrics"]["min_separation_m"] < report["delta_m"], done.stdout
+    m = report["metrics"]
+    assert m["event_counts"].get("unanswered_conflict", 0) == 0
+    # The vehicles meet head-on at 2.8 m/s: the simulator reports their contact (240 Hz),
+    # which 40 Hz odometry may straddle (seen once: a contact, and 0.101 m between samples).
+    assert m["collisions"] or m["min_separation_m"] < report["delta_m"], done.stdout
 
 
 def _service_pid(proc: subprocess.Popen, timeout_s: float = 60.0) -> int:
