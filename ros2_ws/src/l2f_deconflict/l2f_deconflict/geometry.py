@@ -205,6 +205,50 @@ def continuous_separation(x1: np.ndarray, x2: np.ndarray, dt: float, substeps: i
     return np.concatenate([gaps, [np.max(np.abs(a[-1, 0:3]))]])
 
 
+def chord_minima(z_start: np.ndarray, z_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact minimum of ``|z_start + s (z_end - z_start)|_inf`` over ``s`` in [0, 1], per row.
+
+    The separation of two sampled trajectories between two samples, where both are taken
+    to move in straight lines (a chord); ``z = p1 - p2`` [m].
+
+    Parameters
+    ----------
+    z_start, z_end : (M, D) arrays
+        Differences of positions at the start and the end of M intervals [m].
+
+    Returns
+    -------
+    (minima [m], s at the minimum in [0, 1]), each (M,).
+
+    Notes
+    -----
+    The inf-norm along a chord is the upper envelope of the 2D lines ``±(z_i(s))``, a
+    convex function of s: its minimum is at an end of the interval or where two of the
+    lines cross, so those are the only points evaluated.
+    """
+    z0 = np.asarray(z_start, dtype=float)
+    z1 = np.asarray(z_end, dtype=float)
+    if z0.ndim != 2 or z0.shape != z1.shape or z0.shape[1] < 1:
+        raise ValueError(
+            f"z_start and z_end must be (M, D) arrays of one shape, got {z0.shape}, {z1.shape}"
+        )
+    if not (np.all(np.isfinite(z0)) and np.all(np.isfinite(z1))):
+        raise ValueError("z_start and z_end must be finite")
+    slope = z1 - z0
+    lines_at_0 = np.concatenate([z0, -z0], axis=1)
+    lines_slope = np.concatenate([slope, -slope], axis=1)
+    i, j = np.triu_indices(lines_at_0.shape[1], 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossings = (lines_at_0[:, j] - lines_at_0[:, i]) / (lines_slope[:, i] - lines_slope[:, j])
+    crossings = np.where(np.isfinite(crossings), np.clip(crossings, 0.0, 1.0), 0.0)
+    m = z0.shape[0]
+    s = np.concatenate([np.zeros((m, 1)), np.ones((m, 1)), crossings], axis=1)
+    values = np.abs(z0[:, None, :] + s[..., None] * slope[:, None, :]).max(axis=-1)
+    best = np.argmin(values, axis=1)
+    rows = np.arange(m)
+    return values[rows, best], s[rows, best]
+
+
 def segment_separation_lower_bound(x1: np.ndarray, x2: np.ndarray, dt: float) -> np.ndarray:
     """(N,) lower bounds [m] of ``|p1(t) - p2(t)|_inf`` over each ZOH step (cheap test).
 

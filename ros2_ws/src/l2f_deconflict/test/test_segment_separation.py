@@ -10,6 +10,7 @@ from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, CampcSolver
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.geometry import (
     bridge_opposite_faces,
+    chord_minima,
     continuous_separation,
     first_continuous_conflict,
     first_continuous_conflicts,
@@ -60,6 +61,33 @@ def test_continuous_separation_is_exact_zoh_and_contains_the_samples():
     y1 = m_fine.simulate(x1[0], np.repeat(u1, 10, axis=0))
     y2 = m_fine.simulate(x2[0], np.repeat(u2, 10, axis=0))
     np.testing.assert_allclose(fine, separation_inf(y1[:, :3], y2[:, :3]), atol=1e-9)
+
+
+def test_chord_minima_agree_with_a_dense_evaluation_of_the_chord():
+    rng = np.random.default_rng(7)
+    z0 = rng.uniform(-0.3, 0.3, (400, 3))
+    z1 = rng.uniform(-0.3, 0.3, (400, 3))
+    z1[:50] = z0[:50]  # a pair at rest: every s is a minimum
+    z1[50:100, 1:] = z0[50:100, 1:]  # one axis moving only
+    z1[100:150] = -z0[100:150]  # through the origin: minimum 0 at s = 1/2
+    minima, s = chord_minima(z0, z1)
+    dense = np.linspace(0.0, 1.0, 20001)
+    path = z0[:, None, :] + dense[None, :, None] * (z1 - z0)[:, None, :]
+    reference = np.abs(path).max(axis=-1).min(axis=1)
+    assert np.all(minima <= reference + 1e-12)
+    assert np.all(reference - minima <= 0.6 * 1e-4)  # the grid's spacing times the speed
+    assert np.all((s >= 0.0) & (s <= 1.0))
+    at_s = np.abs(z0 + s[:, None] * (z1 - z0)).max(axis=1)
+    assert np.allclose(at_s, minima, atol=1e-12)
+    assert np.allclose(minima[100:150], 0.0, atol=1e-12)
+    assert np.all(minima <= np.minimum(np.abs(z0).max(1), np.abs(z1).max(1)) + 1e-15)
+
+
+def test_chord_minima_reject_mismatched_or_non_finite_input():
+    with pytest.raises(ValueError, match="one shape"):
+        chord_minima(np.zeros((3, 3)), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        chord_minima(np.full((1, 3), np.nan), np.zeros((1, 3)))
 
 
 def test_segment_lower_bound_never_exceeds_the_true_minimum_of_a_step():

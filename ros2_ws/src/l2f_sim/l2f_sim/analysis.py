@@ -1,7 +1,9 @@
 """Metrics of a flown run, from its rosbag2 directory alone.
 
 From the odometry (``/uas_<id>/odom``, header stamps in simulated time) the flown minimum
-pairwise separation (inf-norm, the paper's distance) per pair and overall, and how many
+pairwise separation (inf-norm, the paper's distance) per pair and overall, between the
+samples too (consecutive samples joined by chords,
+:func:`l2f_deconflict.geometry.chord_minima`) and at the samples alone, and how many
 samples fell below ``delta``; from ``/l2f/events`` the collisions and the count of every
 event code; from the latched plans (``/uas_<id>/plan``) each UAS' planned robustness and,
 with the mission (its STL formulas), the robustness of the flown trajectory sampled at the
@@ -36,6 +38,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from l2f_deconflict.geometry import chord_minima
 from l2f_sim.bag import l2f_typestore, read_bag
 from l2f_sim.trajectory import ZohTrajectory
 
@@ -58,11 +61,20 @@ class PairSeparation:
     uas_a: int
     uas_b: int
     min_separation_m: float
-    """Smallest inf-norm distance of the centres [m]."""
+    """Smallest inf-norm distance of the centres [m], between the samples too: each pair of
+    consecutive common samples is joined by a straight chord (between 40 Hz samples a pair
+    whose accelerations differ by 11.8 m/s^2, both at the CA-MPC's bound, leaves its chord
+    by at most 0.9 mm)."""
     time_s: float
     """When it happened [s, simulated]."""
     samples: int
     samples_below_delta: int
+    min_sampled_separation_m: float
+    """Smallest inf-norm distance at the samples only [m] (>= ``min_separation_m``; closing
+    at 2.8 m/s, two 40 Hz samples can straddle a contact 7 cm apart)."""
+    max_sample_gap_s: float
+    """Longest interval between two consecutive common samples [s] (lost odometry makes
+    the chords longer)."""
 
 
 @dataclass(frozen=True)
@@ -273,16 +285,28 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         common, ia, ib = np.intersect1d(series[a][0], series[b][0], return_indices=True)
         if common.size == 0:
             continue
-        sep = np.abs(series[a][1][ia] - series[b][1][ib]).max(axis=1)
+        z = series[a][1][ia] - series[b][1][ib]
+        sep = np.abs(z).max(axis=1)
         k = int(np.argmin(sep))
+        low, when = float(sep[k]), float(common[k] * 1e-9)
+        gap = 0.0
+        if common.size > 1:
+            chord, s = chord_minima(z[:-1], z[1:])
+            j = int(np.argmin(chord))
+            if chord[j] < low:
+                low = float(chord[j])
+                when = float((common[j] + s[j] * (common[j + 1] - common[j])) * 1e-9)
+            gap = float(np.diff(common).max() * 1e-9)
         pairs.append(
             PairSeparation(
                 a,
                 b,
-                float(sep[k]),
-                float(common[k] * 1e-9),
+                low,
+                when,
                 int(common.size),
                 int(np.sum(sep < delta)),
+                float(sep[k]),
+                gap,
             )
         )
 
@@ -403,8 +427,8 @@ def format_metrics(m: BagMetrics) -> str:
     for p in m.pairs:
         lines.append(
             f"  pair {p.uas_a}-{p.uas_b}: min separation {p.min_separation_m:.3f} m "
-            f"at t={p.time_s:.2f} s ({p.samples_below_delta}/{p.samples} samples "
-            f"below delta)"
+            f"at t={p.time_s:.2f} s ({p.min_sampled_separation_m:.3f} m at the samples; "
+            f"{p.samples_below_delta}/{p.samples} samples below delta)"
         )
     for v in m.vehicles:
         rho = "n/a" if v.rho_flown is None else f"{v.rho_flown:.3f}"

@@ -124,6 +124,8 @@ def test_metrics_of_an_analytic_head_on(tmp_path, store):
     assert pair.samples == 240
     # 1.5 |t - 3| < 0.1 for t in (2.933, 3.067): 2.95 ... 3.05 s are 5 samples.
     assert pair.samples_below_delta == 5
+    assert pair.min_sampled_separation_m == pytest.approx(0.05, abs=1e-12)
+    assert pair.max_sample_gap_s == pytest.approx(0.05)  # UAS 2's lost sample
     assert m.separation_below_delta is True
     assert m.collisions == ({"time_s": 3.0, "uas_a": 1, "uas_b": 2, "penetration_m": 0.002},)
     assert m.event_counts == {
@@ -148,6 +150,28 @@ def test_metrics_of_an_analytic_head_on(tmp_path, store):
     assert v2.rho_plan is None and v2.odom_samples == 240
     assert v1.min_altitude_m == v2.min_altitude_m == 1.0
     assert m.topic_counts["/uas_1/odom"] == 241 and m.sim_time_s == pytest.approx(6.0)
+
+
+def test_a_contact_between_two_odometry_samples_is_not_missed(tmp_path, store):
+    # Head-on at 2.8 m/s closing, 1 cm apart in y, passing at t = 3.0125 s: midway between
+    # two 40 Hz samples, where both read 0.035 m apart in x.
+    with BagWriter(tmp_path / "bag", store) as bag:
+        for uas in (1, 2):
+            bag.add_topic(f"/uas_{uas}/odom", "nav_msgs/msg/Odometry")
+        for k in range(241):
+            ns = k * 25_000_000
+            x = 1.4 * (ns / NS - 3.0125)
+            for uas, p in ((1, (x, 0.005, 1.0)), (2, (-x, -0.005, 1.0))):
+                msg = _odom(store, ns, uas, p)
+                bag.write(f"/uas_{uas}/odom", ns, store.serialize_cdr(msg, msg.__msgtype__))
+    m = analyze_bag(tmp_path / "bag", typestore=store)
+    (pair,) = m.pairs
+    assert pair.min_sampled_separation_m == pytest.approx(0.035, abs=1e-9)
+    # The chord: |z| = max(2.8 |t - 3.0125|, 0.01), smallest (0.01) for |t - 3.0125| <= 3.6 ms.
+    assert pair.min_separation_m == pytest.approx(0.01, abs=1e-9)
+    assert abs(pair.time_s - 3.0125) <= 0.01 / 2.8 + 1e-9
+    assert m.min_separation_m == pair.min_separation_m and pair.max_sample_gap_s == 0.025
+    assert "0.010 m at t=3.01 s (0.035 m at the samples" in format_metrics(m)
 
 
 def test_receive_times_do_not_change_the_metrics(tmp_path, store):
