@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from l2f_sim.fleet import BROADCAST_KEYS
 from l2f_sim.rviz_config import write_rviz_config
 from l2f_sim.scenario import (
     OTHERS_RULES,
@@ -111,13 +112,24 @@ def read_ca_mpc_parameters(path: Path) -> tuple[dict, dict[int, dict]]:
     return shared, own
 
 
+def _radio(params: dict) -> dict:
+    """The keys of ``params`` that describe the vehicle's radio, not its CA-MPC.
+
+    The paper's CA-MPC (``--paper-campc``) still flies with the scenario's radio: a
+    vehicle that hears its peers within 0.5 m only does so whatever it solves.
+    """
+    return {k: v for k, v in params.items() if k in BROADCAST_KEYS}
+
+
 def _ca_mpc_parameters(sc, args) -> dict:
     """CA-MPC node parameters of the run.
 
-    The scenario's (the paper's with ``--paper-campc``), then ``--ca-mpc-params``', then
-    the flags'.
+    The scenario's (the paper's with ``--paper-campc``, but for the scenario's radio:
+    :data:`l2f_sim.fleet.BROADCAST_KEYS`), then ``--ca-mpc-params``', then the flags'.
     """
-    params = (Deconfliction() if args.paper_campc else sc.deconfliction).ca_mpc_parameters()
+    params = sc.deconfliction.ca_mpc_parameters()
+    if args.paper_campc:
+        params = {**Deconfliction().ca_mpc_parameters(), **_radio(params)}
     if args.ca_mpc_params is not None:
         params.update(read_ca_mpc_parameters(args.ca_mpc_params)[0])
     for key in ("separation_margin", "tube_margin", "terminal_margin"):
@@ -157,10 +169,12 @@ def _ca_mpc_parameters(sc, args) -> dict:
 def _vehicle_ca_mpc_parameters(sc, args) -> dict[int, dict]:
     """UAS id -> its own CA-MPC parameters.
 
-    The scenario's (none with ``--paper-campc``), then ``--ca-mpc-params``' entries for it
-    (``/uas_<id>/ca_mpc``).
+    The scenario's (with ``--paper-campc`` only its radio's), then ``--ca-mpc-params``'
+    entries for it (``/uas_<id>/ca_mpc``).
     """
-    own = {} if args.paper_campc else sc.vehicle_ca_mpc_parameters()
+    own = sc.vehicle_ca_mpc_parameters()
+    if args.paper_campc:
+        own = {u: _radio(p) for u, p in own.items()}
     if args.ca_mpc_params is None:
         return own
     for uas, params in read_ca_mpc_parameters(args.ca_mpc_params)[1].items():
@@ -194,7 +208,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--paper-campc",
         action="store_true",
-        help="the paper's CA-MPC: no tracking margins, no input objective (scenario's off)",
+        help="the paper's CA-MPC: no tracking margins, no input objective (the scenario's "
+        "off; its comm_range kept)",
     )
     p.add_argument(
         "--ca-mpc-params",

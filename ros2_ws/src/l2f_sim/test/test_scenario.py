@@ -353,6 +353,18 @@ def test_a_parameter_file_gives_every_ca_mpc_node_its_settings(tmp_path):
         1: {"comm_range": 0.5},
         2: {"comm_range": 1.0},
     }
+    # The paper's CA-MPC keeps the radio: each UAS' comm_range, not UAS 2's tube margin.
+    paper = _parser().parse_args(["headon_short_range", "--paper-campc"])
+    assert _vehicle_ca_mpc_parameters(short, paper) == {1: {"comm_range": 0.5}}
+    paper.ca_mpc_params = path
+    assert _vehicle_ca_mpc_parameters(short, paper) == {
+        1: {"comm_range": 0.5},
+        2: {"comm_range": 1.0},
+    }
+    fleet = parse_scenario(_doc(deconfliction={"comm_range": 2.0, "tube_margin": 0.05}))
+    paper = _parser().parse_args(["x", "--paper-campc"])
+    params = _ca_mpc_parameters(fleet, paper)
+    assert params["comm_range"] == 2.0 and params["tube_margin"] == 0.0
     path.write_text("/uas_7/ca_mpc:\n  ros__parameters: {comm_range: 1.0}\n")
     with pytest.raises(ValueError, match=r"/uas_7/ca_mpc: uas 7 is not in the scenario"):
         _vehicle_ca_mpc_parameters(short, args)
