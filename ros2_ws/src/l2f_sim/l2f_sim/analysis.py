@@ -39,7 +39,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from l2f_deconflict.geometry import chord_minima
-from l2f_sim.bag import l2f_typestore, read_bag
+from l2f_sim.bag import bag_typestore, read_bag
 from l2f_sim.trajectory import ZohTrajectory
 
 _ODOM = re.compile(r"^/uas_(\d+)/odom$")
@@ -213,9 +213,10 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         Mission whose formulas give the flown robustness; default: the mission document
         the simulator recorded in its run info (``sim_started`` event), if any.
     typestore : optional
-        From :func:`l2f_sim.bag.l2f_typestore` (built when omitted).
+        Default: :func:`l2f_sim.bag.bag_typestore` of the bag (the definitions it was
+        recorded with).
     """
-    store = typestore if typestore is not None else l2f_typestore()
+    store = typestore if typestore is not None else bag_typestore(path)
     odom: dict[int, dict[int, tuple]] = defaultdict(dict)
     plans: dict[int, object] = {}
     events: list = []

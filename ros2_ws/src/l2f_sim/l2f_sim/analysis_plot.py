@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from l2f_sim.bag import l2f_typestore, read_bag
+from l2f_sim.bag import bag_typestore, read_bag
 
 _CUBE_EDGES = [
     (a, b)
@@ -24,7 +24,7 @@ _CUBE_EDGES = [
 
 def bag_tracks(bag: Path | str, typestore=None):
     """({uas: (times [s], positions (K, 3) [m])} of the odometry, {uas: MissionPlan})."""
-    store = typestore if typestore is not None else l2f_typestore()
+    store = typestore if typestore is not None else bag_typestore(bag)
     rows: dict[int, list] = {}
     plans: dict[int, object] = {}
     for m in read_bag(bag, store):

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rosbags.interfaces import (
+    MessageDefinitionFormat,
     Qos,
     QosDurability,
     QosHistory,
@@ -59,6 +60,12 @@ def l2f_typestore(interfaces_share: Path | str | None = None):
         when omitted.
     """
     store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(_installed_types(interfaces_share))
+    return store
+
+
+def _installed_types(interfaces_share: Path | str | None) -> dict:
+    """The type definitions of the installed ``l2f_interfaces/msg/*.msg``."""
     if interfaces_share is None:
         from ament_index_python.packages import get_package_share_directory
 
@@ -70,7 +77,48 @@ def l2f_typestore(interfaces_share: Path | str | None = None):
         )
     if not types:
         raise ValueError(f"no .msg files under {interfaces_share}/msg")
-    store.register(types)
+    return types
+
+
+def bag_typestore(path: Path | str, interfaces_share: Path | str | None = None):
+    """Jazzy's standard types plus the message definitions a bag was recorded with.
+
+    rosbag2 keeps the definition of each topic's type (``.msg`` text, the MCAP schema).
+    Decoded with those, a bag recorded before one of the project's messages changed (the
+    float32 ``LookAhead`` of session 21, for instance) still reads. Types that the bag
+    holds no ``.msg`` definition of come from the installed ``l2f_interfaces``
+    (:func:`l2f_typestore`; ``interfaces_share`` as there).
+    """
+    definitions: dict[str, str | None] = {}
+    with Reader(Path(path)) as reader:
+        for conn in reader.connections:
+            d = conn.msgdef
+            usable = d is not None and d.format is MessageDefinitionFormat.MSG and d.data.strip()
+            definitions[conn.msgtype] = d.data if usable else None
+    return _recorded_typestore(definitions, path, interfaces_share)
+
+
+def _recorded_typestore(definitions: dict, source, interfaces_share=None):
+    """A typestore of Jazzy's types and ``definitions`` (type -> ``.msg`` text or None).
+
+    A type without a definition that Jazzy lacks takes the installed one.
+    """
+    store = get_typestore(Stores.ROS2_JAZZY)
+    recorded: dict = {}
+    undefined = False
+    for msgtype, text in definitions.items():
+        if text is None:
+            undefined = undefined or msgtype not in store.types
+            continue
+        try:
+            recorded.update(get_types_from_msg(text, msgtype))
+        except Exception as exc:  # rosbags raises its own parse errors
+            raise ValueError(
+                f"{source}: the recorded definition of {msgtype} does not parse: {exc}"
+            ) from exc
+    if undefined:
+        recorded = {**_installed_types(interfaces_share), **recorded}
+    store.register(recorded)
     return store
 
 
@@ -209,14 +257,16 @@ def recover_bag(src: Path | str, dst: Path | str, typestore=None) -> dict[str, i
     """Rewrite the complete chunks of a bag left unclosed by a crash as a new bag ``dst``.
 
     Only uncompressed chunks (what :class:`BagWriter` writes) are read; messages of a
-    chunk cut short are lost. Returns the messages recovered per topic.
+    chunk cut short are lost. Returns the messages recovered per topic. ``typestore``:
+    default, the definitions recorded in the chunks (:func:`bag_typestore`'s rule), so
+    the new bag describes its messages as the old one did.
     """
     src, dst = Path(src), Path(dst)
     files = sorted(src.glob("*.mcap"))
     if not files:
         raise ValueError(f"{src}: no .mcap file to recover")
-    store = typestore if typestore is not None else l2f_typestore()
     schemas: dict[int, str] = {}
+    definitions: dict[str, str | None] = {}
     channels: dict[int, tuple[str, str]] = {}
     messages: list[tuple[int, int, bytes]] = []
     for f in files:
@@ -234,7 +284,10 @@ def recover_bag(src: Path | str, dst: Path | str, typestore=None) -> dict[str, i
             for rop, rec in _mcap_records(body[pos + 8 : pos + 8 + size]):
                 if rop == 0x03:
                     (sid,) = struct.unpack_from("<H", rec, 0)
-                    schemas[sid], _ = _string(rec, 2)
+                    schemas[sid], pos_enc = _string(rec, 2)
+                    encoding, pos_data = _string(rec, pos_enc)
+                    text, _ = _string(rec, pos_data)  # uint32 length + bytes, as a string
+                    definitions[schemas[sid]] = text if encoding == "ros2msg" else None
                 elif rop == 0x04:
                     cid, sid = struct.unpack_from("<HH", rec, 0)
                     topic, _ = _string(rec, 4)
@@ -242,6 +295,7 @@ def recover_bag(src: Path | str, dst: Path | str, typestore=None) -> dict[str, i
                 elif rop == 0x05:
                     cid, _, log_time, _ = struct.unpack_from("<HIQQ", rec, 0)
                     messages.append((cid, log_time, bytes(rec[22:])))
+    store = typestore if typestore is not None else _recorded_typestore(definitions, src)
     counts: dict[str, int] = {}
     with BagWriter(dst, store) as out:
         for _, (topic, msgtype) in sorted(channels.items()):

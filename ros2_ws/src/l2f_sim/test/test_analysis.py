@@ -1,13 +1,16 @@
 """Bag metrics against analytic flights written into a real rosbag2 (MCAP) directory."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from ament_index_python.packages import get_package_share_directory
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from l2f_sim.analysis import analyze_bag, format_metrics
-from l2f_sim.bag import BagWriter, l2f_typestore
+from l2f_sim.bag import BagWriter, l2f_typestore, recover_bag
 from l2f_sim.scenario import SCENARIO_DIR
 
 MISSION = SCENARIO_DIR.parent.parent / "l2f_planner" / "missions" / "headon_2uas.yaml"
@@ -194,7 +197,7 @@ def test_delta_and_mission_arguments(tmp_path, store):
     assert m.vehicles[0].rho_flown == pytest.approx(0.2, abs=1e-12)
 
 
-def _intended(store, stamp_ns, seq, t0_ns, states):
+def _intended(store, stamp_ns, seq, t0_ns, states, dtype=np.float32):
     T = store.types
     header = T["std_msgs/msg/Header"](stamp=_time(store, stamp_ns), frame_id="map")
     return T["l2f_interfaces/msg/LookAhead"](
@@ -207,22 +210,24 @@ def _intended(store, stamp_ns, seq, t0_ns, states):
         dt=0.1,
         rho=0.2,
         validity=0.5,
-        positions=np.ascontiguousarray(states[:, 0:3], dtype=np.float32).ravel(),
-        velocities=np.ascontiguousarray(states[:, 3:6], dtype=np.float32).ravel(),
-        tube_centers=np.zeros(0, dtype=np.float32),
+        positions=np.ascontiguousarray(states[:, 0:3], dtype=dtype).ravel(),
+        velocities=np.ascontiguousarray(states[:, 3:6], dtype=dtype).ravel(),
+        tube_centers=np.zeros(0, dtype=dtype),
     )
 
 
-def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
-    # UAS 1 flies x = 0.3 t^2 (constant acceleration: exact under the look-ahead's ZOH).
-    # Its first look-ahead (sent at 0.5 s, from 0.5 s) is what it flies; the second, sent at
-    # 2 s, holds it 0.01 m higher, and one sent later for a time already covered (stamp
-    # 3.1 s) is not newer for the samples before 3.1 s.
+def _write_tracked_flight(store, path, dtype=np.float32):
+    """UAS 1 flies x = 0.3 t^2 (constant acceleration: exact under the look-ahead's ZOH).
+
+    Its first look-ahead (sent at 0.5 s, from 0.5 s) is what it flies; the second, sent at
+    2 s, holds it 0.01 m higher, and one sent later for a time already covered (stamp
+    3.1 s) is not newer for the samples before 3.1 s.
+    """
+
     def states(t0, dz):
         t = t0 + 0.1 * np.arange(41)
         return np.column_stack([0.3 * t**2, 0 * t, 1.0 + dz + 0 * t, 0.6 * t, 0 * t, 0 * t])
 
-    path = tmp_path / "bag"
     with BagWriter(path, store) as bag:
         bag.add_topic("/uas_1/odom", "nav_msgs/msg/Odometry")
         bag.add_topic("/uas_1/intended", "l2f_interfaces/msg/LookAhead")
@@ -232,11 +237,17 @@ def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
 
         for stamp, seq, t0, dz in ((0.5, 1, 0.5, 0.0), (2.0, 2, 2.0, 0.01), (3.1, 3, 1.0, 0.03)):
             ns = int(round(stamp * NS))
-            put("/uas_1/intended", ns, _intended(store, ns, seq, int(t0 * NS), states(t0, dz)))
+            la = _intended(store, ns, seq, int(t0 * NS), states(t0, dz), dtype)
+            put("/uas_1/intended", ns, la)
         for k in range(161):  # 40 Hz for 4 s
             ns = k * 25_000_000
             t = ns / NS
             put("/uas_1/odom", ns, _odom(store, ns, 1, (0.3 * t * t, 0.0, 1.0)))
+
+
+def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
+    path = tmp_path / "bag"
+    _write_tracked_flight(store, path)
     m = analyze_bag(path, typestore=store)
     (v,) = m.vehicles
     e = v.intended_tracking_m
@@ -247,3 +258,27 @@ def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
     assert e["p50"] == pytest.approx(0.01, abs=1e-6)
     assert m.intended_tracking_m == e  # the fleet of one
     assert "vs intended p99 30.0 mm" in format_metrics(m)
+
+
+def test_a_bag_recorded_with_an_older_message_definition_is_read_with_it(tmp_path):
+    # Session 21 made LookAhead's arrays float32; bags recorded before hold float64 ones,
+    # which the installed definition cannot decode, but the bag keeps its own.
+    share = Path(get_package_share_directory("l2f_interfaces"))
+    older = share.joinpath("msg", "LookAhead.msg").read_text().replace("float32[]", "float64[]")
+    old_store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for msg in sorted(share.joinpath("msg").glob("*.msg")):
+        text = older if msg.stem == "LookAhead" else msg.read_text()
+        types.update(get_types_from_msg(text, f"l2f_interfaces/msg/{msg.stem}"))
+    old_store.register(types)
+    path = tmp_path / "bag"
+    _write_tracked_flight(old_store, path, np.float64)
+    with pytest.raises(Exception):  # noqa: B017 - rosbags' own deserialisation error
+        analyze_bag(path, typestore=l2f_typestore())
+    m = analyze_bag(path)  # with the definitions the bag was recorded with
+    e = m.vehicles[0].intended_tracking_m
+    assert e["count"] == 141 and e["p50"] == pytest.approx(0.01, abs=1e-12)
+    assert e["max"] == pytest.approx(0.03, abs=1e-12)  # float64 this time
+    # A repair keeps the recorded definitions too.
+    recover_bag(path, tmp_path / "recovered")
+    assert analyze_bag(tmp_path / "recovered").comparable() == m.comparable()
