@@ -50,6 +50,9 @@ ENV_MODEL = "L2F_LSTM_MODEL"
 SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "lstm_paper.pt"
 """The model trained in this repository (see ``models/MODEL_CARD.md``)."""
 
+MODEL_DT_S = 0.1
+"""Sampling time of the networks' training data [s]: the paper's, every shipped dataset's."""
+
 _CACHE: dict[tuple, tuple[CrsNet, dict]] = {}
 
 
@@ -148,33 +151,62 @@ class LstmPolicy:
 
     @property
     def n_steps(self) -> int:
-        """Horizon N the network was trained for."""
+        """Horizon N the network was trained for (it reads sequences of any length)."""
         return self.net.config.n_steps
 
     def check_z(self, z) -> np.ndarray:
-        """``z`` as a float64 (N+1, 3) array; ``ValueError`` for a wrong shape or NaN/inf."""
+        """``z`` as a float64 (N+1, 3) array, N >= 1 (``ValueError``: wrong shape, NaN/inf)."""
         arr = np.asarray(z, dtype=float)
-        n1 = self.n_steps + 1
-        if arr.shape != (n1, 3):
-            raise ValueError(
-                f"z must have shape ({n1}, 3) (the model's N+1 = {n1} steps), got {arr.shape}"
-            )
+        if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 2:
+            raise ValueError(f"z must have shape (N+1, 3) with N >= 1, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
             raise ValueError(f"z holds a non-finite value {arr[bad]!r} at index {bad}")
         return arr
 
-    def probabilities(self, z) -> np.ndarray:
-        """(N+1, 6) softmax of the network for one difference trajectory z (N+1, 3) [m]."""
-        arr = self.check_z(z)
-        with torch.inference_mode():
-            p = self.net.probabilities(self.net.scale_inputs(arr)[None])[0]
-        return p.numpy().astype(float)
+    def probabilities(self, z, dt: float = MODEL_DT_S) -> np.ndarray:
+        """(N+1, 6) softmax of the network for one difference trajectory z (N+1, 3) [m].
 
-    def decide_z(self, z, possible: np.ndarray | None = None, delta: float = 0.1) -> np.ndarray:
-        """(N+1,) faces for z (N+1, 3) [m]; ``possible`` (N+1, 6) bool masks faces."""
+        ``dt`` [s]: z's sampling time. The network learnt how fast z changes per step at
+        :data:`MODEL_DT_S`; at another ``dt`` it reads z resampled (linearly) onto that
+        time grid over the same span, and each step of z takes the probabilities of the
+        grid time nearest to it (the later of two as near).
+        """
         arr = self.check_z(z)
-        p = self.probabilities(arr)
+        if isinstance(dt, bool) or not np.isfinite(dt) or dt <= 0.0:
+            raise ValueError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        times = float(dt) * np.arange(arr.shape[0])
+        on_grid = abs(float(dt) - MODEL_DT_S) <= 1e-9 * MODEL_DT_S
+        if on_grid:
+            seq = arr
+        else:
+            grid = MODEL_DT_S * np.arange(int(np.floor(times[-1] / MODEL_DT_S + 1e-9)) + 1)
+            if grid.size < 2:  # shorter than one model step: its two ends
+                grid = np.array([0.0, times[-1]])
+            seq = np.column_stack([np.interp(grid, times, arr[:, i]) for i in range(3)])
+        with torch.inference_mode():
+            p = self.net.probabilities(self.net.scale_inputs(seq)[None])[0]
+        p = p.numpy().astype(float)
+        if on_grid:
+            return p
+        # Nearest grid time, halves up (a step midway takes the later one's).
+        nearest = np.floor(times / MODEL_DT_S + 0.5 + 1e-9).astype(int)
+        nearest = np.clip(nearest, 0, p.shape[0] - 1)
+        return p[nearest]
+
+    def decide_z(
+        self,
+        z,
+        possible: np.ndarray | None = None,
+        delta: float = 0.1,
+        dt: float = MODEL_DT_S,
+    ) -> np.ndarray:
+        """(N+1,) faces for z (N+1, 3) [m] sampled every ``dt`` [s].
+
+        See :meth:`probabilities`; ``possible`` (N+1, 6) bool masks faces.
+        """
+        arr = self.check_z(z)
+        p = self.probabilities(arr, dt)
         self.last_probabilities = p
         score = p.copy()
         if possible is not None:
@@ -193,7 +225,7 @@ class LstmPolicy:
         if not isinstance(case, ConflictCase):
             raise ValueError(f"case must be a ConflictCase, got {type(case).__name__}")
         possible = prune(case, self.model).possible if self.mask_impossible else None
-        return self.decide_z(case.z, possible, case.delta)
+        return self.decide_z(case.z, possible, case.delta, case.dt)
 
 
 # ----------------------------------------------------------------------------- registry

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.lstm_model import Arch, load_model, save_model
 from l2f_deconflict.milp import prune
 from l2f_deconflict.pipelines import make_pipeline, pipeline_names
@@ -51,6 +52,41 @@ def test_decisions_are_valid_faces_and_match_the_argmax(lp):
         np.testing.assert_allclose(pol.last_probabilities.sum(axis=1), 1.0, atol=1e-5)
 
 
+def test_other_horizons_and_sampling_times_are_read_on_the_model_s_time_grid(lp):
+    pol = lp.LstmPolicy(net=H.tiny_net(Arch.PAPER, hidden=8))
+
+    def curve(dt, span=4.0):
+        t = dt * np.arange(round(span / dt) + 1)
+        return np.column_stack([0.6 * np.cos(1.3 * t) - 0.2, 0.3 * np.sin(0.7 * t), 0.05 * t])
+
+    def line(dt):
+        t = dt * np.arange(round(4.0 / dt) + 1)
+        return np.column_stack([0.8 - 0.4 * t, 0.05 + 0 * t, 0.02 * t])
+
+    coarse = pol.probabilities(curve(0.1))
+    # Sampled at 0.05 s, every second step is a sample the network reads at 0.1 s; the
+    # steps between take the nearest grid time's probabilities.
+    fine = pol.probabilities(curve(0.05), 0.05)
+    assert fine.shape == (81, 6)
+    np.testing.assert_allclose(fine[::2], coarse, atol=1e-6)
+    np.testing.assert_allclose(fine[1::2], coarse[1:], atol=1e-6)  # 0.05 s takes 0.1 s
+    # Sampled at 0.2 s, a straight line resampled onto the 0.1-s grid is the line itself.
+    np.testing.assert_allclose(
+        pol.probabilities(line(0.2), 0.2), pol.probabilities(line(0.1))[::2], atol=1e-6
+    )
+    # A longer horizon at the model's dt: the (unidirectional) network reads it whole,
+    # its first 41 steps as it reads those alone.
+    long = pol.probabilities(curve(0.1, span=6.0))
+    assert long.shape == (61, 6)
+    np.testing.assert_allclose(long[:41], coarse, atol=1e-6)
+    # decide() passes the case's dt.
+    x1 = np.zeros((81, 6))
+    x2 = np.zeros((81, 6))
+    x2[:, 0:3] = -curve(0.05)
+    case = ConflictCase(x1, x2, 0.2, 0.2, 0.1, 0.05)
+    np.testing.assert_array_equal(pol.decide(case), np.argmax(fine, axis=1))
+
+
 def test_mask_never_picks_a_face_the_tubes_rule_out(lp):
     pol = lp.LstmPolicy(net=H.tiny_net(seed=3), mask_impossible=True, model=H.MODEL)
     for i in range(CASES.n_cases):
@@ -63,8 +99,13 @@ def test_mask_never_picks_a_face_the_tubes_rule_out(lp):
 
 def test_bad_inputs_raise_value_error(lp, model_file, tmp_path):
     pol = lp.LstmPolicy(model_file)
-    with pytest.raises(ValueError, match=r"shape \(41, 3\).*got \(40, 3\)"):
-        pol.decide_z(np.zeros((40, 3)))
+    with pytest.raises(ValueError, match=r"shape \(N\+1, 3\) with N >= 1, got \(40, 2\)"):
+        pol.decide_z(np.zeros((40, 2)))
+    with pytest.raises(ValueError, match=r"got \(1, 3\)"):
+        pol.decide_z(np.zeros((1, 3)))
+    for dt in (0.0, -0.1, np.nan, True):
+        with pytest.raises(ValueError, match="dt must be a finite number > 0"):
+            pol.decide_z(np.zeros((41, 3)), dt=dt)
     z = np.zeros((41, 3))
     z[7, 1] = np.nan
     with pytest.raises(ValueError, match=r"non-finite.*\(7, 1\)"):
