@@ -851,8 +851,22 @@ def resolve_scenario(name_or_path: str) -> Path:
     )
 
 
+PLAN_FILE_SCENARIO = "plan_file"
+"""The shipped scenario a plan file (``.npz``) given as the scenario is flown with."""
+
+
 def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Scenario:
-    """Read and validate a scenario file (a path or a shipped name)."""
+    """Read and validate a scenario file (a path or a shipped name).
+
+    A path ending in ``.npz`` is a plan file: the shipped :data:`PLAN_FILE_SCENARIO`
+    flies it (its parameter ``plan``), named after the file.
+    """
+    given = Path(str(name_or_path))
+    if given.suffix == ".npz":
+        if not given.is_file():
+            raise ValueError(f"plan file {str(given)!r}: no such file")
+        sc = load_scenario(PLAN_FILE_SCENARIO, {**(overrides or {}), "plan": str(given.resolve())})
+        return Scenario(**{**sc.__dict__, "name": given.stem})
     path = resolve_scenario(str(name_or_path))
     try:
         data = yaml.safe_load(path.read_text())

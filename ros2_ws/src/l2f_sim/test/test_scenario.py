@@ -233,6 +233,28 @@ def test_plan_file_scenario_spawns_at_the_plan_start(tmp_path):
         )
 
 
+def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_path):
+    plan = {
+        "dt": np.float64(0.1),
+        "uas_ids": np.array([4, 9], dtype=np.int64),
+        "positions": np.array([[[0, 0, 1.0]] * 3, [[1, 0, 1.0]] * 3]),
+        "velocities": np.zeros((2, 3, 3)),
+        "rho": np.array([0.1, 0.2]),
+        "plan_time_s": np.zeros(2),
+        "delta": np.float64(0.15),  # an extra key the plan file may carry
+    }
+    np.savez(tmp_path / "my_plan.npz", **plan)
+    sc = load_scenario(tmp_path / "my_plan.npz")
+    shipped = load_scenario("case_study_4uas").deconfliction
+    assert sc.name == "my_plan" and sc.uas_ids == [4, 9] and sc.delta == 0.15
+    assert sc.deconfliction == shipped  # the case study's settings, the LSTM deciding
+    np.testing.assert_allclose(sc.initial_positions, [[0, 0, 1.0], [1, 0, 1.0]])
+    with pytest.raises(ValueError, match=r"plan file '.*none.npz': no such file"):
+        load_scenario(tmp_path / "none.npz")
+    with pytest.raises(ValueError, match=r"plan_file.yaml: plan: must be a file path"):
+        load_scenario("plan_file")  # the scenario by name needs --set plan=PATH
+
+
 def test_spawn_check_agrees_with_the_world():
     """check_spawn and FleetWorld (independent code) accept and reject the same spawns."""
     from l2f_sim.scenario import VehicleSpec
