@@ -4,16 +4,18 @@ import hashlib
 import importlib.util
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from l2f_deconflict.case import ConflictCase
+from l2f_deconflict.evaluate import evaluate
 from l2f_deconflict.lstm_model import Arch, load_model, save_model
 from l2f_deconflict.milp import prune
 from l2f_deconflict.pipelines import make_pipeline, pipeline_names
-from l2f_deconflict.scenarios import generate
+from l2f_deconflict.scenarios import FAMILIES, generate
 
 
 def _helpers():
@@ -85,6 +87,18 @@ def test_other_horizons_and_sampling_times_are_read_on_the_model_s_time_grid(lp)
     x2[:, 0:3] = -curve(0.05)
     case = ConflictCase(x1, x2, 0.2, 0.2, 0.1, 0.05)
     np.testing.assert_array_equal(pol.decide(case), np.argmax(fine, axis=1))
+
+
+@pytest.mark.parametrize(("dt", "horizon_s"), [(0.05, 4.0), (0.2, 4.0), (0.1, 6.0)])
+def test_the_shipped_lstm_evaluates_other_horizons_and_sampling_times(lp, dt, horizon_s):
+    # It was trained at dt 0.1 s, N 40; scenario sets made elsewhere need not be (before,
+    # every other N was refused).
+    sset = generate(replace(FAMILIES["paper"], dt=dt, horizon_s=horizon_s), 4, seed=2)
+    n1 = round(horizon_s / dt) + 1
+    assert sset.x1.shape == (4, n1, 6)
+    run = evaluate(sset, "lstm", rho_over_delta=1.5, progress=False)
+    assert run.results.p1.shape == (4, n1, 3) and run.results.u1.shape == (4, n1 - 1, 3)
+    assert run.disagreements.size == 0 and run.results.separated.sum() >= 3
 
 
 def test_mask_never_picks_a_face_the_tubes_rule_out(lp):
