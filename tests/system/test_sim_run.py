@@ -325,6 +325,13 @@ def test_headon_with_deconfliction_is_separated(tmp_path, ros_env):
     assert m["event_counts"].get("resolved", 0) >= 1
     assert m["min_separation_m"] >= report["delta_m"]
     assert m["collisions"] == []
+    # Where the CPU went over the flight: every process of the run, over its wall time.
+    cpu = report["process_cpu"]
+    assert set(cpu["cpu_s"]) == set(report["nodes"]) | {"l2f sim (recorder)"}
+    assert cpu["window_s"] == pytest.approx(m["timing"]["simulator"]["wall_time_s"], abs=0.5)
+    assert cpu["cores"]["simulator"] > 0.02 and cpu["cores"]["uas_1/ca_mpc_node"] > 0.01
+    assert 0.0 < cpu["total_cores"] <= os.cpu_count() + 0.1
+    assert "CPU over the flight's" in done.stdout
     # The bag holds the fleet's topics from their first message: each UAS' first
     # look-ahead, intended trajectory and setpoint are those of its first cycle (0.1 s).
     firsts = {}

@@ -192,5 +192,9 @@ def main(argv=None) -> int:
         )
         + f"; 10 Hz setpoint cycles missed: {missed} of {total}"
     )
+    if "process_cpu" in report:
+        from l2f_sim.sim_cli import format_process_cpu
+
+        print(format_process_cpu(report["process_cpu"]))
     print(out)
     return 0 if code == 0 else code

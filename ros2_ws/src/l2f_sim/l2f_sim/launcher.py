@@ -174,6 +174,11 @@ class ProcessGroup:
         """Process ids of everything started."""
         return [p.pid for _, p in self._procs]
 
+    @property
+    def labelled_pids(self) -> dict[str, int]:
+        """Label -> process id of everything started."""
+        return {label: p.pid for label, p in self._procs}
+
     def stop(self, grace_s: float = 5.0) -> None:
         """SIGINT every process group, then SIGTERM, then SIGKILL what is left."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):

@@ -464,6 +464,8 @@ def run(args) -> int:
         print(format_metrics(metrics))
     else:
         print(f"[l2f sim] no metrics: {report['metrics_error']}")
+    if "process_cpu" in flight:
+        print(format_process_cpu(flight["process_cpu"]))
     print(out)
     return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
 
@@ -557,13 +559,16 @@ def fly(
     ``ca_mpc``: every CA-MPC node's parameters; ``vehicle_ca_mpc``: UAS id -> its own.
     """
     import rclpy
+    from l2f_interfaces.msg import Event
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from l2f_deconflict.nodes.qos import EVENTS_QOS
     from l2f_sim.fleet import CA_MPC, executable_installed
     from l2f_sim.launcher import ProcessGroup
     from l2f_sim.nodes.bag_recorder import BagRecorder, record_for
+    from l2f_sim.process_cpu import CpuSampler
 
     specs = run_node_specs(
         sc,
@@ -602,7 +607,8 @@ def fly(
     previous = signal.signal(signal.SIGTERM, _raise_stop)
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    recorder = None
+    recorder = sampler = None
+    flight: dict[str, float] = {}  # event code -> time.monotonic() of its reception
     group = ProcessGroup(env=env, log_dir=out / "logs")
     outcome, message = "stopped", ""
     try:
@@ -615,6 +621,14 @@ def fly(
         for spec in specs:
             group.start(spec)
         facts["pids"] = group.pids
+        sampler = CpuSampler({**group.labelled_pids, RECORDER_LABEL: os.getpid()})
+
+        def on_event(msg) -> None:
+            if msg.code in ("sim_started", "sim_finished"):
+                flight.setdefault(msg.code, time.monotonic())
+                sampler.sample(force=True)
+
+        recorder.create_subscription(Event, "/l2f/events", on_event, EVENTS_QOS)
         print(
             f"[l2f sim] {len(specs)} node processes started; flying {duration:.1f} s of "
             f"simulated time (real-time factor {rtf or 'max'}); logs in {out / 'logs'}",
@@ -625,6 +639,7 @@ def fly(
         facts["optional_exits"] = lost
         while True:
             record_for(executor, recorder, 0.05)
+            sampler.sample()
             for label, code in group.check():
                 if label not in lost and not group.required(label):
                     lost[label] = code
@@ -654,6 +669,10 @@ def fly(
     except (KeyboardInterrupt, _TerminatedError):
         outcome, message = "interrupted", "stopped by a signal (Ctrl-C / SIGTERM)"
     finally:
+        if sampler is not None and "sim_started" in flight and "sim_finished" in flight:
+            facts["process_cpu"] = _flight_cpu(
+                sampler, flight["sim_started"], flight["sim_finished"]
+            )
         group.stop()
         if recorder is not None:
             facts["topic_counts_recorded"] = recorder.counts
@@ -663,6 +682,33 @@ def fly(
     facts["outcome"], facts["message"] = outcome, message
     facts["orphans"] = [pid for pid in facts["pids"] if _alive(pid)]
     return facts
+
+
+RECORDER_LABEL = "l2f sim (recorder)"
+"""The launcher's own process in ``process_cpu``: it records the bag."""
+
+
+def _flight_cpu(sampler, started: float, finished: float) -> dict:
+    """``process_cpu`` of the report: each process' CPU over the flight (wall clock)."""
+    window = finished - started
+    cpu = sampler.between(started, finished)
+    return {
+        "window_s": window,
+        "cpu_s": cpu,
+        "cores": {label: c / window for label, c in cpu.items()},
+        "total_cores": sum(cpu.values()) / window,
+    }
+
+
+def format_process_cpu(process_cpu: dict, shown: int = 4) -> str:
+    """One line: the cores the run's processes used over the flight, the busiest first."""
+    cores = sorted(process_cpu["cores"].items(), key=lambda kv: -kv[1])
+    busiest = ", ".join(f"{label} {c:.2f}" for label, c in cores[:shown])
+    rest = f", {len(cores) - shown} more" if len(cores) > shown else ""
+    return (
+        f"CPU over the flight's {process_cpu['window_s']:.1f} s: "
+        f"{process_cpu['total_cores']:.2f} of {os.cpu_count()} cores ({busiest}{rest})"
+    )
 
 
 def _raise_stop(signum, frame) -> None:
