@@ -107,7 +107,7 @@ def _policies(raw: list[str], known: tuple[str, ...]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
     import l2f_deconflict.lstm_policy  # noqa: F401  (registers lstm, lstm-plus, lstm-plus-seq)
-    from l2f_deconflict.evaluate import evaluate, format_summary_table, sweep
+    from l2f_deconflict.evaluate import evaluate, format_summary_table, plan_bounds, sweep
     from l2f_deconflict.pipelines import pipeline_names
     from l2f_deconflict.scenario_io import load_scenarios, save_results
 
@@ -138,6 +138,17 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         return fail(str(exc))
     meta = {"scenarios": str(args.scenarios), "cases_in_file": scenarios.n_cases}
+    bounds = plan_bounds(scenarios, args.u_max, args.v_max)
+    meta["plans_beyond_bounds"] = bounds.n_cases
+    if bounds.n_cases:
+        print(
+            f"l2f eval: warning: the plans of {bounds.n_cases} of {scenarios.n_cases} cases "
+            f"go beyond the enforced bounds (planned |v| up to {bounds.max_speed:.2f} m/s, "
+            f"v_max {args.v_max:g}; |u| up to {bounds.max_accel:.2f} m/s^2, u_max "
+            f"{args.u_max:g}): a UAS that keeps such a plan breaks them, and its case "
+            "counts as not separated; --v-max / --u-max set other bounds",
+            file=sys.stderr,
+        )
     for key in ("family", "seed"):
         value = scenarios.extras.get(key)
         if value is not None and value.ndim == 0:

@@ -105,6 +105,39 @@ class EvalRun:
     disagreements: np.ndarray
 
 
+@dataclass(frozen=True)
+class PlanBounds:
+    """How far a scenario set's plans go beyond the bounds a run enforces.
+
+    A UAS that keeps a plan flies its accelerations ``(v_{k+1} - v_k) / dt``; where those
+    or the plan's velocities exceed ``u_max`` / ``v_max``, a case in which that UAS keeps
+    its plan counts as not separated.
+
+    Attributes
+    ----------
+    n_cases : int
+        Cases with a plan (either UAS) beyond a bound.
+    max_speed : float
+        Largest planned velocity component over the set [m/s].
+    max_accel : float
+        Largest planned acceleration component over the set [m/s^2].
+    """
+
+    n_cases: int
+    max_speed: float
+    max_accel: float
+
+
+def plan_bounds(scenarios: ScenarioSet, u_max: float, v_max: float, tol: float = 1e-6):
+    """:class:`PlanBounds` of ``scenarios`` against ``u_max`` [m/s^2] and ``v_max`` [m/s]."""
+    v = np.stack([scenarios.x1[..., 3:6], scenarios.x2[..., 3:6]])  # (2, M, N+1, 3)
+    a = np.diff(v, axis=2) / scenarios.dt
+    speed = np.abs(v).max(axis=(0, 2, 3))
+    accel = np.abs(a).max(axis=(0, 2, 3))
+    beyond = (speed > v_max + tol) | (accel > u_max + tol)
+    return PlanBounds(int(beyond.sum()), float(speed.max()), float(accel.max()))
+
+
 def _common_ratio(rho1: np.ndarray, rho2: np.ndarray, delta: float) -> float | None:
     r = np.concatenate([rho1, rho2]) / delta
     return float(r[0]) if np.allclose(r, r[0], rtol=0.0, atol=1e-12) else None

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from l2f_deconflict.eval_cli import EXIT_OK, EXIT_USAGE
 from l2f_deconflict.eval_cli import main as eval_main
-from l2f_deconflict.evaluate import evaluate
+from l2f_deconflict.evaluate import evaluate, plan_bounds
 from l2f_deconflict.scenario_io import (
     RESULT_KEYS,
     ScenarioSet,
@@ -86,6 +87,33 @@ def test_verdicts_agree_where_greedy_fails():
     np.testing.assert_array_equal(run.results.separated, run.verification.separated)
     failed = np.flatnonzero(~run.results.separated)
     assert all(run.verification.verdicts[i].reasons for i in failed)
+
+
+def test_plans_beyond_the_enforced_bounds_are_named_before_the_run(tmp_path, capsys):
+    sset = generate("paper", 6, seed=3)
+    assert plan_bounds(sset, 5.9, 2.0).n_cases == 0  # the shipped families stay inside
+    fast = sset.x2.copy()
+    fast[:2, :, 3:6] *= 3.0  # two cases whose UAS 2 plans 3x faster than it moves
+    fast_set = replace(sset, x2=fast)
+    bounds = plan_bounds(fast_set, 5.9, 2.0)
+    assert bounds.n_cases == 2
+    assert bounds.max_speed == pytest.approx(3.0 * np.abs(sset.x2[:2, :, 3:6]).max())
+    path = tmp_path / "fast.npz"
+    save_scenarios(path, fast_set)
+    argv = ["--scenarios", str(path), "--policy", "greedy", "--no-progress"]
+    summary = tmp_path / "s.json"
+    out = tmp_path / "r.npz"
+    assert eval_main([*argv, "--out", str(out), "--summary-json", str(summary)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the plans of 2 of 6 cases go beyond the enforced bounds" in err
+    assert json.loads(summary.read_text())["meta"]["plans_beyond_bounds"] == 2
+    # Separated there only where UAS 2 did not keep its plan (whose speed breaks v_max).
+    res = load_results(out)
+    kept = np.diff(fast[:2, :, 3:6], axis=1) / sset.dt
+    for i in np.flatnonzero(res.separated[:2]):
+        assert not np.allclose(res.u2[i], kept[i])
+    assert eval_main([*argv, "--v-max", "6", "--out", str(tmp_path / "r6.npz")]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 def test_limit_and_seed_reproduce_random_policy(paper_file):
