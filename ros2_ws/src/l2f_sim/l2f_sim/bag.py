@@ -3,7 +3,9 @@
 The layout is the one ``ros2 bag info/play`` reads on a native install; here the
 ``rosbags`` library writes it. Messages arrive already CDR-serialised (an rclpy subscription
 with ``raw=True``), so recording copies bytes and never deserialises. The project's own
-message definitions are registered from the ``.msg`` files l2f_interfaces installs.
+message definitions are registered from the ``.msg`` files l2f_interfaces installs
+(:func:`l2f_typestore`, for writing); a bag is read with the definitions it was recorded
+with (:func:`bag_typestore`), so one recorded by an older version still decodes.
 
 Crashes. The MCAP writer keeps up to 1 MiB of messages in memory and writes the summary
 and metadata.yaml when closed. :meth:`BagWriter.flush` (the recorder calls it every
