@@ -53,6 +53,7 @@ from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
 from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.nodes.bag_recorder import RECORDED_PREFIXES, RECORDER_NODE_NAME
+from l2f_sim.nodes.odometry_cdr import OdometryPacker
 from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.trajectory import ZohTrajectory
 from l2f_sim.world import FleetWorld
@@ -295,6 +296,7 @@ class SimulatorNode(Node):
         self._clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
         self._odom = [self.create_publisher(Odometry, f"/uas_{i}/odom", STATE_QOS) for i in ids]
+        self._odom_packers = [OdometryPacker(self._frame, f"uas_{i}/base_link") for i in ids]
         # Taken where they act, at the steps (take_setpoints), not by the executor.
         polled = PolledGroup()
         self._subs = self._per_vehicle(FullStateSetpoint, "setpoint", self._on_setpoint, polled)
@@ -438,21 +440,17 @@ class SimulatorNode(Node):
         st = self.world.state()
         rot = quat_to_matrix(st.quaternions_xyzw)
         v_body = np.einsum("nji,nj->ni", rot, st.velocities)  # R^T v: REP-105 child frame
-        for k, uas in enumerate(self.vehicle_ids):
-            msg = Odometry()
-            msg.header.stamp = stamp
-            msg.header.frame_id = self._frame
-            msg.child_frame_id = f"uas_{uas}/base_link"
-            p, q = st.positions[k], st.quaternions_xyzw[k]
-            pose = msg.pose.pose
-            pose.position.x, pose.position.y, pose.position.z = (float(c) for c in p)
-            (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w) = (
-                float(c) for c in q
+        for k, packer in enumerate(self._odom_packers):
+            self._odom[k].publish(
+                packer.pack(
+                    stamp.sec,
+                    stamp.nanosec,
+                    st.positions[k],
+                    st.quaternions_xyzw[k],
+                    v_body[k],
+                    st.body_rates[k],
+                )
             )
-            tw = msg.twist.twist
-            tw.linear.x, tw.linear.y, tw.linear.z = (float(c) for c in v_body[k])
-            tw.angular.x, tw.angular.y, tw.angular.z = (float(c) for c in st.body_rates[k])
-            self._odom[k].publish(msg)
 
     # --- stepping -----------------------------------------------------------------------
     @property
