@@ -24,6 +24,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -97,6 +98,13 @@ def _assert_visualisation_recorded(out: Path, report: dict) -> None:
     assert planned and len(planned[-1].poses) == n_steps + 1
     flown = [m.msg for m in read_bag(out / "bag", store, ["/uas_2/path/flown"])]
     assert flown and len(flown[-1].poses) > 10
+    # Every odometry sample reached the path (one pose per 2 cm): no gap longer than the
+    # spacing plus one 40 Hz period at 2 m/s, where taking only the newest sample at each
+    # 2 Hz draw would leave gaps of up to a metre.
+    track = np.array(
+        [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in flown[-1].poses]
+    )
+    assert np.abs(np.diff(track, axis=0)).max() <= 0.02 + 2.0 / 40 + 0.01
     markers = [m.msg for m in read_bag(out / "bag", store, ["/l2f/markers"])][-1].markers
     tubes = [m for m in markers if m.ns == "tubes"]
     assert len(tubes) == len(report["plan"]["uas_ids"]) and all(m.points for m in tubes)

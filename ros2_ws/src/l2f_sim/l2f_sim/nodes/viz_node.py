@@ -25,6 +25,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from l2f_deconflict.nodes.node_main import run_node
+from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_sim.visual import (
     REGION_COLOURS,
@@ -37,6 +38,11 @@ from l2f_sim.visual import (
 MARKERS_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
 )
+ODOM_BACKLOG_QOS = QoSProfile(
+    depth=64, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE
+)
+"""The odometry this node reads: the samples of up to 64 odometry periods, which it takes
+at each draw (20 of them at 40 Hz odometry and 2 Hz draws)."""
 
 
 def _colour(rgba) -> ColorRGBA:
@@ -80,12 +86,20 @@ class VizNode(Node):
             u: self.create_publisher(Path, f"/uas_{u}/path/flown", STATE_QOS) for u in ids
         }
         self._markers = self.create_publisher(MarkerArray, "/l2f/markers", MARKERS_QOS)
+        # Polled: taken at each draw, not one executor wake-up per sample (40 Hz per UAS
+        # cost this node 0.16 of a core in the 4-UAS demo, session 23).
+        polled = PolledGroup()
+        self._odom_subs = {}
         for u in ids:
             self.create_subscription(
                 MissionPlan, f"/uas_{u}/plan", lambda m, u=u: self._on_plan(u, m), LATCHED_QOS
             )
-            self.create_subscription(
-                Odometry, f"/uas_{u}/odom", lambda m, u=u: self._on_odom(u, m), STATE_QOS
+            self._odom_subs[u] = self.create_subscription(
+                Odometry,
+                f"/uas_{u}/odom",
+                lambda m, u=u: self._on_odom(u, m),
+                ODOM_BACKLOG_QOS,
+                callback_group=polled,
             )
         self.create_subscription(Event, "/l2f/events", self._on_event, PROTOCOL_QOS)
         self.create_timer(1.0 / rate, self._publish)
@@ -117,6 +131,9 @@ class VizNode(Node):
             self._conflicts.append((self._now(), int(msg.uas_id), int(msg.peer_id)))
 
     def _publish(self) -> None:
+        for uas, sub in self._odom_subs.items():
+            for msg, _ in take_all(sub):
+                self._on_odom(uas, msg)
         stamp = self.get_clock().now().to_msg()
         for uas, track in self._tracks.items():
             path = Path()
