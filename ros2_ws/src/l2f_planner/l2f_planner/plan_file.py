@@ -87,6 +87,19 @@ def _validate(arrays: dict) -> None:
     for key in ("rho", "plan_time_s"):
         if np.asarray(arrays[key]).shape != u:
             raise ValueError(f"{key} must be (U,) = {u}, got {np.asarray(arrays[key]).shape}")
+    dt = np.asarray(arrays["dt"])
+    if dt.shape != () or dt.dtype.kind not in "fiu" or not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be a finite number > 0 [s], got {arrays['dt']!r}")
+    ids = np.asarray(arrays["uas_ids"])
+    if ids.dtype.kind not in "iu" or np.unique(ids).size != ids.size:
+        raise ValueError(f"uas_ids must be distinct integers, got {ids.tolist()!r}")
+    for key in ("positions", "velocities", "rho", "plan_time_s"):
+        a = np.asarray(arrays[key])
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"{key} must be numbers, got dtype {a.dtype}")
+        if not np.all(np.isfinite(a)):
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+            raise ValueError(f"{key} holds a non-finite value {a[bad]!r} at index {bad}")
 
 
 def write_plan(path, arrays: dict) -> Path:
@@ -106,7 +119,10 @@ def write_plan(path, arrays: dict) -> Path:
 
 
 def read_plan(path) -> PlanFile:
-    """Read and check a plan file."""
+    """Read and check a plan file (``ValueError`` naming the key and value at fault)."""
+    with open(path, "rb") as fh:
+        if fh.read(4) != b"PK\x03\x04":  # what np.savez writes: a zip archive
+            raise ValueError("not a plan file: an .npz (zip archive of arrays) was expected")
     with np.load(Path(path), allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files}
     _validate(arrays)

@@ -123,3 +123,35 @@ def test_python_dash_m_entry_point(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "conflicts (delta=0.1 m): 1-2" in res.stdout
     assert read_plan(out).positions.shape == (2, 41, 3)
+
+
+def test_a_bad_plan_file_is_refused_naming_the_key_and_value(tmp_path):
+    good = {
+        "dt": np.float64(0.1),
+        "uas_ids": np.array([1, 2], dtype=np.int64),
+        "positions": np.zeros((2, 3, 3)),
+        "velocities": np.zeros((2, 3, 3)),
+        "rho": np.array([0.1, -0.02]),  # a negative rho (a mission not met) is a plan
+        "plan_time_s": np.zeros(2),
+    }
+    write_plan(tmp_path / "good.npz", good)
+    assert read_plan(tmp_path / "good.npz").rho[1] == -0.02
+    nan = good["positions"].copy()
+    nan[1, 2, 0] = np.nan
+    for change, match in (
+        ({"positions": nan}, r"positions holds a non-finite value .*nan.* at index \(1, 2, 0\)"),
+        ({"dt": np.float64(0.0)}, r"dt must be a finite number > 0 \[s\], got"),
+        ({"uas_ids": np.array([3, 3])}, r"uas_ids must be distinct integers, got \[3, 3\]"),
+        ({"rho": np.array(["a", "b"])}, "rho must be numbers, got dtype <U1"),
+    ):
+        path = tmp_path / "bad.npz"
+        np.savez(path, **(good | change))
+        with pytest.raises(ValueError, match=match):
+            read_plan(path)
+        with pytest.raises(ValueError, match=match):
+            write_plan(tmp_path / "never.npz", good | change)
+        assert not (tmp_path / "never.npz").exists()  # nothing written half
+    text = tmp_path / "text.npz"
+    text.write_text("dt: 0.1\n")
+    with pytest.raises(ValueError, match=r"not a plan file: an .npz \(zip archive"):
+        read_plan(text)

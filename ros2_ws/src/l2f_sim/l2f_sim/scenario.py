@@ -865,6 +865,12 @@ def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Sc
     if given.suffix == ".npz":
         if not given.is_file():
             raise ValueError(f"plan file {str(given)!r}: no such file")
+        from l2f_planner.plan_file import read_plan
+
+        try:
+            read_plan(given)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"plan file {str(given)!r}: {exc}") from None
         sc = load_scenario(PLAN_FILE_SCENARIO, {**(overrides or {}), "plan": str(given.resolve())})
         return Scenario(**{**sc.__dict__, "name": given.stem})
     path = resolve_scenario(str(name_or_path))

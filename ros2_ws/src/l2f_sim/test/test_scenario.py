@@ -251,6 +251,10 @@ def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_p
     np.testing.assert_allclose(sc.initial_positions, [[0, 0, 1.0], [1, 0, 1.0]])
     with pytest.raises(ValueError, match=r"plan file '.*none.npz': no such file"):
         load_scenario(tmp_path / "none.npz")
+    plan["positions"][1, 2, 0] = np.nan
+    np.savez(tmp_path / "nan_plan.npz", **plan)
+    with pytest.raises(ValueError, match=r"nan_plan.npz': positions holds a non-finite value"):
+        load_scenario(tmp_path / "nan_plan.npz")  # before any node starts
     with pytest.raises(ValueError, match=r"plan_file.yaml: plan: must be a file path"):
         load_scenario("plan_file")  # the scenario by name needs --set plan=PATH
 
