@@ -206,6 +206,10 @@ def _open_npz(path) -> np.lib.npyio.NpzFile:
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"file {str(p)!r} does not exist or is not a regular file")
+    with open(p, "rb") as fh:
+        head = fh.read(6)
+    if not head.startswith((b"PK\x03\x04", b"\x93NUMPY")):  # zip (.npz) or .npy
+        raise ValueError(f"file {str(p)!r} is not an .npz file (a zip archive of arrays)")
     try:
         data = np.load(p, allow_pickle=False)
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:

@@ -130,8 +130,13 @@ def test_unreadable_files_raise_value_error(tmp_path):
         load_scenarios(tmp_path / "nope.npz")
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"this is not a zip archive")
-    with pytest.raises(ValueError, match="not a readable"):
+    with pytest.raises(ValueError, match=r"is not an .npz file \(a zip archive of arrays\)"):
         load_scenarios(junk)
+    cut = tmp_path / "cut.npz"
+    np.savez(cut, **_scenario_arrays())
+    cut.write_bytes(cut.read_bytes()[:200])  # a zip cut short
+    with pytest.raises(ValueError, match="not a readable .npz file"):
+        load_scenarios(cut)
     np.save(tmp_path / "single.npy", np.zeros(3))
     with pytest.raises(ValueError, match="not an .npz archive"):
         load_scenarios(tmp_path / "single.npy")
