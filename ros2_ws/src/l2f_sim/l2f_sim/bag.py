@@ -100,6 +100,27 @@ def bag_typestore(path: Path | str, interfaces_share: Path | str | None = None):
     return _recorded_typestore(definitions, path, interfaces_share)
 
 
+def changed_definitions(path: Path | str, interfaces_share: Path | str | None = None):
+    """Message types ``path`` holds whose recorded definition differs from the installed one.
+
+    Their bytes replayed over DDS (:class:`l2f_sim.nodes.bag_player.BagPlayer`, as
+    ``ros2 bag play``) reach subscribers built on the installed definition, which cannot
+    decode them.
+    """
+    installed = l2f_typestore(interfaces_share).fielddefs
+    changed = set()
+    with Reader(Path(path)) as reader:
+        for conn in reader.connections:
+            d = conn.msgdef
+            if d is None or d.format is not MessageDefinitionFormat.MSG or not d.data.strip():
+                continue  # read with the installed definition anyway
+            # The type and every type it holds, as the bag recorded them.
+            for name, fields in get_types_from_msg(d.data, conn.msgtype).items():
+                if name in installed and installed[name] != fields:
+                    changed.add(conn.msgtype)
+    return sorted(changed)
+
+
 def _recorded_typestore(definitions: dict, source, interfaces_share=None):
     """A typestore of Jazzy's types and ``definitions`` (type -> ``.msg`` text or None).
 

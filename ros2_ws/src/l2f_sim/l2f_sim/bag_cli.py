@@ -85,10 +85,18 @@ def replay(args) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from l2f_sim.bag import changed_definitions
     from l2f_sim.nodes.bag_player import BagPlayer
 
     if not args.rate > 0:
         raise ValueError(f"--rate must be > 0, got {args.rate}")
+    for msgtype in changed_definitions(args.bag):
+        print(
+            f"l2f bag replay: warning: {args.bag} holds {msgtype} as recorded by another "
+            "version of its definition; subscribers built on the installed one cannot "
+            "decode those messages",
+            file=sys.stderr,
+        )
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)

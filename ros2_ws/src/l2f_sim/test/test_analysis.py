@@ -10,7 +10,8 @@ from ament_index_python.packages import get_package_share_directory
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from l2f_sim.analysis import analyze_bag, format_metrics
-from l2f_sim.bag import BagWriter, l2f_typestore, recover_bag
+from l2f_sim.bag import BagWriter, changed_definitions, l2f_typestore, recover_bag
+from l2f_sim.bag_cli import main as bag_main
 from l2f_sim.scenario import SCENARIO_DIR
 
 MISSION = SCENARIO_DIR.parent.parent / "l2f_planner" / "missions" / "headon_2uas.yaml"
@@ -260,7 +261,7 @@ def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
     assert "vs intended p99 30.0 mm" in format_metrics(m)
 
 
-def test_a_bag_recorded_with_an_older_message_definition_is_read_with_it(tmp_path):
+def test_a_bag_recorded_with_an_older_message_definition_is_read_with_it(tmp_path, capsys):
     # Session 21 made LookAhead's arrays float32; bags recorded before hold float64 ones,
     # which the installed definition cannot decode, but the bag keeps its own.
     share = Path(get_package_share_directory("l2f_interfaces"))
@@ -282,3 +283,11 @@ def test_a_bag_recorded_with_an_older_message_definition_is_read_with_it(tmp_pat
     # A repair keeps the recorded definitions too.
     recover_bag(path, tmp_path / "recovered")
     assert analyze_bag(tmp_path / "recovered").comparable() == m.comparable()
+    # Replayed over DDS its look-aheads would not decode where the installed definition
+    # is used: the replay says so (the bag of the installed definitions has nothing to say).
+    assert changed_definitions(path) == ["l2f_interfaces/msg/LookAhead"]
+    _write_tracked_flight(l2f_typestore(), tmp_path / "current")
+    assert changed_definitions(tmp_path / "current") == []
+    assert bag_main(["replay", str(path), "--topics", "/uas_1/odom", "--rate", "50"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: " in err and "holds l2f_interfaces/msg/LookAhead as recorded by" in err
