@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -140,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"scenarios": str(args.scenarios), "cases_in_file": scenarios.n_cases}
     bounds = plan_bounds(scenarios, args.u_max, args.v_max)
     meta["plans_beyond_bounds"] = bounds.n_cases
-    if bounds.n_cases:
+    valid = all(math.isfinite(b) and b > 0 for b in (args.u_max, args.v_max))  # else refused below
+    if bounds.n_cases and valid:
         print(
             f"l2f eval: warning: the plans of {bounds.n_cases} of {scenarios.n_cases} cases "
             f"go beyond the enforced bounds (planned |v| up to {bounds.max_speed:.2f} m/s, "
