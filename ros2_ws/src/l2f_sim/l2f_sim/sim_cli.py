@@ -40,6 +40,7 @@ from l2f_sim.fleet import BROADCAST_KEYS
 from l2f_sim.rviz_config import write_rviz_config
 from l2f_sim.scenario import (
     OTHERS_RULES,
+    POLICIES,
     SCORINGS,
     Deconfliction,
     Scenario,
@@ -398,6 +399,10 @@ def run(args) -> int:
     except ValueError as exc:
         print(f"l2f sim: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    bad = _bad_flag(args)
+    if bad:
+        print(f"l2f sim: error: {bad}", file=sys.stderr)
+        return EXIT_INPUT
     out: Path = args.out if args.out is not None else _default_out(sc.name)
     if out.exists() and any(out.iterdir()):
         print(f"l2f sim: error: --out {out} exists and is not empty", file=sys.stderr)
@@ -468,6 +473,15 @@ def run(args) -> int:
         print(format_process_cpu(flight["process_cpu"]))
     print(out)
     return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
+
+
+def _bad_flag(args) -> str:
+    """Why a flag is refused before anything is planned or started ("" if none is)."""
+    if args.policy is not None and args.policy not in POLICIES:
+        return f"--policy {args.policy!r}: unknown policy (known: {', '.join(POLICIES)})"
+    if args.uas_per_host < 1:
+        return f"--uas-per-host must be >= 1, got {args.uas_per_host}"
+    return ""
 
 
 def run_info_of(sc: Scenario, out: Path, deconflict: bool, policy: str) -> dict:

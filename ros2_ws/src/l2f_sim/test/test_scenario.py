@@ -420,3 +420,16 @@ def test_follower_settings_reach_the_simulator_parameters():
     assert plain["lateral_lead_s"] == -1.0  # the node's: from the controller's gains
     led = sim_params({"track_intended": True, "lateral_lead_s": 0.05})
     assert led["track_intended"] is True and led["lateral_lead_s"] == 0.05
+
+
+def test_bad_flags_are_refused_before_anything_is_planned(tmp_path, capsys):
+    from l2f_sim.sim_cli import EXIT_INPUT, main
+
+    for flags, match in (
+        (["--policy", "nosuch"], "--policy 'nosuch': unknown policy (known: greedy"),
+        (["--compose", "--uas-per-host", "0"], "--uas-per-host must be >= 1, got 0"),
+    ):
+        out = tmp_path / "run"
+        assert main(["headon_2uas", *flags, "--out", str(out)]) == EXIT_INPUT
+        assert match in capsys.readouterr().err
+        assert not out.exists()  # nothing planned, nothing written
