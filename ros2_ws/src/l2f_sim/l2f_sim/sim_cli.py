@@ -429,6 +429,9 @@ def run(args) -> int:
         print(f"l2f sim: error: planning {sc.name}: {exc}", file=sys.stderr)
         return EXIT_INPUT
     duration = run_duration(sc, plan)
+    if deconflict:
+        for line in plan_beyond_bounds(out / "plan.npz", ca_mpc, vehicle_ca_mpc):
+            print(f"[l2f sim] warning: {line}", flush=True)
     report: dict = {
         "scenario": sc.name,
         "scenario_file": str(sc.source),
@@ -473,6 +476,35 @@ def run(args) -> int:
         print(format_process_cpu(flight["process_cpu"]))
     print(out)
     return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
+
+
+def plan_beyond_bounds(plan_path: Path, ca_mpc: dict, by_vehicle: dict) -> list[str]:
+    """One line per UAS whose plan goes beyond its CA-MPC's ``v_max`` or ``u_max``.
+
+    Its revisions must stay in those bounds and in the plan's tube at once, so near such
+    steps its CA-MPCs are infeasible and it keeps its intended trajectory (the vehicle
+    itself may still fly the plan).
+    """
+    from l2f_deconflict.model import DoubleIntegrator
+    from l2f_planner.plan_file import read_plan
+
+    plan = read_plan(plan_path)
+    default = DoubleIntegrator()
+    lines = []
+    for j, uas in enumerate(int(u) for u in plan.uas_ids):
+        params = {**ca_mpc, **by_vehicle.get(uas, {})}
+        v_max = float(params.get("v_max", default.v_max.min()))
+        u_max = float(params.get("u_max", default.u_max.min()))
+        speed = float(np.abs(plan.velocities[j]).max())
+        accel = float(np.abs(np.diff(plan.velocities[j], axis=0)).max() / plan.dt)
+        if speed > v_max + 1e-6 or accel > u_max + 1e-6:
+            lines.append(
+                f"the plan of uas {uas} reaches |v| {speed:.2f} m/s and |a| {accel:.2f} m/s^2 "
+                f"per axis against its CA-MPC's v_max {v_max:g} and u_max {u_max:g}: where it "
+                "does, no revision keeps both the bounds and the tube, so its CA-MPCs fail "
+                "and its conflicts can go unresolved (set v_max / u_max with --ca-mpc-params)"
+            )
+    return lines
 
 
 def _bad_flag(args) -> str:

@@ -433,3 +433,27 @@ def test_bad_flags_are_refused_before_anything_is_planned(tmp_path, capsys):
         assert main(["headon_2uas", *flags, "--out", str(out)]) == EXIT_INPUT
         assert match in capsys.readouterr().err
         assert not out.exists()  # nothing planned, nothing written
+
+
+def test_a_plan_beyond_the_ca_mpc_bounds_is_named_before_the_flight(tmp_path):
+    # A flight of it: 25 CA-MPC_1 solves failed and the pair collided (session 23).
+    from l2f_sim.sim_cli import plan_beyond_bounds
+
+    t = 0.1 * np.arange(41)
+    pos = np.zeros((2, 41, 3))
+    pos[0, :, 0] = 3.0 * t  # 3 m/s along x
+    vel = np.zeros((2, 41, 3))
+    vel[0, :, 0] = 3.0
+    plan = {
+        "dt": np.float64(0.1),
+        "uas_ids": np.array([4, 9], dtype=np.int64),
+        "positions": pos,
+        "velocities": vel,
+        "rho": np.array([0.1, 0.1]),
+        "plan_time_s": np.zeros(2),
+    }
+    np.savez(tmp_path / "fast.npz", **plan)
+    (line,) = plan_beyond_bounds(tmp_path / "fast.npz", {}, {})
+    assert line.startswith("the plan of uas 4 reaches |v| 3.00 m/s") and "v_max 2 " in line
+    assert plan_beyond_bounds(tmp_path / "fast.npz", {"v_max": 3.5}, {}) == []
+    assert plan_beyond_bounds(tmp_path / "fast.npz", {"v_max": 3.5}, {4: {"v_max": 1.0}})
