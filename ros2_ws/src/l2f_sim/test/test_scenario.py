@@ -210,16 +210,21 @@ def test_load_scenario_prefixes_the_file_name(tmp_path):
         load_scenario("nonexistent_scenario")
 
 
-def test_plan_file_scenario_spawns_at_the_plan_start(tmp_path):
-    plan = {
+def _two_uas_plan(**extra) -> dict:
+    """A plan file's arrays: UAS 4 and 9 hovering 1 m apart for two steps (``extra`` keys)."""
+    return {
         "dt": np.float64(0.1),
         "uas_ids": np.array([4, 9], dtype=np.int64),
         "positions": np.array([[[0, 0, 1.0]] * 3, [[1, 0, 1.0]] * 3]),
         "velocities": np.zeros((2, 3, 3)),
         "rho": np.array([0.1, 0.2]),
         "plan_time_s": np.zeros(2),
+        **extra,
     }
-    np.savez(tmp_path / "p.npz", **plan)
+
+
+def test_plan_file_scenario_spawns_at_the_plan_start(tmp_path):
+    np.savez(tmp_path / "p.npz", **_two_uas_plan())
     sc = parse_scenario({"plan": "p.npz"}, base_dir=tmp_path)
     assert sc.uas_ids == [4, 9] and sc.mission() is None
     np.testing.assert_allclose(sc.initial_positions, [[0, 0, 1.0], [1, 0, 1.0]])
@@ -234,15 +239,7 @@ def test_plan_file_scenario_spawns_at_the_plan_start(tmp_path):
 
 
 def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_path):
-    plan = {
-        "dt": np.float64(0.1),
-        "uas_ids": np.array([4, 9], dtype=np.int64),
-        "positions": np.array([[[0, 0, 1.0]] * 3, [[1, 0, 1.0]] * 3]),
-        "velocities": np.zeros((2, 3, 3)),
-        "rho": np.array([0.1, 0.2]),
-        "plan_time_s": np.zeros(2),
-        "delta": np.float64(0.15),  # an extra key the plan file may carry
-    }
+    plan = _two_uas_plan(delta=np.float64(0.15))  # an extra key the plan file may carry
     np.savez(tmp_path / "my_plan.npz", **plan)
     sc = load_scenario(tmp_path / "my_plan.npz")
     shipped = load_scenario("case_study_4uas").deconfliction
