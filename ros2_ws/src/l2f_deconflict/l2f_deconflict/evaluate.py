@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_deconflict.model import DoubleIntegrator, plan_peaks
 from l2f_deconflict.scenario_io import (
     ResultSet,
     ScenarioSet,
@@ -131,9 +131,7 @@ class PlanBounds:
 def plan_bounds(scenarios: ScenarioSet, u_max: float, v_max: float, tol: float = 1e-6):
     """:class:`PlanBounds` of ``scenarios`` against ``u_max`` [m/s^2] and ``v_max`` [m/s]."""
     v = np.stack([scenarios.x1[..., 3:6], scenarios.x2[..., 3:6]])  # (2, M, N+1, 3)
-    a = np.diff(v, axis=2) / scenarios.dt
-    speed = np.abs(v).max(axis=(0, 2, 3))
-    accel = np.abs(a).max(axis=(0, 2, 3))
+    speed, accel = (both.max(axis=0) for both in plan_peaks(v, scenarios.dt))
     beyond = (speed > v_max + tol) | (accel > u_max + tol)
     return PlanBounds(int(beyond.sum()), float(speed.max()), float(accel.max()))
 

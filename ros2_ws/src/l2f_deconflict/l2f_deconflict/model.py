@@ -114,3 +114,17 @@ class DoubleIntegrator:
         """Re-simulated trajectory of a UAS that keeps its plan (see the scenario spec)."""
         x_plan = np.asarray(x_plan, dtype=float)
         return self.simulate(x_plan[..., 0, :], self.plan_inputs(x_plan))
+
+
+def plan_peaks(velocities: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Largest velocity and acceleration component of planned trajectories.
+
+    ``velocities``: (..., N+1, 3) [m/s], sampled every ``dt`` [s]; a UAS that keeps its
+    plan flies the accelerations ``(v_{k+1} - v_k) / dt``. Returns (speed [m/s],
+    acceleration [m/s^2]), each of shape ``...``: what :class:`DoubleIntegrator`'s
+    ``v_max`` and ``u_max`` must allow for the plan to be flown as it is.
+    """
+    v = np.asarray(velocities, dtype=float)
+    speed = np.abs(v).max(axis=(-2, -1))
+    accel = (np.abs(np.diff(v, axis=-2)) / dt).max(axis=(-2, -1))
+    return speed, accel

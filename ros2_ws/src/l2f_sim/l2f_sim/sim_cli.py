@@ -485,18 +485,17 @@ def plan_beyond_bounds(plan_path: Path, ca_mpc: dict, by_vehicle: dict) -> list[
     steps its CA-MPCs are infeasible and it keeps its intended trajectory (the vehicle
     itself may still fly the plan).
     """
-    from l2f_deconflict.model import DoubleIntegrator
+    from l2f_deconflict.model import DoubleIntegrator, plan_peaks
     from l2f_planner.plan_file import read_plan
 
     plan = read_plan(plan_path)
     default = DoubleIntegrator()
+    speeds, accels = plan_peaks(plan.velocities, plan.dt)
     lines = []
-    for j, uas in enumerate(int(u) for u in plan.uas_ids):
+    for uas, speed, accel in zip(plan.uas_ids.tolist(), speeds, accels, strict=True):
         params = {**ca_mpc, **by_vehicle.get(uas, {})}
         v_max = float(params.get("v_max", default.v_max.min()))
         u_max = float(params.get("u_max", default.u_max.min()))
-        speed = float(np.abs(plan.velocities[j]).max())
-        accel = float(np.abs(np.diff(plan.velocities[j], axis=0)).max() / plan.dt)
         if speed > v_max + 1e-6 or accel > u_max + 1e-6:
             lines.append(
                 f"the plan of uas {uas} reaches |v| {speed:.2f} m/s and |a| {accel:.2f} m/s^2 "
