@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+import yaml
 
 from l2f_planner.fleet import plan_centralised, plan_independent
 from l2f_planner.fly_by_logic import PlannerConfig
@@ -46,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         mission = load_mission(args.mission)
+        document = yaml.safe_load(Path(args.mission).read_text())  # kept in the plan file
         config = PlannerConfig(n_starts=args.starts)
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
@@ -58,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         plan = plan_independent(
             mission, config, seed=args.seed, workers=min(args.workers, len(mission.uas))
         )
-    out = write_plan(args.out, plan_arrays(plan, mission.name, args.seed))
+    out = write_plan(args.out, plan_arrays(plan, mission.name, args.seed, document))
     print(
         f"{mission.name}: {plan.mode.value} plan of {len(mission.uas)} UAS, "
         f"N={mission.n_steps}, dt={mission.dt:g} s"

@@ -5,9 +5,11 @@ Required keys: ``dt`` (float, ()), ``uas_ids`` (int64, (U,)), ``positions`` and
 robustness = tube radius [m], ``plan_time_s`` (float64, (U,)) [s]. Extra keys written
 here: ``accelerations`` (U, N+1, 3) [m/s^2], ``plan_cpu_s`` (U,) [s], ``status`` (U,)
 str, ``mode`` () str, ``delta`` () [m], ``rho_mission`` () [m], ``mission_name`` () str,
-``seed`` () int, ``build_time_s`` () [s], ``iterations`` (U,) int. Files are written
-atomically (temporary file in the same folder, then ``os.replace``), so a reader never
-sees half a plan.
+``seed`` () int, ``build_time_s`` () [s], ``iterations`` (U,) int, and
+``mission_yaml`` () str: the mission document the plan was made for (the planner's YAML
+format), so that a flight of the plan file alone can be scored on the mission's formulas
+(:func:`plan_mission`). Files are written atomically (temporary file in the same folder,
+then ``os.replace``), so a reader never sees half a plan.
 """
 
 from __future__ import annotations
@@ -18,10 +20,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from l2f_planner.fleet import FleetPlan
+from l2f_planner.mission import Mission, parse_mission
 
 REQUIRED_KEYS = ("dt", "uas_ids", "positions", "velocities", "rho", "plan_time_s")
+
+MISSION_KEY = "mission_yaml"
+"""Optional key: the mission document (YAML text) the plan was made for."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,8 +56,14 @@ class PlanFile:
     extra: dict
 
 
-def plan_arrays(plan: FleetPlan, mission_name: str = "", seed: int = 0) -> dict[str, np.ndarray]:
-    """The arrays a plan file holds for ``plan``."""
+def plan_arrays(
+    plan: FleetPlan, mission_name: str = "", seed: int = 0, mission_document: dict | None = None
+) -> dict[str, np.ndarray]:
+    """The arrays a plan file holds for ``plan`` (``mission_document``: its mission, kept)."""
+    kept = {}
+    if mission_document is not None:
+        doc = {"name": mission_name, **mission_document} if mission_name else mission_document
+        kept[MISSION_KEY] = np.array(yaml.safe_dump(doc, sort_keys=False))
     return {
         "dt": np.float64(plan.dt),
         "uas_ids": np.asarray(plan.uas_ids, dtype=np.int64),
@@ -68,6 +81,7 @@ def plan_arrays(plan: FleetPlan, mission_name: str = "", seed: int = 0) -> dict[
         "seed": np.int64(seed),
         "build_time_s": np.float64(plan.build_time_s),
         "iterations": np.asarray(plan.iterations, dtype=np.int64),
+        **kept,
     }
 
 
@@ -136,3 +150,49 @@ def read_plan(path) -> PlanFile:
         arrays["plan_time_s"].astype(np.float64),
         extra,
     )
+
+
+def plan_mission_document(plan: PlanFile) -> dict | None:
+    """The mission document a plan file keeps (``mission_yaml``), checked; None without one.
+
+    Raises ``ValueError`` (naming ``mission_yaml``) when it is not a valid mission of the
+    plan's vehicles, sampling time and horizon: a flight scored on another mission's
+    formulas would report a robustness that means nothing.
+    """
+    if MISSION_KEY not in plan.extra:
+        return None
+    text = plan.extra[MISSION_KEY]
+    if text.shape != () or text.dtype.kind != "U":
+        raise ValueError(
+            f"{MISSION_KEY} must be a string (), got dtype {text.dtype}, shape {text.shape}"
+        )
+    try:
+        doc = yaml.safe_load(str(text))
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{MISSION_KEY}: not valid YAML: {exc}") from None
+    try:
+        mission = parse_mission(doc)
+    except ValueError as exc:
+        raise ValueError(f"{MISSION_KEY}: {exc}") from None
+    _check_mission(mission, plan)
+    return doc
+
+
+def plan_mission(plan: PlanFile) -> Mission | None:
+    """The :class:`~l2f_planner.mission.Mission` a plan file keeps, or None (see above)."""
+    doc = plan_mission_document(plan)
+    return None if doc is None else parse_mission(doc)
+
+
+def _check_mission(mission: Mission, plan: PlanFile) -> None:
+    ids, n = plan.uas_ids.tolist(), plan.positions.shape[1] - 1
+    if mission.uas_ids.tolist() != ids:
+        raise ValueError(
+            f"{MISSION_KEY}: the mission's vehicles {mission.uas_ids.tolist()} are not the "
+            f"plan's uas_ids {ids}"
+        )
+    if abs(mission.dt - plan.dt) > 1e-9 or mission.n_steps != n:
+        raise ValueError(
+            f"{MISSION_KEY}: the mission's dt {mission.dt:g} s and N {mission.n_steps} are not "
+            f"the plan's {plan.dt:g} s and {n}"
+        )

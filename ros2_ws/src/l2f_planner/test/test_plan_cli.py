@@ -1,16 +1,25 @@
 """Plan files round-trip per spec/plan-and-run-files.md; ``l2f plan`` exit codes and outputs."""
 
+import copy
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from l2f_planner.mission import load_mission
 from l2f_planner.plan_cli import main
-from l2f_planner.plan_file import REQUIRED_KEYS, read_plan, write_plan
+from l2f_planner.plan_file import (
+    MISSION_KEY,
+    REQUIRED_KEYS,
+    plan_mission,
+    read_plan,
+    write_plan,
+)
 from l2f_planner.robustness import robustness
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -61,6 +70,11 @@ def test_cli_writes_a_plan_file_that_round_trips(tmp_path, capsys):
     for key in REQUIRED_KEYS:
         np.testing.assert_array_equal(getattr(back, key), getattr(plan, key))
     assert back.extra.keys() == plan.extra.keys()
+    # The mission travels in the file: its formulas give the plan's rho again.
+    kept = plan_mission(back)
+    assert kept.name == "headon_2uas" and kept.uas_ids.tolist() == [1, 2]
+    for j, u in enumerate(kept.uas):
+        assert robustness(u.formula, plan.positions[j]) == pytest.approx(plan.rho[j])
 
 
 def test_cli_centralised_unsatisfiable_and_invalid(tmp_path, capsys):
@@ -98,6 +112,34 @@ def test_cli_centralised_unsatisfiable_and_invalid(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "uas[1].mission.eventually.interval: reaches 5 s" in err
     assert not (tmp_path / "bad.npz").exists()
+
+
+def test_a_plan_files_mission_must_be_the_plans(tmp_path, capsys):
+    assert main([str(MISSIONS / "headon_2uas.yaml"), "--out", str(tmp_path / "p.npz")]) == 0
+    capsys.readouterr()
+    plan = read_plan(tmp_path / "p.npz")
+    doc = yaml.safe_load(str(plan.extra[MISSION_KEY]))
+    other_ids = copy.deepcopy(doc)
+    other_ids["uas"][1]["id"] = 7
+    longer = copy.deepcopy(doc) | {"duration": 5.0}
+    for value, match in (
+        (yaml.safe_dump(other_ids), r"vehicles \[1, 7\] are not the plan's uas_ids \[1, 2\]"),
+        (yaml.safe_dump(longer), r"dt 0.1 s and N 50 are not the plan's 0.1 s and 40"),
+        ("dt: [0.1", r"mission_yaml: not valid YAML"),
+        (yaml.safe_dump(doc | {"dt": -0.1}), r"mission_yaml: dt: must be > 0"),
+        (np.array([1.0, 2.0]), r"mission_yaml must be a string \(\), got dtype float64"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            plan_mission(_with_mission(plan, np.asarray(value)))
+    assert plan_mission(_with_mission(plan, None)) is None  # a plan from elsewhere needs none
+
+
+def _with_mission(plan, mission_yaml):
+    """``plan`` with its ``mission_yaml`` replaced (None: removed)."""
+    extra = {k: v for k, v in plan.extra.items() if k != MISSION_KEY}
+    if mission_yaml is not None:
+        extra[MISSION_KEY] = mission_yaml
+    return replace(plan, extra=extra)
 
 
 def test_python_dash_m_entry_point(tmp_path):

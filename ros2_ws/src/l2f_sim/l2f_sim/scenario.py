@@ -678,11 +678,12 @@ def parse_scenario(
     defaults: list[VehicleSpec] = []
     mission_delta = None
     if "plan" in top:
-        from l2f_planner.plan_file import read_plan
+        from l2f_planner.plan_file import plan_mission_document, read_plan
 
         plan_path = _resolve_file(top["plan"], "plan", base, "plan")
         try:
             plan = read_plan(plan_path)
+            plan_mission_document(plan)  # the mission it keeps, if any, scores the flight
         except (OSError, ValueError) as exc:
             raise _err("plan", f"{plan_path}: {exc}") from None
         defaults = [
@@ -865,10 +866,10 @@ def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Sc
     if given.suffix == ".npz":
         if not given.is_file():
             raise ValueError(f"plan file {str(given)!r}: no such file")
-        from l2f_planner.plan_file import read_plan
+        from l2f_planner.plan_file import plan_mission_document, read_plan
 
         try:
-            read_plan(given)
+            plan_mission_document(read_plan(given))
         except (OSError, ValueError) as exc:
             raise ValueError(f"plan file {str(given)!r}: {exc}") from None
         sc = load_scenario(PLAN_FILE_SCENARIO, {**(overrides or {}), "plan": str(given.resolve())})

@@ -300,12 +300,16 @@ def _default_out(name: str) -> Path:
 
 def plan_scenario(sc: Scenario, out: Path, seed: int = 0, starts: int | None = None) -> dict:
     """Plan file ``out/plan.npz`` and mission copy ``out/mission.yaml``; a summary."""
-    from l2f_planner.plan_file import read_plan
+    from l2f_planner.plan_file import plan_mission_document, read_plan
 
     plan_path = out / "plan.npz"
     if sc.plan_path is not None:
         shutil.copyfile(sc.plan_path, plan_path)
         summary = {"source": str(sc.plan_path)}
+        doc = plan_mission_document(read_plan(plan_path))
+        if doc is not None:  # the mission the plan was made for: the flight's robustness
+            (out / "mission.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+            summary["mission"] = doc.get("name", sc.name)
     else:
         from l2f_planner.fleet import plan_independent
         from l2f_planner.fly_by_logic import PlannerConfig
@@ -318,7 +322,7 @@ def plan_scenario(sc: Scenario, out: Path, seed: int = 0, starts: int | None = N
         (out / "mission.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
         config = PlannerConfig() if starts is None else PlannerConfig(n_starts=starts)
         plan = plan_independent(mission, config, seed=seed, workers=min(2, len(mission.uas)))
-        write_plan(plan_path, plan_arrays(plan, mission.name, seed))
+        write_plan(plan_path, plan_arrays(plan, mission.name, seed, doc))
         summary = {
             "source": "planned",
             "mission": mission.name,

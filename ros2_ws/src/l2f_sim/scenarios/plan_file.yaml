@@ -3,7 +3,8 @@
 #   ./l2f sim PLAN.npz            (a path ending in .npz is read as this scenario)
 #   ./l2f sim plan_file --set plan=PLAN.npz
 # Each vehicle spawns at its plan's first position; delta is the plan file's own ``delta``
-# key when it has one, else 0.1 m.
+# key when it has one, else 0.1 m. A plan file keeping its mission (``mission_yaml``, as
+# ./l2f plan writes it) is scored on the mission's formulas; one without, on its tubes.
 name: plan_file
 description: A plan file flown as it is, with the shipped deconfliction settings.
 parameters: {plan: ""}

@@ -256,6 +256,33 @@ def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_p
         load_scenario("plan_file")  # the scenario by name needs --set plan=PATH
 
 
+def test_a_planned_run_flies_again_from_its_plan_file_with_its_mission(tmp_path):
+    """A run's plan.npz keeps the mission, so flown again alone it is scored on it."""
+    from l2f_planner.plan_file import MISSION_KEY, plan_mission, read_plan
+    from l2f_planner.robustness import robustness
+    from l2f_sim.sim_cli import plan_scenario
+
+    first, again = tmp_path / "first", tmp_path / "again"
+    first.mkdir(), again.mkdir()
+    plan_scenario(load_scenario("headon_2uas"), first)
+    plan = read_plan(first / "plan.npz")
+    mission = plan_mission(plan)
+    for j, u in enumerate(mission.uas):  # the kept formulas give the plan's rho
+        assert robustness(u.formula, plan.positions[j]) == pytest.approx(plan.rho[j])
+    summary = plan_scenario(load_scenario(first / "plan.npz"), again)
+    assert summary["mission"] == "headon_2uas"
+    kept = yaml.safe_load((again / "mission.yaml").read_text())
+    assert kept == yaml.safe_load((first / "mission.yaml").read_text()) | {"name": "headon_2uas"}
+
+    with np.load(first / "plan.npz") as data:
+        arrays = {k: data[k] for k in data.files}
+    doc = yaml.safe_load(str(arrays[MISSION_KEY]))
+    doc["uas"][0]["id"] = 5
+    np.savez(tmp_path / "other.npz", **(arrays | {MISSION_KEY: np.array(yaml.safe_dump(doc))}))
+    with pytest.raises(ValueError, match=r"other.npz': mission_yaml: the mission's vehicles"):
+        load_scenario(tmp_path / "other.npz")  # before anything is planned or started
+
+
 def test_spawn_check_agrees_with_the_world():
     """check_spawn and FleetWorld (independent code) accept and reject the same spawns."""
     from l2f_sim.scenario import VehicleSpec
