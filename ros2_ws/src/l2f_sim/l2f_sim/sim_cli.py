@@ -434,7 +434,9 @@ def run(args) -> int:
         return EXIT_INPUT
     duration = run_duration(sc, plan)
     if deconflict:
-        for line in plan_beyond_bounds(out / "plan.npz", ca_mpc, vehicle_ca_mpc):
+        for line in plan_beyond_bounds(out / "plan.npz", ca_mpc, vehicle_ca_mpc) + thin_tubes(
+            out / "plan.npz", sc.delta, ca_mpc, vehicle_ca_mpc
+        ):
             print(f"[l2f sim] warning: {line}", flush=True)
     report: dict = {
         "scenario": sc.name,
@@ -480,6 +482,40 @@ def run(args) -> int:
         print(format_process_cpu(flight["process_cpu"]))
     print(out)
     return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
+
+
+def thin_tubes(plan_path: Path, delta: float, ca_mpc: dict, by_vehicle: dict) -> list[str]:
+    """One line per UAS whose tube is too thin for the paper's Assumption 1 (rho >= delta/2).
+
+    Checked as the CA-MPCs solve it: within ``rho - tube_margin`` of the plan, apart by
+    ``delta + separation_margin``. Below half of that, two UAS on opposite edges of their
+    tubes can still be closer than the separation, so a conflict may have no solution;
+    with ``rho <= tube_margin`` the UAS cannot move aside at all (``rho <= 0``: its own
+    plan does not meet its mission).
+    """
+    from l2f_planner.plan_file import read_plan
+
+    plan = read_plan(plan_path)
+    lines = []
+    for uas, rho in zip(plan.uas_ids.tolist(), plan.rho.tolist(), strict=True):
+        params = {**ca_mpc, **by_vehicle.get(uas, {})}
+        tube = rho - float(params.get("tube_margin", 0.0))
+        apart = delta + float(params.get("separation_margin", 0.0))
+        if tube >= apart / 2.0 - 1e-12:
+            continue
+        why = (
+            "its plan does not meet its mission and its tube is empty"
+            if rho <= 0.0
+            else "it cannot move aside"
+            if tube <= 0.0
+            else "a conflict with it may have no solution inside the tubes"
+        )
+        lines.append(
+            f"the plan of uas {uas} has rho {rho:.3f} m: its CA-MPCs keep within "
+            f"{max(tube, 0.0):.3f} m of it, less than half the {apart:.3f} m they separate by "
+            f"(the paper's Assumption 1): {why}"
+        )
+    return lines
 
 
 def plan_beyond_bounds(plan_path: Path, ca_mpc: dict, by_vehicle: dict) -> list[str]:

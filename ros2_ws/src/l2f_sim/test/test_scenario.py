@@ -481,3 +481,41 @@ def test_a_plan_beyond_the_ca_mpc_bounds_is_named_before_the_flight(tmp_path):
     assert line.startswith("the plan of uas 4 reaches |v| 3.00 m/s") and "v_max 2 " in line
     assert plan_beyond_bounds(tmp_path / "fast.npz", {"v_max": 3.5}, {}) == []
     assert plan_beyond_bounds(tmp_path / "fast.npz", {"v_max": 3.5}, {4: {"v_max": 1.0}})
+
+
+def test_tubes_too_thin_for_assumption_1_are_named_before_the_flight(tmp_path):
+    """The warning's threshold is the physics': the exact MILP agrees on either side."""
+    from l2f_deconflict.case import ConflictCase
+    from l2f_deconflict.milp import solve_milp
+    from l2f_deconflict.model import DoubleIntegrator
+    from l2f_sim.sim_cli import thin_tubes
+
+    t = 0.1 * np.arange(41)
+    x = np.zeros((2, 41, 6))  # head-on at 0.5 m/s each, meeting at t = 2 s
+    x[0, :, 0], x[0, :, 3] = -1.0 + 0.5 * t, 0.5
+    x[1, :, 0], x[1, :, 3] = 1.0 - 0.5 * t, -0.5
+    x[:, :, 2] = 1.0
+    found = {}
+    for rho in (0.045, 0.055):
+        case = ConflictCase(x[0], x[1], rho, rho, 0.1, 0.1)
+        found[rho] = solve_milp(case, DoubleIntegrator(dt=0.1)).status.value
+        plan = {
+            "dt": np.float64(0.1),
+            "uas_ids": np.array([4, 9], dtype=np.int64),
+            "positions": x[:, :, :3],
+            "velocities": x[:, :, 3:],
+            "rho": np.array([rho, 0.3]),
+            "plan_time_s": np.zeros(2),
+        }
+        np.savez(tmp_path / f"{rho}.npz", **plan)
+    assert found == {0.045: "infeasible", 0.055: "optimal"}, found
+    (line,) = thin_tubes(tmp_path / "0.045.npz", 0.1, {}, {})
+    assert line.startswith("the plan of uas 4 has rho 0.045 m") and "no solution" in line
+    assert thin_tubes(tmp_path / "0.055.npz", 0.1, {}, {}) == []
+    # As the CA-MPCs solve it: the shipped margins ask rho - 0.02 >= (0.1 + 0.04) / 2.
+    margins = {"tube_margin": 0.02, "separation_margin": 0.04}
+    assert len(thin_tubes(tmp_path / "0.055.npz", 0.1, margins, {})) == 1
+    own = {4: {"tube_margin": 0.0, "separation_margin": 0.0}}  # a vehicle's own settings
+    assert thin_tubes(tmp_path / "0.055.npz", 0.1, margins, own) == []
+    (empty,) = thin_tubes(tmp_path / "0.045.npz", 0.1, {"tube_margin": 0.05}, {})
+    assert "cannot move aside" in empty
