@@ -855,12 +855,19 @@ def resolve_scenario(name_or_path: str) -> Path:
 PLAN_FILE_SCENARIO = "plan_file"
 """The shipped scenario a plan file (``.npz``) given as the scenario is flown with."""
 
+MISSION_FILE_SCENARIO = "mission_file"
+"""The shipped scenario a mission file given as the scenario is planned and flown with."""
+
+_MISSION_KEYS = frozenset({"dt", "duration", "regions", "uas"})
+"""Keys every mission document has and no scenario file does."""
+
 
 def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Scenario:
     """Read and validate a scenario file (a path or a shipped name).
 
     A path ending in ``.npz`` is a plan file: the shipped :data:`PLAN_FILE_SCENARIO`
-    flies it (its parameter ``plan``), named after the file.
+    flies it (its parameter ``plan``), named after the file. A YAML file holding a mission
+    (the planner's format) is planned and flown by :data:`MISSION_FILE_SCENARIO` alike.
     """
     given = Path(str(name_or_path))
     if given.suffix == ".npz":
@@ -879,8 +886,21 @@ def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Sc
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ValueError(f"{path}: not valid YAML: {exc}") from None
+    if isinstance(data, Mapping) and _MISSION_KEYS <= data.keys():
+        return _mission_file_scenario(path, overrides)
     try:
         sc = parse_scenario(data, name=path.stem, base_dir=path.parent, overrides=overrides)
     except ValueError as exc:
         raise ValueError(f"{path.name}: {exc}") from None
     return Scenario(**{**sc.__dict__, "source": path})
+
+
+def _mission_file_scenario(path: Path, overrides: dict | None) -> Scenario:
+    from l2f_planner.mission import load_mission
+
+    try:
+        load_mission(path)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"mission file {str(path)!r}: {exc}") from None
+    sc = load_scenario(MISSION_FILE_SCENARIO, {**(overrides or {}), "mission": str(path)})
+    return Scenario(**{**sc.__dict__, "name": path.stem})

@@ -256,6 +256,25 @@ def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_p
         load_scenario("plan_file")  # the scenario by name needs --set plan=PATH
 
 
+def test_a_mission_file_given_as_the_scenario_is_planned_with_the_shipped_settings(tmp_path):
+    from l2f_sim.scenario import _mission_dirs
+
+    source = _mission_dirs()[0] / "case_study_4uas.yaml"
+    sc = load_scenario(source)
+    shipped = load_scenario("case_study_4uas")
+    assert sc.name == "case_study_4uas" and sc.uas_ids == [1, 2, 3, 4] and sc.delta == 0.1
+    assert sc.deconfliction == shipped.deconfliction
+    np.testing.assert_allclose(sc.initial_positions, shipped.initial_positions)
+    assert sc.mission().n_steps == 40
+    doc = yaml.safe_load(source.read_text())
+    doc["uas"][1]["mission"]["eventually"]["interval"] = [0, 5]  # beyond its 4 s
+    (tmp_path / "late.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match=r"mission file '.*late.yaml': uas\[1\].mission"):
+        load_scenario(tmp_path / "late.yaml")
+    with pytest.raises(ValueError, match=r"mission_file.yaml: mission: must be a file path"):
+        load_scenario("mission_file")  # by name it needs --set mission=PATH
+
+
 def test_a_planned_run_flies_again_from_its_plan_file_with_its_mission(tmp_path):
     """A run's plan.npz keeps the mission, so flown again alone it is scored on it."""
     from l2f_planner.plan_file import MISSION_KEY, plan_mission, read_plan
