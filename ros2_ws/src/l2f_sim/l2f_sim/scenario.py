@@ -879,7 +879,7 @@ def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Sc
             plan_mission_document(read_plan(given))
         except (OSError, ValueError) as exc:
             raise ValueError(f"plan file {str(given)!r}: {exc}") from None
-        sc = load_scenario(PLAN_FILE_SCENARIO, {**(overrides or {}), "plan": str(given.resolve())})
+        sc = _load_as(PLAN_FILE_SCENARIO, "plan", given.resolve(), overrides, "plan file")
         return Scenario(**{**sc.__dict__, "name": given.stem})
     path = resolve_scenario(str(name_or_path))
     try:
@@ -902,5 +902,18 @@ def _mission_file_scenario(path: Path, overrides: dict | None) -> Scenario:
         load_mission(path)
     except (OSError, ValueError) as exc:
         raise ValueError(f"mission file {str(path)!r}: {exc}") from None
-    sc = load_scenario(MISSION_FILE_SCENARIO, {**(overrides or {}), "mission": str(path)})
+    sc = _load_as(MISSION_FILE_SCENARIO, "mission", path, overrides, "mission file")
     return Scenario(**{**sc.__dict__, "name": path.stem})
+
+
+def _load_as(scenario: str, key: str, path: Path, overrides, kind: str) -> Scenario:
+    """The shipped ``scenario`` with its parameter ``key`` = ``path``; errors name the file.
+
+    (The user gave the file, not the scenario: "plan file 'x.npz': vehicles[1]...", not
+    "plan_file.yaml: vehicles[1]...".)
+    """
+    try:
+        return load_scenario(scenario, {**(overrides or {}), key: str(path)})
+    except ValueError as exc:
+        why = str(exc).removeprefix(f"{scenario}.yaml: ")
+        raise ValueError(f"{kind} {str(path)!r}: {why}") from None

@@ -254,6 +254,11 @@ def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_p
         load_scenario(tmp_path / "nan_plan.npz")  # before any node starts
     with pytest.raises(ValueError, match=r"plan_file.yaml: plan: must be a file path"):
         load_scenario("plan_file")  # the scenario by name needs --set plan=PATH
+    plan["positions"] = np.array([[[0, 0, 1.0]] * 3, [[0.05, 0, 1.0]] * 3])
+    np.savez(tmp_path / "close.npz", **plan)
+    # The error names the file the user gave, not the shipped scenario that flies it.
+    with pytest.raises(ValueError, match=r"^plan file '.*close.npz': vehicles\[1\].initial"):
+        load_scenario(tmp_path / "close.npz")
 
 
 def test_a_mission_file_given_as_the_scenario_is_planned_with_the_shipped_settings(tmp_path):
