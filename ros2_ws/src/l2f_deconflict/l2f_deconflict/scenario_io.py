@@ -273,6 +273,11 @@ def load_scenarios(path) -> ScenarioSet:
         the message names the key and the value.
     """
     with _open_npz(path) as data:
+        if "x1" not in data.files and {"uas_ids", "positions"} <= set(data.files):
+            raise ValueError(
+                f"file {str(path)!r} is a plan file (uas_ids, positions, ...), not a two-UAS "
+                f"conflict scenario file ({', '.join(SCENARIO_KEYS)})"
+            )
         core = {key: _read_key(data, key, path) for key in SCENARIO_KEYS}
         extras = {}
         for key in data.files:

@@ -125,6 +125,12 @@ def test_load_scenarios_names_missing_key(tmp_path, missing):
         load_scenarios(tmp_path / "m.npz")
 
 
+def test_a_plan_file_is_named_as_such(tmp_path):
+    np.savez(tmp_path / "plan.npz", uas_ids=np.array([1, 2]), positions=np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError, match=r"plan.npz' is a plan file .*not a two-UAS conflict"):
+        load_scenarios(tmp_path / "plan.npz")
+
+
 def test_unreadable_files_raise_value_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         load_scenarios(tmp_path / "nope.npz")
