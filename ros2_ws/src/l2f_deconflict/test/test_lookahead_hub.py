@@ -18,6 +18,11 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
 from l2f_deconflict.nodes.conversions import make_lookahead  # noqa: E402
+from l2f_deconflict.nodes.executors import (  # noqa: E402
+    EXECUTOR_ENV,
+    executor_kind,
+    make_executor,
+)
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub  # noqa: E402
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS  # noqa: E402
 
@@ -94,6 +99,37 @@ def test_a_late_hub_loses_no_uas_and_hands_on_the_newest_of_each_one_per_callbac
     assert decoded == [(2, 5)] and hub.waiting == 2 and hub.superseded == 12
     _spin_until(executor, lambda: hub.waiting == 0)
     assert decoded == [(2, 5), (3, 5), (4, 5)] and messages == decoded
+
+
+def test_under_the_events_executor_a_hub_hands_on_every_waiting_uas_at_once(monkeypatch):
+    # rclpy's EventsExecutor has no guard conditions: spinning a hub that made one raised
+    # "Guard conditions not supported" and ended every L2F_EXECUTOR=events process.
+    monkeypatch.setenv(EXECUTOR_ENV, "events")
+    if executor_kind() != "events":
+        pytest.skip("this rclpy has no EventsExecutor")
+    context = Context()
+    rclpy.init(context=context, domain_id=200 + os.getpid() % 30)
+    node, probe = Node("host", context=context), Node("probe", context=context)
+    executor = make_executor(context)
+    try:
+        hub = LookAheadHub(node, TOPIC)
+        got = []
+        hub.add_decoded(lambda msg, data, error, taken: got.append((msg.uas_id, data.sequence)))
+        executor.add_node(node)
+        pub = _publisher(probe)
+        for seq in (1, 2):
+            for uas in (2, 3, 4):
+                pub.publish(_lookahead(uas, seq))
+        _spin_until(executor, lambda: dict(got) == {2: 2, 3: 2, 4: 2})
+        assert dict(got) == {2: 2, 3: 2, 4: 2} and hub.waiting == 0  # the newest last
+        for uas in (2, 3, 4):
+            seqs = [seq for u, seq in got if u == uas]
+            assert seqs == sorted(seqs)  # each UAS' look-aheads in order
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for n in (node, probe):
+            n.destroy_node()
+        context.try_shutdown()
 
 
 def test_a_look_ahead_that_comes_while_its_uas_waits_replaces_it_in_its_turn(host):

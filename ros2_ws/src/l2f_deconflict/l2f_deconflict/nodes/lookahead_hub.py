@@ -23,7 +23,9 @@ writer, in order, and a node keeps only the last it receives anyway), and hands 
 the UAS waiting longest, with its newest look-ahead. A guard condition asks for the next
 callback while any waits. One per callback keeps the pace rclpy set: handing several on
 in one callback (session 15's batch; session 16's 5 ms budget, and a batch per node)
-held 16- and 24-UAS hosts' cycles back, with the exchanges they started.
+held 16- and 24-UAS hosts' cycles back, with the exchanges they started. Under rclpy's
+events executor (``L2F_EXECUTOR=events``), which has no guard conditions, each callback
+hands on every UAS waiting: that executor runs a callback per message anyway.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from l2f_deconflict.nodes.conversions import lookahead_name, lookahead_to_data
+from l2f_deconflict.nodes.executors import executor_kind
 from l2f_deconflict.nodes.polling import with_held
 from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 
@@ -71,7 +74,12 @@ class LookAheadHub:
         self._sub = node.create_subscription(
             LookAhead, topic, self._on_raw, LOOKAHEAD_QOS, callback_group=callback_group, raw=True
         )
-        self._more = node.create_guard_condition(self._hand_on_next, callback_group=callback_group)
+        # rclpy 7.1's EventsExecutor refuses guard conditions ("not supported").
+        self._more = (
+            None
+            if executor_kind() == "events"
+            else node.create_guard_condition(self._hand_on_next, callback_group=callback_group)
+        )
 
     def add_message(
         self, handler: Callable[[LookAhead], None], wanted: Callable[[], bool] = lambda: True
@@ -148,11 +156,18 @@ class LookAheadHub:
         self._hand_on_next()
 
     def _hand_on_next(self) -> None:
+        if self._more is None:
+            while self._waiting:
+                self._hand_on(*self._waiting.pop(next(iter(self._waiting))))
+            return
         if not self._waiting:
             return
         msg, taken_at = self._waiting.pop(next(iter(self._waiting)))
         if self._waiting:
             self._more.trigger()
+        self._hand_on(msg, taken_at)
+
+    def _hand_on(self, msg: LookAhead, taken_at: float) -> None:
         for handler, wanted in self._messages:
             if wanted():
                 handler(msg)
