@@ -434,9 +434,10 @@ def run(args) -> int:
         return EXIT_INPUT
     duration = run_duration(sc, plan)
     if deconflict:
-        for line in plan_beyond_bounds(out / "plan.npz", ca_mpc, vehicle_ca_mpc) + thin_tubes(
-            out / "plan.npz", sc.delta, ca_mpc, vehicle_ca_mpc
-        ):
+        warnings = plan_beyond_bounds(out / "plan.npz", ca_mpc, vehicle_ca_mpc)
+        warnings += thin_tubes(out / "plan.npz", sc.delta, ca_mpc, vehicle_ca_mpc)
+        warnings += slow_policy(policy, ca_mpc)
+        for line in warnings:
             print(f"[l2f sim] warning: {line}", flush=True)
     report: dict = {
         "scenario": sc.name,
@@ -482,6 +483,27 @@ def run(args) -> int:
         print(format_process_cpu(flight["process_cpu"]))
     print(out)
     return EXIT_OK if flight["outcome"] == "completed" else EXIT_STOPPED
+
+
+MILP_SECONDS = (0.086, 1.98)
+"""The centralised MILP's time a conflict here, p50 and p99 [s] (README, Table 1)."""
+
+
+def slow_policy(policy: str, ca_mpc: dict) -> list[str]:
+    """A line when ``policy`` cannot answer within the CA-MPC nodes' ``service_timeout_s``."""
+    from l2f_deconflict.nodes.ca_mpc_node import SERVICE_TIMEOUT_S
+
+    timeout = float(ca_mpc.get("service_timeout_s", SERVICE_TIMEOUT_S))
+    if policy != "milp" or ca_mpc.get("decide_onboard") or timeout >= MILP_SECONDS[1]:
+        return []
+    share = "most" if timeout < MILP_SECONDS[0] else "the slower"
+    return [
+        f"policy milp: the MILP takes {MILP_SECONDS[0]:g} s a conflict at the median and "
+        f"{MILP_SECONDS[1]:g} s at p99 here, against the CA-MPC nodes' service_timeout_s "
+        f"{timeout:g} s: {share} conflicts will be decided by the fallback policy (its "
+        "fallback_policy events say which); a longer service_timeout_s (--ca-mpc-params) "
+        "holds the 10 Hz cycle as long"
+    ]
 
 
 def thin_tubes(plan_path: Path, delta: float, ca_mpc: dict, by_vehicle: dict) -> list[str]:

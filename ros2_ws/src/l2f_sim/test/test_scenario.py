@@ -543,3 +543,15 @@ def test_tubes_too_thin_for_assumption_1_are_named_before_the_flight(tmp_path):
     assert thin_tubes(tmp_path / "0.055.npz", 0.1, margins, own) == []
     (empty,) = thin_tubes(tmp_path / "0.045.npz", 0.1, {"tube_margin": 0.05}, {})
     assert "cannot move aside" in empty
+
+
+def test_a_policy_slower_than_the_service_timeout_is_named_before_the_flight():
+    from l2f_sim.sim_cli import slow_policy
+
+    (line,) = slow_policy("milp", {})
+    assert line.startswith("policy milp:") and "service_timeout_s 0.05 s" in line
+    assert "most conflicts" in line
+    (line,) = slow_policy("milp", {"service_timeout_s": 0.5})  # above its median, below p99
+    assert "the slower conflicts" in line
+    assert slow_policy("milp", {"service_timeout_s": 3.0}) == []
+    assert slow_policy("lstm", {}) == slow_policy("greedy", {}) == []

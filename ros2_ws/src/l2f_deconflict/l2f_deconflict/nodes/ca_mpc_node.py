@@ -108,6 +108,9 @@ INTENDED_TOPIC = "intended"
 CONFLICT_RUN_GAP_S = 1.0
 """Exchanges with one peer this close (wall clock [s]) count as one conflict's retries."""
 
+SERVICE_TIMEOUT_S = 0.05
+"""Default ``service_timeout_s``: the wait for the decisions inside the 0.1 s cycle [s, wall]."""
+
 BEACON_PERIOD_S = 0.1
 """With ``fleet_size``, before the clock starts: how often the look-ahead is sent [s, wall]."""
 
@@ -317,7 +320,12 @@ class CaMpcNode(HostableNode):
         )
         rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
         self._service_timeout = float(
-            _param(self, "service_timeout_s", 0.05, "wall-clock wait for the decisions [s]")
+            _param(
+                self,
+                "service_timeout_s",
+                SERVICE_TIMEOUT_S,
+                "wall-clock wait for the decisions [s]",
+            )
         )
         self._service_retry = float(
             _param(
