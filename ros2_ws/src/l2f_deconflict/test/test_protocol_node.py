@@ -158,6 +158,19 @@ def _uas_1_node(**params) -> tuple[Context, CaMpcNode]:
     return context, CaMpcNode(context=context, namespace="/uas_1", parameter_overrides=overrides)
 
 
+def test_the_node_declares_exactly_the_parameters_it_lists():
+    # PARAMETERS is what a parameter file may set (l2f sim --ca-mpc-params checks keys).
+    from l2f_deconflict.nodes.ca_mpc_node import PARAMETERS, RCLPY_PARAMETERS
+
+    context, node = _uas_1_node(decide_onboard=True)
+    try:
+        declared = set(node.list_parameters([], 0).names) - RCLPY_PARAMETERS
+        assert declared == set(PARAMETERS)
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+
+
 def _spin_until(executor, seconds: float, until) -> bool:
     """Spin ``executor`` until ``until()`` or ``seconds`` of wall time; whether it came."""
     import time

@@ -23,6 +23,8 @@ report still written; 2 invalid input (the message names the entry). Run as
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import difflib
 import json
 import os
 import re
@@ -73,6 +75,8 @@ def read_ca_mpc_parameters(path: Path) -> tuple[dict, dict[int, dict]]:
     :data:`RUN_OWNED` are left out. Raises ``ValueError`` naming the file and entry when it
     cannot be read or holds no such entry.
     """
+    from l2f_deconflict.nodes.ca_mpc_node import PARAMETERS, RCLPY_PARAMETERS
+
     try:
         doc = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
@@ -91,6 +95,17 @@ def read_ca_mpc_parameters(path: Path) -> tuple[dict, dict[int, dict]]:
             if isinstance(value, dict | list) or value is None:
                 raise ValueError(
                     f"--ca-mpc-params {path}: {node}.{key}: must be a scalar, got {value!r}"
+                )
+            if isinstance(value, float) and not np.isfinite(value):
+                raise ValueError(
+                    f"--ca-mpc-params {path}: {node}.{key}: must be finite, got {value}"
+                )
+            if key not in PARAMETERS | RCLPY_PARAMETERS and key not in RUN_OWNED:
+                near = difflib.get_close_matches(key, sorted(PARAMETERS), n=1)
+                hint = f" (did you mean {near[0]}?)" if near else ""
+                raise ValueError(
+                    f"--ca-mpc-params {path}: {node}.{key}: not a parameter of the CA-MPC node"
+                    f"{hint}"
                 )
         kept = {k: v for k, v in values.items() if k not in RUN_OWNED}
         entries.append((int(one.group(1)) if one else None, kept))
@@ -113,26 +128,29 @@ def read_ca_mpc_parameters(path: Path) -> tuple[dict, dict[int, dict]]:
     return shared, own
 
 
-def _radio(params: dict) -> dict:
-    """The keys of ``params`` that describe the vehicle's radio, not its CA-MPC.
+def _off_the_paper(params: dict) -> dict:
+    """The keys of ``params`` that ``--paper-campc`` leaves: all but the improvements' switches.
 
-    The paper's CA-MPC (``--paper-campc``) still flies with the scenario's radio: a
-    vehicle that hears its peers within 0.5 m only does so whatever it solves.
+    The switches are the scenario's ``deconfliction`` settings; the radio
+    (:data:`l2f_sim.fleet.BROADCAST_KEYS`) stays, since a vehicle that hears its peers
+    within 0.5 m only does so whatever it solves, and so do the node's other parameters
+    (timeouts, rates) from ``--ca-mpc-params``.
     """
-    return {k: v for k, v in params.items() if k in BROADCAST_KEYS}
+    switches = {f.name for f in dataclasses.fields(Deconfliction)} - set(BROADCAST_KEYS)
+    return {k: v for k, v in params.items() if k not in switches}
 
 
 def _ca_mpc_parameters(sc, args) -> dict:
     """CA-MPC node parameters of the run.
 
-    The scenario's (the paper's with ``--paper-campc``, but for the scenario's radio:
-    :data:`l2f_sim.fleet.BROADCAST_KEYS`), then ``--ca-mpc-params``', then the flags'.
+    The scenario's, then ``--ca-mpc-params``' (with ``--paper-campc`` the paper's over
+    both, see :func:`_off_the_paper`), then the flags'.
     """
     params = sc.deconfliction.ca_mpc_parameters()
-    if args.paper_campc:
-        params = {**Deconfliction().ca_mpc_parameters(), **_radio(params)}
     if args.ca_mpc_params is not None:
         params.update(read_ca_mpc_parameters(args.ca_mpc_params)[0])
+    if args.paper_campc:
+        params = {**Deconfliction().ca_mpc_parameters(), **_off_the_paper(params)}
     for key in ("separation_margin", "tube_margin", "terminal_margin"):
         value = getattr(args, key)
         if value is not None:
@@ -170,21 +188,20 @@ def _ca_mpc_parameters(sc, args) -> dict:
 def _vehicle_ca_mpc_parameters(sc, args) -> dict[int, dict]:
     """UAS id -> its own CA-MPC parameters.
 
-    The scenario's (with ``--paper-campc`` only its radio's), then ``--ca-mpc-params``'
-    entries for it (``/uas_<id>/ca_mpc``).
+    The scenario's, then ``--ca-mpc-params``' entries for it (``/uas_<id>/ca_mpc``); with
+    ``--paper-campc`` only what :func:`_off_the_paper` leaves of them.
     """
     own = sc.vehicle_ca_mpc_parameters()
+    if args.ca_mpc_params is not None:
+        for uas, params in read_ca_mpc_parameters(args.ca_mpc_params)[1].items():
+            if uas not in sc.uas_ids:
+                raise ValueError(
+                    f"--ca-mpc-params {args.ca_mpc_params}: /uas_{uas}/ca_mpc: uas {uas} is "
+                    f"not in the scenario (has {sc.uas_ids})"
+                )
+            own[uas] = {**own.get(uas, {}), **params}
     if args.paper_campc:
-        own = {u: _radio(p) for u, p in own.items()}
-    if args.ca_mpc_params is None:
-        return own
-    for uas, params in read_ca_mpc_parameters(args.ca_mpc_params)[1].items():
-        if uas not in sc.uas_ids:
-            raise ValueError(
-                f"--ca-mpc-params {args.ca_mpc_params}: /uas_{uas}/ca_mpc: uas {uas} is not "
-                f"in the scenario (has {sc.uas_ids})"
-            )
-        own[uas] = {**own.get(uas, {}), **params}
+        own = {u: _off_the_paper(p) for u, p in own.items()}
     return {u: p for u, p in own.items() if p}
 
 

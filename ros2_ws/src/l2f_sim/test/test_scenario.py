@@ -439,6 +439,12 @@ def test_a_parameter_file_gives_every_ca_mpc_node_its_settings(tmp_path):
     paper = _parser().parse_args(["x", "--paper-campc"])
     params = _ca_mpc_parameters(fleet, paper)
     assert params["comm_range"] == 2.0 and params["tube_margin"] == 0.0
+    # --paper-campc is the paper's over a file's switches too; the file's timeouts stay.
+    paper.ca_mpc_params = config / "onboard.yaml"
+    params = _ca_mpc_parameters(fleet, paper)
+    assert params["smooth_inputs"] is False and params["avoid_others"] == 0
+    assert params["tube_margin"] == 0.0 and "repeat_proposal" not in params
+    assert params["service_timeout_s"] == 0.05 and params["comm_range"] == 2.0
     path.write_text("/uas_7/ca_mpc:\n  ros__parameters: {comm_range: 1.0}\n")
     with pytest.raises(ValueError, match=r"/uas_7/ca_mpc: uas 7 is not in the scenario"):
         _vehicle_ca_mpc_parameters(short, args)
@@ -447,6 +453,11 @@ def test_a_parameter_file_gives_every_ca_mpc_node_its_settings(tmp_path):
         ("/**/planner: {ros__parameters: {}}", "no entry for the CA-MPC node"),
         ("/**/ca_mpc: {tube_margin: 1}", r"/\*\*/ca_mpc: needs a ros__parameters mapping"),
         ("/**: {ros__parameters: {avoid: [1]}}", r"/\*\*.avoid: must be a scalar, got \[1\]"),
+        ("/**: {ros__parameters: {tube_margin: .nan}}", r"tube_margin: must be finite, got nan"),
+        (  # a typo: the node would ignore it, and the report would list it as applied
+            "/**/ca_mpc: {ros__parameters: {separation_margn: 0.1}}",
+            r"separation_margn: not a parameter of the CA-MPC node \(did you mean separation_m",
+        ),
         ("/**: [", "while parsing"),
     ):
         path.write_text(text)

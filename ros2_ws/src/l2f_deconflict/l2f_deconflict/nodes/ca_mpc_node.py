@@ -108,6 +108,61 @@ INTENDED_TOPIC = "intended"
 CONFLICT_RUN_GAP_S = 1.0
 """Exchanges with one peer this close (wall clock [s]) count as one conflict's retries."""
 
+PARAMETERS = frozenset(
+    (
+        "adopt_when_clear",
+        "avoid_others",
+        "backend",
+        "candidate_scoring",
+        "candidate_search",
+        "comm_range",
+        "decide_onboard",
+        "delta",
+        "dt",
+        "events_topic",
+        "fallback_policy",
+        "fleet_size",
+        "follow_late_proposal",
+        "frame_id",
+        "high_acts_after_s",
+        "horizon_steps",
+        "input_rate_weight",
+        "lead_steps",
+        "log_info_events",
+        "lookahead_topic",
+        "odom_timeout_s",
+        "others_rule",
+        "others_weight_high",
+        "others_weight_low",
+        "outcome_topic",
+        "peer_wait_s",
+        "policy",
+        "priority",
+        "proposal_topic",
+        "rate_hz",
+        "repeat_proposal",
+        "resolve_service",
+        "search_alone_first",
+        "segment_separation",
+        "separation_margin",
+        "service_retry_s",
+        "service_timeout_s",
+        "service_wait_s",
+        "smooth_inputs",
+        "terminal_margin",
+        "tube_margin",
+        "u_max",
+        "uas_id",
+        "v_max",
+        "validity_s",
+    )
+)
+"""Every parameter this node declares (besides :data:`RCLPY_PARAMETERS`): what a parameter
+file for it may set (``l2f sim --ca-mpc-params`` refuses other keys)."""
+
+RCLPY_PARAMETERS = frozenset(("use_sim_time", "start_type_description_service"))
+"""The parameters rclpy declares on every node."""
+
 SERVICE_TIMEOUT_S = 0.05
 """Default ``service_timeout_s``: the wait for the decisions inside the 0.1 s cycle [s, wall]."""
 
