@@ -199,6 +199,20 @@ def _load_mission(mission):
     return load_mission(mission)
 
 
+def _check_mission_fits(mission, uas_ids: list[int], plans: dict) -> None:
+    """Raise unless ``mission`` has the bag's vehicles and its plans' dt and N."""
+    ids = sorted(int(i) for i in mission.uas_ids)
+    if ids != uas_ids:
+        raise ValueError(f"mission {mission.name}: its vehicles {ids} are not the bag's {uas_ids}")
+    for uas, plan in sorted(plans.items()):
+        n = len(plan.positions) - 1
+        if n != mission.n_steps or abs(float(plan.dt) - mission.dt) > 1e-9:
+            raise ValueError(
+                f"mission {mission.name}: dt {mission.dt:g} s and N {mission.n_steps} are not "
+                f"uas {uas}'s plan's {float(plan.dt):g} s and {n}"
+            )
+
+
 def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=None) -> BagMetrics:
     """Metrics of a run's bag.
 
@@ -211,11 +225,15 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
         (``sim_started`` event), else 0.1.
     mission : Mission or path, optional
         Mission whose formulas give the flown robustness; default: the mission document
-        the simulator recorded in its run info (``sim_started`` event), if any.
+        the simulator recorded in its run info (``sim_started`` event), if any. One given
+        must have the bag's vehicles and its plans' dt and N (``ValueError`` otherwise).
     typestore : optional
         Default: :func:`l2f_sim.bag.bag_typestore` of the bag (the definitions it was
         recorded with).
     """
+    if delta is not None and (not np.isfinite(delta) or delta <= 0.0):
+        raise ValueError(f"delta must be a finite number > 0 [m], got {delta}")
+    given = _load_mission(mission)
     store = typestore if typestore is not None else bag_typestore(path)
     odom: dict[int, dict[int, tuple]] = defaultdict(dict)
     plans: dict[int, object] = {}
@@ -269,11 +287,13 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
                 sim_summary = parsed
     if delta is None:
         delta = float(run_info.get("delta", 0.1))
-    if mission is None and isinstance(run_info.get("mission"), dict):
+    mission = given
+    if given is not None:
+        _check_mission_fits(given, sorted(set(odom) | set(plans)), plans)
+    elif isinstance(run_info.get("mission"), dict):
         from l2f_planner.mission import parse_mission
 
         mission = parse_mission(run_info["mission"])
-    mission = _load_mission(mission)
     formulas = {u.uas_id: u.formula for u in mission.uas} if mission is not None else {}
 
     series = {}

@@ -196,6 +196,23 @@ def test_delta_and_mission_arguments(tmp_path, store):
     m = analyze_bag(tmp_path / "bag", typestore=store, delta=0.04, mission=MISSION)
     assert m.separation_below_delta is False and m.pairs[0].samples_below_delta == 0
     assert m.vehicles[0].rho_flown == pytest.approx(0.2, abs=1e-12)
+    for bad in (float("nan"), -0.1, 0.0):
+        with pytest.raises(ValueError, match=r"delta must be a finite number > 0 \[m\], got"):
+            analyze_bag(tmp_path / "bag", typestore=store, delta=bad)
+    # Another mission's formulas would score the flight with numbers that mean nothing.
+    four = MISSION.parent / "case_study_4uas.yaml"
+    with pytest.raises(
+        ValueError, match=r"its vehicles \[1, 2, 3, 4\] are not the bag's \[1, 2\]"
+    ):
+        analyze_bag(tmp_path / "bag", typestore=store, mission=four)
+    doc = yaml.safe_load(MISSION.read_text()) | {"duration": 3.0}
+    doc["uas"] = [
+        {**u, "mission": {"always": {"interval": [0, 3], "formula": {"in": "arena"}}}}
+        for u in doc["uas"]
+    ]
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ValueError, match=r"N 30 are not uas 1's plan's 0.1 s and 40"):
+        analyze_bag(tmp_path / "bag", typestore=store, mission=tmp_path / "short.yaml")
 
 
 def _intended(store, stamp_ns, seq, t0_ns, states, dtype=np.float32):
