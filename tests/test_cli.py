@@ -44,3 +44,19 @@ def test_broken_environment_names_the_step(tmp_path):
     assert out.returncode != 0
     assert "step 'install dependencies' failed" in out.stderr
     assert "l2f-no-such-package-anywhere" in out.stderr
+
+
+def test_a_closed_stdout_pipe_does_not_stop_a_command():
+    # ./l2f sim ... | head: the reader goes after a line. The pipe is closed here before
+    # the command writes anything, so every print meets it closed.
+    proc = subprocess.Popen(
+        [str(ROOT / "l2f"), "scenarios", "--list"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 0, err
+    assert "BrokenPipeError" not in err

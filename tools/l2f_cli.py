@@ -96,9 +96,45 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _PipeSafeStdout:
+    """``sys.stdout`` that goes on into /dev/null once its reader has gone.
+
+    ``./l2f sim ... | head`` closes the pipe after a line; the next print raised
+    ``BrokenPipeError`` in the middle of the flight, which then stopped with no report.
+    """
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._to_devnull()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._to_devnull()
+
+    def _to_devnull(self) -> None:
+        # The stream's buffer keeps what failed; with /dev/null on its descriptor the next
+        # flush (at the latest the interpreter's at exit) succeeds.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, self._stream.fileno())
+        os.close(devnull)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Dispatch ``./l2f COMMAND [args]``."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if not isinstance(sys.stdout, _PipeSafeStdout):
+        sys.stdout = _PipeSafeStdout(sys.stdout)
     parser = _parser()
     if not argv or argv[0] in ("-h", "--help", "help"):
         parser.print_help()
