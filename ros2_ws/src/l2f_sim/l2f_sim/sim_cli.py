@@ -293,7 +293,8 @@ def _parser() -> argparse.ArgumentParser:
         "--timeout",
         type=float,
         default=None,
-        help="wall-clock limit of the flight [s] (default from the scenario)",
+        help="wall-clock limit of the run from the nodes' start, start-up included [s] "
+        "(default: 60 s + the flight's duration at its real-time factor)",
     )
     p.add_argument(
         "--no-viz",
@@ -432,9 +433,6 @@ def run(args) -> int:
     deconflict = sc.deconfliction.enabled and not args.no_deconfliction
     policy = args.policy or sc.deconfliction.policy
     rtf = sc.timing.real_time_factor if args.real_time_factor is None else args.real_time_factor
-    if not np.isfinite(rtf) or rtf < 0:
-        print(f"l2f sim: error: --real-time-factor must be >= 0, got {rtf}", file=sys.stderr)
-        return EXIT_INPUT
     t_start = time.perf_counter()
     print(
         f"[l2f sim] scenario {sc.name}: {len(sc.vehicles)} UAS, deconfliction "
@@ -591,6 +589,14 @@ def _bad_flag(args) -> str:
         return f"--policy {args.policy!r}: unknown policy (known: {', '.join(POLICIES)})"
     if args.uas_per_host < 1:
         return f"--uas-per-host must be >= 1, got {args.uas_per_host}"
+    if args.uas_per_host > 1 and not args.compose:
+        return f"--uas-per-host {args.uas_per_host} hosts UAS in one process: add --compose"
+    if args.timeout is not None and not (np.isfinite(args.timeout) and args.timeout > 0):
+        return f"--timeout must be > 0 [s], got {args.timeout}"
+    if args.real_time_factor is not None and not (
+        np.isfinite(args.real_time_factor) and args.real_time_factor >= 0
+    ):
+        return f"--real-time-factor must be >= 0, got {args.real_time_factor}"
     return ""
 
 

@@ -487,6 +487,10 @@ def test_bad_flags_are_refused_before_anything_is_planned(tmp_path, capsys):
     for flags, match in (
         (["--policy", "nosuch"], "--policy 'nosuch': unknown policy (known: greedy"),
         (["--compose", "--uas-per-host", "0"], "--uas-per-host must be >= 1, got 0"),
+        (["--uas-per-host", "2"], "--uas-per-host 2 hosts UAS in one process: add --compose"),
+        (["--timeout", "0"], "--timeout must be > 0 [s], got 0.0"),
+        (["--timeout", "nan"], "--timeout must be > 0 [s], got nan"),
+        (["--real-time-factor", "-1"], "--real-time-factor must be >= 0, got -1.0"),
     ):
         out = tmp_path / "run"
         assert main(["headon_2uas", *flags, "--out", str(out)]) == EXIT_INPUT
