@@ -2,7 +2,7 @@
 
 The paper (and every shipped model's training data) samples 4 s look-aheads at dt 0.1 s
 (N = 40) with delta 0.1 m. Scenario sets made elsewhere need not: this bench writes, in
-the shared scenario format (spec ``conflict-scenarios.md``), pairs of straight rest-to-rest
+the shared scenario format (``docs/file-formats.md``), pairs of straight rest-to-rest
 min-jerk legs through a common point (random headings 17-180 degrees apart, random
 length and a lateral offset inside delta, so every case is a conflict) for each grid of
 ``--grids`` (``dt:span:delta`` [s, s, m]), runs ``./l2f eval`` on it for each policy,

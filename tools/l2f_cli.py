@@ -23,7 +23,7 @@ DELEGATED = {
     "train": ("l2f_deconflict.train_cli", "train the LSTM conflict-resolution policy"),
     "plan": ("l2f_planner.plan_cli", "plan every UAS of a mission file into a plan file (.npz)"),
     "sim": ("l2f_sim.sim_cli", "fly a scenario closed loop in PyBullet over DDS, with a bag"),
-    "bag": ("l2f_sim.bag_cli", "analyze or replay a recorded bag: ./l2f bag {analyze,replay} BAG"),
+    "bag": ("l2f_sim.bag_cli", "a recorded bag: ./l2f bag {analyze,replay,recover} BAG"),
     "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
 }
 
@@ -71,7 +71,8 @@ def _run_bench(argv: list[str]) -> int:
     """Run benchmarks/bench_NAME.py with the remaining arguments."""
     names = sorted(p.stem[len("bench_") :] for p in (ROOT / "benchmarks").glob("bench_*.py"))
     if not argv or argv[0] not in names:
-        print(f"usage: ./l2f bench NAME [args]; NAME is one of: {', '.join(names) or '(none)'}")
+        unknown = f"unknown benchmark {argv[0]!r}; " if argv else ""
+        print(f"usage: ./l2f bench NAME [args]; {unknown}NAME is one of: {', '.join(names)}")
         return 2
     script = ROOT / "benchmarks" / f"bench_{argv[0]}.py"
     return subprocess.call([sys.executable, str(script), *argv[1:]], cwd=ROOT)

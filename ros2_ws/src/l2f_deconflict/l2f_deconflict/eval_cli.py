@@ -48,7 +48,7 @@ def build_parser(policy_names: tuple[str, ...]) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="l2f eval",
         description="Run a deconfliction pipeline on every case of a scenario file "
-        "(spec: conflict-scenarios.md), write the result file, print a summary.",
+        "(docs/file-formats.md), write the result file, print a summary.",
     )
     p.add_argument("--scenarios", required=True, help="scenario file (.npz, shared format)")
     p.add_argument(

@@ -1,6 +1,6 @@
 """Reading, validating and writing the two-UAS scenario and result files.
 
-Implements ``/work/shared/spec/conflict-scenarios.md`` exactly:
+Implements the shared format (``docs/file-formats.md``) exactly:
 
 * scenario file (``.npz``): ``dt`` float (), ``delta`` float (), ``x1``, ``x2`` float64
   (M, N+1, 6), ``rho1``, ``rho2`` float64 (M,); any other key is carried in

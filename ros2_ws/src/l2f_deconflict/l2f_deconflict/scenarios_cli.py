@@ -18,7 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="l2f scenarios",
         description="Generate a set of conflicting two-UAS look-aheads in the shared "
-        "scenario format (spec: conflict-scenarios.md).",
+        "scenario format (docs/file-formats.md).",
     )
     parser.add_argument(
         "--family",

@@ -2,7 +2,7 @@
 
 Plans every UAS of a mission file (independently, in parallel worker processes, unless
 ``--centralised`` asks for the joint Fly-by-logic plan with separation terms), writes the
-plan file of ``spec/plan-and-run-files.md`` and prints one line per UAS.
+plan file of ``docs/file-formats.md`` and prints one line per UAS.
 
 Exit status: 0 when every UAS meets its mission (rho > 0) and, with ``--centralised``,
 the joint mission (separation included) holds; 1 when the plan file was written but that

@@ -1,4 +1,4 @@
-"""Plan files (``.npz``), as specified in ``spec/plan-and-run-files.md``.
+"""Plan files (``.npz``), as specified in ``docs/file-formats.md``.
 
 Required keys: ``dt`` (float, ()), ``uas_ids`` (int64, (U,)), ``positions`` and
 ``velocities`` (float64, (U, N+1, 3)) [m, m/s, ENU], ``rho`` (float64, (U,)) exact

@@ -1,4 +1,4 @@
-"""Plan files round-trip per spec/plan-and-run-files.md; ``l2f plan`` exit codes and outputs."""
+"""Plan files round-trip per docs/file-formats.md; ``l2f plan`` exit codes and outputs."""
 
 import copy
 import os
