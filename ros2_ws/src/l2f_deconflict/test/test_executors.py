@@ -83,3 +83,30 @@ def test_a_callback_can_wait_for_a_service_answered_through_the_client_thread(ki
     finally:
         stop.set()
         rclpy.try_shutdown(context=context)
+
+
+class _FailsOnce:
+    """Stands in for an executor caught by a shutdown between the loop's check and its
+    wait (a race no test can time): rclpy then raises RCLError building the wait set."""
+
+    def __init__(self, context, shut_down: bool) -> None:
+        self._context, self._shut_down = context, shut_down
+
+    def spin_once(self, timeout_sec=None) -> None:
+        from rclpy._rclpy_pybind11 import RCLError
+
+        if self._shut_down:
+            self._context.try_shutdown()
+        raise RCLError("failed to initialize wait set: the given context is not valid")
+
+
+def test_a_shutdown_during_a_spin_ends_it_and_any_other_error_still_raises():
+    context = Context()
+    rclpy.init(context=context, domain_id=100 + os.getpid() % 50)
+    try:
+        with pytest.raises(RuntimeError, match="failed to initialize wait set"):
+            spin_until_shutdown(_FailsOnce(context, shut_down=False), context)
+        spin_until_shutdown(_FailsOnce(context, shut_down=True), context)  # returns
+        assert not rclpy.ok(context=context)
+    finally:
+        context.try_shutdown()

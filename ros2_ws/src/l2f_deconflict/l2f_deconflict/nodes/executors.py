@@ -67,7 +67,15 @@ def spin_until_shutdown(executor: Executor, context=None, stop: threading.Event 
     Shutdown: Ctrl-C, SIGTERM, or a node's own call (the simulator at its end).
     """
     while rclpy.ok(context=context) and not (stop is not None and stop.is_set()):
-        executor.spin_once(timeout_sec=_SLICE_S)
+        try:
+            executor.spin_once(timeout_sec=_SLICE_S)
+        except RuntimeError:
+            # A shutdown between the loop's check and the wait: rclpy then fails to build
+            # its wait set (RCLError) or to take a message ("Unable to convert call
+            # argument"); only that is an end, not an error.
+            if rclpy.ok(context=context):
+                raise
+            return
 
 
 def spin_nodes(nodes, context=None) -> None:
