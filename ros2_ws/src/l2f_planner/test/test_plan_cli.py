@@ -45,6 +45,9 @@ def test_cli_writes_a_plan_file_that_round_trips(tmp_path, capsys):
     assert capsys.readouterr().out.strip().splitlines()[-1] == str(out)
     assert png.stat().st_size > 10_000
     assert [p.name for p in out.parent.iterdir()] == ["plan.npz"]  # no temporary left over
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # as open() makes it, not 0600
 
     with np.load(out) as raw:  # the contract, read without project code
         assert set(REQUIRED_KEYS) <= set(raw.files)

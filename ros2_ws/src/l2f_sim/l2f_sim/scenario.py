@@ -435,7 +435,9 @@ def parse_override(text: str) -> tuple[str, object]:
 def _resolve_file(value, path: str, base: Path, kind: str) -> Path:
     """A mission/plan reference: a path (relative to the scenario) or a shipped name."""
     if not isinstance(value, str) or not value:
-        raise _err(path, f"must be a file path or a shipped {kind} name, got {value!r}")
+        what = "a file path or a shipped mission name" if kind == "mission" else "a file path"
+        hint = f" (the shipped {kind}_file scenario takes it as --set {kind}=PATH)"
+        raise _err(path, f"must be {what}, got {value!r}{hint if not value else ''}")
     candidates = [base / value, Path(value)]
     if kind == "mission" and "/" not in value:
         candidates += [d / f"{value}.yaml" for d in _mission_dirs()]
@@ -871,6 +873,8 @@ def load_scenario(name_or_path: str | Path, overrides: dict | None = None) -> Sc
     """
     given = Path(str(name_or_path))
     if given.suffix == ".npz":
+        if "plan" in (overrides or {}):
+            raise ValueError(f"--set plan: the plan file is the scenario given, {str(given)!r}")
         if not given.is_file():
             raise ValueError(f"plan file {str(given)!r}: no such file")
         from l2f_planner.plan_file import plan_mission_document, read_plan

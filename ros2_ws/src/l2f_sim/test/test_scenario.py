@@ -252,8 +252,12 @@ def test_a_plan_file_given_as_the_scenario_flies_with_the_shipped_settings(tmp_p
     np.savez(tmp_path / "nan_plan.npz", **plan)
     with pytest.raises(ValueError, match=r"nan_plan.npz': positions holds a non-finite value"):
         load_scenario(tmp_path / "nan_plan.npz")  # before any node starts
-    with pytest.raises(ValueError, match=r"plan_file.yaml: plan: must be a file path"):
+    with pytest.raises(
+        ValueError, match=r"plan_file.yaml: plan: must be a file path.*--set plan="
+    ):
         load_scenario("plan_file")  # the scenario by name needs --set plan=PATH
+    with pytest.raises(ValueError, match=r"--set plan: the plan file is the scenario given"):
+        load_scenario(tmp_path / "my_plan.npz", {"plan": "other.npz"})  # not silently ignored
     plan["positions"] = np.array([[[0, 0, 1.0]] * 3, [[0.05, 0, 1.0]] * 3])
     np.savez(tmp_path / "close.npz", **plan)
     # The error names the file the user gave, not the shipped scenario that flies it.
