@@ -76,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     conflicts = ", ".join(f"{a}-{b}" for a, b in plan.conflicts) or "none"
     print(
-        f"mission robustness {plan.rho_mission:.4f} m; conflicts (delta={mission.delta:g} m):"
+        f"joint robustness (every mission and separation) {plan.rho_mission:.4f} m; conflicts "
+        f"(delta={mission.delta:g} m):"
         f" {conflicts}; min separation {plan.min_separation_m:.3f} m"
     )
     if args.plot:

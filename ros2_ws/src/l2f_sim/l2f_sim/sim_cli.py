@@ -436,7 +436,9 @@ def run(args) -> int:
     t_start = time.perf_counter()
     print(
         f"[l2f sim] scenario {sc.name}: {len(sc.vehicles)} UAS, deconfliction "
-        f"{'on (' + policy + ')' if deconflict else 'off'}; planning ...",
+        f"{'on (' + policy + ')' if deconflict else 'off'}"
+        f"{', conflict detection off' if deconflict and args.no_conflict_detection else ''}; "
+        f"{'reading the plan file' if sc.plan_path is not None else 'planning'} ...",
         flush=True,
     )
     try:
