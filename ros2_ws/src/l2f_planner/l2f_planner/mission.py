@@ -389,6 +389,34 @@ def parse_mission(data, name: str = "mission") -> Mission:
     return Mission(mname, dt, duration, delta, limits, tuple(regions.values()), tuple(uas))
 
 
+def shipped_mission_dirs() -> list[Path]:
+    """Where the shipped missions live: the source tree, then the install (ament index)."""
+    dirs = [Path(__file__).resolve().parents[1] / "missions"]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        dirs.append(Path(get_package_share_directory("l2f_planner")) / "missions")
+    except Exception:  # noqa: BLE001 -- no ament index (plain PYTHONPATH): source tree only
+        pass
+    return dirs
+
+
+def resolve_mission_file(name_or_path) -> Path:
+    """A mission file's path, or a shipped mission's name (``case_study_4uas``) -> its file."""
+    given = Path(str(name_or_path))
+    if given.is_file():
+        return given
+    if given.parent == Path(".") and not given.suffix:
+        for d in shipped_mission_dirs():
+            if (d / f"{given}.yaml").is_file():
+                return d / f"{given}.yaml"
+    names = sorted({f.stem for d in shipped_mission_dirs() for f in d.glob("*.yaml")})
+    raise ValueError(
+        f"mission {str(name_or_path)!r}: no such file and no shipped mission of that name "
+        f"(shipped: {', '.join(names)})"
+    )
+
+
 def load_mission(path) -> Mission:
     """Read and validate a mission YAML file (see the module docstring)."""
     path = Path(path)

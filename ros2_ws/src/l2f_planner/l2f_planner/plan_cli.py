@@ -14,19 +14,18 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import yaml
 
 from l2f_planner.fleet import plan_centralised, plan_independent
 from l2f_planner.fly_by_logic import PlannerConfig
-from l2f_planner.mission import load_mission
+from l2f_planner.mission import load_mission, resolve_mission_file
 from l2f_planner.plan_file import plan_arrays, write_plan
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="l2f plan", description=__doc__.splitlines()[0])
-    p.add_argument("mission", help="mission YAML file")
+    p.add_argument("mission", help="mission YAML file, or a shipped mission's name")
     p.add_argument("--out", required=True, help="plan file to write (.npz)")
     p.add_argument(
         "--centralised",
@@ -48,8 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
     args = _parser().parse_args(argv)
     try:
-        mission = load_mission(args.mission)
-        document = yaml.safe_load(Path(args.mission).read_text())  # kept in the plan file
+        path = resolve_mission_file(args.mission)  # a file, or a shipped mission's name
+        mission = load_mission(path)
+        document = yaml.safe_load(path.read_text())  # kept in the plan file
         config = PlannerConfig(n_starts=args.starts)
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")

@@ -200,3 +200,11 @@ def test_a_bad_plan_file_is_refused_naming_the_key_and_value(tmp_path):
     text.write_text("dt: 0.1\n")
     with pytest.raises(ValueError, match=r"not a plan file: an .npz \(zip archive"):
         read_plan(text)
+
+
+def test_a_shipped_mission_is_planned_by_its_name(tmp_path, capsys):
+    assert main(["crossing_2uas", "--out", str(tmp_path / "c.npz"), "--workers", "1"]) == 0
+    assert plan_mission(read_plan(tmp_path / "c.npz")).name == "crossing_2uas"
+    assert main(["nosuch_mission", "--out", str(tmp_path / "n.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "no shipped mission of that name (shipped: case_study_4uas, crossing_2uas" in err

@@ -449,14 +449,9 @@ def _resolve_file(value, path: str, base: Path, kind: str) -> Path:
 
 def _mission_dirs() -> list[Path]:
     """Where the planner's shipped missions live (source tree, then the install)."""
-    dirs = [Path(__file__).resolve().parents[2] / "l2f_planner" / "missions"]
-    try:
-        from ament_index_python.packages import get_package_share_directory
+    from l2f_planner.mission import shipped_mission_dirs
 
-        dirs.append(Path(get_package_share_directory("l2f_planner")) / "missions")
-    except Exception:  # noqa: BLE001 -- no ament index (plain PYTHONPATH): source tree only
-        pass
-    return dirs
+    return shipped_mission_dirs()
 
 
 def _generated_document(spec, path: str) -> dict:
