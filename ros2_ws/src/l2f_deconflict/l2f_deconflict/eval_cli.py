@@ -134,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
 
             if not Path(args.model).is_file():
                 return fail(f"--model {args.model}: no such file")
+            if not any(name.startswith("lstm") for name in policies):
+                return fail(f"--model is for the lstm pipelines; none of {policies} uses it")
             os.environ[ENV_MODEL] = str(Path(args.model).resolve())
         scenarios = load_scenarios(args.scenarios)
     except ValueError as exc:

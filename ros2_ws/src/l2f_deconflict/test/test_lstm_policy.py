@@ -222,3 +222,6 @@ def test_eval_model_flag_picks_the_network(lp, tmp_path, monkeypatch):
     rc = eval_main(["--scenarios", str(scen), "--policy", "lstm", "--model",
                     str(tmp_path / "missing.pt"), "--out", str(tmp_path / "x.npz")])  # fmt: skip
     assert rc == 2
+    rc = eval_main(["--scenarios", str(scen), "--policy", "greedy", "--model",
+                    str(nets["a"]), "--out", str(tmp_path / "g.npz")])  # fmt: skip
+    assert rc == 2 and not (tmp_path / "g.npz").exists()  # not silently ignored
