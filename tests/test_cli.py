@@ -60,3 +60,25 @@ def test_a_closed_stdout_pipe_does_not_stop_a_command():
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 0, err
     assert "BrokenPipeError" not in err
+
+
+def test_env_run_again_in_its_own_output_keeps_each_path_once():
+    # eval "$(./l2f env)" in a shell that ran it before: PATH and the prefix paths grew by
+    # the venv and the workspace at every call.
+    script = (
+        'for i in 1 2 3; do eval "$(./l2f env)"; done; echo "$PATH"; echo "$AMENT_PREFIX_PATH"'
+    )
+    out = subprocess.run(
+        ["bash", "-c", script],
+        cwd=ROOT,
+        env={"HOME": os.environ.get("HOME", "/root"), "PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    path, ament = out.stdout.strip().splitlines()[-2:]
+    for value in (path, ament):
+        entries = value.split(":")
+        assert len(entries) == len(set(entries)), value
+    assert str(ROOT / ".venv" / "bin") in path.split(":")
