@@ -174,6 +174,14 @@ def _param(node: Node, name: str, default, text: str):
     return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
 
 
+def _backend(name: str) -> LpBackend:
+    try:
+        return LpBackend(name)
+    except ValueError:
+        known = ", ".join(b.value for b in LpBackend)
+        raise ValueError(f"parameter backend must be one of {known}, got {name!r}") from None
+
+
 def _quat_rotate(q: tuple[float, float, float, float], v: np.ndarray) -> np.ndarray:
     """Rotate ``v`` (3,) by the unit quaternion ``q = (x, y, z, w)``."""
     x, y, z, w = q
@@ -232,7 +240,7 @@ class CaMpcNode(HostableNode):
             ),
             u_max=float(_param(self, "u_max", 5.9, "input bound per axis [m/s^2]")),
             v_max=float(_param(self, "v_max", 2.0, "velocity bound per axis [m/s]")),
-            backend=LpBackend(_param(self, "backend", "highs", "CA-MPC LP solver: highs|osqp")),
+            backend=_backend(_param(self, "backend", "highs", "CA-MPC LP solver: highs|osqp")),
             fallback_policy=str(
                 _param(
                     self,
@@ -452,10 +460,11 @@ class CaMpcNode(HostableNode):
         )
         events_topic = _param(self, "events_topic", "/l2f/events", "events topic")
         service = _param(self, "resolve_service", "/l2f/resolve_conflict", "CR-S service")
-        if rate <= 0.0 or self._service_timeout <= 0.0:
-            raise ValueError(
-                f"rate_hz and service_timeout_s must be > 0, got {rate}, {self._service_timeout}"
-            )
+        for name, value in (("rate_hz", rate), ("service_timeout_s", self._service_timeout)):
+            if not (np.isfinite(value) and value > 0.0):  # inf Hz: a timer of period 0
+                raise ValueError(f"parameter {name} must be finite and > 0, got {value}")
+        if not (np.isfinite(self._service_retry) and self._service_retry >= 0.0):
+            raise ValueError(f"parameter service_retry_s must be >= 0, got {self._service_retry}")
         if not np.isfinite(self._service_wait) or self._service_wait < 0.0:
             raise ValueError(f"service_wait_s must be >= 0, got {self._service_wait}")
         if self._fleet_size < 0:

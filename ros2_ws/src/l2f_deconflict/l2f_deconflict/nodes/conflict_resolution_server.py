@@ -27,8 +27,8 @@ from l2f_deconflict.policies import make_policy
 class ConflictResolutionServer(Node):
     """Serves ``resolve_conflict`` (relative name; the fleet runs it in namespace ``/l2f``)."""
 
-    def __init__(self) -> None:
-        super().__init__("conflict_resolution_server")
+    def __init__(self, **node_options) -> None:
+        super().__init__("conflict_resolution_server", **node_options)
         self._policy_name = self.declare_parameter(
             "policy", "greedy", ParameterDescriptor(description="default policy")
         ).value
@@ -44,8 +44,14 @@ class ConflictResolutionServer(Node):
         # Build the default policies now so a bad name fails at start-up, not mid-flight,
         # and answer one conflict with each: the LSTM's first forward pass costs 12 ms
         # against 2 ms later, which the first request of a flight should not pay.
-        for name in (self._policy_name, self._fallback_name):
-            self._policy(name, 0.1).decide(head_on_case())
+        for param, name in (
+            ("policy", self._policy_name),
+            ("fallback_policy", self._fallback_name),
+        ):
+            try:
+                self._policy(name, 0.1).decide(head_on_case())
+            except ValueError as exc:
+                raise ValueError(f"parameter {param}: {exc}") from None
         self._service = self.create_service(ResolveConflict, "resolve_conflict", self._on_request)
         self.get_logger().info(
             f"serving {self._service.srv_name} with policy {self._policy_name!r} "
@@ -71,15 +77,26 @@ class ConflictResolutionServer(Node):
             self.get_logger().warning(response.message)
             return response
         wanted = request.policy or self._policy_name
-        decisions, answered = None, wanted
+        decisions, answered, why = None, wanted, ""
         try:
             decisions = np.asarray(self._policy(wanted, case.dt).decide(case))
         except Exception as exc:  # noqa: BLE001 - any policy failure must fall back, not crash
-            self.get_logger().warning(f"policy {wanted!r} failed ({exc}); using fallback")
-        if decisions is None or not _valid(decisions, case.n_steps):
+            why = f"policy {wanted!r} failed ({exc}); the fallback answered"
+            self.get_logger().warning(why)
+        if decisions is not None and not _valid(decisions, case.n_steps):
+            why = f"policy {wanted!r} gave invalid decisions; the fallback answered"
+            decisions = None
+        if decisions is None:
             answered = self._fallback_name
-            decisions = np.asarray(self._policy(answered, case.dt).decide(case))
+            try:
+                decisions = np.asarray(self._policy(answered, case.dt).decide(case))
+            except Exception as exc:  # noqa: BLE001 - answer the failure, keep serving
+                response.success = False
+                response.message = f"{why}; fallback {answered!r} failed too: {exc}"
+                self.get_logger().warning(response.message)
+                return response
         response.success = True
+        response.message = why  # empty when the policy asked for answered
         response.decisions = [int(d) for d in decisions]
         response.policy = answered
         response.compute_time_s = time.perf_counter() - start

@@ -191,8 +191,10 @@ def lookahead_to_data(msg: LookAhead, name: str = "lookahead") -> LookAheadData:
     centers = lookahead_tube_centers(msg, name)
     for field_name in ("dt", "rho", "validity"):
         v = getattr(msg, field_name)
+        # rho < 0 is a plan that does not meet its mission (an empty tube), not an error.
         if not np.isfinite(v) or (field_name != "rho" and v <= 0.0):
-            raise ValueError(f"{name}.{field_name} must be finite (and > 0), got {v!r}")
+            what = "finite" if field_name == "rho" else "finite and > 0"
+            raise ValueError(f"{name}.{field_name} must be {what}, got {v!r}")
     return LookAheadData(
         uas_id=int(msg.uas_id),
         priority=int(msg.priority),

@@ -67,15 +67,24 @@ def spin_until_shutdown(executor: Executor, context=None, stop: threading.Event 
     Shutdown: Ctrl-C, SIGTERM, or a node's own call (the simulator at its end).
     """
     while rclpy.ok(context=context) and not (stop is not None and stop.is_set()):
-        try:
-            executor.spin_once(timeout_sec=_SLICE_S)
-        except RuntimeError:
-            # A shutdown between the loop's check and the wait: rclpy then fails to build
-            # its wait set (RCLError) or to take a message ("Unable to convert call
-            # argument"); only that is an end, not an error.
-            if rclpy.ok(context=context):
-                raise
+        if not spin_once_or_end(executor, _SLICE_S, context):
             return
+
+
+def spin_once_or_end(executor: Executor, timeout_sec: float, context=None) -> bool:
+    """``executor.spin_once(timeout_sec)``; False when a shutdown caught it mid-spin.
+
+    A shutdown between a caller's ``ok()`` check and the wait makes rclpy fail to build its
+    wait set (RCLError) or to take a message ("Unable to convert call argument"): that is
+    an end, not an error. Any other failure still raises.
+    """
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    except RuntimeError:
+        if rclpy.ok(context=context):
+            raise
+        return False
+    return True
 
 
 def spin_nodes(nodes, context=None) -> None:

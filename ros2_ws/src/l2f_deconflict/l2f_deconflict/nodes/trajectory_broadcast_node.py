@@ -32,11 +32,10 @@ from l2f_deconflict.geometry import separation_inf
 from l2f_deconflict.lookahead import PeerRecord, PeerTable, Window, cut_window, resample
 from l2f_deconflict.lookahead import yields_to as lower_priority
 from l2f_deconflict.nodes.conversions import (
-    lookahead_states,
+    lookahead_to_data,
     make_lookahead,
     plan_arrays,
     seconds_to_time,
-    time_to_seconds,
 )
 from l2f_deconflict.nodes.fast_log import log_line
 from l2f_deconflict.nodes.hosting import HostableNode
@@ -84,6 +83,21 @@ class TrajectoryBroadcastNode(HostableNode):
                 "relay the CA-MPC node's look-ahead while it is at most this old [s]",
             )
         )
+
+        def need(name: str, ok: bool, value, what: str) -> None:
+            if not ok:
+                raise ValueError(f"parameter {name} must be {what}, got {value}")
+
+        need("horizon_steps", self._horizon >= 1, self._horizon, ">= 1")
+        for name, value in (
+            ("rate_hz", rate),
+            ("validity_s", self._validity),
+            ("delta", self._delta),
+        ):
+            need(name, bool(np.isfinite(value) and value > 0.0), value, "finite and > 0")
+        need("comm_range", self._range > 0.0, self._range, "> 0 (inf: every peer)")
+        t = self._intended_timeout
+        need("intended_timeout_s", bool(np.isfinite(t) and t >= 0.0), t, "finite and >= 0")
         self._intended: tuple[float, LookAhead] | None = None
 
         self._plan: tuple[float, float, np.ndarray, float] | None = None
@@ -124,6 +138,11 @@ class TrajectoryBroadcastNode(HostableNode):
                 f"intended look-ahead of uas {msg.uas_id} in the namespace of uas {self._uas_id}",
             )
             return
+        try:
+            lookahead_to_data(msg, "intended")  # a malformed one is not passed on to the fleet
+        except ValueError as exc:
+            self._event(Event.LEVEL_WARN, "bad_input", f"intended look-ahead dropped: {exc}")
+            return
         self._intended = (self._now(), msg)
         self._pub.publish(msg)  # forwarded at once: no extra cycle of delay
 
@@ -137,19 +156,18 @@ class TrajectoryBroadcastNode(HostableNode):
         if msg.uas_id == self._uas_id:
             return
         try:
-            states = lookahead_states(msg, f"lookahead[uas {msg.uas_id}]")
+            la = lookahead_to_data(msg, f"lookahead[uas {msg.uas_id}]")
         except ValueError as exc:
             self._event(Event.LEVEL_WARN, "bad_input", str(exc), peer=msg.uas_id)
             return
-        t0 = time_to_seconds(msg.t0)
         self._peers.update(
-            msg.uas_id,
+            la.uas_id,
             PeerRecord(
-                window=Window(t0=t0, dt=msg.dt, states=states, first_step=0),
-                priority=msg.priority,
-                rho=msg.rho,
-                sequence=msg.sequence,
-                expires_at=t0 + msg.validity,
+                window=Window(t0=la.t0, dt=la.dt, states=la.states, first_step=0),
+                priority=la.priority,
+                rho=la.rho,
+                sequence=la.sequence,
+                expires_at=la.t0 + la.validity,
             ),
         )
 

@@ -48,6 +48,16 @@ def load_plan_row(path: str, uas_id: int) -> dict:
     for key in ("positions", "velocities"):
         if plan[key].ndim != 2 or plan[key].shape[1] != 3 or not np.all(np.isfinite(plan[key])):
             raise ValueError(f"plan file {path}: {key}[{row}] must be finite (K, 3)")
+    k = plan["positions"].shape[0]
+    if k < 2 or plan["velocities"].shape[0] != k:
+        raise ValueError(
+            f"plan file {path}: uas {uas_id} needs >= 2 states with as many velocities, got "
+            f"{k} positions and {plan['velocities'].shape[0]} velocities"
+        )
+    if not (np.isfinite(plan["dt"]) and plan["dt"] > 0.0):
+        raise ValueError(f"plan file {path}: dt must be finite and > 0, got {plan['dt']}")
+    if not np.isfinite(plan["rho"]):
+        raise ValueError(f"plan file {path}: rho[{row}] must be finite, got {plan['rho']}")
     return plan
 
 

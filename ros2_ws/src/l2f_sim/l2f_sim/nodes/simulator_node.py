@@ -46,7 +46,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from l2f_deconflict.nodes.conversions import lookahead_to_data
-from l2f_deconflict.nodes.executors import make_executor
+from l2f_deconflict.nodes.executors import make_executor, spin_once_or_end
 from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.nodes.polling import PolledGroup, take_all
 from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
@@ -129,14 +129,12 @@ class SimulatorNode(Node):
         self._start_timeout = float(
             _param(self, "start_timeout_s", 20.0, "longest wait at t=0 for every stream [s, wall]")
         )
-        self._duration_ns = int(
-            round(
-                NS
-                * float(
-                    _param(self, "duration_s", 0.0, "stop at this simulated time [s]; 0: never")
-                )
-            )
+        duration = float(
+            _param(self, "duration_s", 0.0, "stop at this simulated time [s]; 0: never")
         )
+        if not (np.isfinite(duration) and duration >= 0.0):
+            raise ValueError(f"parameter duration_s must be >= 0, got {duration}")
+        self._duration_ns = int(round(NS * duration))
         self._frame = str(_param(self, "frame_id", "map", "world frame (ENU)"))
         events_topic = str(_param(self, "events_topic", "/l2f/events", "events topic"))
         hold = str(_param(self, "setpoint_hold", "zero_order", "zero_order | extrapolate"))
@@ -248,6 +246,19 @@ class SimulatorNode(Node):
             raise ValueError(f"parameter real_time_factor must be >= 0, got {self._rtf}")
         if not period > 0.0:
             raise ValueError(f"parameter setpoint_period_s must be > 0, got {period}")
+        for name, value in (
+            ("physics_hz", physics_hz),
+            ("control_hz", control_hz),
+            ("odom_rate_hz", odom_hz),
+        ):
+            if value <= 0:
+                raise ValueError(f"parameter {name} must be > 0, got {value}")
+        if not (np.isfinite(self._lock_timeout) and self._lock_timeout > 0.0):
+            raise ValueError(f"parameter lockstep_timeout_s must be > 0, got {self._lock_timeout}")
+        if not np.isfinite(self._start_timeout):
+            raise ValueError(
+                f"parameter start_timeout_s must be finite, got {self._start_timeout}"
+            )
         if physics_hz % odom_hz:
             raise ValueError(
                 f"parameter odom_rate_hz {odom_hz} must divide physics_hz {physics_hz}"
@@ -606,7 +617,8 @@ class SimulatorNode(Node):
                 break
             if self._start_timeout <= 0:
                 break
-            executor.spin_once(timeout_sec=0.05)  # the ready reports
+            if not spin_once_or_end(executor, 0.05, self.context):  # the ready reports
+                return
             self.take_setpoints()
         self.started = True
         streaming = [i for i, h in zip(self.vehicle_ids, self._heard) if h]
@@ -640,7 +652,8 @@ class SimulatorNode(Node):
             if self._rtf > 0.0:
                 target = self._wall0 + (self._t_ns + self._tick_ns) / NS / self._rtf
                 time.sleep(max(0.0, target - time.monotonic()))
-            executor.spin_once(timeout_sec=0.0)  # parameter services; does not wait
+            if not spin_once_or_end(executor, 0.0, self.context):  # parameter services
+                return
             self.step()
 
     def destroy_node(self) -> None:
@@ -655,8 +668,8 @@ def _run(node: SimulatorNode) -> None:
     node.run(executor)
     if node.finished:  # give subscribers the last messages before the node goes
         end = time.monotonic() + 0.3
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+        while time.monotonic() < end and spin_once_or_end(executor, 0.05, node.context):
+            pass
 
 
 def main(args=None) -> None:
