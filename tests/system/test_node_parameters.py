@@ -126,3 +126,17 @@ def test_the_planner_node_refuses_a_plan_it_cannot_publish(tmp_path):
             load_plan_row(str(tmp_path / "p.npz"), 1)
     np.savez(tmp_path / "p.npz", **good)
     assert load_plan_row(str(tmp_path / "p.npz"), 1)["rho"] == 0.1
+
+
+def test_nan_odometry_is_an_event_not_only_a_log_line(rclpy_context):
+    from nav_msgs.msg import Odometry
+
+    node = CaMpcNode(context=rclpy_context, parameter_overrides=_params(decide_onboard=True))
+    try:
+        bad = Odometry()
+        bad.pose.pose.position.x = NAN
+        for _ in range(3):  # a bad stream is 40 a second: one event, every sample counted
+            node._on_odom(bad)
+        assert node.counts["bad_odom"] == 3 and node.counts["bad_input"] == 1
+    finally:
+        node.destroy_node()

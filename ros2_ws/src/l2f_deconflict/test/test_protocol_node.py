@@ -105,6 +105,14 @@ def test_proposal_and_outcome_survive_the_message_round_trip():
     short.velocities = short.velocities[:-1]  # not 3 values per step
     with pytest.raises(ValueError, match=r"revised.velocities must hold 3 values per step"):
         lookahead_to_data(short, "revised")
+    nobody = data_to_lookahead(prop.revised, "map", stamp)
+    nobody.uas_id = 0  # no node has id 0: such a peer is refused, not heard
+    with pytest.raises(ValueError, match=r"revised.uas_id must be > 0, got 0"):
+        lookahead_to_data(nobody, "revised")
+    nan = outcome_to_msg(out, "map", stamp)
+    nan.slack = float("nan")
+    with pytest.raises(ValueError, match=r"outcome.slack is not a number"):
+        msg_to_outcome(nan)
 
 
 def _f32(a: np.ndarray) -> np.ndarray:

@@ -532,6 +532,7 @@ class CaMpcNode(HostableNode):
         self._heard: set[int] = set()  # peers whose look-aheads arrived (fleet_size)
         self._cycled = False  # a cycle has run: the clock is going
         self._beacon_at = -np.inf  # wall clock of the last look-ahead sent before t = 0
+        self._bad_odom_at = -np.inf  # wall clock of the last bad_input event for odometry
         g = self._group
         self.create_subscription(MissionPlan, "plan", self._on_plan, LATCHED_QOS, callback_group=g)
         # Polled: the newest sample is taken where it is used (_take_odometry).
@@ -657,7 +658,18 @@ class CaMpcNode(HostableNode):
             self._agent.on_odometry(time_to_seconds(msg.header.stamp), odometry_state(msg))
         except ValueError as exc:
             self._count("bad_odom")
-            self.get_logger().warning(f"odometry rejected: {exc}", throttle_duration_sec=5.0)
+            # An event (for the bag) at most every 5 s: a bad stream is 40 a second.
+            if time.monotonic() - self._bad_odom_at >= 5.0:
+                self._bad_odom_at = time.monotonic()
+                n = self.counts["bad_odom"]
+                self._emit_event(
+                    ProtocolEvent(
+                        EventCode.BAD_INPUT,
+                        Level.WARN,
+                        0,
+                        f"odometry rejected ({n} so far): {exc}",
+                    )
+                )
 
     def _on_peer_lookahead(self, msg: LookAhead, data, error: str, received: float) -> None:
         """A peer's look-ahead, decoded (``data``) or not (``error`` says why).

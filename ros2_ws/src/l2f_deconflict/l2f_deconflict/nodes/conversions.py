@@ -187,6 +187,8 @@ def lookahead_name(msg: LookAhead) -> str:
 
 def lookahead_to_data(msg: LookAhead, name: str = "lookahead") -> LookAheadData:
     """LookAhead -> :class:`LookAheadData`; shape or value problems raise naming the field."""
+    if msg.uas_id == 0:  # ids are > 0 everywhere (the nodes' uas_id parameter refuses 0)
+        raise ValueError(f"{name}.uas_id must be > 0, got 0")
     states = lookahead_states(msg, name)
     centers = lookahead_tube_centers(msg, name)
     for field_name in ("dt", "rho", "validity"):
@@ -288,6 +290,9 @@ def msg_to_outcome(msg: ResolutionOutcome) -> Outcome:
     """ResolutionOutcome -> :class:`Outcome`; bad content raises ValueError."""
     if msg.outcome > OutcomeCode.REJECTED:
         raise ValueError(f"outcome.outcome must be 0..4, got {msg.outcome}")
+    for field_name in ("slack", "min_separation"):  # inf is a value (no separation found)
+        if np.isnan(getattr(msg, field_name)):
+            raise ValueError(f"outcome.{field_name} is not a number: nan")
     revised = None
     if len(msg.revised.positions) > 0:
         revised = lookahead_to_data(msg.revised, "outcome.revised")
