@@ -234,7 +234,7 @@ def _new_file_mode() -> int:
     return 0o666 & ~umask
 
 
-def _atomic_savez(path, arrays: dict[str, np.ndarray]) -> Path:
+def atomic_savez(path, arrays: dict[str, np.ndarray]) -> Path:
     """Write ``arrays`` to ``path`` through a temporary file and an atomic rename."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -300,7 +300,7 @@ def save_scenarios(path, scenarios: ScenarioSet) -> Path:
         "rho2": scenarios.rho2,
     }
     arrays.update(scenarios.extras)
-    return _atomic_savez(path, arrays)
+    return atomic_savez(path, arrays)
 
 
 # --------------------------------------------------------------------------- results
@@ -397,7 +397,7 @@ def save_results(path, results: ResultSet) -> Path:
         "v_max": np.float64(results.v_max),
         "policy": np.array(results.policy),
     }
-    return _atomic_savez(path, arrays)
+    return atomic_savez(path, arrays)
 
 
 def load_results(path) -> ResultSet:

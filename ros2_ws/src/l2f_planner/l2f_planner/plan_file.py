@@ -14,14 +14,13 @@ then ``os.replace``), so a reader never sees half a plan.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from l2f_deconflict.scenario_io import atomic_savez
 from l2f_planner.fleet import FleetPlan
 from l2f_planner.mission import Mission, parse_mission
 
@@ -119,20 +118,7 @@ def _validate(arrays: dict) -> None:
 def write_plan(path, arrays: dict) -> Path:
     """Write plan arrays (see :func:`plan_arrays`) to ``path`` atomically; returns the path."""
     _validate(arrays)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give what open() would
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_savez(path, arrays)
 
 
 def read_plan(path) -> PlanFile:
