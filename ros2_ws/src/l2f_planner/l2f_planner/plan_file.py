@@ -148,6 +148,17 @@ def plan_mission_document(plan: PlanFile) -> dict | None:
     plan's vehicles, sampling time and horizon: a flight scored on another mission's
     formulas would report a robustness that means nothing.
     """
+    kept = _kept_mission(plan)
+    return None if kept is None else kept[0]
+
+
+def plan_mission(plan: PlanFile) -> Mission | None:
+    """The :class:`~l2f_planner.mission.Mission` a plan file keeps, or None (see above)."""
+    kept = _kept_mission(plan)
+    return None if kept is None else kept[1]
+
+
+def _kept_mission(plan: PlanFile) -> tuple[dict, Mission] | None:
     if MISSION_KEY not in plan.extra:
         return None
     text = plan.extra[MISSION_KEY]
@@ -164,13 +175,7 @@ def plan_mission_document(plan: PlanFile) -> dict | None:
     except ValueError as exc:
         raise ValueError(f"{MISSION_KEY}: {exc}") from None
     _check_mission(mission, plan)
-    return doc
-
-
-def plan_mission(plan: PlanFile) -> Mission | None:
-    """The :class:`~l2f_planner.mission.Mission` a plan file keeps, or None (see above)."""
-    doc = plan_mission_document(plan)
-    return None if doc is None else parse_mission(doc)
+    return doc, mission
 
 
 def _check_mission(mission: Mission, plan: PlanFile) -> None:

@@ -324,10 +324,6 @@ def plan_scenario(sc: Scenario, out: Path, seed: int = 0, starts: int | None = N
     if sc.plan_path is not None:
         shutil.copyfile(sc.plan_path, plan_path)
         summary = {"source": str(sc.plan_path)}
-        doc = plan_mission_document(read_plan(plan_path))
-        if doc is not None:  # the mission the plan was made for: the flight's robustness
-            (out / "mission.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
-            summary["mission"] = doc.get("name", sc.name)
     else:
         from l2f_planner.fleet import plan_independent
         from l2f_planner.fly_by_logic import PlannerConfig
@@ -350,6 +346,10 @@ def plan_scenario(sc: Scenario, out: Path, seed: int = 0, starts: int | None = N
             "wall_time_s": plan.wall_time_s,
         }
     pf = read_plan(plan_path)
+    if sc.plan_path is not None and (doc := plan_mission_document(pf)) is not None:
+        # The mission the plan file was made for: the flight's robustness.
+        (out / "mission.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+        summary["mission"] = doc.get("name", sc.name)
     summary.update(
         uas_ids=pf.uas_ids.tolist(),
         rho_m=pf.rho.tolist(),
