@@ -34,10 +34,10 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
+from l2f_core.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.campc import CampcConfig, CampcSolver, CampcStatus, LpBackend  # noqa: E402
 from l2f_deconflict.case import ConflictCase  # noqa: E402
 from l2f_deconflict.milp import MilpConfig, MilpObjective, solve_milp  # noqa: E402
-from l2f_deconflict.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
 from l2f_deconflict.policies import greedy_decisions  # noqa: E402
 
@@ -59,8 +59,8 @@ def _stats(values_s) -> dict:
 
 def _fallback_cases(count: int, seed: int, rho: float) -> list[ConflictCase]:
     """Straight min-jerk crossings / head-on / overtaking legs meeting at mid-horizon."""
-    from l2f_deconflict.geometry import in_conflict
-    from l2f_deconflict.min_jerk import rest_to_rest
+    from l2f_core.geometry import in_conflict
+    from l2f_core.min_jerk import rest_to_rest
 
     rng = np.random.default_rng(seed)
     out = []

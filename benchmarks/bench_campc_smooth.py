@@ -38,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
+from l2f_core.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.campc import (  # noqa: E402
     SMOOTH_RATE_PRESET_WEIGHT,
     CampcConfig,
@@ -45,7 +46,6 @@ from l2f_deconflict.campc import (  # noqa: E402
     SmoothMethod,
 )
 from l2f_deconflict.case import ConflictCase  # noqa: E402
-from l2f_deconflict.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
 from l2f_deconflict.policies import greedy_decisions  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402

@@ -39,10 +39,10 @@ _SRC = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
 if str(_SRC / "l2f_deconflict") not in sys.path:
     sys.path.insert(0, str(_SRC / "l2f_deconflict"))
 
+from l2f_core.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.case import ConflictCase  # noqa: E402
 from l2f_deconflict.l2f import CampcPair, final_check, run_algorithm1  # noqa: E402
 from l2f_deconflict.milp import MilpConfig, MilpObjective, prune, solve_milp  # noqa: E402
-from l2f_deconflict.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402
 
 

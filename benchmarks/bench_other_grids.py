@@ -34,8 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
+from l2f_core.min_jerk import rest_to_rest  # noqa: E402
 from l2f_deconflict.eval_cli import main as l2f_eval  # noqa: E402
-from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
 
 RHO_OVER_DELTA = 1.5
 

@@ -56,8 +56,8 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
+from l2f_core.min_jerk import rest_to_rest  # noqa: E402
 from l2f_deconflict.campc import CampcConfig  # noqa: E402
-from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
 from l2f_deconflict.protocol import (  # noqa: E402
     CANDIDATE_SCORINGS,
     OTHERS_RULES,
@@ -299,7 +299,7 @@ def bench_dds(legs: int, leg_s: float, workdir: Path, ca_mpc: dict | None = None
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from l2f_deconflict.nodes.qos import PROTOCOL_QOS
+    from l2f_core.ros.qos import PROTOCOL_QOS
     from l2f_sim.fleet import FleetConfig, fleet_node_specs
     from l2f_sim.launcher import NodeSpec, ProcessGroup
 

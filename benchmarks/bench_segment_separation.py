@@ -9,10 +9,10 @@ conflicts with greedy decisions through Algorithm 1's two CA-MPCs, twice on the 
 * ``paper``: sampled constraints (the paper);
 * ``segment``: ``CampcConfig(segment_separation=True)`` (both ends of every segment on its
   face, rows tightened by the parabola's largest excursion) with opposite-face switches
-  bridged (:func:`l2f_deconflict.geometry.bridge_opposite_faces`).
+  bridged (:func:`l2f_core.geometry.bridge_opposite_faces`).
 
 For each it reports the share of cases separated at the samples and the share separated
-along the whole trajectory (:func:`l2f_deconflict.geometry.continuous_separation`, 20
+along the whole trajectory (:func:`l2f_core.geometry.continuous_separation`, 20
 points per step), per family and rho/delta.
 
 Usage::
@@ -36,13 +36,13 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict",):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
-from l2f_deconflict.campc import CampcConfig, CampcSolver  # noqa: E402
-from l2f_deconflict.geometry import (  # noqa: E402
+from l2f_core.geometry import (  # noqa: E402
     bridge_opposite_faces,
     continuous_separation,
     separation_inf,
 )
-from l2f_deconflict.model import DoubleIntegrator  # noqa: E402
+from l2f_core.model import DoubleIntegrator  # noqa: E402
+from l2f_deconflict.campc import CampcConfig, CampcSolver  # noqa: E402
 from l2f_deconflict.policies import greedy_decisions  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402
 

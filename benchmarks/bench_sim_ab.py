@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.model import DoubleIntegrator
 
 ROOT = Path(__file__).resolve().parents[1]
 U_MAX = float(DoubleIntegrator().u_max.max())

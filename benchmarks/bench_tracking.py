@@ -35,8 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("l2f_deconflict", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
+from l2f_core.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.case import ConflictCase  # noqa: E402
-from l2f_deconflict.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402
 from l2f_sim.config import SetpointHold, SimConfig  # noqa: E402

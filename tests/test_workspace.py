@@ -12,7 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "ros2_ws" / "src"
-PYTHON_PACKAGES = ("l2f_planner", "l2f_deconflict", "l2f_sim")
+PYTHON_PACKAGES = ("l2f_core", "l2f_planner", "l2f_deconflict", "l2f_sim")
 
 
 def _console_scripts(package: str) -> list[str]:
@@ -51,7 +51,7 @@ def test_interfaces_are_generated():
     from l2f_interfaces.msg import Event, LookAhead, SeparationFace
     from l2f_interfaces.srv import ResolveConflict
 
-    from l2f_deconflict.geometry import Face
+    from l2f_core.geometry import Face
 
     msg = LookAhead(uas_id=7, rho=0.05)
     assert (msg.uas_id, msg.rho) == (7, 0.05)
@@ -68,7 +68,8 @@ def _core_modules(package: str) -> list[str]:
     for path in sorted(pkg_dir.rglob("*.py")):
         rel = path.relative_to(pkg_dir.parent).with_suffix("")
         parts = rel.parts
-        if "nodes" in parts or path.name.startswith("_") and path.name != "__init__.py":
+        private = path.name.startswith("_") and path.name != "__init__.py"
+        if "nodes" in parts or "ros" in parts or private:
             continue
         if parts[-1] == "__init__":
             parts = parts[:-1]

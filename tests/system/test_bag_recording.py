@@ -12,7 +12,7 @@ from l2f_interfaces.msg import Event, MissionPlan
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS
+from l2f_core.ros.qos import LATCHED_QOS, PROTOCOL_QOS
 from l2f_sim.bag import l2f_typestore, read_bag
 from l2f_sim.nodes.bag_recorder import BagRecorder
 

@@ -18,16 +18,16 @@ from l2f_interfaces.srv import ResolveConflict
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from l2f_core.min_jerk import rest_to_rest
+from l2f_core.model import DoubleIntegrator
+from l2f_core.ros.qos import LOOKAHEAD_QOS, PROTOCOL_QOS
 from l2f_deconflict.lookahead import Window, resample
-from l2f_deconflict.min_jerk import rest_to_rest
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.nodes.conversions import (
     case_from_lookaheads,
     lookahead_states,
     make_lookahead,
     time_to_seconds,
 )
-from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS, PROTOCOL_QOS
 from l2f_deconflict.policies import make_policy
 from l2f_sim.fleet import FleetConfig, fleet_node_specs
 from l2f_sim.launcher import ProcessGroup

@@ -10,7 +10,7 @@ from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from l2f_deconflict.nodes.fast_log import log_line
+from l2f_core.ros.fast_log import log_line
 
 pytestmark = pytest.mark.system
 

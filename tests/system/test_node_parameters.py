@@ -15,7 +15,7 @@ from builtin_interfaces.msg import Time
 from l2f_interfaces.srv import ResolveConflict
 from rclpy.parameter import Parameter
 
-from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.nodes.ca_mpc_node import CaMpcNode
 from l2f_deconflict.nodes.conflict_resolution_server import ConflictResolutionServer
 from l2f_deconflict.nodes.conversions import make_lookahead

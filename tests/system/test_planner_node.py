@@ -11,7 +11,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_core.min_jerk import rest_to_rest
 from l2f_planner.nodes.planner_node import PLAN_QOS, PlannerNode
 
 pytestmark = pytest.mark.system

@@ -9,8 +9,8 @@ from l2f_interfaces.msg import Event
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from l2f_deconflict.nodes.polling import PolledGroup, take_all
-from l2f_deconflict.nodes.qos import PROTOCOL_QOS
+from l2f_core.ros.polling import PolledGroup, take_all
+from l2f_core.ros.qos import PROTOCOL_QOS
 
 pytestmark = pytest.mark.system
 
@@ -48,7 +48,7 @@ def test_a_polled_subscription_is_not_spun_and_take_all_returns_its_messages_in_
 def test_a_spun_callback_takes_what_is_held_behind_its_message(rclpy_context, spin_until):
     # rclpy hands a spun subscription one message per wait; with with_held the callback
     # takes the rest itself, so one wait handles every message queued (in order).
-    from l2f_deconflict.nodes.polling import with_held
+    from l2f_core.ros.polling import with_held
 
     node = Node("held_test", context=rclpy_context)
     pub = node.create_publisher(Event, "/l2f/held_test", PROTOCOL_QOS)

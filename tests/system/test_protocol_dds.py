@@ -21,10 +21,10 @@ from l2f_interfaces.msg import LookAhead, MissionPlan
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from l2f_deconflict.geometry import separation_inf
-from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_core.geometry import separation_inf
+from l2f_core.min_jerk import rest_to_rest
+from l2f_core.ros.qos import LATCHED_QOS, LOOKAHEAD_QOS
 from l2f_deconflict.nodes.conversions import lookahead_tube_centers
-from l2f_deconflict.nodes.qos import LATCHED_QOS, LOOKAHEAD_QOS
 from l2f_deconflict.protocol import PlanGrid, on_grid
 from l2f_sim.bag import l2f_typestore, read_bag
 from l2f_sim.fleet import FleetConfig, fleet_node_specs

@@ -17,8 +17,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from l2f_core.ros.qos import PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.nodes.conversions import make_lookahead
-from l2f_deconflict.nodes.qos import PROTOCOL_QOS, STATE_QOS
 from l2f_sim.nodes.simulator_node import CLOCK_QOS, SimulatorNode
 
 pytestmark = pytest.mark.system
@@ -225,7 +225,7 @@ def test_the_clock_waits_for_the_plan_subscribers(rclpy_context):
     its plan at 1.9 s of simulated time detected no conflict). A negative count is refused."""
     from l2f_interfaces.msg import MissionPlan
 
-    from l2f_deconflict.nodes.qos import LATCHED_QOS
+    from l2f_core.ros.qos import LATCHED_QOS
 
     with pytest.raises(ValueError, match="wait_plan_subscribers must be >= 0, got -1"):
         SimulatorNode(
@@ -248,7 +248,7 @@ def test_the_clock_waits_until_the_nodes_hold_their_plans(rclpy_context):
     a CA-MPC node's reader 1.8 s into the flight, and that UAS flew into a conflict
     unresolved). The report of a node that started before the simulator still counts; a
     second report of the same node does not count twice, nor one of another vehicle."""
-    from l2f_deconflict.nodes.readiness import PlanHeldReporter
+    from l2f_core.ros.readiness import PlanHeldReporter
 
     with pytest.raises(ValueError, match="wait_plans_held must be >= 0, got -2"):
         SimulatorNode(

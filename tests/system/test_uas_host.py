@@ -22,9 +22,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from l2f_deconflict.min_jerk import rest_to_rest
+from l2f_core.min_jerk import rest_to_rest
+from l2f_core.ros.qos import LOOKAHEAD_QOS
 from l2f_deconflict.nodes.conversions import time_to_seconds
-from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 from l2f_sim.launcher import NodeSpec, ProcessGroup
 
 pytestmark = pytest.mark.system

@@ -69,9 +69,9 @@ def layout_arguments(layout: str, scenario: str) -> list[str]:
 
 def resolve_pairs(plans: dict, delta: float, policy: str) -> list[dict]:
     """Algorithm 1 (offline, in the model) on every pair of plans in conflict."""
+    from l2f_core.geometry import in_conflict, separation_inf
+    from l2f_core.model import DoubleIntegrator
     from l2f_deconflict.case import ConflictCase
-    from l2f_deconflict.geometry import in_conflict, separation_inf
-    from l2f_deconflict.model import DoubleIntegrator
     from l2f_deconflict.pipelines import make_pipeline
 
     if policy.startswith("lstm"):

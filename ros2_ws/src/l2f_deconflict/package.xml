@@ -13,6 +13,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>l2f_interfaces</exec_depend>
+  <exec_depend>l2f_core</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

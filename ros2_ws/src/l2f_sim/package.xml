@@ -14,6 +14,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>l2f_interfaces</exec_depend>
+  <exec_depend>l2f_core</exec_depend>
   <exec_depend>l2f_planner</exec_depend>
   <exec_depend>l2f_deconflict</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

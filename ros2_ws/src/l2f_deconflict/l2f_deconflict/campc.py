@@ -78,8 +78,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from l2f_deconflict.geometry import SeparationFaces, segment_excursion
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.geometry import SeparationFaces, segment_excursion
+from l2f_core.model import DoubleIntegrator
 
 _INF = np.inf
 
@@ -191,11 +191,11 @@ class CampcConfig:
         Keep the separation between samples too (an improvement beside the paper, off
         by default): at step ``k >= 1`` the face ``d_{k-1}`` must hold as well as
         ``d_k``, and every separation row is tightened by
-        :func:`~l2f_deconflict.geometry.segment_excursion`, so both ends of each ZOH
+        :func:`~l2f_core.geometry.segment_excursion`, so both ends of each ZOH
         segment lie on its face with room for the parabola between them. The paper's
         sampled constraints let two UAS swap sides of an axis within one step (faces
         X_NEG then X_POS: through each other); here that costs slack. Decisions with
-        such switches are repaired by :func:`~l2f_deconflict.geometry.bridge_opposite_faces`.
+        such switches are repaired by :func:`~l2f_core.geometry.bridge_opposite_faces`.
     others_weight : float
         Objective weight of each slack ``mu`` against a further trajectory
         (``CampcSolver(n_others=...)``, an improvement beside the paper) relative to the

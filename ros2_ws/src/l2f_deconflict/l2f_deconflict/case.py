@@ -44,7 +44,7 @@ class ConflictCase:
         Step [s].
     between_samples : bool
         Separation is required between the samples too, along the ZOH trajectories
-        (:func:`~l2f_deconflict.geometry.continuous_separation`); False: at the samples
+        (:func:`~l2f_core.geometry.continuous_separation`); False: at the samples
         only, Definition 1 of the paper. Pair it with a CA-MPC whose
         ``CampcConfig.segment_separation`` is on.
     """

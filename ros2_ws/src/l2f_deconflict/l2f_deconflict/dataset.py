@@ -45,9 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import sys
-import tempfile
 import time
 import zipfile
 from collections import Counter
@@ -56,9 +54,10 @@ from pathlib import Path
 
 import numpy as np
 
+from l2f_core.files import atomic_savez
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.milp import MilpConfig, MilpObjective, prune, solve_milp
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.scenarios import family_config, generate
 
 DATASET_FORMAT = "l2f-crs-dataset"
@@ -279,19 +278,6 @@ def shard_pairs(config: DatasetConfig, split: str, shard: int):
     }
 
 
-def _atomic_savez(path: Path, arrays: dict) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; shards are plain data
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 SHARD_KEYS = (
     "x1", "x2", "labels", "binding", "rho1", "rho2", "family", "family_seed", "family_index",
     "status", "milp_time_s", "n_binaries", "attempt_status", "attempt_time_s", "dt", "delta",
@@ -483,7 +469,9 @@ def build_dataset(
     try:
         for split, j in todo:
             labelled, pairs = build_shard(config, split, j, pool, lambda: bar.update(1))
-            _atomic_savez(shard_path(root, split, j), _shard_arrays(config, labelled, pairs))
+            atomic_savez(
+                shard_path(root, split, j), _shard_arrays(config, labelled, pairs), compressed=True
+            )
             done += len(labelled)
     finally:
         bar.close()

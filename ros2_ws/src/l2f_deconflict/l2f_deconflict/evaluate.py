@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from l2f_deconflict.model import DoubleIntegrator, plan_peaks
+from l2f_core.model import DoubleIntegrator, plan_peaks
 from l2f_deconflict.scenario_io import (
     ResultSet,
     ScenarioSet,

@@ -30,10 +30,10 @@ from enum import Enum
 
 import numpy as np
 
+from l2f_core.geometry import continuous_separation, separation_inf
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig, CampcResult, CampcSolver, check_decisions
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import continuous_separation, separation_inf
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.tubes import TUBE_TOL
 
 

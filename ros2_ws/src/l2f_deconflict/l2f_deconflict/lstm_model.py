@@ -34,7 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from l2f_deconflict.geometry import NUM_FACES
+from l2f_core.geometry import NUM_FACES
 
 MODEL_FORMAT = "l2f-crs-lstm"
 MODEL_VERSION = 1

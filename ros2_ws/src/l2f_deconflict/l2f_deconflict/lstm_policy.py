@@ -30,12 +30,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from l2f_core.geometry import NUM_FACES
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import NUM_FACES
 from l2f_deconflict.l2f import L2fPipeline
 from l2f_deconflict.lstm_model import CrsNet, load_model
 from l2f_deconflict.milp import prune
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import (
     PlusPipeline,
     campc_config_from_options,

@@ -42,10 +42,10 @@ import highspy
 import numpy as np
 import scipy.sparse as sp
 
+from l2f_core.geometry import SeparationFaces
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import dynamics_block, position_selector, state_bounds
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import SeparationFaces
-from l2f_deconflict.model import DoubleIntegrator
 
 _INF = np.inf
 

@@ -50,6 +50,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from l2f_core.geometry import face_margins
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import (
     SMOOTH_INPUT_WEIGHT,
     SMOOTH_RATE_PRESET_WEIGHT,
@@ -59,7 +61,6 @@ from l2f_deconflict.campc import (
     JointLpSolver,
 )
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import face_margins
 from l2f_deconflict.l2f import (
     L2fPipeline,
     Resolution,
@@ -70,7 +71,6 @@ from l2f_deconflict.l2f import (
     run_algorithm1,
 )
 from l2f_deconflict.milp import MilpConfig, MilpStatus, prune, solve_milp
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import GreedyPolicy, MilpPolicy, RandomPolicy, greedy_decisions
 
 

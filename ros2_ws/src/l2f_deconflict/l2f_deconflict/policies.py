@@ -9,7 +9,7 @@ The paper's baselines (Section "Results and comparison to other methods"):
 * ``milp``: the decisions of the centralised MILP; where the MILP has no solution the
   policy falls back (to greedy by default) and records it in ``last_fell_back``.
 
-Every policy returns an (N+1,) int64 array of :class:`~l2f_deconflict.geometry.Face`
+Every policy returns an (N+1,) int64 array of :class:`~l2f_core.geometry.Face`
 values. The LSTM policy of a later issue implements the same protocol.
 """
 
@@ -19,10 +19,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from l2f_core.geometry import NUM_FACES, face_margins
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import NUM_FACES, face_margins
 from l2f_deconflict.milp import MilpConfig, MilpResult, solve_milp
-from l2f_deconflict.model import DoubleIntegrator
 
 
 @runtime_checkable

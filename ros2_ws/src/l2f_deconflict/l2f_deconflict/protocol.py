@@ -114,6 +114,13 @@ from enum import IntEnum, StrEnum
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
+from l2f_core.geometry import (
+    bridge_opposite_faces,
+    continuous_separation,
+    first_continuous_conflicts,
+    separation_inf,
+)
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import (
     OTHERS_WEIGHT,
     CampcConfig,
@@ -124,14 +131,7 @@ from l2f_deconflict.campc import (
     check_decisions,
 )
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import (
-    bridge_opposite_faces,
-    continuous_separation,
-    first_continuous_conflicts,
-    separation_inf,
-)
 from l2f_deconflict.lookahead import yields_to
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import PlusPipeline, window_candidates
 from l2f_deconflict.policies import greedy_decisions, make_policy
 
@@ -281,9 +281,9 @@ class ProtocolConfig:
         only; two UAS can then swap sides of an axis within one step, i.e. pass through
         each other): the CA-MPCs keep the face of each segment at both its ends
         (:attr:`CampcConfig.segment_separation`), decisions switching between opposite
-        faces are bridged (:func:`~l2f_deconflict.geometry.bridge_opposite_faces`) and
+        faces are bridged (:func:`~l2f_core.geometry.bridge_opposite_faces`) and
         every separation check is made along the ZOH trajectories
-        (:func:`~l2f_deconflict.geometry.continuous_separation`).
+        (:func:`~l2f_core.geometry.continuous_separation`).
     avoid_others : int
         With more than two UAS, each CA-MPC of an exchange also keeps apart from up to
         this many further peers (the nearest whose look-ahead comes within ``2
@@ -890,7 +890,7 @@ def min_separation(a: np.ndarray, b: np.ndarray, dt: float | None = None) -> flo
     """``min_k |p_a,k - p_b,k|_inf`` of two (N+1, >=3) arrays [m].
 
     With ``dt`` (states ``(N+1, 6)``) the minimum is taken between the samples too
-    (:func:`~l2f_deconflict.geometry.continuous_separation`).
+    (:func:`~l2f_core.geometry.continuous_separation`).
     """
     if dt is not None:
         return float(np.min(continuous_separation(a, b, dt)))

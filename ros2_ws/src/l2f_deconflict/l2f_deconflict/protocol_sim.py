@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from l2f_core.min_jerk import rest_to_rest
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig
-from l2f_deconflict.min_jerk import rest_to_rest
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     Actions,

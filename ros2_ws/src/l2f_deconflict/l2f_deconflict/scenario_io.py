@@ -18,14 +18,12 @@ rename, so a crash never leaves a half-written file behind.
 from __future__ import annotations
 
 import contextlib
-import os
-import tempfile
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from l2f_core.files import atomic_savez, open_npz, read_key
 from l2f_deconflict.case import ConflictCase
 
 SCENARIO_KEYS = ("dt", "delta", "x1", "x2", "rho1", "rho2")
@@ -199,60 +197,6 @@ def non_conflicting_indices(scenarios: ScenarioSet) -> np.ndarray:
     return np.flatnonzero(~np.any(sep < scenarios.delta, axis=-1))
 
 
-# --------------------------------------------------------------------------- file access
-
-
-def _open_npz(path) -> np.lib.npyio.NpzFile:
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"file {str(p)!r} does not exist or is not a regular file")
-    with open(p, "rb") as fh:
-        head = fh.read(6)
-    if not head.startswith((b"PK\x03\x04", b"\x93NUMPY")):  # zip (.npz) or .npy
-        raise ValueError(f"file {str(p)!r} is not an .npz file (a zip archive of arrays)")
-    try:
-        data = np.load(p, allow_pickle=False)
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f"file {str(p)!r} is not a readable .npz file: {exc}") from exc
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise ValueError(f"file {str(p)!r} holds a single .npy array, not an .npz archive")
-    return data
-
-
-def _read_key(data, key: str, path) -> np.ndarray:
-    if key not in data.files:
-        raise ValueError(f"file {str(path)!r} lacks the required key {key!r}")
-    try:
-        return data[key]
-    except ValueError as exc:  # object arrays are refused with allow_pickle=False
-        raise ValueError(f"key {key!r} of {str(path)!r} cannot be read: {exc}") from exc
-
-
-def _new_file_mode() -> int:
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def atomic_savez(path, arrays: dict[str, np.ndarray]) -> Path:
-    """Write ``arrays`` to ``path`` through a temporary file and an atomic rename."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, _new_file_mode())  # mkstemp makes 0600; give what open() would
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return target
-
-
 def load_scenarios(path) -> ScenarioSet:
     """Read and validate a scenario file.
 
@@ -272,13 +216,13 @@ def load_scenarios(path) -> ScenarioSet:
         ``dt <= 0``, ``delta <= 0``, ``rho < 0``, no case, or ``x1``/``x2`` mismatch;
         the message names the key and the value.
     """
-    with _open_npz(path) as data:
+    with open_npz(path) as data:
         if "x1" not in data.files and {"uas_ids", "positions"} <= set(data.files):
             raise ValueError(
                 f"file {str(path)!r} is a plan file (uas_ids, positions, ...), not a two-UAS "
                 f"conflict scenario file ({', '.join(SCENARIO_KEYS)})"
             )
-        core = {key: _read_key(data, key, path) for key in SCENARIO_KEYS}
+        core = {key: read_key(data, key, path) for key in SCENARIO_KEYS}
         extras = {}
         for key in data.files:
             if key in SCENARIO_KEYS:
@@ -402,6 +346,6 @@ def save_results(path, results: ResultSet) -> Path:
 
 def load_results(path) -> ResultSet:
     """Read and validate a result file; ``ValueError`` names the bad key and value."""
-    with _open_npz(path) as data:
-        arrays = {key: _read_key(data, key, path) for key in RESULT_KEYS}
+    with open_npz(path) as data:
+        arrays = {key: read_key(data, key, path) for key in RESULT_KEYS}
     return ResultSet(**arrays)

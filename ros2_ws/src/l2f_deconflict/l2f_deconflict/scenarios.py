@@ -7,7 +7,7 @@ the ``paper`` family implements:
 
 * there is one fixed collision point ``c`` (``collision_point``, default 1.5 m up);
 * each UAS ``j`` flies one straight rest-to-rest min-jerk leg (zero velocity and
-  acceleration at both ends, :func:`l2f_deconflict.min_jerk.quintic_coefficients`) of
+  acceleration at both ends, :func:`l2f_core.min_jerk.quintic_coefficients`) of
   duration ``T`` from an initial waypoint to a final waypoint;
 * the "two 3D cubes" are, for each UAS, the cube of its initial waypoint and the cube of
   its final waypoint (side ``2 * cube_half_m``); their centres lie on a line through
@@ -61,8 +61,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.min_jerk import evaluate_quintic, quintic_coefficients
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.scenario_io import ScenarioSet
 
 BATCH = 512

@@ -47,8 +47,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from l2f_core.geometry import NUM_FACES, opposite_face
 from l2f_deconflict.dataset import LabelledSet
-from l2f_deconflict.geometry import NUM_FACES, opposite_face
 from l2f_deconflict.lstm_model import (
     Arch,
     CrsNet,
@@ -268,7 +268,7 @@ class SymmetryGroup:
 
 def symmetry_group() -> SymmetryGroup:
     """The 16 maps: x <-> y exchanged or not, times every sign flip of x, y, z."""
-    from l2f_deconflict.geometry import face_normals
+    from l2f_core.geometry import face_normals
 
     h = face_normals()
     perms, signs, maps = [], [], []
@@ -368,8 +368,8 @@ def evaluate_labels(net, x: torch.Tensor, y: torch.Tensor, binding: torch.Tensor
 
 def separation_rate(policy, data: LabelledSet, model=None, rho: float | None = None) -> float:
     """Fraction of ``data``'s pairs that Algorithm 1 with ``policy`` separates exactly."""
+    from l2f_core.model import DoubleIntegrator
     from l2f_deconflict.l2f import L2fPipeline
-    from l2f_deconflict.model import DoubleIntegrator
 
     model = model or DoubleIntegrator(dt=data.dt)
     pipe = L2fPipeline(getattr(policy, "name", "policy"), policy, model)
@@ -587,8 +587,8 @@ def reproduction_check(
     ``rho_over_delta * delta``: the sha256 of the (count, N+1) int64 decisions of the
     ``lstm`` policy, and how many of the cases the ``lstm`` pipeline separates.
     """
+    from l2f_core.model import DoubleIntegrator
     from l2f_deconflict.lstm_policy import LstmPolicy
-    from l2f_deconflict.model import DoubleIntegrator
     from l2f_deconflict.pipelines import make_pipeline
     from l2f_deconflict.scenarios import generate
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from l2f_core.geometry import in_conflict
+from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import in_conflict
-from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.scenarios import generate
 
 T = 4.0

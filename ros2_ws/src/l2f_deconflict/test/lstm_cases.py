@@ -7,11 +7,11 @@ import contextlib
 import numpy as np
 import torch
 
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict import pipelines
 from l2f_deconflict.dataset import LabelledSet
 from l2f_deconflict.lstm_model import Arch, CrsNet, LstmConfig
 from l2f_deconflict.milp import prune
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import greedy_decisions
 from l2f_deconflict.scenarios import generate
 

@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from l2f_core.geometry import face_margins
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.dataset import (
     DatasetConfig,
     build_dataset,
@@ -13,9 +15,7 @@ from l2f_deconflict.dataset import (
     shard_path,
 )
 from l2f_deconflict.dataset_cli import main as dataset_main
-from l2f_deconflict.geometry import face_margins
 from l2f_deconflict.milp import prune, solve_milp
-from l2f_deconflict.model import DoubleIntegrator
 
 MODEL = DoubleIntegrator()
 # Two families, two shards of two pairs: the round-robin family assignment is exercised.

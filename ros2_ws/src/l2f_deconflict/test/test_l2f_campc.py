@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from l2f_core.geometry import Face, separation_inf
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import (
     CampcConfig,
     CampcSolver,
@@ -14,8 +16,6 @@ from l2f_deconflict.campc import (
     LpBackend,
     check_decisions,
 )
-from l2f_deconflict.geometry import Face, separation_inf
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import greedy_decisions
 
 _spec = importlib.util.spec_from_file_location(
@@ -162,7 +162,7 @@ def test_invalid_inputs_raise_value_error_naming_the_field():
 def test_explicit_polyhedral_faces_match_the_cube_and_generalise():
     """faces=SeparationFaces.cube(delta) gives the default result; a 10-face polytope
     (octagon in xy, two z faces) is honoured: zero slack means every chosen face holds."""
-    from l2f_deconflict.geometry import SeparationFaces
+    from l2f_core.geometry import SeparationFaces
 
     c = cases_mod.sample_cases(6, 1, rho=0.06)[0]
     d = greedy_decisions(c.z, c.delta)

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from l2f_core.geometry import SeparationFaces, segment_excursion
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import (
     SMOOTH_INPUT_WEIGHT,
     CampcConfig,
@@ -14,8 +16,6 @@ from l2f_deconflict.campc import (
     CampcStatus,
     SmoothMethod,
 )
-from l2f_deconflict.geometry import SeparationFaces, segment_excursion
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import make_pipeline
 from l2f_deconflict.policies import greedy_decisions
 

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig, CampcSolver
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import greedy_decisions
 
 _spec = importlib.util.spec_from_file_location(

@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from l2f_core.geometry import face_margins, separation_inf
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import face_margins, separation_inf
 from l2f_deconflict.l2f import final_check
 from l2f_deconflict.milp import MilpConfig, MilpObjective, MilpStatus, prune, solve_milp
-from l2f_deconflict.model import DoubleIntegrator
 
 _spec = importlib.util.spec_from_file_location(
     "l2f_core_cases", Path(__file__).with_name("l2f_core_cases.py")

@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict import pipelines
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.l2f import L2fPipeline, Resolution, ResolutionStatus
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.pipelines import PIPELINE_NAMES, make_pipeline, register_pipeline
 from l2f_deconflict.policies import GreedyPolicy
 
@@ -170,7 +170,7 @@ def test_bridge_and_repair_rewrite_a_face_flip():
     """A flip X_NEG -> X_POS between steps 2 and 3, with UAS 1 north of UAS 2 (z_y > 0):
     the best bridge holds Y_POS around the flip; a repair at a step with slack takes the
     best other possible face of the attempt's z."""
-    from l2f_deconflict.geometry import Face
+    from l2f_core.geometry import Face
     from l2f_deconflict.pipelines import bridge_candidates, repair_decisions
 
     z = np.zeros((6, 3))

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from l2f_core.geometry import Face
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import Face
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import (
     POLICY_NAMES,
     ConflictResolutionPolicy,

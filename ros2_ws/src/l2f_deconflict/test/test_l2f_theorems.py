@@ -5,11 +5,11 @@ from pathlib import Path
 
 import numpy as np
 
+from l2f_core.geometry import separation_inf
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig, JointLpSolver
-from l2f_deconflict.geometry import separation_inf
 from l2f_deconflict.l2f import CampcPair, ResolutionStatus, final_check, run_algorithm1
 from l2f_deconflict.milp import MilpConfig, MilpObjective, solve_milp
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import GreedyPolicy, RandomPolicy
 
 _spec = importlib.util.spec_from_file_location(

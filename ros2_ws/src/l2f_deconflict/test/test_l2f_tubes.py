@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from l2f_deconflict.geometry import Face, SeparationFaces, face_margins
+from l2f_core.geometry import Face, SeparationFaces, face_margins
 from l2f_deconflict.tubes import (
     check_assumption1,
     difference_box,

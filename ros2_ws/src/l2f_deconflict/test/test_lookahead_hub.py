@@ -17,14 +17,14 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from l2f_deconflict.nodes.conversions import make_lookahead  # noqa: E402
-from l2f_deconflict.nodes.executors import (  # noqa: E402
+from l2f_core.ros.executors import (  # noqa: E402
     EXECUTOR_ENV,
     executor_kind,
     make_executor,
 )
+from l2f_core.ros.qos import LOOKAHEAD_QOS  # noqa: E402
+from l2f_deconflict.nodes.conversions import make_lookahead  # noqa: E402
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub  # noqa: E402
-from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS  # noqa: E402
 
 TOPIC = "/l2f/hub_test"
 

@@ -101,8 +101,8 @@ def test_symmetry_group_maps_faces_with_their_margins_and_the_milp_optimum():
     """Every one of the 16 maps keeps each face's margin (so greedy is equivariant), and a
     mapped pair has the same MILP optimum, whose mapped decisions hold on the mapped pair's
     MILP trajectory (not always exactly its decisions: the MILP has tied optima)."""
+    from l2f_core.geometry import face_margins
     from l2f_deconflict.case import ConflictCase
-    from l2f_deconflict.geometry import face_margins
     from l2f_deconflict.milp import solve_milp
     from l2f_deconflict.policies import greedy_decisions
     from l2f_deconflict.scenarios import generate

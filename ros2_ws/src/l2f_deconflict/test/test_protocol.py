@@ -8,10 +8,10 @@ import types
 import numpy as np
 import pytest
 
-from l2f_deconflict.geometry import continuous_separation
+from l2f_core.geometry import continuous_separation
+from l2f_core.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.lookahead import yields_to
-from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     EventCode,

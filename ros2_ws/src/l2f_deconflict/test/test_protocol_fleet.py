@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.campc import CampcConfig, CampcSolver
-from l2f_deconflict.min_jerk import rest_to_rest
 from l2f_deconflict.protocol import (
     OTHERS_RULES,
     EventCode,

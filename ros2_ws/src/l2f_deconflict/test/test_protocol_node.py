@@ -26,7 +26,13 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from l2f_deconflict.min_jerk import rest_to_rest  # noqa: E402
+from l2f_core.min_jerk import rest_to_rest  # noqa: E402
+from l2f_core.ros.qos import (  # noqa: E402
+    LATCHED_QOS,
+    LOOKAHEAD_QOS,
+    PROTOCOL_QOS,
+    STATE_QOS,
+)
 from l2f_deconflict.nodes.ca_mpc_node import CaMpcNode  # noqa: E402
 from l2f_deconflict.nodes.conversions import (  # noqa: E402
     array_to_flat,
@@ -41,12 +47,6 @@ from l2f_deconflict.nodes.conversions import (  # noqa: E402
     proposal_to_msg,
     seconds_to_time,
     time_to_seconds,
-)
-from l2f_deconflict.nodes.qos import (  # noqa: E402
-    LATCHED_QOS,
-    LOOKAHEAD_QOS,
-    PROTOCOL_QOS,
-    STATE_QOS,
 )
 from l2f_deconflict.protocol import (  # noqa: E402
     Outcome,
@@ -451,7 +451,7 @@ def test_the_plan_held_report_waits_for_the_service_to_be_matched():
 
     from l2f_interfaces.srv import ResolveConflict
 
-    from l2f_deconflict.nodes.readiness import READY_READER_QOS, READY_TOPIC
+    from l2f_core.ros.readiness import READY_READER_QOS, READY_TOPIC
 
     with pytest.raises(ValueError, match="service_wait_s must be >= 0, got -1.0"):
         _uas_1_node(service_wait_s=-1.0)
@@ -504,8 +504,8 @@ def test_the_plan_held_report_waits_for_the_fleets_lookaheads():
     ``peers_missing`` event that says how many it had."""
     import time
 
-    from l2f_deconflict.nodes.qos import EVENTS_QOS
-    from l2f_deconflict.nodes.readiness import READY_READER_QOS, READY_TOPIC
+    from l2f_core.ros.qos import EVENTS_QOS
+    from l2f_core.ros.readiness import READY_READER_QOS, READY_TOPIC
 
     for bad, message in (
         ({"fleet_size": -1}, "fleet_size must be >= 0, got -1"),

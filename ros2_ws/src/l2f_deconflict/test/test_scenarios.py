@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.scenario_io import load_scenarios, non_conflicting_indices
 from l2f_deconflict.scenarios import FAMILIES, FamilyConfig, generate
 from l2f_deconflict.scenarios_cli import main as scenarios_main

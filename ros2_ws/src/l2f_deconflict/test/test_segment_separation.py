@@ -6,9 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, CampcSolver
-from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.geometry import (
+from l2f_core.geometry import (
     bridge_opposite_faces,
     chord_minima,
     continuous_separation,
@@ -19,9 +17,11 @@ from l2f_deconflict.geometry import (
     segment_separation_lower_bound,
     separation_inf,
 )
+from l2f_core.min_jerk import rest_to_rest
+from l2f_core.model import DoubleIntegrator
+from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, CampcSolver
+from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.l2f import final_check
-from l2f_deconflict.min_jerk import rest_to_rest
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.policies import greedy_decisions
 from l2f_deconflict.scenarios import generate
 

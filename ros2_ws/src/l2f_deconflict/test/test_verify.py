@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.pipelines import make_pipeline
 from l2f_deconflict.scenario_io import ResultSet, ScenarioSet, save_results, save_scenarios
 from l2f_deconflict.scenarios import generate

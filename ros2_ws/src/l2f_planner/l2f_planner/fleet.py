@@ -22,7 +22,7 @@ from itertools import combinations
 
 import numpy as np
 
-from l2f_deconflict.geometry import in_conflict, separation_inf
+from l2f_core.geometry import in_conflict, separation_inf
 from l2f_planner.fly_by_logic import (
     PlannerConfig,
     PlanResult,

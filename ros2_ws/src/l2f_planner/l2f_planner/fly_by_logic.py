@@ -11,7 +11,7 @@ accelerations are linear in the waypoints. The NLP is::
                 |(v_{j,k+1,i} - v_{j,k,i}) / dt| <= a_max      for all UAS j, steps k, axes i
 
 The second row bounds the input ``u_k`` that the deconfliction model's UAS flies to keep
-its plan (:meth:`l2f_deconflict.model.DoubleIntegrator.plan_inputs`), which is what
+its plan (:meth:`l2f_core.model.DoubleIntegrator.plan_inputs`), which is what
 "flyable" means there; ``PlannerConfig.bound_spline_acceleration`` adds
 ``|a_{j,k,i}| <= a_max`` on the spline's own sampled acceleration as well (more rows, a
 slower solve). All rows are linear and tightened by ``limit_margin`` so IPOPT's
@@ -41,7 +41,7 @@ from enum import Enum
 import casadi as ca
 import numpy as np
 
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.model import DoubleIntegrator
 from l2f_planner.robustness import robustness
 from l2f_planner.smooth import smooth_robustness_casadi_shifted
 from l2f_planner.spline_map import WaypointSplineMap, waypoint_steps_for

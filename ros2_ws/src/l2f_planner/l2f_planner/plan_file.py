@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from l2f_deconflict.scenario_io import atomic_savez
+from l2f_core.files import atomic_savez
 from l2f_planner.fleet import FleetPlan
 from l2f_planner.mission import Mission, parse_mission
 

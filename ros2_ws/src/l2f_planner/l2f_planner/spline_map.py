@@ -1,6 +1,6 @@
 """Precomputed linear map from Fly-by-logic waypoints to sampled trajectories.
 
-Fly-by-logic's spline (:func:`l2f_deconflict.min_jerk.waypoint_spline`) is linear in the
+Fly-by-logic's spline (:func:`l2f_core.min_jerk.waypoint_spline`) is linear in the
 waypoints and the initial state, and the axes are independent and identical, so for each
 axis ``i``::
 
@@ -11,7 +11,7 @@ are built once per (dt, waypoint steps, end condition) by probing the spline wit
 inputs; the optimiser then works on matrix products only.
 
 With ``end_at_rest`` the last segment is instead the fixed-end min-jerk quintic
-(:func:`l2f_deconflict.min_jerk.quintic_coefficients`) that arrives at the last waypoint
+(:func:`l2f_core.min_jerk.quintic_coefficients`) that arrives at the last waypoint
 with zero velocity and acceleration, so a UAS that finishes its plan hovers there
 (:func:`rest_end_spline`); the map is still linear in the waypoints and the initial state.
 """
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients, waypoint_spline
+from l2f_core.min_jerk import evaluate_quintic, quintic_coefficients, waypoint_spline
 
 
 def waypoint_steps_for(n_steps: int, period_steps: int) -> tuple[int, ...]:
@@ -48,7 +48,7 @@ def rest_end_spline(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Waypoint spline whose last segment ends at rest on the last waypoint.
 
-    Segments ``0..M-2`` are :func:`l2f_deconflict.min_jerk.waypoint_spline`'s free-end
+    Segments ``0..M-2`` are :func:`l2f_core.min_jerk.waypoint_spline`'s free-end
     min-jerk segments; segment ``M-1`` is the min-jerk quintic from their end state to
     ``waypoints[-1]`` with end velocity and acceleration zero. Arguments and returns as
     :func:`waypoint_spline` (``p, v, a``: (N+1, 3) [m, m/s, m/s^2]; ``v[N] = a[N] = 0``).

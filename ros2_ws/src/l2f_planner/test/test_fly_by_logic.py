@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from l2f_deconflict.model import DoubleIntegrator
+from l2f_core.model import DoubleIntegrator
 from l2f_planner.fleet import PlanningMode, plan_centralised, plan_independent
 from l2f_planner.fly_by_logic import (
     DetourMode,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from l2f_deconflict.min_jerk import (
+from l2f_core.min_jerk import (
     evaluate_quintic,
     free_end_coefficients,
     quintic_coefficients,

@@ -3,7 +3,7 @@
 From the odometry (``/uas_<id>/odom``, header stamps in simulated time) the flown minimum
 pairwise separation (inf-norm, the paper's distance) per pair and overall, between the
 samples too (consecutive samples joined by chords,
-:func:`l2f_deconflict.geometry.chord_minima`) and at the samples alone, and how many
+:func:`l2f_core.geometry.chord_minima`) and at the samples alone, and how many
 samples fell below ``delta``; from ``/l2f/events`` the collisions and the count of every
 event code; from the latched plans (``/uas_<id>/plan``) each UAS' planned robustness and,
 with the mission (its STL formulas), the robustness of the flown trajectory sampled at the
@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from l2f_deconflict.geometry import chord_minima
+from l2f_core.geometry import chord_minima
 from l2f_sim.bag import bag_typestore, read_bag
 from l2f_sim.trajectory import ZohTrajectory
 

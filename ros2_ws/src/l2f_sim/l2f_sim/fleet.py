@@ -74,7 +74,7 @@ class FleetConfig:
     uas_per_host : int
         With ``compose_uas``, host this many UAS per process (``uas_host --uas-ids``: one
         look-ahead subscription and one ``/clock`` subscription per process, lean nodes:
-        see :mod:`l2f_deconflict.nodes.hosting`; INFO events on the events topic and in
+        see :mod:`l2f_core.ros.hosting`; INFO events on the events topic and in
         the bag, not in the log); 1: one process per UAS.
     """
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 GRAVITY = 9.81
-"""Standard gravity [m/s^2] (the value of :mod:`l2f_deconflict.model`)."""
+"""Standard gravity [m/s^2] (the value of :mod:`l2f_core.model`)."""
 
 
 @dataclass(frozen=True)

@@ -564,7 +564,7 @@ def plan_beyond_bounds(plan_path: Path, ca_mpc: dict, by_vehicle: dict) -> list[
     steps its CA-MPCs are infeasible and it keeps its intended trajectory (the vehicle
     itself may still fly the plan).
     """
-    from l2f_deconflict.model import DoubleIntegrator, plan_peaks
+    from l2f_core.model import DoubleIntegrator, plan_peaks
     from l2f_planner.plan_file import read_plan
 
     plan = read_plan(plan_path)
@@ -696,7 +696,7 @@ def fly(
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from l2f_deconflict.nodes.qos import EVENTS_QOS
+    from l2f_core.ros.qos import EVENTS_QOS
     from l2f_sim.fleet import CA_MPC, executable_installed
     from l2f_sim.launcher import ProcessGroup
     from l2f_sim.nodes.bag_recorder import BagRecorder, record_for

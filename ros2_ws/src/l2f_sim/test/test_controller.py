@@ -19,7 +19,7 @@ EXTRAPOLATE + exact jerks given        1.6 mm          27 mm
 import numpy as np
 import pytest
 
-from l2f_deconflict.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
+from l2f_core.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
 from l2f_sim.config import AeroEffects, SetpointHold, SimConfig
 from l2f_sim.controller import CascadedController, ControllerGains
 from l2f_sim.params import CrazyflieParams

@@ -528,9 +528,9 @@ def test_a_plan_beyond_the_ca_mpc_bounds_is_named_before_the_flight(tmp_path):
 
 def test_tubes_too_thin_for_assumption_1_are_named_before_the_flight(tmp_path):
     """The warning's threshold is the physics': the exact MILP agrees on either side."""
+    from l2f_core.model import DoubleIntegrator
     from l2f_deconflict.case import ConflictCase
     from l2f_deconflict.milp import solve_milp
-    from l2f_deconflict.model import DoubleIntegrator
     from l2f_sim.sim_cli import thin_tubes
 
     t = 0.1 * np.arange(41)

@@ -69,6 +69,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 
+from l2f_core.ros.executors import ServiceClientThread
+from l2f_core.ros.fast_log import log_line
+from l2f_core.ros.hosting import HostableNode
+from l2f_core.ros.node_main import run_node
+from l2f_core.ros.polling import PolledGroup, take_all, with_held
+from l2f_core.ros.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_core.ros.readiness import PlanHeldReporter
 from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, LpBackend
 from l2f_deconflict.case import head_on_case
 from l2f_deconflict.nodes.conversions import (
@@ -81,14 +88,7 @@ from l2f_deconflict.nodes.conversions import (
     seconds_to_time,
     time_to_seconds,
 )
-from l2f_deconflict.nodes.executors import ServiceClientThread
-from l2f_deconflict.nodes.fast_log import log_line
-from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
-from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.polling import PolledGroup, take_all, with_held
-from l2f_deconflict.nodes.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
-from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     HIGH_OTHERS_WEIGHT,

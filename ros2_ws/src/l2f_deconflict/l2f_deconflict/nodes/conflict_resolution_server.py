@@ -16,11 +16,11 @@ from l2f_interfaces.srv import ResolveConflict
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from l2f_core.geometry import NUM_FACES
+from l2f_core.model import DoubleIntegrator
+from l2f_core.ros.node_main import run_node
 from l2f_deconflict.case import head_on_case
-from l2f_deconflict.geometry import NUM_FACES
-from l2f_deconflict.model import DoubleIntegrator
 from l2f_deconflict.nodes.conversions import case_from_lookaheads
-from l2f_deconflict.nodes.node_main import run_node
 from l2f_deconflict.policies import make_policy
 
 

@@ -17,7 +17,7 @@ oldest message of its reader's history and the history dropped the rest, unevenl
 16-UAS circle swaps the host of UAS 1-8 took as few as 17 of the ~60 look-aheads a peer
 sent in a flight (the other host 54-61; session 16, a trace of every node's receptions),
 which fits a run where UAS 2 started no exchange with UAS 3 and flew into it. Each
-callback now takes every message held (:func:`~l2f_deconflict.nodes.polling.with_held`)
+callback now takes every message held (:func:`~l2f_core.ros.polling.with_held`)
 into a table of the newest look-ahead of each UAS (each UAS' look-aheads come from one
 writer, in order, and a node keeps only the last it receives anyway), and hands on one:
 the UAS waiting longest, with its newest look-ahead. A guard condition asks for the next
@@ -37,10 +37,10 @@ from l2f_interfaces.msg import LookAhead
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
+from l2f_core.ros.executors import executor_kind
+from l2f_core.ros.polling import with_held
+from l2f_core.ros.qos import LOOKAHEAD_QOS
 from l2f_deconflict.nodes.conversions import lookahead_name, lookahead_to_data
-from l2f_deconflict.nodes.executors import executor_kind
-from l2f_deconflict.nodes.polling import with_held
-from l2f_deconflict.nodes.qos import LOOKAHEAD_QOS
 
 
 class LookAheadHub:

@@ -28,7 +28,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 
-from l2f_deconflict.geometry import separation_inf
+from l2f_core.geometry import separation_inf
+from l2f_core.ros.fast_log import log_line
+from l2f_core.ros.hosting import HostableNode
+from l2f_core.ros.node_main import run_node
+from l2f_core.ros.qos import EVENTS_QOS, LATCHED_QOS, LOOKAHEAD_QOS, STATE_QOS
+from l2f_core.ros.readiness import PlanHeldReporter
 from l2f_deconflict.lookahead import PeerRecord, PeerTable, Window, cut_window, resample
 from l2f_deconflict.lookahead import yields_to as lower_priority
 from l2f_deconflict.nodes.conversions import (
@@ -37,12 +42,7 @@ from l2f_deconflict.nodes.conversions import (
     plan_arrays,
     seconds_to_time,
 )
-from l2f_deconflict.nodes.fast_log import log_line
-from l2f_deconflict.nodes.hosting import HostableNode
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
-from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.qos import EVENTS_QOS, LATCHED_QOS, LOOKAHEAD_QOS, STATE_QOS
-from l2f_deconflict.nodes.readiness import PlanHeldReporter
 
 INTENDED_TOPIC = "intended"
 """Relative topic of the CA-MPC node's hand-over (same name in ca_mpc_node)."""

@@ -18,8 +18,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from l2f_deconflict.nodes.hosting import HostableNode
-from l2f_deconflict.nodes.node_main import run_node
+from l2f_core.ros.hosting import HostableNode
+from l2f_core.ros.node_main import run_node
 
 PLAN_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL

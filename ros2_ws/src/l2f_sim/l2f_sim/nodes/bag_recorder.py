@@ -11,7 +11,7 @@ for players. Each message is stamped with its reception time (the middleware's
 Spinning. Handed one message per callback, a recorder pays rclpy's wait-set rebuild over
 every subscription for each message: in a 16-UAS flight (about 130 topics, 1,000 messages
 a second) that was 70 % of the recording process' CPU, 0.3 of this machine's 2 cores.
-The recording subscriptions are therefore polled (:mod:`l2f_deconflict.nodes.polling`):
+The recording subscriptions are therefore polled (:mod:`l2f_core.ros.polling`):
 :func:`record_for` wakes every ``drain_period_s``, writes what they hold
 (:meth:`BagRecorder.drain`; a depth of 100 holds seconds of any topic) and gives the
 executor, which then waits on the timers only, one turn.
@@ -30,8 +30,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.polling import PolledGroup, take_all
+from l2f_core.ros.node_main import run_node
+from l2f_core.ros.polling import PolledGroup, take_all
 from l2f_sim.bag import BagWriter, l2f_typestore, qos_record
 
 

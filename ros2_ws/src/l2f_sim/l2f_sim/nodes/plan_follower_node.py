@@ -15,10 +15,10 @@ from l2f_interfaces.msg import FullStateSetpoint, MissionPlan
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from l2f_core.ros.node_main import run_node
+from l2f_core.ros.qos import LATCHED_QOS, STATE_QOS
+from l2f_core.ros.readiness import PlanHeldReporter
 from l2f_deconflict.nodes.conversions import plan_arrays
-from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.qos import LATCHED_QOS, STATE_QOS
-from l2f_deconflict.nodes.readiness import PlanHeldReporter
 from l2f_sim.trajectory import PlanTrajectory
 
 

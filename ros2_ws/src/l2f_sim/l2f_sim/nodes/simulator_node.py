@@ -28,7 +28,7 @@ nodes being on ``use_sim_time``) is due and has not arrived, waiting at most
 as a real-time one. The clock stays at 0 until every vehicle has sent a first setpoint (or
 ``start_timeout_s`` passes), so that nodes starting at different wall times share t = 0,
 and, with ``wait_plans_held``, until that many nodes of every vehicle have reported on
-``/l2f/ready`` that they hold their plan (:mod:`l2f_deconflict.nodes.readiness`).
+``/l2f/ready`` that they hold their plan (:mod:`l2f_core.ros.readiness`).
 """
 
 from __future__ import annotations
@@ -45,12 +45,12 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from l2f_core.ros.executors import make_executor, spin_once_or_end
+from l2f_core.ros.node_main import run_node
+from l2f_core.ros.polling import PolledGroup, take_all
+from l2f_core.ros.qos import EVENTS_QOS, STATE_QOS
+from l2f_core.ros.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_deconflict.nodes.conversions import lookahead_to_data
-from l2f_deconflict.nodes.executors import make_executor, spin_once_or_end
-from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.polling import PolledGroup, take_all
-from l2f_deconflict.nodes.qos import EVENTS_QOS, STATE_QOS
-from l2f_deconflict.nodes.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.nodes.bag_recorder import RECORDED_PREFIXES, RECORDER_NODE_NAME
 from l2f_sim.nodes.odometry_cdr import OdometryPacker
@@ -412,7 +412,7 @@ class SimulatorNode(Node):
     def take_setpoints(self) -> None:
         """Apply the setpoints waiting in their readers (:meth:`step` does it first).
 
-        The setpoint subscriptions are polled (:mod:`l2f_deconflict.nodes.polling`): an
+        The setpoint subscriptions are polled (:mod:`l2f_core.ros.polling`): an
         executor woken by each (160 a second at 16 UAS) rebuilt its wait set over all
         this node's entities, about 0.1 of a core at 16 UAS.
         """

@@ -3,7 +3,7 @@
 The same node classes as the three executables ``planner_node``,
 ``trajectory_broadcast_node`` and ``ca_mpc_node`` (what ``ros2 run`` starts one by one),
 composed the way a ROS 2 component container composes C++ nodes: one process, one DDS
-participant, one executor (:mod:`l2f_deconflict.nodes.executors`).
+participant, one executor (:mod:`l2f_core.ros.executors`).
 
 One UAS (``ros2 run l2f_sim uas_host --ros-args -r __ns:=/uas_1 -p uas_id:=1 -p
 plan_file:=plan.npz``): the command line is shared, so ``-r __ns:=/uas_<id>`` and ``-p
@@ -76,7 +76,7 @@ def _uas_nodes(ids: list[int] | None):
         False,
         ParameterDescriptor(
             description="build the hosted UAS nodes without parameter services and QoS "
-            "event handlers (l2f_deconflict.nodes.hosting): ros2 param then reaches the "
+            "event handlers (l2f_core.ros.hosting): ros2 param then reaches the "
             "host node only, and each executor cycle waits on far fewer entities"
         ),
     ).value
@@ -111,8 +111,8 @@ def main(args=None) -> None:
     """Build the UAS' nodes and spin them until shutdown."""
     from rclpy.utilities import remove_ros_args
 
-    from l2f_deconflict.nodes.executors import spin_nodes
-    from l2f_deconflict.nodes.node_main import exit_if_stuck
+    from l2f_core.ros.executors import spin_nodes
+    from l2f_core.ros.node_main import exit_if_stuck
 
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(prog="uas_host", description=__doc__.splitlines()[0])

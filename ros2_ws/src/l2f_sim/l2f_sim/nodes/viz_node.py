@@ -24,9 +24,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from l2f_deconflict.nodes.node_main import run_node
-from l2f_deconflict.nodes.polling import PolledGroup, take_all
-from l2f_deconflict.nodes.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_core.ros.node_main import run_node
+from l2f_core.ros.polling import PolledGroup, take_all
+from l2f_core.ros.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_sim.visual import (
     REGION_COLOURS,
     FlownTrack,

@@ -10,7 +10,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from l2f_deconflict.nodes.executors import spin_nodes
+from l2f_core.ros.executors import spin_nodes
 
 CLEANUP_DEADLINE_S = 5.0
 """Longest a node process may take to destroy its nodes and shut down [s, wall]."""
@@ -41,7 +41,7 @@ def run_node(
 ) -> None:
     """Run ``make_node()`` with ``spin(node)`` until Ctrl-C or shutdown, then clean up.
 
-    The default spin is :func:`l2f_deconflict.nodes.executors.spin_nodes` (one
+    The default spin is :func:`l2f_core.ros.executors.spin_nodes` (one
     single-threaded executor; ``L2F_EXECUTOR`` chooses another).
 
     The node is always destroyed (so files it holds, such as a bag, are closed) and the

@@ -15,7 +15,7 @@ from l2f_interfaces.msg import Event
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from l2f_deconflict.nodes.qos import LATCHED_QOS
+from l2f_core.ros.qos import LATCHED_QOS
 
 READY_TOPIC = "/l2f/ready"
 """Shared topic of the reports (one latched sample per reporting node)."""

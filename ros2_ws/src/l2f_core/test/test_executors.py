@@ -15,7 +15,7 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from l2f_deconflict.nodes.executors import (  # noqa: E402
+from l2f_core.ros.executors import (  # noqa: E402
     EXECUTOR_ENV,
     ServiceClientThread,
     executor_kind,

@@ -6,7 +6,7 @@ import time
 
 SCRIPT = """
 import re, sys
-from l2f_deconflict.nodes.node_main import exit_if_stuck
+from l2f_core.ros.node_main import exit_if_stuck
 with exit_if_stuck({seconds}):
     if sys.argv[1] == "stuck":
         # Catastrophic backtracking: minutes in C code holding the GIL, as the

@@ -1,0 +1,70 @@
+"""Atomic file writes and validated ``.npz`` reads shared by every file format of the project.
+
+Writers go through a temporary file in the target folder, ``fsync`` and an atomic rename, so
+a crash never leaves a half-written file behind; readers refuse what is not an ``.npz``
+archive with a ``ValueError`` naming the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+
+def open_npz(path) -> np.lib.npyio.NpzFile:
+    """Open an ``.npz`` archive (arrays only, no pickles) or raise ``ValueError`` naming it."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"file {str(p)!r} does not exist or is not a regular file")
+    with open(p, "rb") as fh:
+        head = fh.read(6)
+    if not head.startswith((b"PK\x03\x04", b"\x93NUMPY")):  # zip (.npz) or .npy
+        raise ValueError(f"file {str(p)!r} is not an .npz file (a zip archive of arrays)")
+    try:
+        data = np.load(p, allow_pickle=False)
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"file {str(p)!r} is not a readable .npz file: {exc}") from exc
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise ValueError(f"file {str(p)!r} holds a single .npy array, not an .npz archive")
+    return data
+
+
+def read_key(data, key: str, path) -> np.ndarray:
+    """``data[key]`` of an open archive, or ``ValueError`` naming the missing or bad key."""
+    if key not in data.files:
+        raise ValueError(f"file {str(path)!r} lacks the required key {key!r}")
+    try:
+        return data[key]
+    except ValueError as exc:  # object arrays are refused with allow_pickle=False
+        raise ValueError(f"key {key!r} of {str(path)!r} cannot be read: {exc}") from exc
+
+
+def new_file_mode() -> int:
+    """The mode ``open()`` gives a new file under the current umask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def atomic_savez(path, arrays: dict[str, np.ndarray], compressed: bool = False) -> Path:
+    """Write ``arrays`` to ``path`` through a temporary file and an atomic rename."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            (np.savez_compressed if compressed else np.savez)(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, new_file_mode())  # mkstemp makes 0600; give what open() would
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return target
