@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 
 _SRC = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
-for _pkg in ("l2f_planner", "l2f_deconflict"):
+for _pkg in ("l2f_core", "l2f_planner", "l2f_deconflict"):
     if str(_SRC / _pkg) not in sys.path:
         sys.path.insert(0, str(_SRC / _pkg))
 
