@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for pkg in ("l2f_deconflict", "l2f_planner", "l2f_sim"):
+for pkg in ("l2f_core", "l2f_deconflict", "l2f_planner", "l2f_sim"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
 from l2f_core.model import DoubleIntegrator  # noqa: E402

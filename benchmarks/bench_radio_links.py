@@ -44,7 +44,7 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-for _pkg in ("l2f_sim", "l2f_deconflict", "l2f_planner"):
+for _pkg in ("l2f_core", "l2f_sim", "l2f_deconflict", "l2f_planner"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / _pkg))
 
 EVENTS = (

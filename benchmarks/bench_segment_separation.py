@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for pkg in ("l2f_deconflict",):
+for pkg in ("l2f_core", "l2f_deconflict"):
     sys.path.insert(0, str(ROOT / "ros2_ws" / "src" / pkg))
 
 from l2f_core.geometry import (  # noqa: E402
