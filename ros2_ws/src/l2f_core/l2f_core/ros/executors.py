@@ -7,12 +7,12 @@ one callback that waits (the CA-MPC cycle asking the conflict-resolution service
 client on a side node with a thread of its own (:class:`ServiceClientThread`).
 
 ``L2F_EXECUTOR=events`` selects ``rclpy.experimental.EventsExecutor`` (C++ dispatch,
-rclpy >= 7.1 on Jazzy) instead. It is not the default: it cost about half the CPU per
-callback here, but in the 4-UAS case study it kept delta in 3 of 8 runs against 6 of 8 with
-the single-threaded executor (it runs each callback the moment its message arrives, which
-changes the order of look-aheads, cycles and exchanges); in 16-UAS circle swaps of
-session 24 it used 1.46-1.54 cores against 1.79-1.88 but missed 61-345 of 960 cycles
-against 16 and lost delta in 1 of 2 runs. :func:`spin_until_shutdown`
+rclpy >= 7.1 on Jazzy) instead. It is not the default: it costs less CPU per callback but
+separates worse, because it runs each callback the moment its message arrives, which
+changes the order of look-aheads, cycles and exchanges. With ``./l2f sim circle_swap --set
+n=16 --compose --uas-per-host 8 --no-viz`` it used 1.46-1.54 cores against 1.79-1.88 of the
+single-threaded executor, but missed 61-345 of 960 setpoint cycles against 16 and lost delta
+in 1 of 2 runs. :func:`spin_until_shutdown`
 spins in short slices until the context shuts down, because ``EventsExecutor.spin()`` of
 rclpy 7.1.5 does not return on SIGINT/SIGTERM (and then keeps a core busy).
 """

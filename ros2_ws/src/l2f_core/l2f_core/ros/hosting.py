@@ -4,8 +4,8 @@ rclpy's single-threaded executor rebuilds its wait set from every entity of ever
 it spins, on every cycle. Each publisher and subscription brings QoS event handlers
 (rclpy's defaults log incompatible-QoS and incompatible-type events), and each node six
 parameter services, so a process hosting 32 UAS of three nodes waits on more than a
-thousand handlers whose events almost never come: measured, about half of such a host's
-CPU went into building wait sets. :class:`HostableNode` takes ``qos_events=False`` to
+thousand handlers whose events almost never come: profiled, about half of such a host's
+CPU goes into building wait sets. :class:`HostableNode` takes ``qos_events=False`` to
 create its topics without those handlers; a host passes it (and
 ``start_parameter_services=False``) only for the UAS it hosts, and keeps both on its own
 node. A node started alone (``ros2 run``) is built as any rclpy node.

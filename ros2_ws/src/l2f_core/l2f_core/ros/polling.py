@@ -57,8 +57,9 @@ def with_held(subscription, first) -> list:
     host lasts tens of milliseconds: on a shared topic (the proposals and outcomes of
     every UAS) a callback then falls further behind with every message queued ahead of
     its own. The callback takes the rest itself, oldest first (:func:`take_all`,
-    messages only). In 16-UAS circle swaps the CA-MPC nodes doing so timed out in no
-    exchange against 2-8 a run (session 15); the look-ahead hub takes its messages so
-    too, into a table of the newest per UAS (session 16, its module).
+    messages only): in 16-UAS circle swaps (``./l2f sim circle_swap --set n=16 --compose
+    --uas-per-host 8``) the CA-MPC nodes doing so time out in no exchange, against 2-8 a
+    run without it. The look-ahead hub takes its messages so too, into a table of the
+    newest per UAS (see its module).
     """
     return [first, *(m for m, _ in take_all(subscription))]
