@@ -421,7 +421,7 @@ def analyze_bag(path, *, delta: float | None = None, mission=None, typestore=Non
 
 HELD_IN_HOST = re.compile(r"held in the host (\d+(?:\.\d+)?) ms")
 """How a CA-MPC node's ``resolution_latency`` detail gives the time the revealing
-look-ahead waited in its host before the UAS' check (0 where absent: older bags)."""
+look-ahead waited in its host before the UAS' check (0 where a bag's detail lacks it)."""
 
 
 def _held_s(detail: str) -> float:

@@ -86,8 +86,8 @@ def bag_typestore(path: Path | str, interfaces_share: Path | str | None = None):
     """Jazzy's standard types plus the message definitions a bag was recorded with.
 
     rosbag2 keeps the definition of each topic's type (``.msg`` text, the MCAP schema).
-    Decoded with those, a bag recorded before one of the project's messages changed (the
-    float32 ``LookAhead`` of session 21, for instance) still reads. Types that the bag
+    Decoded with those, a bag whose messages are an older form of the project's (a
+    ``LookAhead`` with float64 arrays, for instance) still reads. Types that the bag
     holds no ``.msg`` definition of come from the installed ``l2f_interfaces``
     (:func:`l2f_typestore`; ``interfaces_share`` as there).
     """

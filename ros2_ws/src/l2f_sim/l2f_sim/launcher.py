@@ -30,9 +30,9 @@ except (OSError, AttributeError):  # not Linux: the parent's clean-up is all the
 def _die_with_parent(parent: int):
     """``preexec_fn``: SIGTERM this child when the launcher dies, even by SIGKILL (Linux).
 
-    The children run in their own sessions (so a Ctrl-C reaches them through the
-    launcher's orderly shutdown only); without this, a launcher killed outright would
-    leave every node running. Linux ties the signal to the thread that started the
+    The children start detached from the terminal (``start_new_session``: a Ctrl-C reaches
+    them through the launcher's orderly shutdown only); without this, a launcher killed
+    outright would leave every node running. Linux ties the signal to the thread that started the
     child: start processes from a thread that lives as long as the group (the main one).
     """
 

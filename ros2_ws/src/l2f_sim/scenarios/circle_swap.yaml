@@ -15,11 +15,12 @@ timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # 0.073 m (extrapolate), 0.022 m (extrapolate + estimate_jerk). Jerk estimation stays off:
 # it differences consecutive accelerations, wrong for the CA-MPC's piecewise-constant
 # inputs (with it, a UAS of headon_2uas with deconfliction crashed).
-# follow_intended (session 17: a stalled host's vehicles fly their intended look-ahead) is
+# follow_intended (a vehicle whose setpoints stall flies its intended look-ahead) is
 # subsumed by track_intended, which flies every vehicle on it.
 # track_intended (an improvement): every vehicle flies its CA-MPC node's newest intended
 # look-ahead at each control tick, as an onboard trajectory follower would, its horizontal
 # acceleration 0.09 s ahead (the attitude loop's lag; sim.lateral_lead_s). Tracking error
-# against the intended trajectory, session 18: case study p50 17 -> 5 mm, p99 81 -> 21 mm;
-# 16-UAS circle swap p50 23-24 -> 3-5 mm, p99 96-114 -> 37-69 mm (docs/measurements.md).
+# against the intended trajectory, track_intended off -> on (./l2f sim reports it per UAS,
+# "vs intended p99"): case study p50 17 -> 5 mm, p99 81 -> 21 mm; 16-UAS circle swap
+# p50 23-24 -> 3-5 mm, p99 96-114 -> 37-69 mm.
 sim: {setpoint_hold: extrapolate, estimate_jerk: false, track_intended: true}

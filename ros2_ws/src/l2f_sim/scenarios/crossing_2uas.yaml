@@ -15,6 +15,7 @@ timing: {start_delay_s: 1.0, settle_s: 1.0, real_time_factor: 1.0}
 # track_intended (an improvement): every vehicle flies its CA-MPC node's newest intended
 # look-ahead at each control tick, as an onboard trajectory follower would, its horizontal
 # acceleration 0.09 s ahead (the attitude loop's lag; sim.lateral_lead_s). Tracking error
-# against the intended trajectory, session 18: case study p50 17 -> 5 mm, p99 81 -> 21 mm;
-# 16-UAS circle swap p50 23-24 -> 3-5 mm, p99 96-114 -> 37-69 mm (docs/measurements.md).
+# against the intended trajectory, track_intended off -> on (./l2f sim reports it per UAS,
+# "vs intended p99"): case study p50 17 -> 5 mm, p99 81 -> 21 mm; 16-UAS circle swap
+# p50 23-24 -> 3-5 mm, p99 96-114 -> 37-69 mm.
 sim: {setpoint_hold: extrapolate, estimate_jerk: false, track_intended: true}

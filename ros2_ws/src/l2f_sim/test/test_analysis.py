@@ -279,8 +279,8 @@ def test_tracking_error_against_the_newest_intended_look_ahead(tmp_path, store):
 
 
 def test_a_bag_recorded_with_an_older_message_definition_is_read_with_it(tmp_path, capsys):
-    # Session 21 made LookAhead's arrays float32; bags recorded before hold float64 ones,
-    # which the installed definition cannot decode, but the bag keeps its own.
+    # LookAhead's arrays are float32; a bag of its older float64 form cannot be decoded
+    # with the installed definition, but the bag keeps its own.
     share = Path(get_package_share_directory("l2f_interfaces"))
     older = share.joinpath("msg", "LookAhead.msg").read_text().replace("float32[]", "float64[]")
     old_store = get_typestore(Stores.ROS2_JAZZY)

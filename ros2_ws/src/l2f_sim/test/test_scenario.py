@@ -503,7 +503,7 @@ def test_bad_flags_are_refused_before_anything_is_planned(tmp_path, capsys):
 
 
 def test_a_plan_beyond_the_ca_mpc_bounds_is_named_before_the_flight(tmp_path):
-    # A flight of it: 25 CA-MPC_1 solves failed and the pair collided (session 23).
+    # Flown, such a plan fails 25 CA-MPC_1 solves and the pair collides.
     from l2f_sim.sim_cli import plan_beyond_bounds
 
     t = 0.1 * np.arange(41)

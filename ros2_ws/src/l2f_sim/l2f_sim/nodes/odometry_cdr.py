@@ -1,8 +1,8 @@
 """One vehicle's ``nav_msgs/Odometry`` written straight into its CDR bytes.
 
 The simulator publishes every vehicle's odometry at 40 Hz. Building the rclpy message and
-letting rclpy serialise it cost 1.78 ms per tick for 16 vehicles (session 23), about a
-fifth of the simulator's CPU; the same bytes published as they are cost 0.07 ms. A
+letting rclpy serialise it costs 1.78 ms per tick for 16 vehicles, about a fifth of the
+simulator's CPU; the same bytes published as they are cost 0.07 ms. A
 vehicle's message differs from tick to tick only in its stamp and its 13 state numbers,
 so :class:`OdometryPacker` serialises one template with rclpy and patches those fields
 in place (``Publisher.publish`` takes serialised bytes). Where each field lies is found

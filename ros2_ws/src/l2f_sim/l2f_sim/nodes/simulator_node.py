@@ -391,11 +391,12 @@ class SimulatorNode(Node):
         A host that stalls (every low UAS of a 24-UAS circle swap starts its exchange in
         the first second) leaves its vehicles on their last setpoint for several periods,
         whose hold flies the acceleration of a trajectory already revised: 0.36-0.53 m off
-        it, and δ lost, in a run paced at 0.2 of real time (session 17). The look-ahead
+        it, and δ lost, in a run paced at 0.2 of real time. The look-ahead
         the vehicle's CA-MPC node sends with each setpoint covers the next N steps, as a
         trajectory uploaded to an onboard follower would. Tracking it at every control
         tick, with the horizontal acceleration previewed by the attitude loop's lag, also
-        removes most of the tracking error of a 10 Hz setpoint stream (session 18).
+        removes most of the tracking error of a 10 Hz setpoint stream (figures in
+        ``scenarios/README.md``, ``track_intended``).
         """
         for k, sub in enumerate(self._intended_subs):
             for msg, _ in take_all(sub):

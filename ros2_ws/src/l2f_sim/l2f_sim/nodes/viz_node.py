@@ -87,7 +87,7 @@ class VizNode(Node):
         }
         self._markers = self.create_publisher(MarkerArray, "/l2f/markers", MARKERS_QOS)
         # Polled: taken at each draw, not one executor wake-up per sample (40 Hz per UAS
-        # cost this node 0.16 of a core in the 4-UAS demo, session 23).
+        # would cost this node 0.16 of a core in the 4-UAS demo).
         polled = PolledGroup()
         self._odom_subs = {}
         for u in ids:
