@@ -102,8 +102,8 @@ def test_a_late_hub_loses_no_uas_and_hands_on_the_newest_of_each_one_per_callbac
 
 
 def test_under_the_events_executor_a_hub_hands_on_every_waiting_uas_at_once(monkeypatch):
-    # rclpy's EventsExecutor has no guard conditions: spinning a hub that made one raised
-    # "Guard conditions not supported" and ended every L2F_EXECUTOR=events process.
+    # rclpy's EventsExecutor has no guard conditions: a hub that made one would raise
+    # "Guard conditions not supported" at its first spin and end the process.
     monkeypatch.setenv(EXECUTOR_ENV, "events")
     if executor_kind() != "events":
         pytest.skip("this rclpy has no EventsExecutor")

@@ -91,8 +91,8 @@ def test_other_horizons_and_sampling_times_are_read_on_the_model_s_time_grid(lp)
 
 @pytest.mark.parametrize(("dt", "horizon_s"), [(0.05, 4.0), (0.2, 4.0), (0.1, 6.0)])
 def test_the_shipped_lstm_evaluates_other_horizons_and_sampling_times(lp, dt, horizon_s):
-    # It was trained at dt 0.1 s, N 40; scenario sets made elsewhere need not be (before,
-    # every other N was refused).
+    # It was trained at dt 0.1 s, N 40; scenario sets made elsewhere need not be, and it
+    # evaluates them at their own N and dt.
     sset = generate(replace(FAMILIES["paper"], dt=dt, horizon_s=horizon_s), 4, seed=2)
     n1 = round(horizon_s / dt) + 1
     assert sset.x1.shape == (4, n1, 6)

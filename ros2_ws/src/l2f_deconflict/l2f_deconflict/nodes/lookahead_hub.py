@@ -12,18 +12,18 @@ share one code path.
 
 No UAS is starved: rclpy's executor takes one message per subscription per wait, and a
 host of the low halves of a fleet's pairs (it solves most CA-MPCs) waits less often than
-the topic brings messages (10 n a second). Taking what rclpy delivered, the hub read the
-oldest message of its reader's history and the history dropped the rest, unevenly: in
-16-UAS circle swaps the host of UAS 1-8 took as few as 17 of the ~60 look-aheads a peer
-sent in a flight (the other host 54-61; session 16, a trace of every node's receptions),
-which fits a run where UAS 2 started no exchange with UAS 3 and flew into it. Each
-callback now takes every message held (:func:`~l2f_core.ros.polling.with_held`)
+the topic brings messages (10 n a second). A hub that took only what rclpy delivered would
+read the oldest message of its reader's history while the history dropped the rest,
+unevenly: in a trace of every node's receptions in a 16-UAS circle swap, the host of UAS 1-8
+took as few as 17 of the ~60 look-aheads a peer sent in a flight (the other host 54-61), and
+UAS 2 started no exchange with UAS 3 and flew into it. So each callback takes every
+message held (:func:`~l2f_core.ros.polling.with_held`)
 into a table of the newest look-ahead of each UAS (each UAS' look-aheads come from one
 writer, in order, and a node keeps only the last it receives anyway), and hands on one:
 the UAS waiting longest, with its newest look-ahead. A guard condition asks for the next
-callback while any waits. One per callback keeps the pace rclpy set: handing several on
-in one callback (session 15's batch; session 16's 5 ms budget, and a batch per node)
-held 16- and 24-UAS hosts' cycles back, with the exchanges they started. Under rclpy's
+callback while any waits. One per callback keeps the pace rclpy sets: handing several on
+in one callback (all of them, as many as fit a 5 ms budget, or one batch per node) holds
+16- and 24-UAS hosts' cycles back, with the exchanges they start. Under rclpy's
 events executor (``L2F_EXECUTOR=events``), which has no guard conditions, each callback
 hands on every UAS waiting: that executor runs a callback per message anyway.
 """
