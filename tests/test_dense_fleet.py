@@ -2,12 +2,12 @@
 
 The plans come from the planner (``l2f sim``'s planning step), the protocol agents fly the
 scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
-(``benchmarks/bench_protocol.py --scenario circle_swap --set n=24`` flies 10 such seeds:
-6/10 separated with ``avoid_others: 3``, 8/10 with 16, session 8; with session 10's
-weights 16 keeps 18/20). Seed 2 is one that the narrow setting loses. Both arms fly the
-nearest further UAS in every solve and every revision through the high's outcome
-(``others_rule: nearest``, ``adopt_when_clear: false``, sessions 8-10): with the shipped
-settings seed 2 keeps delta with 3 as well (0.141 m, session 11).
+(``benchmarks/bench_protocol.py --scenario circle_swap --set n=24 --scenario-only
+--avoid-others 3|16`` flies ``--seeds`` such runs and reports the share separated). Seed 2
+is one that the narrow setting loses. Both arms fly the nearest further UAS in every solve
+and every revision through the high's outcome (``others_rule: nearest``,
+``adopt_when_clear: false``): with the shipped settings (``violated``, ``true``) seed 2
+keeps delta with 3 as well (0.141 m).
 """
 
 from __future__ import annotations

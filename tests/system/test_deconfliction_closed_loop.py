@@ -67,9 +67,9 @@ def _sim(args, env, timeout=300) -> subprocess.CompletedProcess:
 def test_deconfliction_flies_separated_with_positive_robustness(
     scenario, tries, tmp_path, ros_env
 ):
-    # The 4-UAS case study separated in all 28 demo runs of session 4 (README, "Closed
-    # loop"), but it is a real-time run of 15 processes on a shared machine: a second run
-    # is allowed, and every run must complete with its conflicts resolved and recorded.
+    # The 4-UAS case study separates in the demo, but it is a real-time run of 15
+    # processes on a shared machine: a second run is allowed, and every run must complete
+    # with its conflicts resolved and recorded.
     _need_ca_mpc()
     failures = []
     for attempt in range(tries):
@@ -174,7 +174,7 @@ def test_a_conflict_the_low_detects_too_late_is_resolved_by_the_high(tmp_path, r
     m = report["metrics"]
     assert m["event_counts"].get("unanswered_conflict", 0) == 0
     # The vehicles meet head-on at 2.8 m/s: the simulator reports their contact (240 Hz),
-    # which 40 Hz odometry may straddle (seen once: a contact, and 0.101 m between samples).
+    # which 40 Hz odometry may straddle (a contact, and 0.101 m between the samples).
     assert m["collisions"] or m["min_separation_m"] < report["delta_m"], done.stdout
 
 
@@ -207,8 +207,7 @@ def _ancestors(pid: int) -> set[str]:
 def test_service_killed_during_the_run_fleet_falls_back_and_separates(tmp_path, ros_env):
     # The service dies as soon as it is up, while the fleet is being started: every
     # conflict of the run is then resolved by the CA-MPC nodes' local fallback policy
-    # (the 4-UAS case study with a mid-flight kill separated in some runs only; see the
-    # README).
+    # (the 4-UAS case study with a mid-flight kill separates in some runs only).
     _need_ca_mpc()
     out = tmp_path / "run"
     proc = subprocess.Popen(

@@ -288,7 +288,7 @@ def test_launcher_killed_outright_takes_every_node_with_it(tmp_path, ros_env):
         assert len(kids) == 9
         _wait_for_flight(out)
         # The recorder puts its messages on disk every second; 3.5 s of a 6 s flight
-        # leave at least 2 s on disk (after 2.5 s, one run here had 1.8 s).
+        # leave at least 2 s on disk (2.5 s can leave as little as 1.8 s).
         time.sleep(3.5)
         proc.kill()
         proc.wait(timeout=10)
