@@ -9,7 +9,7 @@ times, per agent and step:
 * ``batched``: :meth:`ProtocolAgent.conflict_request` as shipped (the peers not cached
   this step checked in one pass);
 * ``one_at_a_time``: the same checks, one :meth:`ProtocolAgent._check_peers` call per
-  peer (the shape of the check before session 16);
+  peer (the unbatched check, for comparison);
 * ``peer_window`` / ``peer_states``: building one peer's window states.
 
 Both ways must name the same conflicts (asserted). Medians of ``--repeats`` timings

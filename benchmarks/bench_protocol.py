@@ -13,8 +13,8 @@ Measures
 * ``scenario`` (with ``--scenario NAME [--set key=value]``): a shipped scenario's plans
   (planned here, as ``./l2f sim`` plans them) flown in process by the protocol agents with
   the scenario's deconfliction settings (``smooth_inputs`` included: the CA-MPC the nodes
-  build, session 7; before, these agents solved the paper's LP whatever the scenario
-  said): perfect tracking and no CPU limit, so what fails
+  build, not the paper's LP unless the scenario says so): perfect tracking and no CPU
+  limit, so what fails
   is the protocol; each of ``--seeds`` runs draws the agents' cycle phases and a message
   latency of 10-20 ms. Rate of runs whose every pair stayed >= delta apart between
   samples, and the minimum separations.
@@ -471,7 +471,7 @@ def main(argv=None) -> int:
 
             shipped = load_scenario("circle_swap").deconfliction.ca_mpc_parameters()
             result["multi_shipped"] = bench_multi(sizes, args.seeds, "greedy", shipped, 0.19)
-            # The further peers' slacks as heavy as the pair's in CA-MPC_2 too (sessions 7-9).
+            # The further peers' slacks as heavy as the pair's in CA-MPC_2 too (for comparison).
             result["multi_shipped_equal_weights"] = bench_multi(
                 sizes, args.seeds, "greedy", {**shipped, "others_weight_high": 1.0}, 0.19
             )

@@ -6,9 +6,10 @@ service and the recorder in a ground namespace, all on the TAP interfaces of an
 discovery). Every link between two vehicles delays each frame by ``delay`` and loses a
 share ``loss`` of them; the ground's links are clean (the simulator stands for each
 vehicle's own sensors and motors). A look-ahead of the plan is one frame (1,064 bytes), a
-revised one two (float32, tube centres where they differ from the positions; before
-session 21 every look-ahead was 3,044 bytes, three IP fragments, and was lost whenever one
-of them was, about ``1 - (1 - loss)^3`` of them).
+revised one two (float32, tube centres only where they differ from the positions). A
+message is lost whenever one of its IP fragments is: a look-ahead of float64 arrays with
+every tube centre (3,044 bytes, three fragments) would be lost about ``1 - (1 - loss)^3``
+of the time.
 
 For each scenario, delay and loss it flies the scenario closed loop in real time and
 reports: the flown minimum pairwise separation (inf-norm, bag odometry) against δ,
@@ -26,7 +27,7 @@ Usage::
         [--param KEY=VALUE ...] [--out runs/bench/radio_links.json]
 
 ``--peer-wait off`` flies without the start-up wait for the fleet's broadcasters
-(``fleet_size`` 0), as before it existed.
+(``fleet_size`` 0), for comparison.
 """
 
 from __future__ import annotations
