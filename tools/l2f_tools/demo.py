@@ -32,9 +32,9 @@ LAYOUTS = {
     "nodes": "one process per node",
 }
 """How ``--layout`` groups the UAS' nodes. ``host`` (default): on this 2-core machine the
-exchanges of the case study then wait for no other process (cycle latency p50 23 ms, p99 52
-ms against p99 152-232 ms one process per node, README); every message still goes through
-DDS."""
+exchanges of the case study then wait for no other process (``./l2f demo``: cycle latency
+p50 23 ms, p99 52 ms, against p99 152-232 ms with ``--layout nodes``); every message still
+goes through DDS."""
 
 
 def _parse(argv):
