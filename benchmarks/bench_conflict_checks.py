@@ -2,7 +2,7 @@
 
 At every new step each lower-priority UAS checks every live peer it yields to (Definition
 1, and between samples with ``segment_separation``) for a conflict in its window. This
-benchmark builds :func:`l2f_deconflict.protocol_sim.converging_fleet` (n UAS crossing one
+benchmark builds :func:`l2f_deconflict.protocol.fleet_sim.converging_fleet` (n UAS crossing one
 point), gives every agent every peer's look-ahead at a time when they are converging, and
 times, per agent and step:
 
@@ -41,7 +41,7 @@ from l2f_deconflict.protocol import (  # noqa: E402
     peer_states,
     peer_window,
 )
-from l2f_deconflict.protocol_sim import converging_fleet, make_agents  # noqa: E402
+from l2f_deconflict.protocol.fleet_sim import converging_fleet, make_agents  # noqa: E402
 
 T_CHECK = 3.5
 """Time of the checks [s]: the fleet is converging on its centre (legs start at ~2 s)."""

@@ -64,7 +64,7 @@ from l2f_deconflict.protocol import (  # noqa: E402
     EventCode,
     ProtocolConfig,
 )
-from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet  # noqa: E402
+from l2f_deconflict.protocol.fleet_sim import FleetSimConfig, PlanSpec, converging_fleet, run_fleet  # noqa: E402
 
 TARGETS = {"lookahead_to_setpoint_p99_ms": 50.0}
 DT = 0.1

@@ -19,7 +19,7 @@ import pytest
 
 from l2f_deconflict.campc import CampcConfig
 from l2f_deconflict.protocol import ProtocolConfig
-from l2f_deconflict.protocol_sim import FleetSimConfig, PlanSpec, run_fleet
+from l2f_deconflict.protocol.fleet_sim import FleetSimConfig, PlanSpec, run_fleet
 from l2f_sim.scenario import load_scenario
 from l2f_sim.sim_cli import plan_scenario
 

@@ -12,7 +12,6 @@ from l2f_core.geometry import continuous_separation
 from l2f_core.min_jerk import evaluate_quintic, quintic_coefficients, rest_to_rest
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.lookahead import yields_to
-from l2f_deconflict.policies import make_policy
 from l2f_deconflict.protocol import (
     EventCode,
     IntendedTrajectory,
@@ -28,6 +27,7 @@ from l2f_deconflict.protocol import (
     on_grid,
     return_blend,
 )
+from l2f_deconflict.registry import make_policy
 
 DT = 0.1
 DELTA = 0.1
@@ -607,7 +607,8 @@ def test_the_search_emulates_an_infeasible_peer_once(monkeypatch):
             m.setattr(ProtocolAgent, "_solve_once", spy)
             if not skip:  # no status reads as infeasible: every CA-MPC_2 is solved
                 m.setattr(
-                    "l2f_deconflict.protocol.CampcStatus", types.SimpleNamespace(INFEASIBLE=None)
+                    "l2f_deconflict.protocol.candidates.CampcStatus",
+                    types.SimpleNamespace(INFEASIBLE=None),
                 )
             req = agents[1].conflict_request(NOW)
             acts = agents[1].begin_exchange(req, None, "", NOW, "no service in this test")

@@ -17,7 +17,7 @@ from l2f_deconflict.protocol import (
     ProtocolConfig,
     min_separation,
 )
-from l2f_deconflict.protocol_sim import (
+from l2f_deconflict.protocol.fleet_sim import (
     FleetSimConfig,
     PlanSpec,
     converging_fleet,

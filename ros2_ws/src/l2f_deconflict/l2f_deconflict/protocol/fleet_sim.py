@@ -1,4 +1,4 @@
-"""In-process fleet of :class:`~l2f_deconflict.protocol.ProtocolAgent` s (no ROS, no threads).
+"""An in-process fleet of protocol agents in simulated time (no ROS, no threads).
 
 Each UAS cycles every ``cycle_s`` at its own phase; after a cycle its look-ahead and any
 proposal or outcome go to every other agent (shared topics) after ``latency_s``, or at
@@ -21,16 +21,12 @@ import numpy as np
 from l2f_core.min_jerk import rest_to_rest
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig
-from l2f_deconflict.policies import make_policy
-from l2f_deconflict.protocol import (
-    Actions,
-    Adoption,
-    LookAheadData,
-    ProtocolAgent,
-    ProtocolConfig,
-    grid_index,
-    min_separation,
-)
+from l2f_deconflict.protocol.agent import ProtocolAgent
+from l2f_deconflict.protocol.config import ProtocolConfig
+from l2f_deconflict.protocol.grid import grid_index
+from l2f_deconflict.protocol.messages import Actions, Adoption, LookAheadData
+from l2f_deconflict.protocol.peers import min_separation
+from l2f_deconflict.registry import make_policy
 
 
 @dataclass(frozen=True)
