@@ -38,8 +38,8 @@ from l2f_core.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.campc import CampcConfig, CampcSolver, CampcStatus, LpBackend  # noqa: E402
 from l2f_deconflict.case import ConflictCase  # noqa: E402
 from l2f_deconflict.milp import MilpConfig, MilpObjective, solve_milp  # noqa: E402
-from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
 from l2f_deconflict.policies import greedy_decisions  # noqa: E402
+from l2f_deconflict.registry import make_pipeline  # noqa: E402
 
 TARGETS = {"campc_warm_p50_ms": 1.0, "greedy_l2f_p50_ms": 3.0, "greedy_l2f_p99_ms": 10.0}
 

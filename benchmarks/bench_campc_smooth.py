@@ -46,8 +46,8 @@ from l2f_deconflict.campc import (  # noqa: E402
     SmoothMethod,
 )
 from l2f_deconflict.case import ConflictCase  # noqa: E402
-from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
 from l2f_deconflict.policies import greedy_decisions  # noqa: E402
+from l2f_deconflict.registry import make_pipeline  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402
 
 

@@ -28,8 +28,8 @@ Table 1 with the learned rows (the paper's L2F is the ``lstm`` pipeline)::
 ``--dataset DIR`` adds the test split of a dataset folder (``./l2f dataset``: pairs
 labelled by the MILP, never trained on) as one more table, named ``dataset-<folder>``.
 
-``--model PATH`` picks the network of the ``lstm*`` pipelines (default
-``$L2F_LSTM_MODEL``, else the shipped model); the JSON records which file was used.
+``--model PATH`` picks the network of the ``lstm*`` pipelines (default: the shipped
+model); the JSON records which file was used.
 """
 
 from __future__ import annotations
@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import platform
 import sys
 import time
@@ -50,10 +49,9 @@ for _pkg in ("l2f_core", "l2f_planner", "l2f_deconflict"):
     if str(_SRC / _pkg) not in sys.path:
         sys.path.insert(0, str(_SRC / _pkg))
 
-import l2f_deconflict.lstm_policy as lstm_policy  # noqa: E402  (registers lstm, lstm-plus)
 from l2f_deconflict.dataset import load_split  # noqa: E402
 from l2f_deconflict.evaluate import sweep  # noqa: E402
-from l2f_deconflict.pipelines import pipeline_names  # noqa: E402
+from l2f_deconflict.registry import LEARNED_PIPELINES, pipeline_names  # noqa: E402
 from l2f_deconflict.report import PAPER_ROW_OF, PAPER_TABLE1  # noqa: E402
 from l2f_deconflict.scenario_io import ScenarioSet, save_scenarios  # noqa: E402
 from l2f_deconflict.scenarios import FAMILIES, generate  # noqa: E402
@@ -92,7 +90,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     if args.model is not None:
         if not Path(args.model).is_file():
             p.error(f"--model {args.model}: no such file")
-        os.environ[lstm_policy.ENV_MODEL] = str(Path(args.model).resolve())
+        args.model = Path(args.model).resolve()
     unknown = [f for f in args.families if f not in FAMILIES]
     if unknown:
         p.error(f"unknown families {unknown}; known: {sorted(FAMILIES)}")
@@ -156,8 +154,10 @@ def main(argv=None) -> int:
         },
         "families": {},
     }
-    if any(q.startswith("lstm") for q in args.policies):
-        path = lstm_policy.resolve_model_path()
+    if any(q in LEARNED_PIPELINES for q in args.policies):
+        from l2f_deconflict.lstm_policy import resolve_model_path
+
+        path = resolve_model_path(args.model)
         payload["lstm_model"] = {
             "path": str(path),
             "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
@@ -181,7 +181,7 @@ def main(argv=None) -> int:
         res = sweep(
             sset, args.policies, table_dir, ratios=args.ratios, limits=limits,
             seed=args.seed, u_max=args.u_max, v_max=args.v_max,
-            progress=not args.no_progress, save_result_files=True,
+            progress=not args.no_progress, save_result_files=True, model_path=args.model,
             meta={"family": family, "seed": args.seed, "count": sset.n_cases,
                   "milp_count": limits["milp"], "dataset": dataset},
         )  # fmt: skip

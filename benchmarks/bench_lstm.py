@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="runs/bench/lstm.json")
     args = p.parse_args(argv)
 
-    import l2f_deconflict.lstm_policy as lp  # registers the lstm pipelines
+    import l2f_deconflict.lstm_policy as lp
 
     models = dict(m.split("=", 1) for m in args.model)
     cases = generate("paper", 50, args.seed)

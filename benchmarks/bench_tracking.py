@@ -37,7 +37,7 @@ for pkg in ("l2f_core", "l2f_deconflict", "l2f_sim"):
 
 from l2f_core.model import DoubleIntegrator  # noqa: E402
 from l2f_deconflict.case import ConflictCase  # noqa: E402
-from l2f_deconflict.pipelines import make_pipeline  # noqa: E402
+from l2f_deconflict.registry import make_pipeline  # noqa: E402
 from l2f_deconflict.scenarios import generate  # noqa: E402
 from l2f_sim.config import SetpointHold, SimConfig  # noqa: E402
 from l2f_sim.controller import ControllerGains  # noqa: E402

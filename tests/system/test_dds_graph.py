@@ -28,7 +28,7 @@ from l2f_deconflict.nodes.conversions import (
     make_lookahead,
     time_to_seconds,
 )
-from l2f_deconflict.policies import make_policy
+from l2f_deconflict.registry import make_policy
 from l2f_sim.fleet import FleetConfig, fleet_node_specs
 from l2f_sim.launcher import ProcessGroup
 

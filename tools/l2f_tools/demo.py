@@ -72,10 +72,7 @@ def resolve_pairs(plans: dict, delta: float, policy: str) -> list[dict]:
     from l2f_core.geometry import in_conflict, separation_inf
     from l2f_core.model import DoubleIntegrator
     from l2f_deconflict.case import ConflictCase
-    from l2f_deconflict.pipelines import make_pipeline
-
-    if policy.startswith("lstm"):
-        import l2f_deconflict.lstm_policy  # noqa: F401 -- registers the lstm pipelines
+    from l2f_deconflict.registry import make_pipeline
 
     dt = float(plans["dt"])
     model = DoubleIntegrator(dt=dt)

@@ -8,8 +8,8 @@ r"""Command line of the offline evaluation (``./l2f eval``).
     python -m l2f_deconflict.eval_cli --scenarios s.npz --policy lstm \
         --model runs/crs/model/model.pt --out r.npz
 
-``--model PATH`` picks the network of the ``lstm*`` pipelines (it sets
-``L2F_LSTM_MODEL`` for this run; without it that variable, else the shipped model).
+``--model PATH`` picks the network of the ``lstm*`` pipelines (default: the shipped
+model).
 
 Exit status: 0 on success; 2 on bad usage or an unreadable / invalid scenario file (the
 message names the key and the value, or the non-conflicting cases); 3 when the project's
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -88,7 +87,7 @@ def build_parser(policy_names: tuple[str, ...]) -> argparse.ArgumentParser:
         "--model",
         default=None,
         metavar="PATH",
-        help="lstm pipelines: model file (default $L2F_LSTM_MODEL, else the shipped one)",
+        help="lstm pipelines: model file (default: the shipped one)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -107,9 +106,8 @@ def _policies(raw: list[str], known: tuple[str, ...]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command; returns the exit status (see the module docstring)."""
-    import l2f_deconflict.lstm_policy  # noqa: F401  (registers lstm, lstm-plus, lstm-plus-seq)
     from l2f_deconflict.evaluate import evaluate, format_summary_table, plan_bounds, sweep
-    from l2f_deconflict.pipelines import pipeline_names
+    from l2f_deconflict.registry import LEARNED_PIPELINES, pipeline_names
     from l2f_deconflict.scenario_io import load_scenarios, save_results
 
     known = pipeline_names()
@@ -129,14 +127,13 @@ def main(argv: list[str] | None = None) -> int:
             return fail(f"give exactly one --policy without --sweep, got {policies}")
         if args.sweep and args.rho_over_delta is not None:
             return fail("--rho-over-delta does not combine with --sweep (use --ratios)")
+        model_path = None
         if args.model is not None:
-            from l2f_deconflict.lstm_policy import ENV_MODEL
-
             if not Path(args.model).is_file():
                 return fail(f"--model {args.model}: no such file")
-            if not any(name.startswith("lstm") for name in policies):
+            if not any(name in LEARNED_PIPELINES for name in policies):
                 return fail(f"--model is for the lstm pipelines; none of {policies} uses it")
-            os.environ[ENV_MODEL] = str(Path(args.model).resolve())
+            model_path = Path(args.model).resolve()
         scenarios = load_scenarios(args.scenarios)
     except ValueError as exc:
         return fail(str(exc))
@@ -162,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             res = sweep(
                 scenarios, policies, args.out, ratios=args.ratios, limit=args.limit,
                 seed=args.seed, u_max=args.u_max, v_max=args.v_max,
-                progress=not args.no_progress, meta=meta,
+                progress=not args.no_progress, meta=meta, model_path=model_path,
             )  # fmt: skip
             summaries = list(res.summaries)
             print(format_summary_table(summaries))
@@ -173,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
             run = evaluate(
                 scenarios, policies[0], rho_over_delta=args.rho_over_delta,
                 limit=args.limit, seed=args.seed, u_max=args.u_max, v_max=args.v_max,
-                progress=not args.no_progress,
+                progress=not args.no_progress, model_path=model_path,
             )  # fmt: skip
             path = save_results(args.out, run.results)
             summaries = [run.summary]

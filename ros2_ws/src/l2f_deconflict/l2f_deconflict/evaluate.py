@@ -1,11 +1,12 @@
 """Offline evaluation: run a pipeline over every case of a scenario set, collect, summarise.
 
-:func:`evaluate` runs one pipeline (``pipelines.make_pipeline``) on every case, with a
-tqdm progress bar on stderr, packs the result file's arrays (:class:`ResultSet`), checks
-them with the independent verifier (:mod:`l2f_deconflict.verify`) and summarises the
-separation rate and the per-case wall clock (conflict resolution + CA-MPC, as reported
-by the pipeline, no I/O). :func:`sweep` does that over policies x rho/delta and writes
-the paper's Table 1 and the separation-rate figure through :mod:`l2f_deconflict.report`.
+:func:`evaluate` runs one pipeline (:func:`~l2f_deconflict.registry.make_pipeline`) on
+every case, with a tqdm progress bar on stderr, packs the result file's arrays
+(:class:`ResultSet`), checks them with the independent verifier
+(:mod:`l2f_deconflict.verify`) and summarises the separation rate and the per-case wall
+clock (conflict resolution + CA-MPC, as reported by the pipeline, no I/O). :func:`sweep`
+does that over policies x rho/delta and writes the paper's Table 1 and the
+separation-rate figure through :mod:`l2f_deconflict.report`.
 """
 
 from __future__ import annotations
@@ -179,6 +180,7 @@ def evaluate(
     v_max: float = 2.0,
     progress: bool = True,
     pipeline_options: Mapping | None = None,
+    model_path: str | Path | None = None,
 ) -> EvalRun:
     """Run ``policy`` on every case of ``scenarios``.
 
@@ -187,7 +189,7 @@ def evaluate(
     scenarios : ScenarioSet
         The cases; every one must be a conflict.
     policy : str
-        A pipeline name of :func:`l2f_deconflict.pipelines.pipeline_names`.
+        A pipeline name of :func:`l2f_deconflict.registry.pipeline_names`.
     rho_over_delta : float, optional
         When given, both tube radii of every case become ``rho_over_delta * delta``.
     limit : int, optional
@@ -199,7 +201,10 @@ def evaluate(
     progress : bool
         Show a tqdm progress bar on stderr.
     pipeline_options : mapping, optional
-        Extra options of :func:`~l2f_deconflict.pipelines.make_pipeline`.
+        Extra options of :func:`~l2f_deconflict.registry.make_pipeline`.
+    model_path : str or Path, optional
+        Model file of a learned pipeline (``lstm*``; default: the shipped model); another
+        pipeline refuses it as an unknown option.
 
     Returns
     -------
@@ -211,7 +216,7 @@ def evaluate(
         Unknown policy, bad limit or ratio, or cases that are no conflict (the message
         lists their indices).
     """
-    from l2f_deconflict.pipelines import make_pipeline  # the pipelines are heavy to import
+    from l2f_deconflict.registry import make_pipeline  # the pipelines are heavy to import
 
     if limit is not None:
         if int(limit) != limit or limit < 1:
@@ -227,7 +232,10 @@ def evaluate(
             f"max|p1 - p2| < delta = {scenarios.delta}): case indices {shown}"
         )
     model = DoubleIntegrator(dt=scenarios.dt, u_max=u_max, v_max=v_max)
-    pipeline = make_pipeline(policy, model, seed=seed, **dict(pipeline_options or {}))
+    options = dict(pipeline_options or {})
+    if model_path is not None:
+        options["model_path"] = model_path
+    pipeline = make_pipeline(policy, model, seed=seed, **options)
     m, n = scenarios.n_cases, scenarios.n_steps
     p1, p2 = np.empty((m, n + 1, 3)), np.empty((m, n + 1, 3))
     u1, u2 = np.empty((m, n, 3)), np.empty((m, n, 3))
@@ -315,6 +323,7 @@ def sweep(
     progress: bool = True,
     save_result_files: bool = True,
     meta: Mapping | None = None,
+    model_path: str | Path | None = None,
 ) -> SweepResult:
     """Evaluate every policy at every ``rho/delta`` and write Table 1 and the figure.
 
@@ -338,12 +347,16 @@ def sweep(
         Write each run's result file.
     meta : mapping, optional
         Extra fields for the JSON and the markdown header (scenario file, family...).
+    model_path : str or Path, optional
+        Model file of the learned pipelines among ``policies`` (default: the shipped
+        model); the others do not take one.
 
     Returns
     -------
     SweepResult
     """
     from l2f_deconflict import report
+    from l2f_deconflict.registry import LEARNED_PIPELINES
 
     if not policies:
         raise ValueError("policies must name at least one pipeline")
@@ -365,6 +378,7 @@ def sweep(
                 u_max=u_max,
                 v_max=v_max,
                 progress=progress,
+                model_path=model_path if policy in LEARNED_PIPELINES else None,
             )
             summaries.append(run.summary)
             times.setdefault(policy, []).append(run.results.time_s)

@@ -1,20 +1,10 @@
-"""The learned conflict-resolution policy ``lstm`` (the paper's L2F) and its pipelines.
+"""The learned conflict-resolution policy ``lstm`` (the paper's L2F): a CR-S network's faces.
 
-Importing this module registers, with :func:`l2f_deconflict.pipelines.register_pipeline`:
-
-* ``lstm``: faithful: the network's per-step argmax face, then Algorithm 1's two
-  sequential CA-MPCs (:class:`~l2f_deconflict.l2f.L2fPipeline`);
-* ``lstm-plus``: improvement, named distinctly: faces the tube boxes rule out
-  (:func:`~l2f_deconflict.milp.prune`, ``possible``) are masked before the argmax, then
-  :class:`~l2f_deconflict.pipelines.PlusPipeline` (Algorithm 1, then joint-LP retries over
-  repaired, bridged and window-held decisions, stopping at the first exact separation);
-* ``lstm-plus-seq``: the same cascade with every attempt made by Algorithm 1's two
-  sequential CA-MPCs (decentralised).
-
-Which model file: the factory option ``model_path``, else the environment variable
-``L2F_LSTM_MODEL``, else the shipped :data:`SHIPPED_MODEL`. ``./l2f eval --model PATH``
-sets that variable for its run (so does
-``python -m l2f_deconflict.lstm_policy --model PATH EVAL-ARGS...``).
+:class:`LstmPolicy` reads the model file ``model_path`` (default: the shipped
+:data:`SHIPPED_MODEL`). The pipelines built on it (``lstm``, ``lstm-plus``,
+``lstm-plus-seq``) are made by :func:`l2f_deconflict.registry.make_pipeline`, which
+passes ``model_path`` on; ``./l2f eval --model PATH`` and the nodes' ``lstm_model_path``
+parameter set it.
 
 Inference: batch 1 on the CPU inside ``torch.inference_mode()``; ``threads`` (default 1)
 is passed to ``torch.set_num_threads`` when a policy is built, which is process-wide
@@ -23,8 +13,6 @@ is passed to ``torch.set_num_threads`` when a policy is built, which is process-
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,19 +21,9 @@ import torch
 from l2f_core.geometry import NUM_FACES
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
-from l2f_deconflict.l2f import L2fPipeline
 from l2f_deconflict.lstm_model import CrsNet, load_model
 from l2f_deconflict.milp import prune
-from l2f_deconflict.pipelines import (
-    PlusPipeline,
-    campc_config_from_options,
-    pipeline_names,
-    register_pipeline,
-)
 from l2f_deconflict.policies import greedy_decisions
-
-ENV_MODEL = "L2F_LSTM_MODEL"
-"""Environment variable naming the model file when no ``model_path`` is given."""
 
 SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "lstm_paper.pt"
 """The model trained in this repository (see ``models/MODEL_CARD.md``)."""
@@ -57,7 +35,7 @@ _CACHE: dict[tuple, tuple[CrsNet, dict]] = {}
 
 
 def resolve_model_path(model_path: str | Path | None = None) -> Path:
-    """``model_path``, else ``$L2F_LSTM_MODEL``, else :data:`SHIPPED_MODEL`.
+    """``model_path``, else :data:`SHIPPED_MODEL`.
 
     Raises
     ------
@@ -66,14 +44,12 @@ def resolve_model_path(model_path: str | Path | None = None) -> Path:
     """
     if model_path is not None:
         src, path = "model_path", Path(model_path)
-    elif os.environ.get(ENV_MODEL):
-        src, path = f"${ENV_MODEL}", Path(os.environ[ENV_MODEL])
     else:
         src, path = "the shipped default", SHIPPED_MODEL
     if not path.is_file():
         raise ValueError(
             f"lstm model file {path} (from {src}) does not exist; train one with "
-            f"'./l2f train' and pass model_path or set {ENV_MODEL}"
+            "'./l2f train' and pass its path as model_path"
         )
     return path
 
@@ -226,82 +202,3 @@ class LstmPolicy:
             raise ValueError(f"case must be a ConflictCase, got {type(case).__name__}")
         possible = prune(case, self.model).possible if self.mask_impossible else None
         return self.decide_z(case.z, possible, case.delta, case.dt)
-
-
-# ----------------------------------------------------------------------------- registry
-
-
-def _policy(name: str, model, options: dict, mask: bool) -> LstmPolicy:
-    path = options.pop("model_path", None)
-    threads = options.pop("threads", 1)
-    try:
-        return LstmPolicy(path, threads=threads, mask_impossible=mask, model=model)
-    except ValueError as exc:
-        raise ValueError(f"pipeline {name!r}: {exc}") from None
-
-
-def _done(name: str, options: dict) -> None:
-    if options:
-        raise ValueError(f"pipeline {name!r} got unknown options {sorted(options)}")
-
-
-def make_lstm_pipeline(model, *, seed=None, **options):
-    """``lstm``: options ``model_path``, ``threads``, ``backend`` / ``campc_config``."""
-    cfg = campc_config_from_options(options)
-    pol = _policy("lstm", model, options, mask=False)
-    _done("lstm", options)
-    return L2fPipeline("lstm", pol, model, cfg)
-
-
-def _plus(name: str, joint: bool):
-    def factory(model, *, seed=None, **options):
-        cfg = campc_config_from_options(options)
-        max_c = options.pop("max_candidates", 6)
-        max_r = options.pop("max_repairs", 4)
-        pol = _policy(name, model, options, mask=True)
-        _done(name, options)
-        return PlusPipeline(
-            name, pol, model, cfg, max_candidates=max_c, max_repairs=max_r, joint=joint
-        )
-
-    factory.__doc__ = f"``{name}``: options of ``lstm`` plus ``max_candidates``, ``max_repairs``."
-    return factory
-
-
-make_lstm_plus_pipeline = _plus("lstm-plus", joint=True)
-make_lstm_plus_seq_pipeline = _plus("lstm-plus-seq", joint=False)
-
-LSTM_PIPELINES = {
-    "lstm": make_lstm_pipeline,
-    "lstm-plus": make_lstm_plus_pipeline,
-    "lstm-plus-seq": make_lstm_plus_seq_pipeline,
-}
-
-
-def register() -> None:
-    """Register :data:`LSTM_PIPELINES` (idempotent; runs at import)."""
-    known = pipeline_names()
-    for name, factory in LSTM_PIPELINES.items():
-        if name not in known:
-            register_pipeline(name, factory)
-
-
-register()
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m l2f_deconflict.lstm_policy [--model PATH] EVAL-ARGS``: the eval command."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["--model"]:
-        if len(argv) < 2:
-            print("usage: [--model PATH] EVAL-ARGS...", file=sys.stderr)
-            return 2
-        os.environ[ENV_MODEL] = argv[1]
-        argv = argv[2:]
-    from l2f_deconflict.eval_cli import main as eval_main
-
-    return eval_main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

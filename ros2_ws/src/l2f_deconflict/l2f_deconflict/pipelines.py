@@ -1,6 +1,8 @@
-"""Named end-to-end deconfliction pipelines: conflict -> :class:`~l2f_deconflict.l2f.Resolution`.
+"""End-to-end deconfliction pipelines: conflict -> :class:`~l2f_deconflict.l2f.Resolution`.
 
-Faithful to the paper (decisions fed to Algorithm 1's two sequential CA-MPCs):
+The classes and decision searches behind the pipeline names of
+:mod:`l2f_deconflict.registry` (which builds them by name). Faithful to the paper
+(decisions fed to Algorithm 1's two sequential CA-MPCs):
 
 * ``random``, ``greedy``: the paper's baselines;
 * ``milp``: MILP-oracle decisions through Algorithm 1 (greedy where the MILP is infeasible);
@@ -33,33 +35,23 @@ Improvements, beside the faithful versions:
   ``greedy-smooth-rate`` adds ``w_du sum_k |u_{k+1} - u_k|_1``. Given a ``campc_config``
   without input weights, these factories add the preset weights.
 
-:class:`PlusPipeline` takes any policy, so a learned policy can be wrapped the same way
-(``register_pipeline("lstm-plus", ...)``).
+:class:`PlusPipeline` takes any policy, so the learned policy is wrapped the same way
+(``lstm-plus``, ``lstm-plus-seq``).
 
 Every pipeline ends with the exact check of :func:`~l2f_deconflict.l2f.final_check`.
-Options common to the factories: ``backend`` ("osqp" or "highs") or ``campc_config``
-(:class:`~l2f_deconflict.campc.CampcConfig`), and ``milp_config``
-(:class:`~l2f_deconflict.milp.MilpConfig`) for the MILP pipelines.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from dataclasses import replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from l2f_core.geometry import face_margins
 from l2f_core.model import DoubleIntegrator
-from l2f_deconflict.campc import (
-    SMOOTH_INPUT_WEIGHT,
-    SMOOTH_RATE_PRESET_WEIGHT,
-    SMOOTH_RATE_WEIGHT,
-    CampcConfig,
-    JointLpResult,
-    JointLpSolver,
-)
+from l2f_deconflict.campc import CampcConfig, JointLpResult, JointLpSolver
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.l2f import (
     L2fPipeline,
@@ -71,7 +63,7 @@ from l2f_deconflict.l2f import (
     run_algorithm1,
 )
 from l2f_deconflict.milp import MilpConfig, MilpStatus, prune, solve_milp
-from l2f_deconflict.policies import GreedyPolicy, MilpPolicy, RandomPolicy, greedy_decisions
+from l2f_deconflict.policies import greedy_decisions
 
 
 @runtime_checkable
@@ -83,35 +75,6 @@ class Pipeline(Protocol):
     def resolve(self, case: ConflictCase) -> Resolution:
         """Resolve one conflict."""
         ...
-
-
-def campc_config_from_options(options: dict) -> CampcConfig:
-    """Pop ``campc_config`` / ``backend`` from factory options (shared by every pipeline)."""
-    cfg = options.pop("campc_config", None)
-    backend = options.pop("backend", None)
-    if cfg is not None and not isinstance(cfg, CampcConfig):
-        raise ValueError(f"campc_config must be a CampcConfig, got {type(cfg).__name__}")
-    cfg = cfg or CampcConfig()
-    if backend is not None:
-        from dataclasses import replace
-
-        try:
-            cfg = replace(cfg, backend=backend)
-        except ValueError:
-            raise ValueError(f"backend must be 'osqp' or 'highs', got {backend!r}") from None
-    return cfg
-
-
-def _milp_config(options: dict) -> MilpConfig:
-    cfg = options.pop("milp_config", None)
-    if cfg is not None and not isinstance(cfg, MilpConfig):
-        raise ValueError(f"milp_config must be a MilpConfig, got {type(cfg).__name__}")
-    return cfg or MilpConfig()
-
-
-def _no_more(name: str, options: dict) -> None:
-    if options:
-        raise ValueError(f"pipeline {name!r} got unknown options {sorted(options)}")
 
 
 class _JointSolvers:
@@ -164,8 +127,6 @@ class MilpCentralPipeline:
             self.name, case, self.model, status, d, u1, u2, 0.0, 0.0, elapsed, tuple(notes)
         )
         if res.feasible and not r.separated:
-            from dataclasses import replace
-
             r = replace(
                 r,
                 status=ResolutionStatus.NOT_SEPARATED,
@@ -472,155 +433,3 @@ class PlusPipeline:
             time.perf_counter() - t0,
             out.notes + (f"no candidate separated ({tried} attempts by {kind})",),
         )
-
-
-# ----------------------------------------------------------------------------- registry
-
-PipelineFactory = Callable[..., Pipeline]
-
-
-def _random(model, *, seed=None, **options):
-    cfg = campc_config_from_options(options)
-    _no_more("random", options)
-    return L2fPipeline("random", RandomPolicy(seed), model, cfg)
-
-
-def _greedy(model, *, seed=None, **options):
-    cfg = campc_config_from_options(options)
-    _no_more("greedy", options)
-    return L2fPipeline("greedy", GreedyPolicy(), model, cfg)
-
-
-def _milp(model, *, seed=None, **options):
-    cfg = campc_config_from_options(options)
-    mcfg = _milp_config(options)
-    _no_more("milp", options)
-    return L2fPipeline("milp", MilpPolicy(model, mcfg), model, cfg)
-
-
-def _milp_central(model, *, seed=None, **options):
-    mcfg = _milp_config(options)
-    _no_more("milp-central", options)
-    return MilpCentralPipeline("milp-central", model, mcfg)
-
-
-def _greedy_joint(model, *, seed=None, **options):
-    cfg = campc_config_from_options(options)
-    _no_more("greedy-joint", options)
-    return JointLpPipeline("greedy-joint", GreedyPolicy(), model, cfg)
-
-
-def _greedy_plus(model, *, seed=None, **options):
-    cfg = campc_config_from_options(options)
-    max_c = options.pop("max_candidates", 6)
-    max_r = options.pop("max_repairs", 4)
-    _no_more("greedy-plus", options)
-    return PlusPipeline(
-        "greedy-plus", GreedyPolicy(), model, cfg, max_candidates=max_c, max_repairs=max_r
-    )
-
-
-def _greedy_plus_seq(model, *, seed=None, **options):
-    cfg = campc_config_from_options(options)
-    max_c = options.pop("max_candidates", 6)
-    max_r = options.pop("max_repairs", 4)
-    _no_more("greedy-plus-seq", options)
-    return PlusPipeline(
-        "greedy-plus-seq",
-        GreedyPolicy(),
-        model,
-        cfg,
-        max_candidates=max_c,
-        max_repairs=max_r,
-        joint=False,
-    )
-
-
-def _smooth_config(options: dict, rate_weight: float) -> CampcConfig:
-    from dataclasses import replace
-
-    cfg = campc_config_from_options(options)
-    if not cfg.has_input_objective:
-        cfg = replace(cfg, input_weight=SMOOTH_INPUT_WEIGHT, input_rate_weight=rate_weight)
-    return cfg
-
-
-def _greedy_smooth(model, *, seed=None, **options):
-    cfg = _smooth_config(options, SMOOTH_RATE_WEIGHT)
-    _no_more("greedy-smooth", options)
-    return L2fPipeline("greedy-smooth", GreedyPolicy(), model, cfg)
-
-
-def _greedy_smooth_rate(model, *, seed=None, **options):
-    cfg = _smooth_config(options, SMOOTH_RATE_PRESET_WEIGHT)
-    _no_more("greedy-smooth-rate", options)
-    return L2fPipeline("greedy-smooth-rate", GreedyPolicy(), model, cfg)
-
-
-_REGISTRY: dict[str, PipelineFactory] = {
-    "random": _random,
-    "greedy": _greedy,
-    "milp": _milp,
-    "milp-central": _milp_central,
-    "greedy-joint": _greedy_joint,
-    "greedy-plus": _greedy_plus,
-    "greedy-plus-seq": _greedy_plus_seq,
-    "greedy-smooth": _greedy_smooth,
-    "greedy-smooth-rate": _greedy_smooth_rate,
-}
-
-PIPELINE_NAMES: tuple[str, ...] = tuple(_REGISTRY)
-"""Names :func:`make_pipeline` knows (kept current by :func:`register_pipeline`)."""
-
-
-def pipeline_names() -> tuple[str, ...]:
-    """Names currently registered (including ones added by :func:`register_pipeline`)."""
-    return tuple(_REGISTRY)
-
-
-def register_pipeline(name: str, factory: PipelineFactory, *, replace: bool = False) -> None:
-    """Register ``factory(model, *, seed=None, **options) -> Pipeline`` under ``name``.
-
-    Raises
-    ------
-    ValueError
-        For an empty name, a non-callable factory, or a name already taken (unless
-        ``replace``).
-    """
-    global PIPELINE_NAMES
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
-    if not callable(factory):
-        raise ValueError(f"factory for {name!r} must be callable, got {factory!r}")
-    if name in _REGISTRY and not replace:
-        raise ValueError(f"pipeline name {name!r} is already registered")
-    _REGISTRY[name] = factory
-    PIPELINE_NAMES = tuple(_REGISTRY)
-
-
-def make_pipeline(
-    name: str, model: DoubleIntegrator, *, seed: int | None = None, **options
-) -> Pipeline:
-    """Build a registered pipeline.
-
-    Parameters
-    ----------
-    name : str
-        One of :func:`pipeline_names`.
-    model : DoubleIntegrator
-        Dynamics and bounds.
-    seed : int, optional
-        Seed of stochastic policies (``random``).
-    **options
-        Factory options (module docstring).
-
-    Raises
-    ------
-    ValueError
-        For an unknown name (the message lists the known ones) or unknown options.
-    """
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown pipeline name {name!r}; known: {', '.join(_REGISTRY)}")
-    if not isinstance(model, DoubleIntegrator):
-        raise ValueError(f"model must be a DoubleIntegrator, got {type(model).__name__}")
-    return _REGISTRY[name](model, seed=seed, **options)

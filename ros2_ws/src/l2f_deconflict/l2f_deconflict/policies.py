@@ -1,4 +1,4 @@
-"""Conflict-resolution policies: map a conflict to decisions ``d = (d_0, ..., d_N)``.
+"""The classic conflict-resolution policies: map a conflict to decisions ``d = (d_0, ..., d_N)``.
 
 The paper's baselines (Section "Results and comparison to other methods"):
 
@@ -10,7 +10,8 @@ The paper's baselines (Section "Results and comparison to other methods"):
   policy falls back (to greedy by default) and records it in ``last_fell_back``.
 
 Every policy returns an (N+1,) int64 array of :class:`~l2f_core.geometry.Face`
-values. The LSTM policy of a later issue implements the same protocol.
+values. The learned policy (:mod:`l2f_deconflict.lstm_policy`) implements the same
+protocol; :func:`l2f_deconflict.registry.make_policy` builds any of them by name.
 """
 
 from __future__ import annotations
@@ -119,46 +120,3 @@ class MilpPolicy:
         if res.feasible:
             return res.decisions.copy()
         return np.asarray(self.fallback.decide(case), dtype=np.int64)
-
-
-POLICY_NAMES: tuple[str, ...] = ("random", "greedy", "milp", "lstm")
-
-
-def make_policy(name: str, model: DoubleIntegrator, *, seed: int | None = None, **options):
-    """Build a policy by name.
-
-    Parameters
-    ----------
-    name : {"random", "greedy", "milp", "lstm"}
-        Policy name (``lstm``: the learned CR-S, torch imported only then).
-    model : DoubleIntegrator
-        Dynamics and bounds (used by ``milp``).
-    seed : int, optional
-        Seed of ``random``.
-    **options
-        ``milp``: ``config`` (MilpConfig) and ``fallback`` (a policy); ``lstm``: the
-        options of :class:`l2f_deconflict.lstm_policy.LstmPolicy` (e.g. ``model_path``).
-
-    Raises
-    ------
-    ValueError
-        For an unknown name or options the policy does not take.
-    """
-    if name == "random":
-        if options:
-            raise ValueError(f"policy 'random' takes no options, got {sorted(options)}")
-        return RandomPolicy(seed)
-    if name == "greedy":
-        if options:
-            raise ValueError(f"policy 'greedy' takes no options, got {sorted(options)}")
-        return GreedyPolicy()
-    if name == "milp":
-        unknown = set(options) - {"config", "fallback"}
-        if unknown:
-            raise ValueError(f"policy 'milp' got unknown options {sorted(unknown)}")
-        return MilpPolicy(model, **options)
-    if name == "lstm":
-        from l2f_deconflict.lstm_policy import LstmPolicy
-
-        return LstmPolicy(model=model, **options)
-    raise ValueError(f"unknown policy name {name!r}; known: {', '.join(POLICY_NAMES)}")

@@ -589,7 +589,7 @@ def reproduction_check(
     """
     from l2f_core.model import DoubleIntegrator
     from l2f_deconflict.lstm_policy import LstmPolicy
-    from l2f_deconflict.pipelines import make_pipeline
+    from l2f_deconflict.registry import make_pipeline
     from l2f_deconflict.scenarios import generate
 
     s = generate(family, count, seed).with_rho_over_delta(rho_over_delta)

@@ -1,14 +1,11 @@
-"""Shared helpers of the CR-S tests: small networks, small labelled sets, registry hygiene."""
+"""Shared helpers of the CR-S tests: small networks, small labelled sets."""
 
 from __future__ import annotations
-
-import contextlib
 
 import numpy as np
 import torch
 
 from l2f_core.model import DoubleIntegrator
-from l2f_deconflict import pipelines
 from l2f_deconflict.dataset import LabelledSet
 from l2f_deconflict.lstm_model import Arch, CrsNet, LstmConfig
 from l2f_deconflict.milp import prune
@@ -36,23 +33,3 @@ def greedy_labelled_set(family: str, count: int, seed: int, rho: float = 0.055) 
         family=np.full(count, family), status=np.full(count, "greedy"),
         delta=s.delta, dt=s.dt,
     )  # fmt: skip
-
-
-@contextlib.contextmanager
-def lstm_registered():
-    """Import :mod:`l2f_deconflict.lstm_policy` (registers its pipelines), undo on exit.
-
-    Other test modules assert that ``lstm`` is not a registered pipeline until that module
-    is imported; leaving it registered would make them depend on test order. The module
-    stays imported; :func:`~l2f_deconflict.lstm_policy.register` re-registers on entry.
-    """
-    before = dict(pipelines._REGISTRY)
-    import l2f_deconflict.lstm_policy as lp
-
-    lp.register()
-    try:
-        yield lp
-    finally:
-        pipelines._REGISTRY.clear()
-        pipelines._REGISTRY.update(before)
-        pipelines.PIPELINE_NAMES = tuple(before)

@@ -205,7 +205,7 @@ def test_cli_exits_3_when_the_project_verdict_contradicts_the_physics(paper_file
     from dataclasses import replace
 
     from l2f_deconflict.eval_cli import EXIT_DISAGREEMENT
-    from l2f_deconflict.pipelines import make_pipeline, register_pipeline
+    from l2f_deconflict.registry import make_pipeline, register_pipeline
 
     class Flipped:
         name = "test-flipped-verdict"

@@ -16,8 +16,8 @@ from l2f_deconflict.campc import (
     CampcStatus,
     SmoothMethod,
 )
-from l2f_deconflict.pipelines import make_pipeline
 from l2f_deconflict.policies import greedy_decisions
+from l2f_deconflict.registry import make_pipeline
 
 _spec = importlib.util.spec_from_file_location(
     "l2f_core_cases", Path(__file__).with_name("l2f_core_cases.py")

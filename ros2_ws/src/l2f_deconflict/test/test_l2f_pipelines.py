@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from l2f_core.model import DoubleIntegrator
-from l2f_deconflict import pipelines
+from l2f_deconflict import registry
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.l2f import L2fPipeline, Resolution, ResolutionStatus
-from l2f_deconflict.pipelines import PIPELINE_NAMES, make_pipeline, register_pipeline
 from l2f_deconflict.policies import GreedyPolicy
+from l2f_deconflict.registry import PIPELINE_NAMES, make_pipeline, register_pipeline
 
 _spec = importlib.util.spec_from_file_location(
     "l2f_core_cases", Path(__file__).with_name("l2f_core_cases.py")
@@ -139,12 +139,12 @@ def test_registry_and_factory_errors():
 
     register_pipeline("test-greedy-copy", factory)
     try:
-        assert "test-greedy-copy" in pipelines.PIPELINE_NAMES
+        assert "test-greedy-copy" in registry.PIPELINE_NAMES
         r = make_pipeline("test-greedy-copy", MODEL).resolve(_head_on_line(0.06))
         assert r.policy == "test-greedy-copy"
     finally:
-        pipelines._REGISTRY.pop("test-greedy-copy")
-        pipelines.PIPELINE_NAMES = tuple(pipelines._REGISTRY)
+        registry._REGISTRY.pop("test-greedy-copy")
+        registry.PIPELINE_NAMES = tuple(registry._REGISTRY)
 
 
 def test_bad_cases_raise_value_error_naming_the_field():

@@ -10,14 +10,13 @@ from l2f_core.geometry import Face
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.policies import (
-    POLICY_NAMES,
     ConflictResolutionPolicy,
     GreedyPolicy,
     MilpPolicy,
     RandomPolicy,
     greedy_decisions,
-    make_policy,
 )
+from l2f_deconflict.registry import POLICY_NAMES, make_policy
 
 _spec = importlib.util.spec_from_file_location(
     "l2f_core_cases", Path(__file__).with_name("l2f_core_cases.py")

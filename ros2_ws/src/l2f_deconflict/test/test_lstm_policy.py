@@ -3,6 +3,7 @@
 import hashlib
 import importlib.util
 import json
+import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -14,7 +15,7 @@ from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.evaluate import evaluate
 from l2f_deconflict.lstm_model import Arch, load_model, save_model
 from l2f_deconflict.milp import prune
-from l2f_deconflict.pipelines import make_pipeline, pipeline_names
+from l2f_deconflict.registry import make_pipeline, pipeline_names
 from l2f_deconflict.scenarios import FAMILIES, generate
 
 
@@ -35,8 +36,9 @@ CASES = generate("paper", 3, 11)
 
 @pytest.fixture()
 def lp():
-    with H.lstm_registered() as mod:
-        yield mod
+    import l2f_deconflict.lstm_policy as mod
+
+    return mod
 
 
 @pytest.fixture()
@@ -138,33 +140,35 @@ def test_bad_inputs_raise_value_error(lp, model_file, tmp_path):
         lp.LstmPolicy(model_file, mask_impossible=True)
 
 
-def test_pipelines_registered_with_path_env_and_errors(lp, model_file, monkeypatch, tmp_path):
+def test_pipelines_registered_with_path_and_errors(lp, model_file, tmp_path):
     assert {"lstm", "lstm-plus", "lstm-plus-seq"} <= set(pipeline_names())
     case = CASES.case(0)
     r = make_pipeline("lstm", H.MODEL, model_path=model_file).resolve(case)
     assert r.policy == "lstm" and r.decisions.shape == (41,)
-    monkeypatch.setenv(lp.ENV_MODEL, str(model_file))
-    assert lp.resolve_model_path() == model_file
-    rp = make_pipeline("lstm-plus", H.MODEL).resolve(case)
+    assert lp.resolve_model_path(model_file) == model_file
+    assert lp.resolve_model_path() == lp.SHIPPED_MODEL
+    rp = make_pipeline("lstm-plus", H.MODEL, model_path=model_file).resolve(case)
     assert rp.policy == "lstm-plus"
     # A cascade that starts from the same decisions separates whatever Algorithm 1 does.
     assert rp.separated or not r.separated
-    monkeypatch.setenv(lp.ENV_MODEL, str(tmp_path / "none.pt"))
-    with pytest.raises(ValueError, match=r"pipeline 'lstm'.*none\.pt.*L2F_LSTM_MODEL"):
-        make_pipeline("lstm", H.MODEL)
+    with pytest.raises(ValueError, match=r"pipeline 'lstm'.*none\.pt.*does not exist"):
+        make_pipeline("lstm", H.MODEL, model_path=tmp_path / "none.pt")
     with pytest.raises(ValueError, match="unknown options"):
         make_pipeline("lstm", H.MODEL, model_path=model_file, colour="red")
 
 
-def test_registry_is_restored_after_the_context():
-    before = set(pipeline_names())  # eval_cli registers lstm for good once it has run
-    with H.lstm_registered():
-        assert "lstm" in pipeline_names()
-    assert set(pipeline_names()) == before
+def test_the_registry_names_the_learned_pipelines_without_importing_torch():
+    code = (
+        "import sys\n"
+        "from l2f_deconflict.registry import POLICY_NAMES, pipeline_names\n"
+        "assert 'lstm' in POLICY_NAMES and 'lstm-plus' in pipeline_names()\n"
+        "assert 'torch' not in sys.modules, 'torch imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def _shipped(name: str = "lstm_paper.pt") -> Path:
-    # Not via lstm_policy: importing it at collection would register ``lstm`` for everyone.
+    # Not via lstm_policy.SHIPPED_MODEL: the test checks that constant against this path.
     import l2f_deconflict
 
     return Path(l2f_deconflict.__file__).resolve().parent / "models" / name
@@ -194,14 +198,13 @@ def test_shipped_model_reproduces_its_recorded_numbers(lp, name):
     assert n_sep == check["n_separated"]
 
 
-def test_eval_model_flag_picks_the_network(lp, tmp_path, monkeypatch):
+def test_eval_model_flag_picks_the_network(lp, tmp_path):
     """``./l2f eval --model PATH`` runs the lstm pipeline with that file (its inputs equal
     the pipeline's built directly on that file, and differ from another network's); a
     missing file is a usage error (exit 2) naming the flag."""
     from l2f_deconflict.eval_cli import main as eval_main
     from l2f_deconflict.scenario_io import load_results, save_scenarios
 
-    monkeypatch.setenv(lp.ENV_MODEL, str(tmp_path / "unused.pt"))  # restored afterwards
     scen = save_scenarios(tmp_path / "s.npz", generate("hard_inline", 2, 3))
     nets = {
         k: save_model(tmp_path / f"{k}.pt", H.tiny_net(Arch.PAPER, hidden=8, seed=s))

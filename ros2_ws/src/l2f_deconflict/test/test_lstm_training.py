@@ -72,29 +72,28 @@ def test_train_writes_log_model_and_plot_and_resumes(tmp_path):
     data = H.greedy_labelled_set("crossing", 24, seed=5)
     cfg = TrainConfig(hidden=16, layers=1, batch_size=8, max_epochs=4, sep_cases=4,
                       sep_every=2, patience=50, threads=1, lr=3e-3, val_fraction=0.25)  # fmt: skip
-    with H.lstm_registered():
-        res = train(data, cfg, tmp_path, meta={"data": "greedy labels"}, progress=False)
-        log = json.loads((tmp_path / "train_log.json").read_text())
-        assert res.epochs_run == 4 and len(log["epochs"]) == 4 and res.stop_reason == "max_epochs"
-        assert log["n_train"] + log["n_val"] == 24 and log["n_sep_cases"] == 4
-        # Separation checked at epochs 2 and 4 only; greedy's reference is a rate.
-        sep = [e["val_sep_rate"] for e in log["epochs"]]
-        assert sep[0] is None and sep[2] is None and 0.0 <= sep[1] <= 1.0
-        assert 0.0 <= log["greedy_sep_rate"] <= 1.0
-        # The kept epoch is the best (separation, then validation loss) among those checked.
-        checked = [e for e in log["epochs"] if e["val_sep_rate"] is not None]
-        best = max(checked, key=lambda e: (e["val_sep_rate"], -e["val_loss"]))
-        assert res.best_epoch == best["epoch"]
-        net, meta = load_model(res.model_path)
-        assert meta["epoch"] == res.best_epoch and meta["data"] == "greedy labels"
-        assert meta["training"]["n_train"] == log["n_train"]
-        assert (tmp_path / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
-        # Resume: four more epochs continue the same log.
-        cfg8 = TrainConfig(**{**cfg.to_dict(), "max_epochs": 8})
-        res2 = train(data, cfg8, tmp_path, resume=True, progress=False)
-        log2 = json.loads((tmp_path / "train_log.json").read_text())
-        assert res2.epochs_run == 8 and [e["epoch"] for e in log2["epochs"]] == list(range(1, 9))
-        assert log2["epochs"][:4] == log["epochs"]
+    res = train(data, cfg, tmp_path, meta={"data": "greedy labels"}, progress=False)
+    log = json.loads((tmp_path / "train_log.json").read_text())
+    assert res.epochs_run == 4 and len(log["epochs"]) == 4 and res.stop_reason == "max_epochs"
+    assert log["n_train"] + log["n_val"] == 24 and log["n_sep_cases"] == 4
+    # Separation checked at epochs 2 and 4 only; greedy's reference is a rate.
+    sep = [e["val_sep_rate"] for e in log["epochs"]]
+    assert sep[0] is None and sep[2] is None and 0.0 <= sep[1] <= 1.0
+    assert 0.0 <= log["greedy_sep_rate"] <= 1.0
+    # The kept epoch is the best (separation, then validation loss) among those checked.
+    checked = [e for e in log["epochs"] if e["val_sep_rate"] is not None]
+    best = max(checked, key=lambda e: (e["val_sep_rate"], -e["val_loss"]))
+    assert res.best_epoch == best["epoch"]
+    net, meta = load_model(res.model_path)
+    assert meta["epoch"] == res.best_epoch and meta["data"] == "greedy labels"
+    assert meta["training"]["n_train"] == log["n_train"]
+    assert (tmp_path / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+    # Resume: four more epochs continue the same log.
+    cfg8 = TrainConfig(**{**cfg.to_dict(), "max_epochs": 8})
+    res2 = train(data, cfg8, tmp_path, resume=True, progress=False)
+    log2 = json.loads((tmp_path / "train_log.json").read_text())
+    assert res2.epochs_run == 8 and [e["epoch"] for e in log2["epochs"]] == list(range(1, 9))
+    assert log2["epochs"][:4] == log["epochs"]
 
 
 def test_symmetry_group_maps_faces_with_their_margins_and_the_milp_optimum():

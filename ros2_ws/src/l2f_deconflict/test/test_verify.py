@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from l2f_core.model import DoubleIntegrator
-from l2f_deconflict.pipelines import make_pipeline
+from l2f_deconflict.registry import make_pipeline
 from l2f_deconflict.scenario_io import ResultSet, ScenarioSet, save_results, save_scenarios
 from l2f_deconflict.scenarios import generate
 from l2f_deconflict.verify import TOLERANCE, resimulate, verify_arrays, verify_files

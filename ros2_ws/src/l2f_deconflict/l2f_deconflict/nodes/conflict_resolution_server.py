@@ -1,10 +1,11 @@
 """Conflict-resolution service (CR-S): ``ResolveConflict`` -> one separation face per step.
 
 The node converts the request into a :class:`~l2f_deconflict.case.ConflictCase`, asks the
-configured policy for decisions and answers. A policy that fails or raises is replaced by
-the fallback policy within the same call, and the answer names the policy that actually
-answered. A malformed request is answered with ``success = false`` and a message naming the
-offending field; the node logs it and keeps serving.
+configured policy for decisions and answers; the ``lstm`` policy reads the model file of
+the ``lstm_model_path`` parameter (empty: the shipped model). A policy that fails or
+raises is replaced by the fallback policy within the same call, and the answer names the
+policy that actually answered. A malformed request is answered with ``success = false``
+and a message naming the offending field; the node logs it and keeps serving.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from l2f_core.model import DoubleIntegrator
 from l2f_core.ros.node_main import run_node
 from l2f_deconflict.case import head_on_case
 from l2f_deconflict.nodes.conversions import case_from_lookaheads
-from l2f_deconflict.policies import make_policy
+from l2f_deconflict.registry import LEARNED_POLICIES, make_policy
 
 
 class ConflictResolutionServer(Node):
@@ -38,8 +39,14 @@ class ConflictResolutionServer(Node):
         u_max = self.declare_parameter("u_max", 5.9, ParameterDescriptor(description="m/s^2"))
         v_max = self.declare_parameter("v_max", 2.0, ParameterDescriptor(description="m/s"))
         seed = self.declare_parameter("seed", 0, ParameterDescriptor(description="random"))
+        model_path = self.declare_parameter(
+            "lstm_model_path",
+            "",
+            ParameterDescriptor(description="model file of the lstm policy ('': the shipped one)"),
+        ).value
         self._model_bounds = (float(u_max.value), float(v_max.value))
         self._seed = int(seed.value)
+        self._learned_options = {"model_path": str(model_path)} if model_path else {}
         self._policies: dict[tuple[str, float], object] = {}
         # Build the default policies now so a bad name fails at start-up, not mid-flight,
         # and answer one conflict with each: the LSTM's first forward pass costs 12 ms
@@ -64,7 +71,8 @@ class ConflictResolutionServer(Node):
             model = DoubleIntegrator(
                 dt=dt, u_max=self._model_bounds[0], v_max=self._model_bounds[1]
             )
-            self._policies[key] = make_policy(name, model, seed=self._seed)
+            options = self._learned_options if name in LEARNED_POLICIES else {}
+            self._policies[key] = make_policy(name, model, seed=self._seed, **options)
         return self._policies[key]
 
     def _on_request(self, request, response):
