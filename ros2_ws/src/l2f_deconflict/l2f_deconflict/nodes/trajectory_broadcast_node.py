@@ -24,18 +24,18 @@ from __future__ import annotations
 import numpy as np
 from l2f_interfaces.msg import Event, LookAhead, MissionPlan
 from l2f_interfaces.srv import ResolveConflict
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.logging import LoggingSeverity
-from rclpy.node import Node
 
 from l2f_core.geometry import separation_inf
 from l2f_core.ros.fast_log import log_line
 from l2f_core.ros.hosting import HostableNode
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.qos import EVENTS_QOS, LATCHED_QOS, LOOKAHEAD_QOS, STATE_QOS
 from l2f_core.ros.readiness import PlanHeldReporter
 from l2f_deconflict.lookahead import PeerRecord, PeerTable, Window, cut_window, resample
 from l2f_deconflict.lookahead import yields_to as lower_priority
+from l2f_deconflict.nodes.broadcast_parameters import BROADCAST_PARAMETERS
 from l2f_deconflict.nodes.conversions import (
     lookahead_to_data,
     make_lookahead,
@@ -48,10 +48,6 @@ INTENDED_TOPIC = "intended"
 """Relative topic of the CA-MPC node's hand-over (same name in ca_mpc_node)."""
 
 
-def _param(node: Node, name: str, default, text: str):
-    return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
-
-
 class TrajectoryBroadcastNode(HostableNode):
     """Per-UAS look-ahead broadcaster and conflict detector (run in namespace ``/uas_<id>``)."""
 
@@ -62,42 +58,19 @@ class TrajectoryBroadcastNode(HostableNode):
         every UAS of a process) instead of a hub of its own.
         """
         super().__init__("trajectory_broadcast", **node_options)
-        self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
-        if self._uas_id <= 0:
-            raise ValueError(f"parameter uas_id must be > 0, got {self._uas_id}")
-        self._priority = int(_param(self, "priority", self._uas_id, "Algorithm 1 priority"))
-        self._horizon = int(_param(self, "horizon_steps", 40, "look-ahead steps N"))
-        rate = float(_param(self, "rate_hz", 10.0, "broadcast rate [Hz]"))
-        self._validity = float(_param(self, "validity_s", 0.5, "look-ahead validity [s]"))
-        self._delta = float(_param(self, "delta", 0.1, "minimum separation [m]"))
-        self._range = float(_param(self, "comm_range", 10.0, "communication range [m]"))
-        self._frame = str(_param(self, "frame_id", "map", "world frame"))
-        lookahead_topic = _param(self, "lookahead_topic", "/l2f/lookahead", "shared topic")
-        events_topic = _param(self, "events_topic", "/l2f/events", "events topic")
-        service = _param(self, "resolve_service", "/l2f/resolve_conflict", "CR-S service")
-        self._intended_timeout = float(
-            _param(
-                self,
-                "intended_timeout_s",
-                0.5,
-                "relay the CA-MPC node's look-ahead while it is at most this old [s]",
-            )
-        )
-
-        def need(name: str, ok: bool, value, what: str) -> None:
-            if not ok:
-                raise ValueError(f"parameter {name} must be {what}, got {value}")
-
-        need("horizon_steps", self._horizon >= 1, self._horizon, ">= 1")
-        for name, value in (
-            ("rate_hz", rate),
-            ("validity_s", self._validity),
-            ("delta", self._delta),
-        ):
-            need(name, bool(np.isfinite(value) and value > 0.0), value, "finite and > 0")
-        need("comm_range", self._range > 0.0, self._range, "> 0 (inf: every peer)")
-        t = self._intended_timeout
-        need("intended_timeout_s", bool(np.isfinite(t) and t >= 0.0), t, "finite and >= 0")
+        values = ParameterBinding(self, BROADCAST_PARAMETERS).values
+        self._uas_id = values["uas_id"]
+        self._priority = values["priority"]
+        self._horizon = values["horizon_steps"]
+        rate = values["rate_hz"]
+        self._validity = values["validity_s"]
+        self._delta = values["delta"]
+        self._range = values["comm_range"]
+        self._frame = values["frame_id"]
+        lookahead_topic = values["lookahead_topic"]
+        events_topic = values["events_topic"]
+        service = values["resolve_service"]
+        self._intended_timeout = values["intended_timeout_s"]
         self._intended: tuple[float, LookAhead] | None = None
 
         self._plan: tuple[float, float, np.ndarray, float] | None = None

@@ -40,13 +40,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from l2f_interfaces.msg import Event, FullStateSetpoint, LookAhead
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from l2f_core.ros.executors import make_executor, spin_once_or_end
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all
 from l2f_core.ros.qos import EVENTS_QOS, STATE_QOS
 from l2f_core.ros.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
@@ -54,6 +54,7 @@ from l2f_deconflict.nodes.conversions import lookahead_to_data
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.nodes.bag_recorder import RECORDED_PREFIXES, RECORDER_NODE_NAME
 from l2f_sim.nodes.odometry_cdr import OdometryPacker
+from l2f_sim.nodes.simulator_parameters import SIMULATOR_PARAMETERS
 from l2f_sim.rotations import quat_to_matrix
 from l2f_sim.trajectory import ZohTrajectory
 from l2f_sim.world import FleetWorld
@@ -80,157 +81,39 @@ def setpoint_arrays(msg: FullStateSetpoint) -> np.ndarray:
     return np.array([p.x, p.y, p.z, v.x, v.y, v.z, a.x, a.y, a.z, msg.yaw], dtype=float)
 
 
-def _param(node: Node, name: str, default, text: str):
-    # Read once at start: read-only, so a later `ros2 param set` fails instead of being
-    # silently ignored (start-up overrides and parameter files still apply).
-    desc = ParameterDescriptor(description=text, read_only=True)
-    return node.declare_parameter(name, default, desc).value
-
-
 class SimulatorNode(Node):
     """All vehicles of a scenario; publishes /clock, odometry and collision events."""
 
     def __init__(self, context=None, parameter_overrides=None) -> None:
         super().__init__("simulator", context=context, parameter_overrides=parameter_overrides)
-        ids = [int(i) for i in _param(self, "vehicle_ids", [1], "vehicle ids (> 0)")]
-        flat = np.asarray(
-            _param(
-                self,
-                "initial_positions",
-                [0.0, 0.0, 1.0],
-                "spawn positions, x y z per vehicle [m, ENU]",
-            ),
-            dtype=float,
-        )
-        yaws = list(_param(self, "initial_yaws", [0.0], "spawn yaws [rad]; one per vehicle"))
-        physics_hz = int(_param(self, "physics_hz", 240, "PyBullet step rate [Hz]"))
-        control_hz = int(_param(self, "control_hz", 48, "low-level control rate [Hz]"))
-        odom_hz = int(_param(self, "odom_rate_hz", 40, "odometry rate [Hz]"))
-        clock_hz = int(
-            _param(
-                self,
-                "clock_rate_hz",
-                10,
-                "/clock rate [Hz]; divides odom_rate_hz; sim-time timers fire at most this often",
-            )
-        )
-        self._rtf = float(
-            _param(self, "real_time_factor", 1.0, "simulated s per wall s; 0: as fast as possible")
-        )
-        self._lockstep = bool(
-            _param(self, "lockstep", True, "wait for each vehicle's setpoint stream")
-        )
-        period = float(
-            _param(self, "setpoint_period_s", 0.1, "setpoint stream period [s, simulated]")
-        )
-        self._lock_timeout = float(
-            _param(self, "lockstep_timeout_s", 0.5, "longest wait for a due setpoint [s, wall]")
-        )
-        self._start_timeout = float(
-            _param(self, "start_timeout_s", 20.0, "longest wait at t=0 for every stream [s, wall]")
-        )
-        duration = float(
-            _param(self, "duration_s", 0.0, "stop at this simulated time [s]; 0: never")
-        )
-        if not (np.isfinite(duration) and duration >= 0.0):
-            raise ValueError(f"parameter duration_s must be >= 0, got {duration}")
-        self._duration_ns = int(round(NS * duration))
-        self._frame = str(_param(self, "frame_id", "map", "world frame (ENU)"))
-        events_topic = str(_param(self, "events_topic", "/l2f/events", "events topic"))
-        hold = str(_param(self, "setpoint_hold", "zero_order", "zero_order | extrapolate"))
-        self._follow = bool(
-            _param(
-                self,
-                "follow_intended",
-                False,
-                "a vehicle whose setpoint is a period overdue tracks its newest intended "
-                "look-ahead (/uas_<id>/intended), evaluated exactly, until one comes",
-            )
-        )
-        self._track = bool(
-            _param(
-                self,
-                "track_intended",
-                False,
-                "every vehicle flies its newest intended look-ahead (/uas_<id>/intended) as an "
-                "onboard follower, evaluated at each control tick; setpoints act only for a "
-                "vehicle without one",
-            )
-        )
-        lead = float(
-            _param(
-                self,
-                "lateral_lead_s",
-                -1.0,
-                "a followed look-ahead's horizontal acceleration is taken this far ahead [s] "
-                "(the attitude loop's lag); negative: the controller's k_rate / k_attitude",
-            )
-        )
-        force = str(_param(self, "force_model", "per_rotor", "per_rotor | net_wrench"))
-        jerk = bool(
-            _param(
-                self,
-                "estimate_jerk",
-                False,
-                "jerk feed-forward from consecutive setpoint accelerations (for "
-                "smooth streams; wrong for piecewise-constant accelerations)",
-            )
-        )
-        self._run_info = str(_param(self, "run_info", "", "JSON recorded in sim_started"))
-        self._wait_subs = bool(
-            _param(
-                self,
-                "wait_for_recorder",
-                False,
-                "also wait at t=0 for a subscriber of the events topic and for the bag "
-                "recorder to read every odometry topic and /clock, and every other /l2f "
-                "or /uas_ topic that has a publisher",
-            )
-        )
-        self._wait_service = str(
-            _param(
-                self,
-                "wait_for_service",
-                "",
-                "also wait at t=0 until this service is offered (e.g. the conflict-"
-                "resolution service, whose model takes seconds to load); empty: none",
-            )
-        )
-        self._plan_subscribers = int(
-            _param(
-                self,
-                "wait_plan_subscribers",
-                0,
-                "also wait at t=0 until every vehicle's plan topic has this many "
-                "subscribers (the UAS nodes that need the latched plan); 0: no wait",
-            )
-        )
-        self._plans_held = int(
-            _param(
-                self,
-                "wait_plans_held",
-                0,
-                "also wait at t=0 until this many nodes of every vehicle have reported on "
-                f"{READY_TOPIC} that they hold the plan (a subscriber on the graph may get the "
-                "latched plan seconds later); 0: no wait",
-            )
-        )
-        self._grace = float(
-            _param(
-                self,
-                "start_grace_s",
-                2.0,
-                "a vehicle whose setpoint and plan topics have publishers this long [s, wall] "
-                "counts as ready at t=0 without a first setpoint",
-            )
-        )
-
-        for name, value in (
-            ("wait_plan_subscribers", self._plan_subscribers),
-            ("wait_plans_held", self._plans_held),
-        ):
-            if value < 0:
-                raise ValueError(f"parameter {name} must be >= 0, got {value}")
+        values = ParameterBinding(self, SIMULATOR_PARAMETERS).values
+        ids = values["vehicle_ids"]
+        flat = np.asarray(values["initial_positions"], dtype=float)
+        yaws = list(values["initial_yaws"])
+        physics_hz = values["physics_hz"]
+        control_hz = values["control_hz"]
+        odom_hz = values["odom_rate_hz"]
+        clock_hz = values["clock_rate_hz"]
+        self._rtf = values["real_time_factor"]
+        self._lockstep = values["lockstep"]
+        period = values["setpoint_period_s"]
+        self._lock_timeout = values["lockstep_timeout_s"]
+        self._start_timeout = values["start_timeout_s"]
+        self._duration_ns = int(round(NS * values["duration_s"]))
+        self._frame = values["frame_id"]
+        events_topic = values["events_topic"]
+        hold = values["setpoint_hold"]
+        self._follow = values["follow_intended"]
+        self._track = values["track_intended"]
+        lead = values["lateral_lead_s"]
+        force = values["force_model"]
+        jerk = values["estimate_jerk"]
+        self._run_info = values["run_info"]
+        self._wait_subs = values["wait_for_recorder"]
+        self._wait_service = values["wait_for_service"]
+        self._plan_subscribers = values["wait_plan_subscribers"]
+        self._plans_held = values["wait_plans_held"]
+        self._grace = values["start_grace_s"]
         if not ids or min(ids) <= 0 or len(set(ids)) != len(ids):
             raise ValueError(f"parameter vehicle_ids must be distinct ids > 0, got {ids}")
         if flat.size != 3 * len(ids):
@@ -242,23 +125,6 @@ class SimulatorNode(Node):
             yaws = yaws * len(ids)
         if len(yaws) != len(ids):
             raise ValueError(f"parameter initial_yaws must hold 1 or {len(ids)} values")
-        if not np.isfinite(self._rtf) or self._rtf < 0.0:
-            raise ValueError(f"parameter real_time_factor must be >= 0, got {self._rtf}")
-        if not period > 0.0:
-            raise ValueError(f"parameter setpoint_period_s must be > 0, got {period}")
-        for name, value in (
-            ("physics_hz", physics_hz),
-            ("control_hz", control_hz),
-            ("odom_rate_hz", odom_hz),
-        ):
-            if value <= 0:
-                raise ValueError(f"parameter {name} must be > 0, got {value}")
-        if not (np.isfinite(self._lock_timeout) and self._lock_timeout > 0.0):
-            raise ValueError(f"parameter lockstep_timeout_s must be > 0, got {self._lock_timeout}")
-        if not np.isfinite(self._start_timeout):
-            raise ValueError(
-                f"parameter start_timeout_s must be finite, got {self._start_timeout}"
-            )
         if physics_hz % odom_hz:
             raise ValueError(
                 f"parameter odom_rate_hz {odom_hz} must divide physics_hz {physics_hz}"

@@ -1,0 +1,226 @@
+"""The CA-MPC node's parameters, defined once: declarations, checks, scenario keys, flags, docs.
+
+:data:`CA_MPC_PARAMETERS` is the table :class:`l2f_deconflict.nodes.ca_mpc_node.CaMpcNode`
+declares; :func:`protocol_config` turns its values into the protocol's configuration. The
+rows marked ``scenario`` are a scenario file's ``deconfliction`` settings
+(:mod:`l2f_sim.scenario_deconfliction`), those marked ``flag`` are ``./l2f sim`` flags, and
+``docs/parameters.md`` is generated from the table (:mod:`l2f_sim.parameter_docs`).
+
+No rclpy here: the simulator's command line checks a parameter file against it before any
+node runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from l2f_core.params import Kind, ParamSpec, ParamTable, ScenarioUse
+from l2f_deconflict.campc import OTHERS_WEIGHT, LpBackend
+from l2f_deconflict.protocol import HIGH_OTHERS_WEIGHT, ProtocolConfig
+
+SERVICE_TIMEOUT_S = 0.05
+"""Default ``service_timeout_s``: the wait for the decisions inside the 0.1 s cycle [s, wall]."""
+
+BOOL, INT, FLOAT, STR = Kind.BOOL, Kind.INT, Kind.FLOAT, Kind.STRING
+ALWAYS, WHEN_SET = ScenarioUse.ALWAYS, ScenarioUse.WHEN_SET
+
+CA_MPC_PARAMETERS = ParamTable(
+    "ca_mpc",
+    "One UAS' side of Algorithm 1 and its setpoints (`ca_mpc_node`, namespace `/uas_<id>`).",
+    (
+        ParamSpec("uas_id", INT, 1, "this vehicle's id", low=1),
+        ParamSpec(
+            "priority", INT, 1, "Algorithm 1 priority: the lower (priority, uas_id) yields",
+            default_from="uas_id",
+        ),
+        ParamSpec("horizon_steps", INT, 40, "look-ahead and CA-MPC steps N", low=1),
+        ParamSpec("dt", FLOAT, 0.1, "step of the common time grid", "s", low=0.0, low_open=True,
+                  finite=True),
+        ParamSpec("delta", FLOAT, 0.1, "minimum separation, inf-norm", "m", low=0.0, low_open=True,
+                  finite=True),
+        ParamSpec("lead_steps", INT, 2, "apply_at = this many step boundaries after the cycle's",
+                  low=1),
+        ParamSpec("validity_s", FLOAT, 0.5, "this UAS' look-ahead expires this long after its t0",
+                  "s", low=0.0, low_open=True, finite=True),
+        ParamSpec(
+            "comm_range", FLOAT, 10.0, "peers farther than this at the window's start are ignored",
+            "m, inf-norm", low=0.0, low_open=True, scenario=WHEN_SET,
+        ),
+        ParamSpec("odom_timeout_s", FLOAT, 0.3, "odometry older than this is not used", "s",
+                  low=0.0, low_open=True, finite=True),
+        ParamSpec("u_max", FLOAT, 5.9, "input bound per axis", "m/s^2", low=0.0, low_open=True,
+                  finite=True),
+        ParamSpec("v_max", FLOAT, 2.0, "velocity bound per axis", "m/s", low=0.0, low_open=True,
+                  finite=True),
+        ParamSpec("backend", STR, "highs", "CA-MPC LP solver",
+                  choices=tuple(b.value for b in LpBackend)),
+        ParamSpec("fallback_policy", STR, "greedy",
+                  "policy computed locally when the service fails or is late"),
+        ParamSpec(
+            "separation_margin", FLOAT, 0.0,
+            "resolve against delta + this: both UAS' tracking budget (0: the paper)", "m",
+            low=0.0, scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "tube_margin", FLOAT, 0.0,
+            "CA-MPC tubes shrunk by this: one UAS' tracking budget (0: the paper)", "m",
+            low=0.0, scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "segment_separation", BOOL, False,
+            "separation between the samples too (false: the paper's sampled constraints)",
+            scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "avoid_others", INT, 0,
+            "the CA-MPCs also keep apart from this many further peers (0: the paper)",
+            low=0, scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "candidate_search", INT, 0,
+            "decision sequences tried on an emulated exchange when the policy's leave slack "
+            "(0: the paper)",
+            low=0, scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "terminal_margin", FLOAT, 0.0,
+            "revisions end this far inside the tube, velocity within this per s of the "
+            "plan's (0: the paper)",
+            "m", low=0.0, scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "candidate_scoring", STR, "flown",
+            "flown: the candidate search solves each candidate with the smooth CA-MPC; lp: "
+            "with the paper's LP, the chosen one smooth (less CPU)",
+            choices=("flown", "lp"), rule="lp or flown", scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "others_weight_low", FLOAT, OTHERS_WEIGHT,
+            "with avoid_others: weight of a further peer's slack against the conflict "
+            "peer's (1) in the low's CA-MPC_1",
+            low=0.0, low_open=True, scenario=WHEN_SET, flag=True,
+        ),
+        ParamSpec(
+            "others_weight_high", FLOAT, HIGH_OTHERS_WEIGHT,
+            "the same in the high's CA-MPC_2, the exchange's last solve",
+            low=0.0, low_open=True, scenario=WHEN_SET, flag=True,
+        ),
+        ParamSpec(
+            "others_rule", STR, "violated",
+            "with avoid_others: nearest (the nearest further peers in every solve) or "
+            "violated (added where the revision comes within delta of them)",
+            choices=("nearest", "violated"), scenario=WHEN_SET, flag=True,
+        ),
+        ParamSpec(
+            "adopt_when_clear", BOOL, False,
+            "adopt a zero-slack CA-MPC_1 revision at once and send the proposal as a notice "
+            "the high does not answer (false: each revision waits for the high's outcome)",
+            scenario=WHEN_SET, flag=True,
+        ),
+        ParamSpec(
+            "search_alone_first", BOOL, False,
+            "with candidate_search: take the first candidate whose CA-MPC_1 separates alone "
+            "before solving emulated exchanges",
+            scenario=WHEN_SET, flag=True,
+        ),
+        ParamSpec(
+            "repeat_proposal", BOOL, False,
+            "send an unanswered proposal again each cycle before apply_at (the high answers "
+            "a repeat with its outcome): lossy links",
+            scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "follow_late_proposal", BOOL, False,
+            "as the high, revise against a proposal that came after its apply_at (its low "
+            "flies it, timed out) instead of refusing it: links slower than the lead",
+            scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "high_acts_after_s", FLOAT, 0.0,
+            "resolve alone a conflict with a lower-priority peer that has sent no proposal "
+            "about it for this long: asymmetric links (0: never)",
+            "s, sim time", low=0.0, scenario=WHEN_SET,
+        ),
+        ParamSpec("rate_hz", FLOAT, 10.0, "cycle rate", "Hz", low=0.0, low_open=True, finite=True),
+        ParamSpec(
+            "service_timeout_s", FLOAT, SERVICE_TIMEOUT_S, "wait for the service's decisions",
+            "s, wall", low=0.0, low_open=True, finite=True, dynamic=True,
+        ),
+        ParamSpec(
+            "service_retry_s", FLOAT, 1.0,
+            "after a failed answer, or none, use the fallback without asking for this long "
+            "(an answer arriving late ends the wait: the service is busy, not down)",
+            "s, wall", low=0.0, finite=True, dynamic=True,
+        ),
+        ParamSpec(
+            "service_wait_s", FLOAT, 5.0,
+            "hold the plan-held report (the simulator's start) until the conflict-resolution "
+            "service is matched, at most this long (0: do not wait)",
+            "s, wall", low=0.0, finite=True,
+        ),
+        ParamSpec(
+            "fleet_size", INT, 0,
+            "hold the plan-held report until look-aheads of this many UAS (this one "
+            "included) have arrived, so that no vehicle takes off unheard (0: do not wait)",
+            low=0,
+        ),
+        ParamSpec(
+            "peer_wait_s", FLOAT, 10.0,
+            "with fleet_size: report the plan held after this long anyway, with a "
+            "peers_missing event",
+            "s, wall", low=0.0, finite=True,
+        ),
+        ParamSpec("policy", STR, "", "policy requested from the service ('': the server's)"),
+        ParamSpec(
+            "decide_onboard", BOOL, False,
+            "run the policy (policy '' is greedy) in this node instead of asking the "
+            "conflict-resolution service: no round trip, no shared server",
+            flag=True,
+        ),
+        ParamSpec("lstm_model_path", STR, "",
+                  "with decide_onboard: model file of the lstm policy ('': the shipped one)"),
+        ParamSpec("frame_id", STR, "map", "world frame"),
+        ParamSpec(
+            "log_info_events", BOOL, True,
+            "log INFO events too (false: warnings only; every event still goes to the "
+            "events topic)",
+            dynamic=True,
+        ),
+        ParamSpec("lookahead_topic", STR, "/l2f/lookahead", "shared look-ahead topic"),
+        ParamSpec("proposal_topic", STR, "/l2f/resolution/proposal",
+                  "shared ResolutionProposal topic"),
+        ParamSpec("outcome_topic", STR, "/l2f/resolution/outcome",
+                  "shared ResolutionOutcome topic"),
+        ParamSpec("events_topic", STR, "/l2f/events", "events topic"),
+        ParamSpec("resolve_service", STR, "/l2f/resolve_conflict",
+                  "conflict-resolution service"),
+        ParamSpec(
+            "smooth_inputs", BOOL, False,
+            "CA-MPC secondary objective: inputs close to the plan's, same slack optimum "
+            "(false: the paper's LP, whose inputs jump between the bounds)",
+            scenario=ALWAYS, flag=True,
+        ),
+        ParamSpec(
+            "input_rate_weight", FLOAT, 0.0,
+            "with smooth_inputs: weight of sum |u_k+1 - u_k| too (0: off; L1 alone allows "
+            "single-step impulses)",
+            low=0.0, finite=True, scenario=ALWAYS,
+        ),
+    ),
+)  # fmt: skip
+"""Every parameter of the CA-MPC node."""
+
+_CONFIG_FIELDS = {"horizon_steps": "horizon"}
+"""Table name -> :class:`ProtocolConfig` field, where they differ."""
+
+
+def protocol_config(values: dict) -> ProtocolConfig:
+    """The protocol's configuration from the node's parameter values (name -> value)."""
+    fields = {f.name for f in dataclasses.fields(ProtocolConfig)}
+    kwargs = {}
+    for name, value in values.items():
+        field = _CONFIG_FIELDS.get(name, name)
+        if field in fields:
+            kwargs[field] = value
+    kwargs["backend"] = LpBackend(kwargs["backend"])
+    return ProtocolConfig(**kwargs)
