@@ -46,7 +46,7 @@ def _agents(priorities=(1, 2), rho=(0.06, 0.07), **overrides):
     out = {}
     for uid, prio in zip((1, 2), priorities):
         cfg = ProtocolConfig(uas_id=uid, priority=prio, delta=DELTA, **overrides)
-        out[uid] = ProtocolAgent(cfg, session=100 + uid)
+        out[uid] = ProtocolAgent(cfg, epoch=100 + uid)
         t0, states, rho = plans[uid]
         out[uid].set_plan(t0, DT, states, rho)
     return out
@@ -175,7 +175,7 @@ def test_a_low_that_separates_alone_adopts_and_notifies_without_waiting(adopt_wh
         cfg = ProtocolConfig(
             uas_id=uid, priority=uid, delta=DELTA, adopt_when_clear=adopt_when_clear
         )
-        agents[uid] = ProtocolAgent(cfg, session=100 + uid)
+        agents[uid] = ProtocolAgent(cfg, epoch=100 + uid)
         agents[uid].set_plan(plans[uid][0], DT, plans[uid][1], rho)
     _share(agents, NOW)
     req = agents[1].conflict_request(NOW)

@@ -62,7 +62,7 @@ DT = 0.1
 def _pair_agents():
     p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
     p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
-    a = {u: ProtocolAgent(ProtocolConfig(uas_id=u, priority=u), session=u) for u in (1, 2)}
+    a = {u: ProtocolAgent(ProtocolConfig(uas_id=u, priority=u), epoch=u) for u in (1, 2)}
     a[1].set_plan(3.037, DT, np.hstack([p1, v1]), 0.06)
     a[2].set_plan(3.371, DT, np.hstack([p2, v2]), 0.07)
     return a

@@ -501,7 +501,7 @@ class CaMpcNode(HostableNode):
             raise ValueError(f"input_rate_weight must be >= 0, got {rate_weight}")
         self._agent = ProtocolAgent(
             cfg,
-            session=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
+            epoch=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
             campc_config=CampcConfig.smooth(input_rate_weight=rate_weight) if smooth else None,
         )
         self._agent.warm_up()

@@ -63,14 +63,17 @@ class ProtocolAgent(
     ----------
     config : ProtocolConfig
         Settings.
-    session : int
-        32-bit number unique to this run of the UAS (upper half of every exchange id).
+    epoch : int
+        This UAS' restart counter, 32 bits: a number that differs from one start of the
+        UAS to the next (the CA-MPC node derives it from its start time). It is the upper
+        half of every exchange id (:func:`~l2f_deconflict.protocol.messages.exchange_id`),
+        so a restarted UAS never reuses an id its peers remember.
     campc_config : CampcConfig, optional
         CA-MPC tolerances (backend from ``config.backend``).
     """
 
     def __init__(
-        self, config: ProtocolConfig, session: int = 0, campc_config: CampcConfig | None = None
+        self, config: ProtocolConfig, epoch: int = 0, campc_config: CampcConfig | None = None
     ) -> None:
         self.config = config
         self.model = DoubleIntegrator(dt=config.dt, u_max=config.u_max, v_max=config.v_max)
@@ -114,7 +117,7 @@ class ProtocolAgent(
             if config.segment_separation and not config.candidate_search
             else None
         )
-        self._session = int(session) & 0xFFFFFFFF
+        self._epoch = int(epoch) & 0xFFFFFFFF
         self._counter = 0
         self.intended: IntendedTrajectory | None = None
         self._peers: dict[int, PeerView] = {}

@@ -167,7 +167,7 @@ def make_agents(
     agents = {}
     for uid, spec in sorted(plans.items()):
         cfg = ProtocolConfig(**{**base.__dict__, "uas_id": uid, "priority": spec.priority})
-        agents[uid] = ProtocolAgent(cfg, session=uid, campc_config=campc)
+        agents[uid] = ProtocolAgent(cfg, epoch=uid, campc_config=campc)
         agents[uid].set_plan(spec.t0, spec.dt, spec.states, spec.rho)
     return agents
 

@@ -193,7 +193,7 @@ class LowSide:
             )
             return self._events(*events)
         self._counter += 1
-        xid = exchange_id(self._session, self._counter)
+        xid = exchange_id(self._epoch, self._counter)
         if request.alone:
             return self._adopt_unanswered(request, xid, res, now, events)
         t_a = request.first_step * cfg.dt
