@@ -35,8 +35,8 @@ class ConflictDetection:
         is compared as at the cycle, so the earliest conflict is still the one resolved.
         After a CA-MPC_1 without a solution a look-ahead does not start another exchange
         in the same step: its start state and tube are the ones just found wanting (a
-        UAS knocked out of its tube had one failed solve per peer look-ahead, three to
-        four a cycle, on a host already late); the next cycle tries again.
+        UAS knocked out of its tube would otherwise fail one solve per peer look-ahead,
+        three to four a cycle, on a host already late); the next cycle tries again.
         """
         if self.intended is None or self._pending is not None:
             return None
