@@ -25,6 +25,7 @@ DELEGATED = {
     "sim": ("l2f_sim.sim_cli", "fly a scenario closed loop in PyBullet over DDS, with a bag"),
     "bag": ("l2f_sim.bag_cli", "a recorded bag: ./l2f bag {analyze,replay,recover} BAG"),
     "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
+    "results": ("l2f_tools.results_doc", "write docs/results.md from the benchmarks' JSON"),
 }
 
 PYTEST_NO_TESTS = 5
