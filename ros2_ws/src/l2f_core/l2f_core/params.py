@@ -18,6 +18,9 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+RCLPY_PARAMETERS = frozenset(("use_sim_time", "start_type_description_service"))
+"""The parameters rclpy declares on every node itself (in no table)."""
+
 
 class Kind(enum.Enum):
     """A parameter's ROS 2 type."""
@@ -142,7 +145,8 @@ class ParamSpec:
         # "finite and > 0" where zero and infinity are both refused; ">= 0" reads as enough
         # where zero is allowed (the value is still checked for being finite).
         floating = self.kind in (Kind.FLOAT, Kind.FLOAT_ARRAY)
-        finite = "finite" if self.finite and floating and self.low_open else ""
+        bounded = self.low is not None or self.high is not None
+        finite = "finite" if self.finite and floating and (self.low_open or not bounded) else ""
         return " and ".join(t for t in (finite, self.bounds_text) if t)
 
     def problem(self, value) -> str:
