@@ -63,21 +63,25 @@ from l2f_interfaces.msg import (
 )
 from l2f_interfaces.srv import ResolveConflict
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.logging import LoggingSeverity
-from rclpy.node import Node
 
+from l2f_core.params import RCLPY_PARAMETERS as RCLPY_PARAMETERS  # importable from here
 from l2f_core.ros.executors import ServiceClientThread
 from l2f_core.ros.fast_log import log_line
 from l2f_core.ros.hosting import HostableNode
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all, with_held
 from l2f_core.ros.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_core.ros.readiness import PlanHeldReporter
-from l2f_deconflict.campc import OTHERS_WEIGHT, CampcConfig, LpBackend
+from l2f_deconflict.campc import CampcConfig
 from l2f_deconflict.case import head_on_case
+from l2f_deconflict.nodes.ca_mpc_parameters import (
+    CA_MPC_PARAMETERS,
+    protocol_config,
+)
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
     msg_to_outcome,
@@ -90,14 +94,12 @@ from l2f_deconflict.nodes.conversions import (
 )
 from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
 from l2f_deconflict.protocol import (
-    HIGH_OTHERS_WEIGHT,
     Actions,
     DecisionRequest,
     EventCode,
     Level,
     OutcomeCode,
     ProtocolAgent,
-    ProtocolConfig,
     ProtocolEvent,
 )
 from l2f_deconflict.registry import LEARNED_POLICIES, make_policy
@@ -108,79 +110,12 @@ INTENDED_TOPIC = "intended"
 CONFLICT_RUN_GAP_S = 1.0
 """Exchanges with one peer this close (wall clock [s]) count as one conflict's retries."""
 
-PARAMETERS = frozenset(
-    (
-        "adopt_when_clear",
-        "avoid_others",
-        "backend",
-        "candidate_scoring",
-        "candidate_search",
-        "comm_range",
-        "decide_onboard",
-        "delta",
-        "dt",
-        "events_topic",
-        "fallback_policy",
-        "fleet_size",
-        "follow_late_proposal",
-        "frame_id",
-        "high_acts_after_s",
-        "horizon_steps",
-        "input_rate_weight",
-        "lead_steps",
-        "log_info_events",
-        "lookahead_topic",
-        "lstm_model_path",
-        "odom_timeout_s",
-        "others_rule",
-        "others_weight_high",
-        "others_weight_low",
-        "outcome_topic",
-        "peer_wait_s",
-        "policy",
-        "priority",
-        "proposal_topic",
-        "rate_hz",
-        "repeat_proposal",
-        "resolve_service",
-        "search_alone_first",
-        "segment_separation",
-        "separation_margin",
-        "service_retry_s",
-        "service_timeout_s",
-        "service_wait_s",
-        "smooth_inputs",
-        "terminal_margin",
-        "tube_margin",
-        "u_max",
-        "uas_id",
-        "v_max",
-        "validity_s",
-    )
-)
-"""Every parameter this node declares (besides :data:`RCLPY_PARAMETERS`): what a parameter
-file for it may set (``l2f sim --ca-mpc-params`` refuses other keys)."""
+PARAMETERS = CA_MPC_PARAMETERS.names
+"""Every parameter this node declares (besides rclpy's own, :data:`RCLPY_PARAMETERS`)."""
 
-RCLPY_PARAMETERS = frozenset(("use_sim_time", "start_type_description_service"))
-"""The parameters rclpy declares on every node."""
-
-SERVICE_TIMEOUT_S = 0.05
-"""Default ``service_timeout_s``: the wait for the decisions inside the 0.1 s cycle [s, wall]."""
 
 BEACON_PERIOD_S = 0.1
 """With ``fleet_size``, before the clock starts: how often the look-ahead is sent [s, wall]."""
-
-
-def _param(node: Node, name: str, default, text: str):
-    return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
-
-
-def _backend(name: str) -> LpBackend:
-    try:
-        return LpBackend(name)
-    except ValueError:
-        known = ", ".join(b.value for b in LpBackend)
-        raise ValueError(f"parameter backend must be one of {known}, got {name!r}") from None
 
 
 def _quat_rotate(q: tuple[float, float, float, float], v: np.ndarray) -> np.ndarray:
@@ -211,303 +146,39 @@ class CaMpcNode(HostableNode):
         subscription for every UAS of a process) instead of a hub of its own.
         """
         super().__init__("ca_mpc", **node_options)
-        uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
-        cfg = ProtocolConfig(
-            uas_id=uas_id,
-            priority=int(
-                _param(
-                    self,
-                    "priority",
-                    uas_id,
-                    "Algorithm 1 priority: the lower (priority, uas_id) yields",
-                )
-            ),
-            horizon=int(_param(self, "horizon_steps", 40, "look-ahead / CA-MPC steps N")),
-            dt=float(_param(self, "dt", 0.1, "step of the common time grid [s]")),
-            delta=float(_param(self, "delta", 0.1, "minimum separation, inf-norm [m]")),
-            lead_steps=int(
-                _param(
-                    self, "lead_steps", 2, "apply_at = this many step boundaries after the cycle's"
-                )
-            ),
-            validity_s=float(
-                _param(
-                    self, "validity_s", 0.5, "our look-ahead expires this long after its t0 [s]"
-                )
-            ),
-            comm_range=float(_param(self, "comm_range", 10.0, "peers beyond are ignored [m]")),
-            odom_timeout_s=float(
-                _param(self, "odom_timeout_s", 0.3, "odometry older than this is not used [s]")
-            ),
-            u_max=float(_param(self, "u_max", 5.9, "input bound per axis [m/s^2]")),
-            v_max=float(_param(self, "v_max", 2.0, "velocity bound per axis [m/s]")),
-            backend=_backend(_param(self, "backend", "highs", "CA-MPC LP solver: highs|osqp")),
-            fallback_policy=str(
-                _param(
-                    self,
-                    "fallback_policy",
-                    "greedy",
-                    "policy computed locally when the service fails",
-                )
-            ),
-            separation_margin=float(
-                _param(
-                    self,
-                    "separation_margin",
-                    0.0,
-                    "resolve against delta + this: both UAS' tracking budget [m] (0: paper)",
-                )
-            ),
-            tube_margin=float(
-                _param(
-                    self,
-                    "tube_margin",
-                    0.0,
-                    "CA-MPC tubes shrunk by this: the tracking budget [m] (0: paper)",
-                )
-            ),
-            segment_separation=bool(
-                _param(
-                    self,
-                    "segment_separation",
-                    False,
-                    "separation between samples too (false: the paper's sampled constraints)",
-                )
-            ),
-            avoid_others=int(
-                _param(
-                    self,
-                    "avoid_others",
-                    0,
-                    "CA-MPCs also keep apart from this many further peers (0: the paper)",
-                )
-            ),
-            candidate_search=int(
-                _param(
-                    self,
-                    "candidate_search",
-                    0,
-                    "decision sequences tried on an emulated exchange when the policy's "
-                    "leave slack (0: the paper)",
-                )
-            ),
-            terminal_margin=float(
-                _param(
-                    self,
-                    "terminal_margin",
-                    0.0,
-                    "revisions end this far inside the tube, velocity within this per s of "
-                    "the plan's [m] (0: the paper)",
-                )
-            ),
-            candidate_scoring=str(
-                _param(
-                    self,
-                    "candidate_scoring",
-                    "flown",
-                    "flown: the candidate search solves every candidate with the smooth "
-                    "CA-MPC; lp: with the paper's LP, the chosen one smooth (less CPU)",
-                )
-            ),
-            others_weight_low=float(
-                _param(
-                    self,
-                    "others_weight_low",
-                    OTHERS_WEIGHT,
-                    "with avoid_others: weight of a further peer's slack against the "
-                    "conflict peer's (1) in the low's CA-MPC_1",
-                )
-            ),
-            others_weight_high=float(
-                _param(
-                    self,
-                    "others_weight_high",
-                    HIGH_OTHERS_WEIGHT,
-                    "the same in the high's CA-MPC_2, the exchange's last solve",
-                )
-            ),
-            others_rule=str(
-                _param(
-                    self,
-                    "others_rule",
-                    "violated",
-                    "with avoid_others: nearest (the nearest further peers in every solve) "
-                    "or violated (added where the revision comes within delta of them)",
-                )
-            ),
-            adopt_when_clear=bool(
-                _param(
-                    self,
-                    "adopt_when_clear",
-                    False,
-                    "adopt a zero-slack CA-MPC_1 revision at once and send the proposal "
-                    "as a notice the high does not answer (false: every revision goes "
-                    "through the high's outcome)",
-                )
-            ),
-            search_alone_first=bool(
-                _param(
-                    self,
-                    "search_alone_first",
-                    False,
-                    "with candidate_search: take the first candidate whose CA-MPC_1 separates "
-                    "alone before solving emulated exchanges (false: sessions 7-11's order)",
-                )
-            ),
-            repeat_proposal=bool(
-                _param(
-                    self,
-                    "repeat_proposal",
-                    False,
-                    "send an unanswered proposal again at each cycle before apply_at (the high "
-                    "answers a repeat with its outcome): lossy links",
-                )
-            ),
-            follow_late_proposal=bool(
-                _param(
-                    self,
-                    "follow_late_proposal",
-                    False,
-                    "as the high, revise against a proposal that came after its apply_at (its "
-                    "low flies it, timed out) instead of refusing it: links slower than the lead",
-                )
-            ),
-            high_acts_after_s=float(
-                _param(
-                    self,
-                    "high_acts_after_s",
-                    0.0,
-                    "resolve alone a conflict with a lower-priority peer that has sent no "
-                    "proposal about it for this long [s, sim time]: asymmetric links (0: never)",
-                )
-            ),
-        )
-        rate = float(_param(self, "rate_hz", 10.0, "cycle rate [Hz]"))
-        self._service_timeout = float(
-            _param(
-                self,
-                "service_timeout_s",
-                SERVICE_TIMEOUT_S,
-                "wall-clock wait for the decisions [s]",
-            )
-        )
-        self._service_retry = float(
-            _param(
-                self,
-                "service_retry_s",
-                1.0,
-                "after a failed answer, or none, use the fallback without waiting this long "
-                "[s] (an answer arriving late ends the wait: the service is busy, not down)",
-            )
-        )
-        self._service_wait = float(
-            _param(
-                self,
-                "service_wait_s",
-                5.0,
-                "hold this node's plan-held report (the simulator's start) until the "
-                "conflict-resolution service is matched, at most this long [s, wall; 0: "
-                "do not wait]",
-            )
-        )
-        self._fleet_size = int(
-            _param(
-                self,
-                "fleet_size",
-                0,
-                "hold this node's plan-held report until look-aheads of this many UAS "
-                "(this one's included) have arrived on lookahead_topic: over a lossy network "
-                "the vehicles may otherwise take off before they hear each other (0: do not "
-                "wait)",
-            )
-        )
-        self._peer_wait = float(
-            _param(
-                self,
-                "peer_wait_s",
-                10.0,
-                "with fleet_size: report the plan held after this long anyway, with a "
-                "peers_missing event [s, wall]",
-            )
-        )
+        self._param_binding = ParameterBinding(self, CA_MPC_PARAMETERS)
+        values = self._param_binding.values
+        cfg = protocol_config(values)
+        uas_id = cfg.uas_id
+        rate = values["rate_hz"]
+        self._service_timeout = values["service_timeout_s"]
+        self._service_retry = values["service_retry_s"]
+        self._service_wait = values["service_wait_s"]
+        self._fleet_size = values["fleet_size"]
+        self._peer_wait = values["peer_wait_s"]
         self._service_down_until = -np.inf  # wall clock (time.monotonic)
         self._late_future = None  # the last request that timed out, until it is answered
-        self._policy = str(_param(self, "policy", "", "requested policy ('': server default)"))
-        onboard = bool(
-            _param(
-                self,
-                "decide_onboard",
-                False,
-                "run the policy (the LSTM too; policy '' is greedy) in this node instead of "
-                "asking the conflict-resolution service: no round trip, no shared server",
-            )
-        )
-        model_path = str(
-            _param(self, "lstm_model_path", "", "decide_onboard: lstm model file ('': shipped)")
-        )
-        self._frame = str(_param(self, "frame_id", "map", "world frame"))
-        self._log_info = bool(
-            _param(
-                self,
-                "log_info_events",
-                True,
-                "log INFO events too (false: warnings only; every event still goes to the "
-                "events topic, i.e. the bag)",
-            )
-        )
-        lookahead_topic = _param(self, "lookahead_topic", "/l2f/lookahead", "shared look-aheads")
-        proposal_topic = _param(
-            self, "proposal_topic", "/l2f/resolution/proposal", "shared ResolutionProposal topic"
-        )
-        outcome_topic = _param(
-            self, "outcome_topic", "/l2f/resolution/outcome", "shared ResolutionOutcome topic"
-        )
-        events_topic = _param(self, "events_topic", "/l2f/events", "events topic")
-        service = _param(self, "resolve_service", "/l2f/resolve_conflict", "CR-S service")
-        for name, value in (("rate_hz", rate), ("service_timeout_s", self._service_timeout)):
-            if not (np.isfinite(value) and value > 0.0):  # inf Hz: a timer of period 0
-                raise ValueError(f"parameter {name} must be finite and > 0, got {value}")
-        if not (np.isfinite(self._service_retry) and self._service_retry >= 0.0):
-            raise ValueError(f"parameter service_retry_s must be >= 0, got {self._service_retry}")
-        if not np.isfinite(self._service_wait) or self._service_wait < 0.0:
-            raise ValueError(f"service_wait_s must be >= 0, got {self._service_wait}")
-        if self._fleet_size < 0:
-            raise ValueError(f"fleet_size must be >= 0, got {self._fleet_size}")
-        if not np.isfinite(self._peer_wait) or self._peer_wait < 0.0:
-            raise ValueError(f"peer_wait_s must be >= 0, got {self._peer_wait}")
+        self._policy = values["policy"]
+        self._frame = values["frame_id"]
+        self._log_info = values["log_info_events"]
+        lookahead_topic = values["lookahead_topic"]
+        proposal_topic = values["proposal_topic"]
+        outcome_topic = values["outcome_topic"]
         self._lookahead_topic = lookahead_topic
-
         # The paper's CA-MPC minimises slack only; its LP vertices switch the accelerations
         # between the bounds every step, which a real vehicle cannot track. The smooth
         # variant keeps the same slack optimum and prefers inputs close to the plan's.
-        smooth = bool(
-            _param(
-                self,
-                "smooth_inputs",
-                False,
-                "CA-MPC secondary objective: inputs close to the plan's",
-            )
-        )
-        rate_weight = float(
-            _param(
-                self,
-                "input_rate_weight",
-                0.0,
-                "with smooth_inputs: weight of sum |u_k+1 - u_k| too (0: off; L1 alone "
-                "allows single-step impulses)",
-            )
-        )
-        if not np.isfinite(rate_weight) or rate_weight < 0.0:
-            raise ValueError(f"input_rate_weight must be >= 0, got {rate_weight}")
+        smooth = CampcConfig.smooth(input_rate_weight=values["input_rate_weight"])
         self._agent = ProtocolAgent(
             cfg,
             epoch=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
-            campc_config=CampcConfig.smooth(input_rate_weight=rate_weight) if smooth else None,
+            campc_config=smooth if values["smooth_inputs"] else None,
         )
         self._agent.warm_up()
         self._onboard = None  # the policy run in this node instead of the service, if any
-        if onboard:
+        if values["decide_onboard"]:
             name = self._policy or "greedy"
+            model_path = values["lstm_model_path"]
             options = {"model_path": model_path} if model_path and name in LEARNED_POLICIES else {}
             self._onboard = make_policy(name, self._agent.model, seed=uas_id, **options)
             self._onboard.decide(head_on_case())  # the LSTM's first pass costs 12 ms
@@ -531,7 +202,7 @@ class CaMpcNode(HostableNode):
             ResolutionProposal, proposal_topic, PROTOCOL_QOS
         )
         self._outcome_pub = self.create_publisher(ResolutionOutcome, outcome_topic, PROTOCOL_QOS)
-        self._events = self.create_publisher(Event, events_topic, EVENTS_QOS)
+        self._events = self.create_publisher(Event, values["events_topic"], EVENTS_QOS)
         self._plan_held = PlanHeldReporter(self, uas_id)
         self._plan_since: float | None = None  # wall clock (time.monotonic) of the first plan
         self._service_warned = False
@@ -559,7 +230,7 @@ class CaMpcNode(HostableNode):
         )
         # The cycle waits for the answer (service_timeout_s): the client is spun by a thread
         # of its own, so the node runs on a single-threaded executor.
-        self._client_thread = ServiceClientThread(self, ResolveConflict, service)
+        self._client_thread = ServiceClientThread(self, ResolveConflict, values["resolve_service"])
         self._client = self._client_thread.client
         # Wall clock: under use_sim_time the simulator holds /clock at 0 until the reports.
         self._ready_timer = self.create_timer(
@@ -742,6 +413,7 @@ class CaMpcNode(HostableNode):
 
     # --- cycle --------------------------------------------------------------------------
     def _on_cycle(self) -> None:
+        self._apply_parameter_changes()
         self._cycled = True
         # The latency of a conflict this cycle reveals starts when the host began the cycles
         # of this clock time, not when this UAS' turn came after its host's other UAS.
@@ -765,6 +437,17 @@ class CaMpcNode(HostableNode):
         la = self._agent.lookahead(now)
         if la is not None:
             self._intended_pub.publish(data_to_lookahead(la, self._frame, stamp))
+
+    def _apply_parameter_changes(self) -> None:
+        """Dynamic parameters set since the last cycle (``ros2 param set``) take effect now."""
+        changes = self._param_binding.take_changes()
+        if not changes:
+            return
+        self._service_timeout = changes.get("service_timeout_s", self._service_timeout)
+        self._service_retry = changes.get("service_retry_s", self._service_retry)
+        self._log_info = changes.get("log_info_events", self._log_info)
+        text = ", ".join(f"{k} = {v!r}" for k, v in sorted(changes.items()))
+        self.get_logger().info(f"parameters applied: {text}")
 
     def _try_exchange(self, now: float, trigger_wall: float, peer: int | None = None) -> None:
         """Start an exchange if this UAS must yield in a conflict (steps 1-2).
