@@ -14,14 +14,15 @@ import time
 
 import numpy as np
 from l2f_interfaces.srv import ResolveConflict
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from l2f_core.geometry import NUM_FACES
 from l2f_core.model import DoubleIntegrator
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_deconflict.case import head_on_case
 from l2f_deconflict.nodes.conversions import case_from_lookaheads
+from l2f_deconflict.nodes.resolution_server_parameters import RESOLUTION_SERVER_PARAMETERS
 from l2f_deconflict.registry import LEARNED_POLICIES, make_policy
 
 
@@ -30,23 +31,13 @@ class ConflictResolutionServer(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("conflict_resolution_server", **node_options)
-        self._policy_name = self.declare_parameter(
-            "policy", "greedy", ParameterDescriptor(description="default policy")
-        ).value
-        self._fallback_name = self.declare_parameter(
-            "fallback_policy", "greedy", ParameterDescriptor(description="used when it fails")
-        ).value
-        u_max = self.declare_parameter("u_max", 5.9, ParameterDescriptor(description="m/s^2"))
-        v_max = self.declare_parameter("v_max", 2.0, ParameterDescriptor(description="m/s"))
-        seed = self.declare_parameter("seed", 0, ParameterDescriptor(description="random"))
-        model_path = self.declare_parameter(
-            "lstm_model_path",
-            "",
-            ParameterDescriptor(description="model file of the lstm policy ('': the shipped one)"),
-        ).value
-        self._model_bounds = (float(u_max.value), float(v_max.value))
-        self._seed = int(seed.value)
-        self._learned_options = {"model_path": str(model_path)} if model_path else {}
+        values = ParameterBinding(self, RESOLUTION_SERVER_PARAMETERS).values
+        self._policy_name = values["policy"]
+        self._fallback_name = values["fallback_policy"]
+        self._model_bounds = (values["u_max"], values["v_max"])
+        self._seed = values["seed"]
+        model_path = values["lstm_model_path"]
+        self._learned_options = {"model_path": model_path} if model_path else {}
         self._policies: dict[tuple[str, float], object] = {}
         # Build the default policies now so a bad name fails at start-up, not mid-flight,
         # and answer one conflict with each: the LSTM's first forward pass costs 12 ms
