@@ -149,6 +149,15 @@ class ParamSpec:
         finite = "finite" if self.finite and floating and (self.low_open or not bounded) else ""
         return " and ".join(t for t in (finite, self.bounds_text) if t)
 
+    @property
+    def range_text(self) -> str:
+        """The allowed values as the documentation shows them (finiteness included)."""
+        text = self.requirement
+        floating = self.kind in (Kind.FLOAT, Kind.FLOAT_ARRAY)
+        if self.finite and floating and "finite" not in text:
+            return f"finite, {text}" if text else "finite"
+        return text
+
     def problem(self, value) -> str:
         """Why ``value`` is refused (``must be > 0, got 0.0``); empty when it is valid."""
         if self.kind in (Kind.INT_ARRAY, Kind.FLOAT_ARRAY):
@@ -293,7 +302,7 @@ class ParamTable:
                 s.kind.value,
                 f"`{s.default_text()}`",
                 s.unit,
-                s.requirement,
+                s.range_text,
                 "yes" if s.dynamic else "no",
                 s.description,
             )
@@ -301,9 +310,17 @@ class ParamTable:
         return "\n".join(lines)
 
 
-def tables_markdown(tables: Iterable[ParamTable], intro: str) -> str:
-    """The parameter reference: ``intro``, then one section per table."""
-    parts = [intro.strip(), *(t.markdown() for t in tables)]
+def tables_markdown(
+    tables: Iterable[ParamTable], intro: str, notes: Mapping[str, str] | None = None
+) -> str:
+    """The parameter reference: ``intro``, then one section per table.
+
+    ``notes``: node name -> a paragraph printed below that node's table.
+    """
+    parts = [intro.strip()]
+    for table in tables:
+        note = (notes or {}).get(table.node, "")
+        parts.append(table.markdown() + (f"\n\n{note}" if note else ""))
     return "\n\n".join(parts) + "\n"
 
 
