@@ -14,12 +14,14 @@ from l2f_core.params import ParamTable, ScenarioUse, tables_markdown
 from l2f_deconflict.nodes.broadcast_parameters import BROADCAST_PARAMETERS
 from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS
 from l2f_deconflict.nodes.resolution_server_parameters import RESOLUTION_SERVER_PARAMETERS
+from l2f_planner.nodes.planner_parameters import PLANNER_PARAMETERS
 from l2f_sim.nodes.simulator_parameters import SIMULATOR_PARAMETERS
 
 TABLES = (
     CA_MPC_PARAMETERS,
     BROADCAST_PARAMETERS,
     RESOLUTION_SERVER_PARAMETERS,
+    PLANNER_PARAMETERS,
     SIMULATOR_PARAMETERS,
 )
 """Every node's table, in the order of the reference."""

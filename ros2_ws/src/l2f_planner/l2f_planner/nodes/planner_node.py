@@ -14,12 +14,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 from l2f_interfaces.msg import MissionPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from l2f_core.ros.hosting import HostableNode
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
+from l2f_planner.nodes.planner_parameters import PLANNER_PARAMETERS
 
 PLAN_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -66,28 +67,14 @@ class PlannerNode(HostableNode):
 
     def __init__(self, **node_options) -> None:
         super().__init__("planner", **node_options)
-        desc = ParameterDescriptor
-        self._uas_id = int(self.declare_parameter("uas_id", 1, desc(description="id")).value)
-        plan_file = self.declare_parameter("plan_file", "", desc(description="plan .npz")).value
-        delay = float(
-            self.declare_parameter(
-                "start_delay_s", 2.0, desc(description="step 0 at start + delay [s]")
-            ).value
-        )
-        start = float(
-            self.declare_parameter(
-                "start_time_s",
-                0.0,
-                desc(description="ROS time of step 0 [s]; 0: node start + start_delay_s"),
-            ).value
-        )
-        frame = self.declare_parameter("frame_id", "map", desc(description="world frame")).value
+        values = ParameterBinding(self, PLANNER_PARAMETERS).values
+        self._uas_id = values["uas_id"]
+        plan_file = values["plan_file"]
+        delay = values["start_delay_s"]
+        start = values["start_time_s"]
+        frame = values["frame_id"]
         if not plan_file:
             raise ValueError("parameter plan_file is empty: give the plan .npz to publish")
-        if not (np.isfinite(delay) and delay >= 0.0):
-            raise ValueError(f"parameter start_delay_s must be finite and >= 0, got {delay}")
-        if not (np.isfinite(start) and start >= 0.0):
-            raise ValueError(f"parameter start_time_s must be finite and >= 0, got {start}")
         plan = load_plan_row(plan_file, self._uas_id)
         if start > 0.0:
             t0 = round(start * 1e9)
