@@ -3,6 +3,8 @@
 #     --params-file $(ros2 pkg prefix l2f_deconflict)/share/l2f_deconflict/config/paper.yaml
 # (the same file serves trajectory_broadcast_node and l2f_sim's uas_host; uas_id, and
 # plan_file for the planner, are per vehicle). config/onboard.yaml holds the shipped settings.
+# Every parameter (type, default, unit, range, whether it may change on a running node)
+# is listed in docs/parameters.md, generated from the nodes' parameter tables.
 /**/ca_mpc:
   ros__parameters:
     delta: 0.1                  # minimum separation, inf-norm [m]

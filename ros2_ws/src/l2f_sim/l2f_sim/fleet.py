@@ -17,6 +17,8 @@ from pathlib import Path
 
 import yaml
 
+from l2f_deconflict.nodes.broadcast_parameters import BROADCAST_PARAMETERS
+from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS
 from l2f_sim.launcher import NodeSpec, resolve_executable
 
 CA_MPC = ("l2f_deconflict", "ca_mpc_node")
@@ -27,8 +29,11 @@ VIZ = ("l2f_sim", "viz_node")
 UAS_HOST = ("l2f_sim", "uas_host")
 RESOLVE_SERVICE = "/l2f/resolve_conflict"
 """The conflict-resolution service as the fleet runs it (the server in namespace /l2f)."""
-BROADCAST_KEYS = ("comm_range",)
-"""CA-MPC parameters the trajectory-broadcast node declares too (same meaning)."""
+BROADCAST_KEYS = tuple(
+    s.name for s in CA_MPC_PARAMETERS.select(scenario=True) if s.name in BROADCAST_PARAMETERS
+)
+"""Scenario settings of the CA-MPC node that the trajectory-broadcast node declares too
+(same meaning): a vehicle's ``comm_range`` reaches both."""
 
 
 @dataclass(frozen=True)
