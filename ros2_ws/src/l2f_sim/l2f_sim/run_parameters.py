@@ -168,5 +168,7 @@ def add_ca_mpc_flags(parser: argparse.ArgumentParser) -> None:
         elif spec.choices:
             parser.add_argument(spec.flag_name, choices=spec.choices, default=None, help=text)
         else:
-            kind = int if spec.kind is Kind.INT else float
-            parser.add_argument(spec.flag_name, type=kind, default=None, help=text)
+            kind, metavar = (int, "N") if spec.kind is Kind.INT else (float, "X")
+            parser.add_argument(
+                spec.flag_name, type=kind, default=None, metavar=metavar, help=text
+            )
