@@ -25,7 +25,7 @@ what is addressed to it (high side: CA-MPC_2 and the ``ResolutionOutcome``). A p
 built on a look-ahead older than the high's latest change is rejected with the high's
 current look-ahead attached, and the low proposes again on it at once (where several UAS
 yield to one, each adoption of the high makes the others' proposals stale: without the
-attachment each retry waited for the high's next broadcast look-ahead). Per adoption the
+attachment each retry would wait for the high's next broadcast look-ahead). Per adoption the
 node reports ``resolution_latency`` (that exchange) and ``conflict_duration`` (from the
 first of the exchanges the conflict took, rejected ones included).
 
@@ -41,7 +41,13 @@ Odometry (``odom``, nav_msgs/Odometry, optional): when fresh (``odom_timeout_s``
 CA-MPC starts from the intended state corrected by the measured tracking error; the
 tube is always the mission plan's. The newest sample is taken where it is used (each
 cycle, each CA-MPC solve): the subscription is polled (:mod:`.polling`), because woken by
-every sample (40 Hz) the executor rebuilt its wait set four times per cycle for nothing.
+every sample (40 Hz) the executor would rebuild its wait set four times per cycle for
+nothing.
+
+Parameters: the table :data:`l2f_deconflict.nodes.ca_mpc_parameters.CA_MPC_PARAMETERS`
+(``docs/parameters.md``). Its dynamic ones (``service_timeout_s``, ``service_retry_s``,
+``log_info_events``) may be set on the running node and take effect at the next cycle;
+setting any other is refused.
 
 Inputs: ``plan`` (MissionPlan, latched), ``odom``, the look-ahead topic, the proposal and
 outcome topics. Outputs: ``setpoint``, ``intended``, proposals, outcomes, ``/l2f/events``.
@@ -270,10 +276,10 @@ class CaMpcNode(HostableNode):
         matched it. After ``service_wait_s`` (or with ``decide_onboard``) the plan alone
         suffices. Without the peers (``fleet_size``) a vehicle would fly blind into its
         first conflicts: over links that lose a quarter of the frames, discovery between
-        two vehicles took 2 s and a head-on collided unresolved. It waits for their
-        look-aheads themselves, not for their writers' discovery: at 40 % frame loss a
-        vehicle whose peer's writer had been discovered heard none of its look-aheads in a
-        whole flight (the writer had not yet matched its reader). Until the clock starts
+        two vehicles takes about 2 s, long enough for a head-on to collide unresolved. It
+        waits for their look-aheads themselves, not for their writers' discovery: at 40 %
+        frame loss a peer's writer can be discovered long before it matches this node's
+        reader, so that no look-ahead of it arrives in a whole flight. Until the clock starts
         this node therefore sends its own look-ahead every 0.1 s, so that the peers hear it
         too (no exchange starts before the first cycle). After ``peer_wait_s`` it reports
         anyway, with a ``peers_missing`` event.
