@@ -15,6 +15,7 @@ from l2f_deconflict.nodes.broadcast_parameters import BROADCAST_PARAMETERS
 from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS
 from l2f_deconflict.nodes.resolution_server_parameters import RESOLUTION_SERVER_PARAMETERS
 from l2f_planner.nodes.planner_parameters import PLANNER_PARAMETERS
+from l2f_sim.nodes.plan_follower_parameters import PLAN_FOLLOWER_PARAMETERS
 from l2f_sim.nodes.simulator_parameters import SIMULATOR_PARAMETERS
 
 TABLES = (
@@ -23,6 +24,7 @@ TABLES = (
     RESOLUTION_SERVER_PARAMETERS,
     PLANNER_PARAMETERS,
     SIMULATOR_PARAMETERS,
+    PLAN_FOLLOWER_PARAMETERS,
 )
 """Every node's table, in the order of the reference."""
 

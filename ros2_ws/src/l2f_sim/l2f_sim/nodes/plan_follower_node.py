@@ -12,18 +12,15 @@ avoidance (``ca_mpc_node``) is off.
 from __future__ import annotations
 
 from l2f_interfaces.msg import FullStateSetpoint, MissionPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.qos import LATCHED_QOS, STATE_QOS
 from l2f_core.ros.readiness import PlanHeldReporter
 from l2f_deconflict.nodes.conversions import plan_arrays
+from l2f_sim.nodes.plan_follower_parameters import PLAN_FOLLOWER_PARAMETERS
 from l2f_sim.trajectory import PlanTrajectory
-
-
-def _param(node: Node, name: str, default, text: str):
-    return node.declare_parameter(name, default, ParameterDescriptor(description=text)).value
 
 
 class PlanFollowerNode(Node):
@@ -31,14 +28,12 @@ class PlanFollowerNode(Node):
 
     def __init__(self, context=None, parameter_overrides=None) -> None:
         super().__init__("plan_follower", context=context, parameter_overrides=parameter_overrides)
-        self._uas_id = int(_param(self, "uas_id", 1, "this vehicle's id (> 0)"))
-        rate = float(_param(self, "rate_hz", 10.0, "setpoint rate [Hz]"))
-        self._yaw = float(_param(self, "yaw", 0.0, "yaw setpoint [rad]"))
-        self._frame = str(_param(self, "frame_id", "map", "world frame (ENU)"))
-        if self._uas_id <= 0:
-            raise ValueError(f"parameter uas_id must be > 0, got {self._uas_id}")
-        if not rate > 0.0:
-            raise ValueError(f"parameter rate_hz must be > 0, got {rate}")
+        self._param_binding = ParameterBinding(self, PLAN_FOLLOWER_PARAMETERS)
+        values = self._param_binding.values
+        self._uas_id = values["uas_id"]
+        rate = values["rate_hz"]
+        self._yaw = values["yaw"]
+        self._frame = values["frame_id"]
         self._plan: PlanTrajectory | None = None
         self.sent = 0
         self._pub = self.create_publisher(FullStateSetpoint, "setpoint", STATE_QOS)
@@ -61,6 +56,7 @@ class PlanFollowerNode(Node):
         self._on_timer()
 
     def _on_timer(self) -> None:
+        self._yaw = self._param_binding.take_changes().get("yaw", self._yaw)  # ros2 param set
         if self._plan is None:
             return
         now = self.get_clock().now()
