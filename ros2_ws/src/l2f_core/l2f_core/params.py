@@ -31,6 +31,7 @@ class Kind(enum.Enum):
     STRING = "string"
     INT_ARRAY = "int[]"
     FLOAT_ARRAY = "float[]"
+    STRING_ARRAY = "string[]"
 
 
 class ScenarioUse(enum.Enum):
@@ -43,6 +44,13 @@ class ScenarioUse(enum.Enum):
     ALWAYS = "always"
     """A scenario key, always passed (the file's value, else the default)."""
 
+
+_ELEMENTS = {
+    Kind.INT_ARRAY: Kind.INT,
+    Kind.FLOAT_ARRAY: Kind.FLOAT,
+    Kind.STRING_ARRAY: Kind.STRING,
+}
+"""Array kind -> its elements' kind."""
 
 _PY_TYPES = {
     Kind.BOOL: (bool,),
@@ -160,13 +168,14 @@ class ParamSpec:
 
     def problem(self, value) -> str:
         """Why ``value`` is refused (``must be > 0, got 0.0``); empty when it is valid."""
-        if self.kind in (Kind.INT_ARRAY, Kind.FLOAT_ARRAY):
+        if self.kind in _ELEMENTS:
             if not isinstance(value, list | tuple):
                 return f"must be a list, got {value!r}"
-            element = Kind.INT if self.kind is Kind.INT_ARRAY else Kind.FLOAT
+            element = _ELEMENTS[self.kind]
             for item in value:
-                if not _is_kind(item, element) or not self._in_range(item):
-                    what = self.requirement or ("integers" if element is Kind.INT else "numbers")
+                numeric = element is not Kind.STRING
+                if not _is_kind(item, element) or (numeric and not self._in_range(item)):
+                    what = self.requirement or f"{element.value}s"
                     return f"must hold {what}, got {list(value)!r}"
             return ""
         if not _is_kind(value, self.kind):
@@ -192,6 +201,8 @@ class ParamSpec:
             return [float(v) for v in value]
         if self.kind is Kind.INT_ARRAY:
             return [int(v) for v in value]
+        if self.kind is Kind.STRING_ARRAY:
+            return [str(v) for v in value]
         return value
 
     def _in_range(self, value) -> bool:

@@ -16,7 +16,9 @@ from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS
 from l2f_deconflict.nodes.resolution_server_parameters import RESOLUTION_SERVER_PARAMETERS
 from l2f_planner.nodes.planner_parameters import PLANNER_PARAMETERS
 from l2f_sim.nodes.plan_follower_parameters import PLAN_FOLLOWER_PARAMETERS
+from l2f_sim.nodes.recorder_parameters import BAG_RECORDER_PARAMETERS, VIZ_PARAMETERS
 from l2f_sim.nodes.simulator_parameters import SIMULATOR_PARAMETERS
+from l2f_sim.nodes.uas_host_parameters import UAS_HOST_PARAMETERS
 
 TABLES = (
     CA_MPC_PARAMETERS,
@@ -25,6 +27,9 @@ TABLES = (
     PLANNER_PARAMETERS,
     SIMULATOR_PARAMETERS,
     PLAN_FOLLOWER_PARAMETERS,
+    BAG_RECORDER_PARAMETERS,
+    VIZ_PARAMETERS,
+    UAS_HOST_PARAMETERS,
 )
 """Every node's table, in the order of the reference."""
 

@@ -69,6 +69,9 @@ class ParameterBinding:
         The node that declares them (in its ``__init__``).
     table : ParamTable
         What to declare, in order (a row's ``default_from`` takes an earlier row's value).
+    defaults : mapping, optional
+        Name -> default over the table's, for a node whose constructor takes one (checked
+        like any value).
 
     Raises
     ------
@@ -77,7 +80,7 @@ class ParameterBinding:
         refuses.
     """
 
-    def __init__(self, node: Node, table: ParamTable) -> None:
+    def __init__(self, node: Node, table: ParamTable, defaults: dict | None = None) -> None:
         self._node = node
         self._table = table
         self._lock = threading.Lock()
@@ -85,6 +88,7 @@ class ParameterBinding:
         values: dict[str, object] = {}
         for spec in table.specs:
             default = values[spec.default_from] if spec.default_from else spec.default
+            default = (defaults or {}).get(spec.name, default)
             # Declared plain first: a start-up value out of range is then refused by the
             # table, naming it, rather than by rclpy's range check.
             declared = node.declare_parameter(

@@ -22,7 +22,6 @@ from __future__ import annotations
 import importlib
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -31,8 +30,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all
 from l2f_sim.bag import BagWriter, l2f_typestore, qos_record
+from l2f_sim.nodes.recorder_parameters import BAG_RECORDER_PARAMETERS
+from l2f_sim.nodes.recorder_parameters import (
+    RECORDED_PREFIXES as RECORDED_PREFIXES,  # importable here
+)
 
 
 def adapted_qos(publisher_infos) -> QoSProfile:
@@ -55,9 +59,6 @@ def adapted_qos(publisher_infos) -> QoSProfile:
 RECORDER_NODE_NAME = "bag_recorder"
 """The recorder's node name (the simulator's ``wait_for_recorder`` looks for it)."""
 
-RECORDED_PREFIXES = ("/l2f", "/uas_", "/clock")
-"""Default ``prefixes``: the topics a run's bag holds."""
-
 
 class BagRecorder(Node):
     """Records discovered topics into ``bag_path`` until destroyed."""
@@ -70,27 +71,19 @@ class BagRecorder(Node):
         **node_kwargs,
     ) -> None:
         super().__init__(RECORDER_NODE_NAME, context=context, **node_kwargs)
-        desc = ParameterDescriptor
-        path = self.declare_parameter("bag_path", bag_path or "", desc(description="new dir"))
-        prefixes = self.declare_parameter(
-            "prefixes", list(RECORDED_PREFIXES), desc(description="topic name prefixes")
-        )
-        if not path.value:
+        values = ParameterBinding(
+            self,
+            BAG_RECORDER_PARAMETERS,
+            {"bag_path": bag_path or "", "discovery_period_s": float(discovery_period_s)},
+        ).values
+        if not values["bag_path"]:
             raise ValueError("parameter bag_path is empty")
-        period = self._period_parameter(
-            "discovery_period_s",
-            discovery_period_s,
-            "how often the graph is searched for new topics [s]",
-        )
-        flush = self._period_parameter(
-            "flush_period_s", 1.0, "messages are put on disk this often (crash safety) [s]"
-        )
-        self.drain_period_s = self._period_parameter(
-            "drain_period_s", 0.02, "record_for takes the waiting messages this often [s]"
-        )
-        self._prefixes = tuple(prefixes.value)
+        period = values["discovery_period_s"]
+        flush = values["flush_period_s"]
+        self.drain_period_s = values["drain_period_s"]
+        self._prefixes = tuple(values["prefixes"])
         self._store = l2f_typestore()
-        self._bag = BagWriter(path.value, self._store)  # last: every parameter is valid
+        self._bag = BagWriter(values["bag_path"], self._store)  # last: every parameter is valid
         self._subs = {}
         self._polled = PolledGroup()
         self._discover()
@@ -99,14 +92,6 @@ class BagRecorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(period), self._discover, clock=steady)
         self.create_timer(float(flush), self._bag.flush, clock=steady)
-
-    def _period_parameter(self, name: str, default: float, description: str) -> float:
-        value = self.declare_parameter(
-            name, float(default), ParameterDescriptor(description=description)
-        ).value
-        if not value > 0.0:
-            raise ValueError(f"parameter {name} must be > 0, got {value}")
-        return float(value)
 
     @property
     def counts(self) -> dict[str, int]:

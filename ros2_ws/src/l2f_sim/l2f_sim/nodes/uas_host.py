@@ -53,33 +53,23 @@ def _uas_nodes(ids: list[int] | None):
 
     ``ids`` None: one UAS, namespace and uas_id from the command line.
     """
-    from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.time_source import TimeSource
 
+    from l2f_core.ros.parameters import ParameterBinding
     from l2f_deconflict.nodes.ca_mpc_node import CaMpcNode
     from l2f_deconflict.nodes.lookahead_hub import LookAheadHub
     from l2f_deconflict.nodes.trajectory_broadcast_node import TrajectoryBroadcastNode
     from l2f_planner.nodes.planner_node import PlannerNode
+    from l2f_sim.nodes.uas_host_parameters import UAS_HOST_PARAMETERS
 
     if ids is None:
         return [PlannerNode(), TrajectoryBroadcastNode(), CaMpcNode()]
     host = Node(f"uas_host_{ids[0]}", namespace="/l2f_hosts")
-    topic = host.declare_parameter(
-        "lookahead_topic",
-        "/l2f/lookahead",
-        ParameterDescriptor(description="shared look-ahead topic, subscribed once for all"),
-    ).value
-    lean = host.declare_parameter(
-        "lean_uas_nodes",
-        False,
-        ParameterDescriptor(
-            description="build the hosted UAS nodes without parameter services and QoS "
-            "event handlers (l2f_core.ros.hosting): ros2 param then reaches the "
-            "host node only, and each executor cycle waits on far fewer entities"
-        ),
-    ).value
+    values = ParameterBinding(host, UAS_HOST_PARAMETERS).values
+    topic = values["lookahead_topic"]
+    lean = values["lean_uas_nodes"]
     hub = LookAheadHub(host, topic)
     sim_time = bool(host.get_parameter("use_sim_time").value)
     clock = TimeSource(node=host) if sim_time else None

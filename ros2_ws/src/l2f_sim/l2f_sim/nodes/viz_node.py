@@ -18,15 +18,16 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, PoseStamped
 from l2f_interfaces.msg import Event, MissionPlan
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from l2f_core.ros.node_main import run_node
+from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all
 from l2f_core.ros.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_sim.nodes.recorder_parameters import VIZ_PARAMETERS
 from l2f_sim.visual import (
     REGION_COLOURS,
     FlownTrack,
@@ -59,17 +60,11 @@ class VizNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("viz", **node_options)
 
-        def param(name, default, text):
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=text)
-            ).value
-
-        ids = [int(i) for i in param("uas_ids", [1], "UAS ids to draw")]
-        self._frame = str(param("frame_id", "map", "world frame (ENU)"))
-        rate = float(param("rate_hz", 2.0, "marker and flown-path rate [Hz]"))
-        mission_file = str(param("mission_file", "", "mission YAML for the regions (optional)"))
-        if rate <= 0.0:
-            raise ValueError(f"rate_hz must be > 0, got {rate}")
+        values = ParameterBinding(self, VIZ_PARAMETERS).values
+        ids = values["uas_ids"]
+        self._frame = values["frame_id"]
+        rate = values["rate_hz"]
+        mission_file = values["mission_file"]
         self._regions = []
         if mission_file:
             from l2f_planner.mission import load_mission
