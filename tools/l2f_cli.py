@@ -31,19 +31,53 @@ DELEGATED = {
 PYTEST_NO_TESTS = 5
 
 
+QUICK_MARKERS = "not system and not slow and not fleet"
+"""The unit tier of ``./l2f test --quick``: no DDS processes, no long or fleet runs."""
+
+
+def _pytest(args: list[str], env: dict | None = None, label: str = "") -> int:
+    cmd = [sys.executable, "-m", "pytest", *args]
+    print(f"[l2f test] {label}pytest {' '.join(args)}".rstrip(), flush=True)
+    code = subprocess.call(cmd, cwd=ROOT, env=env)
+    if code == PYTEST_NO_TESTS:
+        print("[l2f test] error: pytest collected no tests; that counts as a failure.")
+        return 1
+    return code
+
+
 def _run_test(argv: list[str]) -> int:
-    """Ruff, then pytest over tests/ and the packages' tests; 'no tests collected' fails."""
+    """Ruff, then pytest; the whole suite reruns its fleet tier on the narrowed arithmetic.
+
+    ``--quick``: only the unit tier (:data:`QUICK_MARKERS`). Other arguments go to pytest;
+    with none, the in-process fleet tests (marker ``fleet``) run a second time with numpy's
+    and OpenBLAS's dispatch narrowed (:mod:`l2f_tools.arithmetic`), and a verdict that
+    changes between the two arithmetic paths fails the suite.
+    """
+    quick = "--quick" in argv
+    args = [a for a in argv if a != "--quick"]
     ruff = [sys.executable, "-m", "ruff", "check", str(ROOT)]
     print("[l2f test] " + " ".join(ruff[2:]), flush=True)
     if subprocess.call(ruff, cwd=ROOT) != 0:
         print("[l2f test] ruff found problems (above); fix them or run 'ruff check --fix'.")
         return 1
-    pytest = [sys.executable, "-m", "pytest", *argv]
-    print("[l2f test] " + " ".join(pytest[2:]) if argv else "[l2f test] pytest", flush=True)
-    code = subprocess.call(pytest, cwd=ROOT)
-    if code == PYTEST_NO_TESTS:
-        print("[l2f test] error: pytest collected no tests; that counts as a failure.")
-        return 1
+    if quick:
+        return _pytest(["-m", QUICK_MARKERS, *args])
+    code = _pytest(args)
+    if code != 0 or args:
+        return code
+    from l2f_tools.arithmetic import NARROWED_ENV
+
+    narrowed = " ".join(f"{k}={v}" for k, v in NARROWED_ENV.items())
+    code = _pytest(
+        ["-m", "fleet", "-p", "no:cacheprovider"],
+        env={**os.environ, **NARROWED_ENV},
+        label=f"{narrowed} ",
+    )
+    if code != 0:
+        print(
+            "[l2f test] error: the fleet tier passed on this CPU's arithmetic and failed on the "
+            "narrowed path (above): a fleet verdict that depends on rounding is not a property."
+        )
     return code
 
 
@@ -80,7 +114,7 @@ def _run_bench(argv: list[str]) -> int:
 
 
 LOCAL = {
-    "test": (_run_test, "ruff + the whole pytest suite (arguments go to pytest)"),
+    "test": (_run_test, "ruff + the whole pytest suite; --quick: the unit tier only"),
     "env": (_run_env, 'print the environment as shell exports: eval "$(./l2f env)"'),
     "bench": (_run_bench, "run a benchmark: ./l2f bench NAME [args]"),
 }

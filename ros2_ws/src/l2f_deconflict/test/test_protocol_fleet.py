@@ -1,8 +1,17 @@
-"""The protocol flown by in-process fleets (no ROS): what is flown stays separated and in tubes."""
+"""The protocol flown by in-process fleets (no ROS): what is flown stays separated and in tubes.
+
+A fleet of six or more UAS converging on one point is chaotic: which seed keeps delta
+changes with the last bits of floating-point arithmetic (``./l2f bench arithmetic_paths``
+counts the verdicts that flip between two rounding paths). So a test that compares two
+settings compares them over :data:`SEEDS` as a rate with a margin, and states the rates
+measured over seeds 0-19 (``./l2f bench arithmetic_paths --cases comparisons --seeds 20``,
+default and narrowed arithmetic); a test on one seed asserts only what holds on every seed
+(tubes, reports, message order). ``./l2f test`` reruns this module on the narrowed path.
+"""
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -10,7 +19,6 @@ import pytest
 from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.campc import CampcConfig, CampcSolver
 from l2f_deconflict.protocol import (
-    OTHERS_RULES,
     EventCode,
     PlanGrid,
     ProtocolAgent,
@@ -25,6 +33,8 @@ from l2f_deconflict.protocol.fleet_sim import (
     run_fleet,
 )
 
+pytestmark = pytest.mark.fleet
+
 DT = 0.1
 DELTA = 0.1
 BASE = ProtocolConfig(uas_id=1, priority=1, delta=DELTA)
@@ -36,6 +46,60 @@ SHIPPED = dict(
     candidate_search=4,
 )
 """The ProtocolConfig fields of the shipped scenarios (config/onboard.yaml)."""
+
+SEEDS = tuple(range(8))
+"""The converging fleets a rate is measured over."""
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What one converging fleet flew: the figures the rate tests compare."""
+
+    min_separation: float
+    """Smallest pairwise inf-norm distance, between samples too [m]."""
+    max_tube_excess: float
+    """Largest ``|p - plan p|_inf - rho`` of any UAS at any step [m]."""
+    lp_solves: int
+    """LP solves of every agent together."""
+    others_added: int
+    """Further peers added to a CA-MPC because a revision met them, every agent together."""
+
+    @property
+    def separated(self) -> bool:
+        return self.min_separation >= DELTA
+
+
+_FLIGHTS: dict[tuple, Flight] = {}
+
+
+def _fly(n: int, seed: int, smooth: bool, **settings) -> Flight:
+    """``converging_fleet(n, seed)`` with rho 0.19 m flown 10 s with ``settings`` (cached)."""
+    key = (n, seed, smooth, tuple(sorted(settings.items())))
+    if key not in _FLIGHTS:
+        plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(n, seed).items()}
+        ids = sorted(plans)
+        run = run_fleet(
+            plans,
+            replace(BASE, **settings),
+            FleetSimConfig(duration_s=10.0),
+            CampcConfig.smooth() if smooth else None,
+        )
+        agents = run.agents.values()
+        _FLIGHTS[key] = Flight(
+            min(run.pair_min_separation(a, b, True) for a in ids for b in ids if a < b),
+            max(run.tube_excess(u) for u in ids),
+            sum(a.stats.counts["lp_solves"] for a in agents),
+            sum(a.stats.counts["others_added"] for a in agents),
+        )
+    return _FLIGHTS[key]
+
+
+def _over_seeds(n: int, smooth: bool, **settings) -> list[Flight]:
+    return [_fly(n, seed, smooth, **settings) for seed in SEEDS]
+
+
+def _separated(flights: list[Flight]) -> int:
+    return sum(f.separated for f in flights)
 
 
 def headon() -> dict[int, PlanSpec]:
@@ -113,113 +177,84 @@ def test_lookahead_triggered_request_checks_only_the_arriving_peer():
     assert low.conflict_request(now).peer == 2
 
 
-def test_candidate_search_separates_six_uas_crossing_one_point():
+def test_candidate_search_separates_converging_fleets_far_more_often():
     # Six UAS converging on one point: with the policy's decisions only, greedy keeps
     # proposing faces the pair cannot fly (failed exchanges cycle after cycle); the
-    # emulated candidate search separates every pair along the whole trajectory. (With
-    # the paper's LP as CA-MPC and the further peers weighed 0.3 in CA-MPC_2, this seed
-    # is the one of 20 that loses delta, 0.096 m: weighed as the pair, as it was recorded.)
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 0).items()}
-    pairs = [(a, b) for a in plans for b in plans if a < b]
-    cfg = replace(BASE, **SHIPPED, others_weight_high=1.0)
-    with_search = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0))
-    without = run_fleet(plans, replace(cfg, candidate_search=0), FleetSimConfig(duration_s=10.0))
-    sep = min(with_search.pair_min_separation(a, b, True) for a, b in pairs)
-    sep0 = min(without.pair_min_separation(a, b, True) for a, b in pairs)
-    assert sep >= DELTA > sep0
-    for u in plans:
-        assert with_search.tube_excess(u) <= -SHIPPED["tube_margin"] + 1e-6
+    # emulated candidate search separates nearly every fleet along the whole trajectory.
+    # Seeds 0-19: 20/20 and 18/20 with the search, 3/20 and 3/20 without (default and
+    # narrowed arithmetic).
+    cfg = {**SHIPPED, "others_weight_high": 1.0}
+    with_search = _over_seeds(6, False, **cfg)
+    without = _over_seeds(6, False, **{**cfg, "candidate_search": 0})
+    assert _separated(with_search) >= len(SEEDS) - 2 > len(SEEDS) // 2 > _separated(without)
+    for flight in with_search + without:  # every revision flown stays in the shrunk tube
+        assert flight.max_tube_excess <= -SHIPPED["tube_margin"] + 1e-6
 
 
-def test_the_high_weighs_further_peers_less_than_its_pair():
-    # Six UAS converging on one point, each CA-MPC keeping apart from every further UAS
-    # near (avoid_others 16, the circle swap's). Where the high's CA-MPC_2, the pair's
-    # last solve, weighs those slacks as much as the pair's, it trades the pair for them
-    # and delta is lost; at the default 0.3 the same run separates (README, session 10).
-    # Seeds 0-19 separate 19 and 19 times since the search also runs for revisions that
-    # meet a further UAS (16 and 18 before, session 15); seed 8 is the one that differs.
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 8).items()}
-    pairs = [(a, b) for a in plans for b in plans if a < b]
-    sep = {}
-    for weight in (1.0, ProtocolConfig.others_weight_high):
-        settings = {**SHIPPED, "avoid_others": 16, "others_rule": "nearest"}
-        cfg = replace(BASE, **settings, others_weight_high=weight)
-        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
-        sep[weight] = min(run.pair_min_separation(a, b, True) for a, b in pairs)
-    assert ProtocolConfig.others_weight_high == 0.3
-    assert sep[0.3] >= DELTA > sep[1.0], sep
+def test_further_peers_added_where_the_revision_meets_them_separate_with_fewer_solves():
+    # Six UAS converging on one point, up to 16 further peers per CA-MPC. Adding only the
+    # further peers a revision comes within delta of (constraint generation, "violated")
+    # keeps delta as often as taking the nearest 16 into every solve, with fewer LP rows
+    # and solves. Seeds 0-19: "violated" 20/20 and 20/20 with 3209 and 3409 LP solves,
+    # "nearest" 19/20 and 18/20 with 5757 and 5718 (default and narrowed arithmetic).
+    wide = {**SHIPPED, "avoid_others": 16}
+    violated = _over_seeds(6, True, **wide, others_rule="violated")
+    nearest = _over_seeds(6, True, **wide, others_rule="nearest")
+    assert _separated(violated) >= len(SEEDS) - 1
+    assert _separated(nearest) >= len(SEEDS) - 2
+    assert sum(f.others_added for f in violated) > 0
+    assert all(f.others_added == 0 for f in nearest)  # "nearest" never adds, on every seed
+    solves = {rule: sum(f.lp_solves for f in flights) for rule, flights in
+              (("violated", violated), ("nearest", nearest))}  # fmt: skip
+    assert solves["violated"] < 0.8 * solves["nearest"], solves
 
 
-def test_further_peers_added_where_the_revision_meets_them_separate_a_converging_fleet():
-    # Six UAS converging on one point, up to 16 further peers per CA-MPC. With the
-    # nearest 16 in every solve, their greedy faces can outvote the pair's (this seed
-    # lost delta so until session 14); adding only those a revision comes within delta
-    # of (constraint generation) keeps it, with fewer LP rows and solves in total
-    # (README, session 11).
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 12).items()}
-    pairs = [(a, b) for a in plans for b in plans if a < b]
-    sep, stats = {}, {}
-    for rule in OTHERS_RULES:
-        cfg = replace(BASE, **{**SHIPPED, "avoid_others": 16}, others_rule=rule)
-        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
-        sep[rule] = min(run.pair_min_separation(a, b, True) for a, b in pairs)
-        stats[rule] = {
-            key: sum(a.stats.counts[key] for a in run.agents.values())
-            for key in ("others_added", "lp_solves")
-        }
-    assert sep["violated"] >= DELTA, sep
-    assert stats["violated"]["others_added"] > 0 == stats["nearest"]["others_added"], stats
-    assert stats["violated"]["lp_solves"] < stats["nearest"]["lp_solves"], stats
-
-
-def test_a_revision_clear_of_its_pair_but_not_of_a_further_uas_is_not_adopted_alone(
-    monkeypatch,
-):
-    # Six UAS converging on one point. At 0.7 s UAS 1's CA-MPC_1 separates it from UAS 3
-    # with zero slack on the policy's decisions, but that revision comes within
-    # resolve_delta of a further UAS. "Clear" means clear of every further UAS in the
-    # pool too: the candidate search runs (before, the revision was adopted alone and
-    # brought the next conflict with it) and the revision adopted alone is clear of all.
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 0).items()}
+def test_a_revision_that_meets_a_further_uas_is_not_adopted_alone(monkeypatch):
+    # Six UAS converging on one point, the first second of each flight. CA-MPC_1 can
+    # separate the low from its pair with zero slack on the policy's decisions while that
+    # revision comes within resolve_delta of a further UAS of its pool. "Clear" means
+    # clear of every further UAS too: the candidate search runs, and a revision it picks
+    # with zero slack (one the low may adopt alone) is clear of all of them, on every seed.
     cfg = replace(BASE, **{**SHIPPED, "avoid_others": 16}, adopt_when_clear=True)
     searched = []
     search = ProtocolAgent._search_candidates
 
     def spy(self, request, x_plan, d, res, others, now):
         out = search(self, request, x_plan, d, res, others, now)
-        searched.append((self.uas_id, request.peer, res, others, out[2]))
+        searched.append((self.uas_id, res, others, out[2]))
         return out
 
     monkeypatch.setattr(ProtocolAgent, "_search_candidates", spy)
-    run = run_fleet(plans, cfg, FleetSimConfig(duration_s=1.0), CampcConfig.smooth())
-    entry = next((e for e in searched if e[:2] == (1, 3)), None)
-    assert entry is not None, "UAS 1's revision was adopted without a search"
-    _, _, first, others, chosen = entry
-    further = [o[0] for o in others]
-    agent = run.agents[1]
-    assert first.zero_slack and np.any(agent._meets(first.states, further, cfg.resolve_delta) >= 0)
-    assert chosen.zero_slack and np.all(
-        agent._meets(chosen.states, further, cfg.resolve_delta) < 0
-    )
-    (adoption,) = [a for a in agent.adoptions if a.peer == 3]
-    np.testing.assert_array_equal(adoption.mine, chosen.states)
-    assert adoption.min_separation >= cfg.resolve_delta
+    met = 0
+    for seed in SEEDS[:4]:
+        searched.clear()
+        plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, seed).items()}
+        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=1.0), CampcConfig.smooth())
+        for uas, first, others, chosen in searched:
+            further = [o[0] for o in others]
+            meets = run.agents[uas]._meets
+            limit = cfg.resolve_delta
+            if not (first.zero_slack and np.any(meets(first.states, further, limit) >= 0)):
+                continue
+            met += 1
+            if chosen.zero_slack:
+                assert np.all(meets(chosen.states, further, limit) < 0), seed
+    assert met > 0, "no revision met a further UAS: the test is vacuous"
 
 
-def test_candidate_search_scores_with_the_lp_and_flies_the_smooth_revision(monkeypatch):
+def test_candidate_search_scored_with_the_lp_flies_the_smooth_revision(monkeypatch):
     # The smooth CA-MPC (the nodes' smooth_inputs) keeps the LP's optimal slack, so the
-    # search can rank its candidates with one LP a side and solve only the chosen one
-    # with the smooth CA-MPC. Both ways separate the fleet; scoring with the LP costs
-    # fewer LP solves, and what it proposes is the smooth CA-MPC's answer. With the
-    # nearest further peers in every solve (session 9); adding them where a revision meets
-    # them, the LP's vertex revisions meet more of them and this run costs more solves.
-    lp_solves = []
+    # search can rank its candidates with one LP a side (candidate_scoring "lp") and solve
+    # only the chosen one with the smooth CA-MPC: what it proposes is always the smooth
+    # CA-MPC's answer. Scoring with the LP is not cheaper at this density: seeds 0-19 cost
+    # 4553 and 4346 LP solves against 4001 and 5193 scoring every candidate smooth
+    # ("flown", the shipped setting) and separate 17/20 and 18/20 against 20/20 and 19/20
+    # (default and narrowed arithmetic), so only the mechanism is asserted here.
     by_smooth = {}  # id(result states) -> whether the solver had the input objective
     solve = CampcSolver.solve
 
-    def counting(self, *args, **kwargs):
+    def recording_solve(self, *args, **kwargs):
         res = solve(self, *args, **kwargs)
-        lp_solves.append(res.lp_solves)
         by_smooth[id(res.states)] = self.config.has_input_objective
         return res
 
@@ -231,21 +266,15 @@ def test_candidate_search_scores_with_the_lp_and_flies_the_smooth_revision(monke
         proposed.extend(by_smooth[id(p.revised.states)] for p in actions.proposals)
         return actions
 
-    monkeypatch.setattr(CampcSolver, "solve", counting)
+    monkeypatch.setattr(CampcSolver, "solve", recording_solve)
     monkeypatch.setattr(ProtocolAgent, "begin_exchange", recording)
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, 0).items()}
-    pairs = [(a, b) for a in plans for b in plans if a < b]
-    totals = {}
-    for scoring in ("flown", "lp"):
-        lp_solves.clear()
+    cfg = replace(BASE, **SHIPPED, candidate_scoring="lp", others_rule="nearest")
+    for seed in SEEDS[:2]:
         proposed.clear()
-        cfg = replace(BASE, **SHIPPED, candidate_scoring=scoring, others_rule="nearest")
+        plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(6, seed).items()}
         run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
-        totals[scoring] = sum(lp_solves)
         assert any("chosen by emulated exchange" in e.detail for _, _, e in run.events)
-        assert proposed and all(proposed), scoring
-        assert min(run.pair_min_separation(a, b, True) for a, b in pairs) >= DELTA
-    assert totals["lp"] < totals["flown"], totals
+        assert proposed and all(proposed), seed
 
 
 def test_screening_for_a_low_that_separates_alone_saves_lp_solves(monkeypatch):
@@ -253,10 +282,9 @@ def test_screening_for_a_low_that_separates_alone_saves_lp_solves(monkeypatch):
     # decisions mostly leave slack and a candidate separates alone): with
     # search_alone_first the search screens each decision sequence with one LP and takes
     # the first that separates alone, instead of solving the policy's emulated exchange
-    # first. Both separate; screening needs fewer LP solves (30 against 43; 30 against
-    # 72 before session 15, when a revision clear of its pair but not of a further UAS
-    # was adopted without a search), and no screening solve is ever flown (each
-    # revision flown is a full smooth solve).
+    # first. Seeds 0-19 separate 20/20 either way on both arithmetic paths, screening with
+    # 710 LP solves against 993; no screening solve is ever flown (each revision flown is
+    # a full smooth solve).
     screened = []  # the states of the screening solves that stopped early (kept alive)
     solve = CampcSolver.solve
 
@@ -267,23 +295,26 @@ def test_screening_for_a_low_that_separates_alone_saves_lp_solves(monkeypatch):
         return res
 
     monkeypatch.setattr(CampcSolver, "solve", recording)
-    plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(4, 1).items()}
-    pairs = [(a, b) for a in plans for b in plans if a < b]
-    lp_solves = {}
-    for alone in (False, True):
-        screened.clear()
-        cfg = replace(BASE, **SHIPPED, adopt_when_clear=True, search_alone_first=alone)
-        run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
-        lp_solves[alone] = sum(a.stats.counts["lp_solves"] for a in run.agents.values())
-        assert min(run.pair_min_separation(a, b, True) for a, b in pairs) >= DELTA
-        labels = [e.detail for _, _, e in run.events if e.code is EventCode.DECISIONS]
-        assert any("separates alone" in d for d in labels) == alone
-        assert bool(screened) == alone
-        flown = [a.mine for a in run.adoptions()]
-        assert flown and not any(x is y for x in flown for y in screened)
-        for u in plans:
-            assert run.tube_excess(u) <= -SHIPPED["tube_margin"] + 1e-6
-    assert lp_solves[True] < lp_solves[False], lp_solves
+    lp_solves = {False: 0, True: 0}
+    separated = {False: 0, True: 0}
+    for seed in SEEDS:
+        plans = {u: replace(s, rho=0.19) for u, s in converging_fleet(4, seed).items()}
+        pairs = [(a, b) for a in plans for b in plans if a < b]
+        for alone in (False, True):
+            screened.clear()
+            cfg = replace(BASE, **SHIPPED, adopt_when_clear=True, search_alone_first=alone)
+            run = run_fleet(plans, cfg, FleetSimConfig(duration_s=10.0), CampcConfig.smooth())
+            lp_solves[alone] += sum(a.stats.counts["lp_solves"] for a in run.agents.values())
+            separated[alone] += min(run.pair_min_separation(a, b, True) for a, b in pairs) >= DELTA
+            labels = [e.detail for _, _, e in run.events if e.code is EventCode.DECISIONS]
+            if not alone:
+                assert not any("separates alone" in d for d in labels) and not screened
+            flown = [a.mine for a in run.adoptions()]
+            assert flown and not any(x is y for x in flown for y in screened)
+            for u in plans:
+                assert run.tube_excess(u) <= -SHIPPED["tube_margin"] + 1e-6
+    assert separated[True] >= len(SEEDS) - 1 and separated[False] >= len(SEEDS) - 1, separated
+    assert lp_solves[True] < 0.9 * lp_solves[False], lp_solves
 
 
 @pytest.mark.parametrize("latency", [0.0, 0.02])
@@ -313,13 +344,22 @@ def test_service_down_falls_back_and_still_separates():
     _assert_safe(run, (1, 2))
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_three_uas_conflict_resolved_pairwise_and_rechecked(seed):
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_three_uas_resolved_pairwise_in_tubes_and_every_shortfall_reported(seed):
+    # The paper's protocol (no margins, no search) on three UAS converging on one point
+    # keeps delta on 11 of seeds 0-19; what holds on every seed: the tubes, several pairs
+    # resolved one exchange per low at a time, and every pair closer than delta reported.
     run = run_fleet(converging_fleet(3, seed), BASE, FleetSimConfig(duration_s=10.0))
-    _assert_safe(run, (1, 2, 3))
-    # Several pairs were resolved, one exchange per low at a time.
     pairs = {(u, e.peer) for _, u, e in run.events if e.code is EventCode.PROPOSAL_SENT}
     assert len(pairs) >= 2
+    for a in (1, 2, 3):
+        assert run.tube_excess(a) <= 1e-6
+        for b in range(a + 1, 4):
+            if run.pair_min_separation(a, b) < DELTA:
+                assert any(
+                    e.code is EventCode.RESOLUTION_FAILED and {u, e.peer} == {a, b}
+                    for _, u, e in run.events
+                ), (a, b)
 
 
 def test_four_uas_order_is_deterministic_one_exchange_at_a_time_failures_reported():
