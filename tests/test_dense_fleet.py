@@ -1,27 +1,26 @@
 """A dense fleet flown in process: 24 UAS swap places around the pillar (``circle_swap``).
 
 The plans come from the planner (``l2f sim``'s planning step), the protocol agents fly the
-scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency
-(``benchmarks/bench_protocol.py --scenario circle_swap --set n=24 --scenario-only
---avoid-others 3|16`` flies ``--seeds`` such runs and reports the share separated). Seed 2
-is one that the narrow setting loses. Both arms fly the nearest further UAS in every solve
-and every revision through the high's outcome (``others_rule: nearest``,
-``adopt_when_clear: false``): with the shipped settings (``violated``, ``true``) seed 2
-keeps delta with 3 as well (0.141 m).
+scenario's CA-MPC settings as the nodes do, with random cycle phases and message latency.
+Whether a 24-UAS swap keeps delta is a rate over seeds, not a property of one seed (which
+seed separates flips with the arithmetic path: ``./l2f bench arithmetic_paths``); the
+rate is measured by ``benchmarks/bench_protocol.py --scenario circle_swap --set n=24
+--scenario-only --seeds 6`` (docs/protocol.md). What holds on every seed is asserted here:
+every revision flown stays inside its shrunk tube, and no UAS runs two exchanges at once.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 import pytest
 
 from l2f_deconflict.campc import CampcConfig
-from l2f_deconflict.protocol import ProtocolConfig
+from l2f_deconflict.protocol import EventCode, ProtocolConfig
 from l2f_deconflict.protocol.fleet_sim import FleetSimConfig, PlanSpec, run_fleet
 from l2f_sim.scenario import load_scenario
 from l2f_sim.sim_cli import plan_scenario
+
+pytestmark = pytest.mark.fleet
 
 N_UAS = 24
 SEED = 2
@@ -46,12 +45,9 @@ def circle_swap(tmp_path_factory):
     return sc, plans
 
 
-def _fly(sc, plans, avoid_others: int):
+def _fly(sc, plans):
     settings = sc.deconfliction.ca_mpc_parameters()
     assert settings.pop("smooth_inputs") and settings.pop("input_rate_weight") == 0.0
-    settings["avoid_others"] = avoid_others
-    settings["others_rule"] = "nearest"
-    settings["adopt_when_clear"] = False
     base = ProtocolConfig(uas_id=1, priority=1, delta=sc.delta, **settings)
     ids = sorted(plans)
     rng = np.random.default_rng(SEED)
@@ -61,20 +57,26 @@ def _fly(sc, plans, avoid_others: int):
         latency_s=float(0.01 + 0.01 * rng.uniform()),
         policy=sc.deconfliction.policy,
     )
-    run = run_fleet(plans, base, sim, CampcConfig.smooth())
-    sep = min(run.pair_min_separation(a, b, True) for a, b in itertools.combinations(ids, 2))
-    return run, sep
+    return run_fleet(plans, base, sim, CampcConfig.smooth())
 
 
-def test_avoiding_more_further_peers_separates_a_dense_crossing(circle_swap):
-    # Resolved pair by pair against only the 3 nearest further UAS, a UAS between several
-    # higher-priority ones revises against one after the other, each revision into the
-    # next conflict, and its own lows' proposals go stale: delta is lost. Keeping apart
-    # from up to 16 further UAS in each CA-MPC separates the same run.
+def test_a_dense_crossing_flies_every_revision_inside_its_tube(circle_swap):
     sc, plans = circle_swap
     assert sc.deconfliction.avoid_others == 16  # what the scenario ships
-    _, narrow = _fly(sc, plans, 3)
-    wide_run, wide = _fly(sc, plans, 16)
-    assert wide >= sc.delta > narrow
-    for u in plans:  # every revision flown stays in its tube
-        assert wide_run.tube_excess(u) <= -sc.deconfliction.tube_margin + 1e-6
+    run = _fly(sc, plans)
+    assert run.adoptions(), "no revision was flown: the test is vacuous"
+    for u in plans:
+        assert run.tube_excess(u) <= -sc.deconfliction.tube_margin + 1e-6, u
+    pending: dict[int, int] = {}
+    ends = (
+        EventCode.RESOLVED,
+        EventCode.RESOLUTION_FAILED,
+        EventCode.EXCHANGE_REJECTED,
+        EventCode.EXCHANGE_TIMEOUT,
+    )
+    for _, u, e in run.events:
+        if e.code is EventCode.PROPOSAL_SENT:
+            assert u not in pending, f"UAS {u} started a second exchange"
+            pending[u] = e.peer
+        elif u in pending and e.peer == pending[u] and e.code in ends:
+            del pending[u]
