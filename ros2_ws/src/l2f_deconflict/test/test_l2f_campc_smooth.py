@@ -240,7 +240,7 @@ def test_input_objective_matches_an_independent_condensed_lexicographic_solve(ra
 def test_greedy_smooth_pipeline_same_verdicts_smoother_inputs():
     """``greedy-smooth`` vs ``greedy`` on the same cases: the same separation verdicts
     and Algorithm 1 branches, UAS 1's slack optimum kept, and UAS 1's re-planned
-    inputs no longer chatter (total variation strictly lower wherever greedy's jump by
+    inputs do not chatter as greedy's do (total variation strictly lower wherever greedy's jump by
     more than u_max between two samples)."""
     faithful = make_pipeline("greedy", MODEL)
     smooth = make_pipeline("greedy-smooth", MODEL)
