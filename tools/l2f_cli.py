@@ -26,6 +26,7 @@ DELEGATED = {
     "bag": ("l2f_sim.bag_cli", "a recorded bag: ./l2f bag {analyze,replay,recover} BAG"),
     "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
     "results": ("l2f_tools.results_doc", "write docs/results.md from the benchmarks' JSON"),
+    "params": ("l2f_sim.parameter_docs", "docs/parameters.md from the parameter tables (--check)"),
 }
 
 PYTEST_NO_TESTS = 5

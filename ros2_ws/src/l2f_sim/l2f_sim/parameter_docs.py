@@ -1,6 +1,6 @@
 """``docs/parameters.md``: the parameter reference, generated from the nodes' tables.
 
-``python -m l2f_sim.parameter_docs --out docs/parameters.md`` writes it; ``--check`` exits 1
+``./l2f params --out docs/parameters.md`` writes it; ``--check`` exits 1
 when the file differs from the tables (a test runs the same comparison). No rclpy here.
 """
 
@@ -40,7 +40,7 @@ INTRO = """
 # Node parameters
 
 Generated from the parameter tables beside each node
-(`python -m l2f_sim.parameter_docs --out docs/parameters.md`); edit the tables, not this file.
+(`./l2f params --out docs/parameters.md`); edit the tables, not this file.
 
 Every parameter is declared with a descriptor, so `ros2 param describe <node> <name>` shows
 its description, unit and range. A parameter marked *dynamic* may be set on a running node
@@ -84,7 +84,7 @@ def render() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Write (``--out``), compare (``--check``) or print the reference."""
-    parser = argparse.ArgumentParser(prog="python -m l2f_sim.parameter_docs")
+    parser = argparse.ArgumentParser(prog="./l2f params")
     parser.add_argument("--out", type=Path, default=None, help="write the reference here")
     parser.add_argument(
         "--check", action="store_true", help=f"exit 1 when {DOC.name} is not up to date"
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         path = args.out or DOC
         if not path.is_file() or path.read_text() != text:
-            print(f"{path} is out of date: run python -m l2f_sim.parameter_docs --out {path}")
+            print(f"{path} is out of date: run ./l2f params --out {path}")
             return 1
         return 0
     if args.out is None:
