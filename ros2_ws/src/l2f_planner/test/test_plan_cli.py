@@ -148,7 +148,7 @@ def _with_mission(plan, mission_yaml):
 def test_python_dash_m_entry_point(tmp_path):
     out = tmp_path / "p.npz"
     src = Path(__file__).resolve().parents[2]
-    env_path = f"{src / 'l2f_planner'}:{src / 'l2f_deconflict'}"
+    env_path = f"{src / 'l2f_core'}:{src / 'l2f_planner'}:{src / 'l2f_deconflict'}"
     res = subprocess.run(
         [
             sys.executable,

@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 from l2f_core.min_jerk import rest_to_rest
 from l2f_planner.nodes.planner_node import PLAN_QOS, PlannerNode
 
-pytestmark = pytest.mark.system
+pytestmark = pytest.mark.nodes
 
 
 def _plan_file(path) -> str:

@@ -9,7 +9,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from l2f_sim.nodes.viz_node import VizNode
 from l2f_sim.rviz_config import rviz_config
 
-pytestmark = pytest.mark.system
+pytestmark = pytest.mark.nodes
 
 
 def test_every_display_gets_what_the_viz_node_publishes(rclpy_context):

@@ -8,6 +8,8 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
+pytestmark = pytest.mark.nodes
+
 CONFIG = Path(__file__).resolve().parents[2] / "ros2_ws/src/l2f_deconflict/config"
 
 

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from l2f_core.ros.polling import PolledGroup, take_all
 from l2f_core.ros.qos import PROTOCOL_QOS
 
-pytestmark = pytest.mark.system
+pytestmark = pytest.mark.nodes
 
 
 def test_a_polled_subscription_is_not_spun_and_take_all_returns_its_messages_in_order(

@@ -1,10 +1,9 @@
 """Each node refuses a bad parameter at start-up naming it, and drops malformed input.
 
-Found by an audit that started the nodes with such values: a broadcast node with
-``horizon_steps`` 0 started and died at its first plan, a CA-MPC node with ``rate_hz`` inf
-busy-looped on a timer of period 0, a simulator with ``lockstep_timeout_s`` NaN stepped on
-without waiting, and several refusals were bare tracebacks (a division by zero, "'bogus'
-is not a valid LpBackend") that named no parameter.
+The values are those that would otherwise break a node later or silently: a broadcast node
+with ``horizon_steps`` 0 (it would die at its first plan), a CA-MPC node with ``rate_hz``
+inf (a timer of period 0 busy-loops), a simulator with ``lockstep_timeout_s`` NaN (it would
+step on without waiting), an unknown LP backend; every refusal names the parameter.
 """
 
 from __future__ import annotations
@@ -21,6 +20,8 @@ from l2f_deconflict.nodes.conflict_resolution_server import ConflictResolutionSe
 from l2f_deconflict.nodes.conversions import make_lookahead
 from l2f_deconflict.nodes.trajectory_broadcast_node import TrajectoryBroadcastNode
 from l2f_sim.nodes.simulator_node import SimulatorNode
+
+pytestmark = pytest.mark.nodes
 
 NAN, INF = float("nan"), float("inf")
 

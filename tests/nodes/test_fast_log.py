@@ -12,7 +12,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from l2f_core.ros.fast_log import log_line
 
-pytestmark = pytest.mark.system
+pytestmark = pytest.mark.nodes
 
 
 def test_log_line_reaches_console_and_rosout_with_its_call_site(rclpy_context, capfd, spin_until):

@@ -21,7 +21,7 @@ from l2f_core.ros.qos import PROTOCOL_QOS, STATE_QOS
 from l2f_deconflict.nodes.conversions import make_lookahead
 from l2f_sim.nodes.simulator_node import CLOCK_QOS, SimulatorNode
 
-pytestmark = pytest.mark.system
+pytestmark = pytest.mark.nodes
 
 
 def _setpoint(p, yaw=0.0, a=(0.0, 0.0, 0.0)) -> FullStateSetpoint:
