@@ -172,6 +172,47 @@ def make_agents(
     return agents
 
 
+NO_EXCHANGE = Actions()
+"""What :func:`start_exchange` returns when the agent has no conflict to resolve."""
+
+
+def deliver(agent: ProtocolAgent, kind: str, message, now: float) -> Actions:
+    """Hand a received message to ``agent`` at ``now`` (kind: lookahead, proposal, outcome).
+
+    The one message dispatch of every in-process fleet (:func:`run_fleet` and
+    :mod:`l2f_sim.lockstep`), as the CA-MPC node's subscriptions do it.
+    """
+    if kind == "lookahead":
+        return agent.on_lookahead(message, now)
+    if kind == "proposal":
+        return agent.on_proposal(message, now)
+    if kind == "outcome":
+        return agent.on_outcome(message, now)
+    raise ValueError(f"kind must be lookahead, proposal or outcome, got {kind!r}")
+
+
+def start_exchange(
+    agent: ProtocolAgent,
+    policy,
+    now: float,
+    service_up: Callable[[float], bool] = lambda t: True,
+) -> Actions:
+    """Step 1-2 of a cycle: the agent's conflict, the policy's decisions, the exchange.
+
+    ``service_up(now)`` False (asked only when there is a conflict): the conflict-
+    resolution service does not answer and the agent decides with its fallback policy.
+    Returns :data:`NO_EXCHANGE` without a conflict.
+    """
+    req = agent.conflict_request(now)
+    if req is None:
+        return NO_EXCHANGE
+    if service_up(now):
+        d, name, why = policy.decide(req.case), policy.name, ""
+    else:
+        d, name, why = None, "", "service unavailable"
+    return agent.begin_exchange(req, d, name, now, why)
+
+
 def run_fleet(
     plans: Mapping[int, PlanSpec],
     base: ProtocolConfig,
@@ -204,13 +245,7 @@ def run_fleet(
             for uid in ids:
                 if uid == src:
                     continue
-                ag = agents[uid]
-                if kind == "lookahead":
-                    send(t_msg, uid, ag.on_lookahead(m, t_msg))
-                elif kind == "proposal":
-                    send(t_msg, uid, ag.on_proposal(m, t_msg))
-                else:
-                    send(t_msg, uid, ag.on_outcome(m, t_msg))
+                send(t_msg, uid, deliver(agents[uid], kind, m, t_msg))
 
     cycles = []
     n_cycles = int(np.floor(sim.duration_s / sim.cycle_s))
@@ -227,15 +262,9 @@ def run_fleet(
         ag = agents[uid]
         w0 = time.perf_counter()
         send(now, uid, ag.tick(now))
-        req = ag.conflict_request(now)
-        started = False
-        if req is not None:
-            if sim.service_up(now):
-                d, name, why = policy.decide(req.case), policy.name, ""
-            else:
-                d, name, why = None, "", "service unavailable"
-            acts = ag.begin_exchange(req, d, name, now, why)
-            started = bool(acts.proposals)
+        acts = start_exchange(ag, policy, now, sim.service_up)
+        started = bool(acts.proposals)
+        if acts is not NO_EXCHANGE:
             send(now, uid, acts)
             if sim.latency_s == 0.0:
                 deliver_until(now)
