@@ -23,6 +23,7 @@ DELEGATED = {
     "train": ("l2f_deconflict.train_cli", "train the LSTM conflict-resolution policy"),
     "plan": ("l2f_planner.plan_cli", "plan every UAS of a mission file into a plan file (.npz)"),
     "sim": ("l2f_sim.sim_cli", "fly a scenario closed loop in PyBullet over DDS, with a bag"),
+    "fleet": ("l2f_sim.lockstep.cli", "fly a fleet in process, in lockstep, with its methods"),
     "bag": ("l2f_sim.bag_cli", "a recorded bag: ./l2f bag {analyze,replay,recover} BAG"),
     "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
     "results": ("l2f_tools.results_doc", "write docs/results.md from the benchmarks' JSON"),

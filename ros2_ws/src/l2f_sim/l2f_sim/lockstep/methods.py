@@ -1,0 +1,190 @@
+"""The interface a deconfliction method offers the lockstep harness, and the method registry.
+
+A :class:`FleetMethod` holds the onboard state of every UAS of one run. The harness
+(:mod:`l2f_sim.lockstep.harness`) calls, once per 10 Hz cycle and UAS, :meth:`FleetMethod.
+cycle` with the UAS' measured state and the peer messages delivered to it, and sends the
+:class:`Message` s it returns to the other UAS through a link with delay and loss. A
+*reactive* method gets each message as it arrives (:meth:`FleetMethod.on_message`, as a
+ROS subscription callback does), the others in the next cycle's inbox. Between cycles
+the vehicle tracks :meth:`FleetMethod.setpoint`.
+
+Methods, by name (:data:`METHODS`, :func:`make_method`):
+
+``none``
+    The plans flown as they are (:class:`NoneMethod`).
+``pairwise``, ``paper``
+    Algorithm 1 by :class:`~l2f_deconflict.protocol.ProtocolAgent`: with the shipped
+    settings (``config/onboard.yaml``) or the paper's (``config/paper.yaml``)
+    (:mod:`l2f_sim.lockstep.protocol_methods`).
+``orca``
+    ORCA-3D (RVO2-3D, :mod:`l2f_sim.lockstep.orca`).
+``multi``
+    The multi-UAS protocol of :mod:`l2f_deconflict.multi`, when that package is installed
+    (:func:`_multi`). A further method is one more entry of :data:`METHODS`: a name and a
+    zero-argument factory returning a :class:`FleetMethod`.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from l2f_deconflict.protocol.fleet_sim import PlanSpec
+from l2f_sim.lockstep.plans import plan_state
+
+
+@dataclass(frozen=True)
+class Message:
+    """One message on the shared link.
+
+    Attributes
+    ----------
+    kind : str
+        ``lookahead``, ``proposal``, ``outcome``, ``state``, ...
+    sender : int
+        UAS id of the sender.
+    payload : object
+        What the receiving method reads (a ``LookAheadData``, ``Proposal``, ...).
+    size_bytes : int
+        Serialised size of the equivalent ``l2f_interfaces`` message [bytes].
+    to : int or None
+        Receiver (None: every other UAS, a shared topic).
+    """
+
+    kind: str
+    sender: int
+    payload: object
+    size_bytes: int
+    to: int | None = None
+
+
+@dataclass(frozen=True)
+class Command:
+    """A setpoint: position [m], velocity [m/s], acceleration feed-forward [m/s^2], (3,) each."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class FleetMethod(ABC):
+    """The onboard deconfliction of every UAS of one run (see the module docstring)."""
+
+    name: str = ""
+    reactive: bool = False
+    """True: :meth:`on_message` handles each message when it arrives; False: inbox."""
+
+    @abstractmethod
+    def start(self, plans: Mapping[int, PlanSpec], delta: float, seed: int) -> None:
+        """Set every UAS up with its plan; ``delta`` [m, inf-norm]; ``seed`` of any draws."""
+
+    @abstractmethod
+    def cycle(
+        self, uid: int, now: float, inbox: Sequence[Message], state: np.ndarray
+    ) -> list[Message]:
+        """One cycle of UAS ``uid`` at ``now`` [s] with its measured state (6,); its sends."""
+
+    def on_message(self, uid: int, now: float, message: Message) -> list[Message]:
+        """A reactive method's handling of ``message`` arriving at ``uid`` at ``now``."""
+        return []
+
+    @abstractmethod
+    def setpoint(self, uid: int, t: float) -> Command:
+        """What UAS ``uid`` is commanded to fly at time ``t`` [s]."""
+
+
+class PlanTracking(FleetMethod):
+    """Shared part of methods that start from the plans: holds them, setpoints of the plan."""
+
+    def start(self, plans: Mapping[int, PlanSpec], delta: float, seed: int) -> None:
+        """Keep the plans."""
+        self.plans = dict(plans)
+        self.delta = float(delta)
+        self.seed = int(seed)
+
+    def plan_command(self, uid: int, t: float) -> Command:
+        """The plan of ``uid`` at ``t``."""
+        p, v, a = plan_state(self.plans[uid], t)
+        return Command(p[0], v[0], a[0])
+
+
+class NoneMethod(PlanTracking):
+    """No deconfliction: every UAS flies its plan, sends nothing."""
+
+    name = "none"
+
+    def cycle(self, uid, now, inbox, state) -> list[Message]:
+        """Nothing to do."""
+        return []
+
+    def setpoint(self, uid: int, t: float) -> Command:
+        """The plan."""
+        return self.plan_command(uid, t)
+
+
+def _pairwise() -> FleetMethod:
+    from l2f_sim.lockstep.protocol_methods import ProtocolMethod
+
+    return ProtocolMethod("pairwise")
+
+
+def _paper() -> FleetMethod:
+    from l2f_sim.lockstep.protocol_methods import ProtocolMethod
+
+    return ProtocolMethod("paper")
+
+
+def _orca() -> FleetMethod:
+    from l2f_sim.lockstep.orca import OrcaMethod
+
+    return OrcaMethod()
+
+
+def _multi() -> FleetMethod:
+    """The multi-UAS agent (``l2f_deconflict.multi``) behind the look-ahead interface.
+
+    Its agent class has ProtocolAgent's interface (``set_plan``, ``on_lookahead``,
+    ``tick``, ``lookahead``, ``setpoint``, ``conflict_request`` -> None), so the protocol
+    driver flies it; the package names the class ``MultiAgent`` and builds it from the
+    shipped settings (``make_agent(config, epoch)``).
+    """
+    from l2f_sim.lockstep.protocol_methods import ProtocolMethod
+
+    return ProtocolMethod("multi")
+
+
+def multi_available() -> bool:
+    """Whether the multi-UAS package is installed."""
+    try:
+        return importlib.util.find_spec("l2f_deconflict.multi") is not None
+    except ModuleNotFoundError:
+        return False
+
+
+METHODS: dict[str, Callable[[], FleetMethod]] = {
+    "none": NoneMethod,
+    "pairwise": _pairwise,
+    "paper": _paper,
+    "orca": _orca,
+    "multi": _multi,
+}
+"""Method name -> factory. ``multi`` is offered only when :func:`multi_available`."""
+
+DEFAULT_METHOD = "pairwise"
+"""The CA-MPC node's shipped method: the pairwise protocol with config/onboard.yaml."""
+
+
+def method_names() -> tuple[str, ...]:
+    """The methods this installation offers."""
+    return tuple(m for m in METHODS if m != "multi" or multi_available())
+
+
+def make_method(name: str) -> FleetMethod:
+    """A fresh method by name (``ValueError`` naming ``--method`` when unknown)."""
+    if name not in method_names():
+        raise ValueError(f"--method: unknown method {name!r} (known: {', '.join(method_names())})")
+    return METHODS[name]()
