@@ -218,12 +218,15 @@ def run_fleet(
     base: ProtocolConfig,
     sim: FleetSimConfig = FleetSimConfig(),
     campc: CampcConfig | None = None,
+    agents: Mapping | None = None,
 ) -> FleetRun:
     """Fly the protocol of a fleet in simulated time (see the module docstring).
 
-    ``campc``: as :func:`make_agents`.
+    ``campc``: as :func:`make_agents`. ``agents``: the agents to fly instead, their plans
+    set (any class with the agent's look-ahead interface, e.g. those of
+    :func:`l2f_deconflict.multi.make_multi_agents`); ``base`` then gives the grid's dt.
     """
-    agents = make_agents(plans, base, campc)
+    agents = make_agents(plans, base, campc) if agents is None else dict(agents)
     ids = sorted(agents)
     phases = sim.phases or {u: sim.cycle_s * i / len(ids) for i, u in enumerate(ids)}
     policy = make_policy(sim.policy, DoubleIntegrator(dt=base.dt), seed=0)

@@ -1,0 +1,135 @@
+"""Settings of the multi-UAS method (:class:`MultiConfig`), with their units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from l2f_deconflict.campc import LpBackend
+
+
+@dataclass(frozen=True)
+class MultiConfig:
+    """Settings of one :class:`~l2f_deconflict.multi.agent.MultiAgent`.
+
+    Attributes
+    ----------
+    uas_id : int
+        Id of this UAS (> 0).
+    priority : int
+        Its priority; ordered with the id by :func:`~l2f_deconflict.multi.priority.rank`.
+    horizon : int
+        Look-ahead and CA-MPC horizon N [steps].
+    dt : float
+        Step of the common grid [s].
+    delta : float
+        Minimum separation, inf-norm [m].
+    separation_margin : float
+        Added to ``delta`` wherever the method plans or checks (:attr:`resolve_delta`)
+        [m]: room for tracking errors.
+    tube_margin : float
+        The CA-MPC keeps ``rho - tube_margin`` of the plan [m] (:meth:`tube_radius`).
+    lead_steps : int
+        A cycle at grid step k revises from ``k_a = k + lead_steps`` [steps]; the steps
+        before are committed.
+    validity_s : float
+        Life of a published look-ahead [s].
+    u_max, v_max : float
+        Acceleration [m/s^2] and velocity [m/s] bounds per axis.
+    max_neighbours : int
+        K: the LP holds separation rows against at most this many trajectories (the
+        nearest); the others in reach are checked after the solve and brought in
+        where the solution meets them.
+    yield_guard_steps : int
+        Steps after ``k_a`` of a lower-priority neighbour's look-ahead that this UAS
+        keeps clear of too [steps]: that neighbour has already decided them against
+        this UAS' previous look-ahead and can change them by a few centimetres only.
+    repairs : int
+        Re-solves with faces re-picked from the solution's relative positions when the
+        LP keeps slack.
+    policy : str
+        Policy that proposes the faces of each pair (:func:`l2f_deconflict.registry.make_policy`
+        name: ``greedy`` or ``lstm``).
+    exit_tube_radius : float
+        Tube radius [m] of the last solve, when no solution in the mission tube keeps
+        separation (a tube exit, counted in ``stats["tube_exits"]``).
+    return_steps : int
+        A UAS that starts a cycle outside its tube plans in a tube around a path that
+        takes its offset from the plan linearly to zero over this many steps [steps].
+    terminal_margin : float
+        The revision ends this far inside the tube with a velocity within this much per
+        second of the plan's [m] (:attr:`CampcConfig.terminal_margin`).
+    smooth_inputs : bool
+        Among the solutions of least slack, the one whose inputs stay closest to the
+        plan's (:meth:`CampcConfig.smooth`); otherwise the paper's LP vertex.
+    backend : LpBackend
+        LP solver of the CA-MPC.
+    """
+
+    uas_id: int
+    priority: int
+    horizon: int = 40
+    dt: float = 0.1
+    delta: float = 0.1
+    separation_margin: float = 0.04
+    tube_margin: float = 0.02
+    lead_steps: int = 2
+    validity_s: float = 0.5
+    u_max: float = 5.9
+    v_max: float = 2.0
+    max_neighbours: int = 8
+    yield_guard_steps: int = 2
+    repairs: int = 2
+    policy: str = "greedy"
+    exit_tube_radius: float = 1.0
+    return_steps: int = 20
+    terminal_margin: float = 0.05
+    smooth_inputs: bool = True
+    backend: LpBackend = LpBackend.HIGHS
+
+    @property
+    def resolve_delta(self) -> float:
+        """Separation planned and checked [m]: ``delta + separation_margin``."""
+        return float(self.delta) + float(self.separation_margin)
+
+    def tube_radius(self, rho: float) -> float:
+        """Tube radius the CA-MPC keeps for a plan of robustness ``rho`` [m]."""
+        return max(float(rho) - float(self.tube_margin), 0.0)
+
+    @property
+    def reach(self) -> float:
+        """Screening distance [m]: ``resolve_delta`` plus what two UAS close over the horizon.
+
+        Two UAS at ``v_max`` per axis close at most ``2 v_max`` per axis, so a neighbour
+        farther than this (inf-norm) at the window's first step cannot come within
+        ``resolve_delta`` before its end, whatever either flies.
+        """
+        return self.resolve_delta + 2.0 * float(self.v_max) * self.horizon * float(self.dt)
+
+    def __post_init__(self) -> None:
+        for name in ("uas_id", "horizon", "lead_steps", "max_neighbours", "return_steps"):
+            v = getattr(self, name)
+            if int(v) != v or v < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+        for name in ("yield_guard_steps", "repairs", "priority"):
+            v = getattr(self, name)
+            if int(v) != v or (name != "priority" and v < 0):
+                raise ValueError(f"{name} must be an int >= 0, got {v!r}")
+        for name in ("dt", "delta", "validity_s", "u_max", "v_max", "exit_tube_radius"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0.0:
+                raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
+        for name in ("separation_margin", "tube_margin", "terminal_margin"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v < 0.0:
+                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
+        if self.yield_guard_steps > self.horizon:
+            raise ValueError(
+                f"yield_guard_steps must be <= horizon {self.horizon}, "
+                f"got {self.yield_guard_steps!r}"
+            )
+        if self.policy not in ("greedy", "lstm"):
+            raise ValueError(f"policy must be 'greedy' or 'lstm', got {self.policy!r}")
+        if not isinstance(self.backend, LpBackend):
+            object.__setattr__(self, "backend", LpBackend(self.backend))

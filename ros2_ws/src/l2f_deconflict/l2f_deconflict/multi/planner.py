@@ -1,0 +1,267 @@
+"""One UAS' CA-MPC of one cycle against all its obstacles at once (:class:`CyclePlanner`).
+
+One persistent LP per UAS (:class:`~l2f_deconflict.campc.CampcSolver`, prty -1, room for
+K trajectories): each solve changes bounds only, so HiGHS keeps its basis from cycle to
+cycle. The K nearest obstacles get separation rows; after a solve every obstacle is
+checked, and one the solution meets is swapped in for the farthest. The LP minimises
+the separation slack; where it keeps slack the faces are repaired and solved again, and
+where no solution in the mission tube keeps separation the tube is widened
+(:attr:`MultiConfig.exit_tube_radius`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+
+from l2f_core.model import DoubleIntegrator
+from l2f_deconflict.campc import CampcConfig, CampcResult, CampcSolver
+from l2f_deconflict.multi.check import Obstacles, clearance, conflicts
+from l2f_deconflict.multi.config import MultiConfig
+from l2f_deconflict.multi.faces import FAR_M, guard_obstacle, pair_faces, repair_faces
+from l2f_deconflict.multi.screening import nearest
+from l2f_deconflict.registry import make_policy
+
+SWAP_ROUNDS = 2
+"""Most re-solves that bring obstacles beyond the K nearest into the LP."""
+
+
+EXIT_STEPS_M = (0.05, 0.15, 0.3)
+"""Widenings of the tube [m] tried in turn before :attr:`MultiConfig.exit_tube_radius`:
+a UAS leaves its tube no farther than the first that gives a clear solution."""
+
+
+def exit_radii(rho: float, start_offset: float, limit: float) -> list[float]:
+    """Tube radii [m] to try when none in ``rho`` is clear, smallest first, up to ``limit``.
+
+    Each widens the larger of ``rho`` and the start's distance from the plan
+    ``start_offset`` [m] (a UAS already out of its tube starts there), so none is
+    infeasible for that reason alone.
+    """
+    base = max(rho, float(start_offset))
+    out = sorted({min(base + w, limit) for w in EXIT_STEPS_M} | {max(limit, base)})
+    return [r for r in out if r > rho]
+
+
+class PlanStatus(Enum):
+    """What a cycle's plan is."""
+
+    CLEAR = "clear"
+    """In the mission tube and clear of every obstacle (checked)."""
+    TUBE_EXIT = "tube_exit"
+    """Clear of every obstacle (checked), outside the mission tube: no solution in it was."""
+    UNRESOLVED = "unresolved"
+    """No solution found clear of every obstacle; ``states`` is the closest attempt."""
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A cycle's plan.
+
+    Attributes
+    ----------
+    status : PlanStatus
+        See :class:`PlanStatus`.
+    states : (N+1, 6) array or None
+        The revision from ``k_a`` [m, m/s] (None: the LP returned no solution at all).
+    slack : float
+        Exact separation slack of the LP set [m].
+    clearance : float
+        Smallest distance to the obstacles, between samples too [m] (inf: none).
+    lp_solves, repairs, swaps : int
+        LP solves, face repairs and obstacles swapped into the LP.
+    """
+
+    status: PlanStatus
+    states: np.ndarray | None
+    slack: float
+    clearance: float
+    lp_solves: int
+    repairs: int
+    swaps: int
+
+
+class CyclePlanner:
+    """The CA-MPC of one UAS against up to K obstacles, built once.
+
+    Parameters
+    ----------
+    config : MultiConfig
+        Settings (horizon, margins, K, repairs, policy, exit tube).
+    model : DoubleIntegrator
+        Dynamics and bounds.
+    """
+
+    def __init__(self, config: MultiConfig, model: DoubleIntegrator) -> None:
+        self.config = config
+        self.model = model
+        base = CampcConfig.smooth() if config.smooth_inputs else CampcConfig()
+        self.campc_config = replace(
+            base,
+            backend=config.backend,
+            segment_separation=True,
+            terminal_margin=float(config.terminal_margin),
+            others_weight=1.0,
+        )
+        self.solver = CampcSolver(
+            model,
+            config.horizon,
+            -1,
+            config=self.campc_config,
+            n_others=config.max_neighbours - 1,
+        )
+        self.policy = make_policy(config.policy, model, seed=0)
+
+    def warm_up(self) -> None:
+        """One solve on a conflict-free problem: builds the HiGHS model before the flight."""
+        n = self.config.horizon
+        hover = np.zeros((n + 1, 6))
+        far = hover + np.array([10.0, 0, 0, 0, 0, 0])
+        self.solver.solve(
+            hover, far, 0.1, np.zeros(n + 1, dtype=np.int64), self.config.resolve_delta
+        )
+
+    def plan(
+        self,
+        x_plan: np.ndarray,
+        mine: np.ndarray,
+        rho: float,
+        obstacles: Obstacles,
+        rhos: np.ndarray,
+        start_offset: float = 0.0,
+    ) -> PlanResult:
+        """Plan the revision from ``x_plan[0]`` clear of ``obstacles``.
+
+        Parameters
+        ----------
+        x_plan : (N+1, 6) array
+            Mission plan on the window, ``x_plan[0]`` the start state [m, m/s].
+        mine : (N+1, 6) array
+            This UAS' intended window (what the faces are proposed from) [m, m/s].
+        rho : float
+            Mission tube radius the LP keeps [m].
+        obstacles : Obstacles
+            Every obstacle (at least one).
+        rhos : (P,) array
+            Their tube radii [m] (the policy's input).
+        start_offset : float
+            Inf-norm distance of the start from the plan [m] (> rho after a tube exit).
+        """
+        cfg = self.config
+        if obstacles.count == 0:
+            raise ValueError("obstacles must hold at least one trajectory, got none")
+        delta = cfg.resolve_delta
+        full = obstacles.steps > cfg.yield_guard_steps + 1
+        rows = {}
+        for i in range(obstacles.count):
+            if full[i]:
+                d = pair_faces(
+                    self.policy, mine, obstacles.states[i], rho, float(rhos[i]), delta, cfg.dt
+                )
+                rows[i] = (obstacles.states[i, :, 0:3], d)
+            else:
+                rows[i] = guard_obstacle(mine, obstacles.states[i], cfg.yield_guard_steps, delta)
+        gaps = np.max(np.abs(obstacles.states[:, :, 0:3] - mine[None, :, 0:3]), axis=2).min(1)
+        active = list(nearest(gaps, cfg.max_neighbours))
+        counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
+        best = self._solve_repaired(x_plan, rho, active, rows, counts)
+        for _ in range(SWAP_ROUNDS):
+            if best is None or len(active) == obstacles.count:
+                break
+            hit = np.flatnonzero(conflicts(best.states, obstacles, delta, cfg.dt) >= 0)
+            fresh = [int(i) for i in hit if int(i) not in active]
+            if not fresh:
+                break
+            active = self._swap_in(active, fresh, best.states, rows)
+            counts["swaps"] += len(fresh)
+            again = self._solve_repaired(x_plan, rho, active, rows, counts)
+            if again is not None:
+                best = again
+        status = PlanStatus.CLEAR
+        if best is None or not self._clear(best, obstacles):
+            status = PlanStatus.UNRESOLVED
+            for wide_rho in exit_radii(rho, start_offset, float(cfg.exit_tube_radius)):
+                wide = self._solve_repaired(x_plan, wide_rho, active, rows, counts, repairs=1)
+                if wide is not None and self._clear(wide, obstacles):
+                    best, status = wide, PlanStatus.TUBE_EXIT
+                    break
+                if best is None or (
+                    wide is not None
+                    and wide.slack + wide.others_slack < best.slack + best.others_slack
+                ):
+                    best = wide
+        if best is None:
+            return PlanResult(status, None, np.inf, np.inf, **counts)
+        slack = float(best.slack + best.others_slack)
+        return PlanResult(
+            status, best.states, slack, clearance(best.states, obstacles, cfg.dt), **counts
+        )
+
+    def plan_free(self, x_plan: np.ndarray, rho: float, start_offset: float) -> PlanResult:
+        """Plan the revision from ``x_plan[0]`` with no obstacle: the way back to the tube."""
+        counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
+        n = self.config.horizon
+        far = x_plan[:, 0:3] + np.array([FAR_M, 0.0, 0.0])
+        rows = {0: (far, np.full(n + 1, 1, dtype=np.int64))}  # X_NEG: far east of us
+        status = PlanStatus.CLEAR
+        for r in [rho, *exit_radii(rho, start_offset, float(self.config.exit_tube_radius))]:
+            res = self._solve(x_plan, r, [0], rows)
+            counts["lp_solves"] += res.lp_solves
+            if res.status.has_solution:
+                return PlanResult(status, res.states, 0.0, np.inf, **counts)
+            status = PlanStatus.TUBE_EXIT
+        return PlanResult(PlanStatus.UNRESOLVED, None, np.inf, np.inf, **counts)
+
+    def _clear(self, res: CampcResult, obstacles: Obstacles) -> bool:
+        return bool(
+            np.all(conflicts(res.states, obstacles, self.config.resolve_delta, self.config.dt) < 0)
+        )
+
+    def _swap_in(self, active: list, fresh: list, states: np.ndarray, rows: dict) -> list:
+        """``active`` with ``fresh`` in place of the members farthest from ``states``."""
+        room = self.config.max_neighbours
+        keep = len(active) + len(fresh) - room
+        if keep > 0:
+            far = sorted(
+                active, key=lambda i: -np.max(np.abs(states[:, 0:3] - rows[i][0]), axis=1).min()
+            )
+            drop = set(far[:keep])
+            active = [i for i in active if i not in drop]
+        return (active + fresh)[:room]
+
+    def _solve_repaired(self, x_plan, rho, active, rows, counts, repairs=None):
+        """Solve with the faces of ``active``; repair and re-solve while slack remains.
+
+        Repaired faces are kept in ``rows`` for the next solves of the cycle.
+        """
+        n_repairs = self.config.repairs if repairs is None else repairs
+        best = None
+        for attempt in range(n_repairs + 1):
+            res = self._solve(x_plan, rho, active, rows)
+            counts["lp_solves"] += res.lp_solves
+            if not res.status.has_solution:
+                break
+            if best is None or res.slack + res.others_slack < best.slack + best.others_slack:
+                best = res
+            if res.slack + res.others_slack <= res.slack_tol or attempt == n_repairs:
+                break
+            changed = False
+            for i in active:
+                pos, d = rows[i]
+                d2 = repair_faces(res.states[:, 0:3], pos, d, self.config.resolve_delta)
+                if not np.array_equal(d2, d):
+                    rows[i] = (pos, d2)
+                    changed = True
+            if not changed:
+                break
+            counts["repairs"] += 1
+        return best
+
+    def _solve(self, x_plan, rho, active, rows) -> CampcResult:
+        first = rows[active[0]]
+        others = [rows[i] for i in active[1:]]
+        return self.solver.solve(
+            x_plan, first[0], rho, first[1], self.config.resolve_delta, others
+        )
