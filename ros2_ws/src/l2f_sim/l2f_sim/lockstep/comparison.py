@@ -44,8 +44,10 @@ def comparison_row(doc: dict, family: str = "") -> dict:
     ]
     seps = [r["min_separation_m"] for r in runs if r["min_separation_m"] is not None]
     uas = sum(r["uas"] for r in runs)
+    scenario = str(doc["scenario"])
+    named = Path(scenario).name if scenario.endswith(".npz") else scenario.split(":")[0]
     return {
-        "family": family or doc["scenario"].split(":")[0],
+        "family": family or named,
         "scenario": doc["scenario"],
         "method": doc["method"],
         "uas": runs[0]["uas"] if runs else 0,

@@ -62,13 +62,22 @@ def _start_times(rng: np.random.Generator, n: int, jitter_s: float) -> np.ndarra
     return START_S + rng.uniform(0.0, jitter_s, n) if jitter_s > 0 else np.full(n, START_S)
 
 
+def circle_radius(n: int) -> float:
+    """Radius [m] of a circle of ``n`` UAS 0.5 m apart along it, at least 3 m."""
+    return max(3.0, 0.5 * n / (2 * np.pi))
+
+
 def circle_swap(n, radius, jitter, rho, altitude, seed) -> dict[int, PlanSpec]:
     """N UAS evenly on a horizontal circle fly to the opposite point, all through the centre.
 
+    ``radius`` 0 [m]: :func:`circle_radius` (neighbours 0.5 m apart on the circle).
     ``jitter`` [m] perturbs every start and goal (uniform per axis, ``+-jitter``; angles
     by ``jitter / radius``) and the start times (``+-jitter`` / speed); 0: exact symmetry.
     """
+    if 0 < radius < 0.5:
+        raise ValueError(f"radius: must be 0 (automatic) or >= 0.5, got {radius}")
     rng = np.random.default_rng(seed)
+    radius = radius or circle_radius(n)
     a = 2 * np.pi * np.arange(n) / n + rng.uniform(-1, 1, n) * jitter / radius
     starts = np.stack([radius * np.cos(a), radius * np.sin(a), np.full(n, altitude)], axis=1)
     goals = -starts * np.array([1, 1, 0]) + np.array([0, 0, altitude])
@@ -144,10 +153,13 @@ def corridors(n, length, width, gap, rho, seed) -> dict[int, PlanSpec]:
     """Two opposing streams in one corridor along x: half fly east, half west, head-on.
 
     Each stream keeps ``gap`` [m] between its UAS along the corridor; lateral and
-    vertical offsets are uniform within ``width`` [m].
+    vertical offsets are uniform within ``width`` [m]. The corridor is lengthened to
+    ``2 gap`` per UAS of a stream where ``length`` is shorter, so that the streams pass
+    each other completely and no goal lies on the other stream's.
     """
     rng = np.random.default_rng(seed)
     east = (n + 1) // 2
+    length = max(length, 2 * east * gap)
     j = np.r_[np.arange(east), np.arange(n - east)]
     sign = np.r_[np.ones(east), -np.ones(n - east)]
     x0 = -sign * (length / 2 + j * gap)
@@ -210,16 +222,16 @@ class Param:
 
 _N = Param(16, 2, 256, integer=True)
 _RHO = Param(0.25, 0.0, 5.0, low_open=True)
+_RADIUS = Param(0.0, 0.0, 50.0)  # 0: circle_radius(n)
 GENERATORS: dict[str, tuple[Callable, dict[str, Param]]] = {
     "circle_swap": (
         circle_swap,
-        {"n": _N, "radius": Param(3.0, 0.5, 50.0), "jitter": Param(0.05, 0.0, 1.0),
+        {"n": _N, "radius": _RADIUS, "jitter": Param(0.05, 0.0, 1.0),
          "rho": _RHO, "altitude": Param(1.5, 0.2, 100.0)},
     ),
     "symmetric_circle": (
         symmetric_circle,
-        {"n": _N, "radius": Param(3.0, 0.5, 50.0), "rho": _RHO,
-         "altitude": Param(1.5, 0.2, 100.0)},
+        {"n": _N, "radius": _RADIUS, "rho": _RHO, "altitude": Param(1.5, 0.2, 100.0)},
     ),
     "sphere_swap": (
         sphere_swap,
