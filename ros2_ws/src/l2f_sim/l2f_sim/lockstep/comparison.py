@@ -103,6 +103,8 @@ def figure(rows: Sequence[dict], path: Path) -> Path:
                 if xs:
                     tag = m if len(families) == 1 else f"{m} {fam}"
                     ax.plot(xs, ys, styles[f_i % len(styles)], label=tag)
+        if key in ("separated", "missions_kept"):
+            ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("UAS (N)")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
