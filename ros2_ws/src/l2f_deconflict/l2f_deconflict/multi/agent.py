@@ -222,19 +222,19 @@ class MultiAgent(PeerTracking):
         rho = cfg.tube_radius(plan.rho)
         x_plan = plan.at_steps(np.arange(k_a, k_a + cfg.horizon + 1))
         offset = np.abs(mine[:, 0:3] - x_plan[:, 0:3])
-        inside = float(np.max(offset)) <= rho + 1e-6
+        # A trajectory that ends the window in the tube is on its way back: kept while clear.
+        returns = float(np.max(offset[-1])) <= rho + 1e-6
         is_clear = clear(mine, obstacles, limit, cfg.dt)
-        if is_clear and inside:
+        if is_clear and returns:
             self.stats.counts["kept"] += 1
             return []
         x_plan = self._way_back(x_plan, mine[0], rho)
-        start_offset = float(np.max(offset[0]))
         x_plan[0] = mine[0]
         if obstacles.count == 0:
             # Out of the tube with nobody near: the way back checks against nothing.
-            res = self.planner.plan_free(x_plan, rho, start_offset)
+            res = self.planner.plan_free(x_plan, rho)
         else:
-            res = self.planner.plan(x_plan, mine, rho, obstacles, rhos, start_offset)
+            res = self.planner.plan(x_plan, mine, rho, obstacles, rhos)
         for key in ("lp_solves", "repairs", "swaps"):
             self.stats.counts[key] += getattr(res, key)
         if res.status is PlanStatus.CLEAR:

@@ -24,7 +24,7 @@ from l2f_deconflict.multi.faces import FAR_M, guard_obstacle, pair_faces, repair
 from l2f_deconflict.multi.screening import nearest
 from l2f_deconflict.registry import make_policy
 
-SWAP_ROUNDS = 2
+SWAP_ROUNDS = 1
 """Most re-solves that bring obstacles beyond the K nearest into the LP."""
 
 
@@ -33,15 +33,14 @@ EXIT_STEPS_M = (0.05, 0.15, 0.3)
 a UAS leaves its tube no farther than the first that gives a clear solution."""
 
 
-def exit_radii(rho: float, start_offset: float, limit: float) -> list[float]:
+def exit_radii(rho: float, limit: float) -> list[float]:
     """Tube radii [m] to try when none in ``rho`` is clear, smallest first, up to ``limit``.
 
-    Each widens the larger of ``rho`` and the start's distance from the plan
-    ``start_offset`` [m] (a UAS already out of its tube starts there), so none is
-    infeasible for that reason alone.
+    Around the same centres as ``rho`` (the plan, or the way back to it of a UAS that
+    starts outside its tube), so a UAS out of its tube is never pushed farther out by
+    a radius that grows with its offset.
     """
-    base = max(rho, float(start_offset))
-    out = sorted({min(base + w, limit) for w in EXIT_STEPS_M} | {max(limit, base)})
+    out = sorted({min(rho + w, limit) for w in EXIT_STEPS_M} | {max(limit, rho)})
     return [r for r in out if r > rho]
 
 
@@ -130,7 +129,6 @@ class CyclePlanner:
         rho: float,
         obstacles: Obstacles,
         rhos: np.ndarray,
-        start_offset: float = 0.0,
     ) -> PlanResult:
         """Plan the revision from ``x_plan[0]`` clear of ``obstacles``.
 
@@ -146,8 +144,6 @@ class CyclePlanner:
             Every obstacle (at least one).
         rhos : (P,) array
             Their tube radii [m] (the policy's input).
-        start_offset : float
-            Inf-norm distance of the start from the plan [m] (> rho after a tube exit).
         """
         cfg = self.config
         if obstacles.count == 0:
@@ -182,8 +178,8 @@ class CyclePlanner:
         status = PlanStatus.CLEAR
         if best is None or not self._clear(best, obstacles):
             status = PlanStatus.UNRESOLVED
-            for wide_rho in exit_radii(rho, start_offset, float(cfg.exit_tube_radius)):
-                wide = self._solve_repaired(x_plan, wide_rho, active, rows, counts, repairs=1)
+            for wide_rho in exit_radii(rho, float(cfg.exit_tube_radius)):
+                wide = self._solve_repaired(x_plan, wide_rho, active, rows, counts, repairs=0)
                 if wide is not None and self._clear(wide, obstacles):
                     best, status = wide, PlanStatus.TUBE_EXIT
                     break
@@ -199,14 +195,14 @@ class CyclePlanner:
             status, best.states, slack, clearance(best.states, obstacles, cfg.dt), **counts
         )
 
-    def plan_free(self, x_plan: np.ndarray, rho: float, start_offset: float) -> PlanResult:
+    def plan_free(self, x_plan: np.ndarray, rho: float) -> PlanResult:
         """Plan the revision from ``x_plan[0]`` with no obstacle: the way back to the tube."""
         counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
         n = self.config.horizon
         far = x_plan[:, 0:3] + np.array([FAR_M, 0.0, 0.0])
         rows = {0: (far, np.full(n + 1, 1, dtype=np.int64))}  # X_NEG: far east of us
         status = PlanStatus.CLEAR
-        for r in [rho, *exit_radii(rho, start_offset, float(self.config.exit_tube_radius))]:
+        for r in [rho, *exit_radii(rho, float(self.config.exit_tube_radius))]:
             res = self._solve(x_plan, r, [0], rows)
             counts["lp_solves"] += res.lp_solves
             if res.status.has_solution:
@@ -260,8 +256,9 @@ class CyclePlanner:
         return best
 
     def _solve(self, x_plan, rho, active, rows) -> CampcResult:
+        """One CA-MPC solve; ``screen``: a point with slack ends it (only clear ones fly)."""
         first = rows[active[0]]
         others = [rows[i] for i in active[1:]]
         return self.solver.solve(
-            x_plan, first[0], rho, first[1], self.config.resolve_delta, others
+            x_plan, first[0], rho, first[1], self.config.resolve_delta, others, screen=True
         )

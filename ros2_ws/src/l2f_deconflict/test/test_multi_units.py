@@ -1,0 +1,192 @@
+"""The multi-UAS method's parts: screening, priority order, brake fallback, the check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from l2f_core.model import DoubleIntegrator
+from l2f_deconflict.multi import (
+    MultiAgent,
+    MultiConfig,
+    Obstacles,
+    brake_inputs,
+    brake_to_hover,
+    clear,
+    conflicts,
+    id_hash,
+    in_reach,
+    in_reach_loop,
+    nearest,
+    outranks,
+    rank,
+    window_gaps,
+)
+from l2f_deconflict.protocol import LookAheadData, Source
+
+DT = 0.1
+N = 40
+MODEL = DoubleIntegrator(dt=DT)
+
+
+def _line(start, velocity, n=N):
+    """(n+1, 6) states at constant velocity from ``start``."""
+    t = DT * np.arange(n + 1)[:, None]
+    v = np.asarray(velocity, dtype=float)
+    return np.hstack([np.asarray(start, dtype=float) + t * v, np.tile(v, (n + 1, 1))])
+
+
+def test_vectorised_screening_equals_the_loop():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        mine = rng.uniform(-5, 5, (N + 1, 6))
+        theirs = rng.uniform(-5, 5, (int(rng.integers(0, 30)), N + 1, 6))
+        reach = float(rng.uniform(0.1, 8.0))
+        assert np.array_equal(in_reach(mine, theirs, reach), in_reach_loop(mine, theirs, reach))
+        gaps = window_gaps(mine, theirs)
+        loop = [np.max(np.abs(t[:, 0:3] - mine[:, 0:3]), axis=1).min() for t in theirs]
+        assert np.allclose(gaps, loop)
+        assert list(nearest(gaps, 5)) == list(np.argsort(gaps, kind="stable")[:5])
+
+
+def test_reach_covers_what_two_uas_can_close_over_the_horizon():
+    cfg = MultiConfig(uas_id=1, priority=1)
+    assert cfg.reach == pytest.approx(cfg.resolve_delta + 2 * cfg.v_max * N * DT)
+    mine = _line([0, 0, 1], [0, 0, 0])[None][0]
+    just_out = _line([cfg.reach + 1e-3, 0, 1], [0, 0, 0])[None]
+    just_in = _line([cfg.reach - 1e-3, 0, 1], [0, 0, 0])[None]
+    assert not in_reach(mine, just_out, cfg.reach)[0]
+    assert in_reach(mine, just_in, cfg.reach)[0]
+
+
+def test_priority_order_is_the_same_on_both_sides_and_total():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a, b = (int(x) for x in rng.choice(1000, 2, replace=False) + 1)
+        pa, pb = (int(x) for x in rng.integers(0, 3, 2))
+        assert outranks(pa, a, pb, b) != outranks(pb, b, pa, a)
+    ids = list(range(1, 40))
+    ordered = sorted(ids, key=lambda u: rank(5, u))
+    for i, u in enumerate(ordered):
+        for w in ordered[i + 1 :]:
+            assert outranks(5, w, 5, u) and not outranks(5, u, 5, w)
+    assert outranks(2, 1, 1, 2)  # the configured priority comes first
+
+
+def test_tie_break_breaks_a_symmetric_pair_and_scatters_the_circle():
+    # Two UAS of one priority: exactly one yields, and both agree which.
+    assert outranks(1, 3, 1, 7) == (not outranks(1, 7, 1, 3))
+    # Around a circle numbered 1..16 in order the hash does not follow the numbering.
+    order = sorted(range(1, 17), key=lambda u: rank(1, u))
+    assert order != list(range(1, 17)) and order != list(range(16, 0, -1))
+    assert id_hash(5) == id_hash(5) != id_hash(6)
+    with pytest.raises(ValueError, match="peer_id"):
+        outranks(1, 4, 1, 4)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_brake_to_hover_keeps_the_limits_and_comes_to_rest_on_its_path(seed):
+    rng = np.random.default_rng(seed)
+    x0 = np.r_[rng.uniform(-3, 3, 3), rng.uniform(-MODEL.v_max, MODEL.v_max, 3)]
+    u = brake_inputs(MODEL, x0, N)
+    states = brake_to_hover(MODEL, x0, N)
+    assert np.all(np.abs(u) <= np.asarray(MODEL.u_max) + 1e-12)
+    assert np.all(np.abs(states[:, 3:6]) <= np.asarray(MODEL.v_max) + 1e-12)
+    assert np.array_equal(states[-1, 3:6], np.zeros(3))
+    assert np.allclose(states, MODEL.simulate(x0, u))
+    # Along its path: every position on the ray from p0 along v0.
+    d = states[:, 0:3] - x0[0:3]
+    along = d @ x0[3:6] / float(x0[3:6] @ x0[3:6])
+    assert np.allclose(d, along[:, None] * x0[3:6], atol=1e-9)
+    assert np.all(np.diff(along) >= -1e-12)
+    # At rest within the time u_max allows (|v| / u_max, one step of rounding up).
+    stop = int(np.argmax(np.all(states[:, 3:6] == 0.0, axis=1)))
+    assert stop <= int(np.ceil(np.max(np.abs(x0[3:6])) / 5.9 / DT)) + 1
+
+
+def test_brake_to_hover_from_rest_stays_put():
+    x0 = np.array([1.0, 2.0, 1.0, 0.0, 0.0, 0.0])
+    assert np.array_equal(brake_to_hover(MODEL, x0, N), np.tile(x0, (N + 1, 1)))
+    with pytest.raises(ValueError, match="x0"):
+        brake_to_hover(MODEL, np.array([np.nan, 0, 0, 0, 0, 0]), N)
+
+
+def test_check_refuses_a_lookahead_within_delta_of_a_committed_one():
+    limit = 0.14
+    mine = _line([0, 0, 1], [0.5, 0, 0])
+    committed = _line([0.0, limit - 0.01, 1], [0.5, 0, 0])
+    apart = _line([0.0, limit + 0.01, 1], [0.5, 0, 0])
+    full = np.array([N + 1])
+    assert not clear(mine, Obstacles(np.array([2]), committed[None], full), limit, DT)
+    assert clear(mine, Obstacles(np.array([2]), apart[None], full), limit, DT)
+    both = Obstacles(np.array([2, 3]), np.stack([apart, committed]), np.array([N + 1, N + 1]))
+    assert list(conflicts(mine, both, limit, DT) >= 0) == [False, True]
+
+
+def test_check_sees_a_pass_through_between_samples():
+    # Head-on at 4 m/s closing: the samples straddle the crossing 0.2 m either side, the
+    # segment between them passes through the other UAS.
+    mine = _line([-2.0, 0, 1], [2.0, 0, 0])
+    theirs = _line([2.0, 0.0, 1], [-2.0, 0, 0])
+    theirs[:, 0] += 0.2  # samples: ..., -0.2, +0.2, ... relative to mine
+    p = np.abs(mine[:, 0:3] - theirs[:, 0:3]).max(axis=1)
+    assert p.min() >= 0.19  # every sample apart
+    obstacle = Obstacles(np.array([2]), theirs[None], np.array([N + 1]))
+    assert not clear(mine, obstacle, 0.14, DT)
+
+
+def test_guard_steps_of_a_lower_ranked_neighbour_are_all_that_count():
+    limit = 0.14
+    mine = _line([0, 0, 1], [0.0, 0, 0])
+    later = _line([0.0, 0.0, 1], [0.0, 0, 0])
+    later[:5, 1] = 1.0  # far at the first steps, on top of mine afterwards
+    guard = Obstacles(np.array([2]), later[None], np.array([3]))
+    assert clear(mine, guard, limit, DT)
+    assert not clear(mine, Obstacles(np.array([2]), later[None], np.array([N + 1])), limit, DT)
+
+
+def _lookahead(uid, priority, states, t0):
+    return LookAheadData(uid, priority, 1, Source.PLAN, t0, DT, 0.19, 0.5, states, states[:, 0:3])
+
+
+def test_agent_adopts_only_a_trajectory_clear_of_the_higher_ranked_lookahead():
+    cfg = MultiConfig(uas_id=1, priority=1)
+    agent = MultiAgent(cfg)
+    plan = _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 80)
+    agent.set_plan(0.0, DT, plan, 0.19)
+    # A higher-ranked UAS hovering on the plan's path, 1 m ahead.
+    other = _line([0.0, 0.0, 1.0], [0, 0, 0], 80)
+    now = 0.0
+    agent.on_lookahead(_lookahead(2, 2, other[: N + 1], 0.0), now)
+    acts = agent.tick(now)
+    assert acts.adoptions and agent.stats["adopted"] == 1
+    k_a = cfg.lead_steps
+    mine = agent.intended.at_steps(np.arange(k_a, k_a + N + 1))
+    obstacle = Obstacles(np.array([2]), other[k_a : k_a + N + 1][None], np.array([N + 1]))
+    assert clear(mine, obstacle, cfg.resolve_delta, DT)
+    # The higher-ranked one does not move for the lower-ranked one.
+    high = MultiAgent(MultiConfig(uas_id=2, priority=2))
+    high.set_plan(0.0, DT, other, 0.19)
+    high.on_lookahead(_lookahead(1, 1, plan[: N + 1], 0.0), now)
+    assert not high.tick(now).adoptions and high.stats["kept"] == 1
+
+
+def test_agent_interface_and_bad_input():
+    agent = MultiAgent(MultiConfig(uas_id=3, priority=0))
+    assert agent.lookahead(0.0) is None and agent.setpoint(0.0) is None
+    agent.set_plan(0.0, DT, _line([0, 0, 1], [0.2, 0, 0], 20), 0.1)
+    assert agent.conflict_request(0.0) is None and not agent.busy
+    la = agent.lookahead(0.05)
+    assert la.states.shape == (N + 1, 6) and la.uas_id == 3
+    with pytest.raises(ValueError, match="odometry"):
+        agent.on_odometry(0.0, np.zeros(5))
+    bad = (
+        ("max_neighbours", 0),
+        ("delta", -0.1),
+        ("policy", "milp"),
+        ("exit_tube_radius", float("nan")),
+        ("yield_guard_steps", 99),
+    )
+    for field, value in bad:
+        with pytest.raises(ValueError, match=field):
+            MultiConfig(uas_id=1, priority=1, **{field: value})
