@@ -145,12 +145,11 @@ def _orca() -> FleetMethod:
 
 
 def _multi() -> FleetMethod:
-    """The multi-UAS agent (``l2f_deconflict.multi``) behind the look-ahead interface.
+    """The multi-UAS agents (:mod:`l2f_deconflict.multi`) behind the look-ahead interface.
 
-    Its agent class has ProtocolAgent's interface (``set_plan``, ``on_lookahead``,
+    ``MultiAgent`` has ProtocolAgent's interface (``set_plan``, ``on_lookahead``,
     ``tick``, ``lookahead``, ``setpoint``, ``conflict_request`` -> None), so the protocol
-    driver flies it; the package names the class ``MultiAgent`` and builds it from the
-    shipped settings (``make_agent(config, epoch)``).
+    driver flies it.
     """
     from l2f_sim.lockstep.protocol_methods import ProtocolMethod
 

@@ -13,7 +13,9 @@ Per cycle a UAS gets its odometry, runs ``tick``, starts at most one exchange
 (:func:`~l2f_deconflict.protocol.fleet_sim.start_exchange`) and broadcasts its
 look-ahead; look-aheads, proposals and outcomes are handled as they arrive
 (:func:`~l2f_deconflict.protocol.fleet_sim.deliver`), through the harness' delayed and
-lossy link. ``multi`` drives the agent class of :mod:`l2f_deconflict.multi` the same way.
+lossy link. ``multi`` drives the agents of :mod:`l2f_deconflict.multi` the same way
+(:class:`~l2f_deconflict.multi.MultiConfig` defaults, the grid, delta and look-ahead
+settings of config/onboard.yaml); they start no exchange and send look-aheads only.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from l2f_deconflict.registry import make_policy
 from l2f_sim.lockstep.methods import Command, FleetMethod, Message
 
 SETTINGS_FILES = {"pairwise": "onboard.yaml", "paper": "paper.yaml", "multi": "onboard.yaml"}
-"""Method -> the CA-MPC parameter file (l2f_deconflict/config) of its settings."""
+"""Method -> the CA-MPC parameter file (l2f_deconflict/config) of its settings (``multi``:
+the grid, delta and look-ahead settings)."""
 POLICY = "greedy"
 """Conflict-resolution policy of the emulated service (the scenarios' default)."""
 
@@ -113,12 +116,16 @@ class ProtocolMethod(FleetMethod):
         config, campc = method_config(self.name, delta)
         if self.name == "multi":
             multi = importlib.import_module("l2f_deconflict.multi")
-            self.agents = {}
-            for uid, spec in sorted(plans.items()):
-                cfg = replace(config, uas_id=uid, priority=spec.priority)
-                agent = multi.make_agent(cfg, epoch=uid)
-                agent.set_plan(spec.t0, spec.dt, spec.states, spec.rho)
-                self.agents[uid] = agent
+            base = multi.MultiConfig(
+                uas_id=1,
+                priority=1,
+                horizon=config.horizon,
+                dt=config.dt,
+                delta=config.delta,
+                lead_steps=config.lead_steps,
+                validity_s=config.validity_s,
+            )
+            self.agents = multi.make_multi_agents(plans, base)
         else:
             self.agents = make_agents(plans, config, campc)
         for agent in self.agents.values():
