@@ -584,3 +584,27 @@ def test_a_look_ahead_that_does_not_deserialise_is_a_bad_input_event():
         assert "undecodable look-ahead dropped (12 bytes)" in event.detail
         rig.peer_pub.publish(_peer_lookahead(1, 100.5))
         assert not rig.spin(lambda: len(bad()) > 1, rounds=50)
+
+
+def test_a_multi_node_revises_from_look_aheads_alone_and_sends_no_proposal():
+    # method multi: a higher-priority peer heading at our plan makes the node revise its
+    # intended trajectory in its own cycle; nothing is proposed and no service is asked.
+    from l2f_deconflict.nodes.agents import MultiNodeAgent
+
+    with _SimTimeRig(method="multi", separation_margin=0.04, tube_margin=0.02) as rig:
+        assert isinstance(rig.node._agent, MultiNodeAgent) and rig.node._client is None
+        las = []
+        rig.probe.create_subscription(LookAhead, "/uas_1/intended", las.append, STATE_QOS)
+        assert rig.advance(20.0, lambda: len(las) >= 3), "no intended look-ahead"
+        seq = [0]
+
+        def send_peer():
+            seq[0] += 1
+            rig.peer_pub.publish(_peer_lookahead(seq[0], rig.t_sim))
+            return bool(las) and las[-1].source == LookAhead.SOURCE_REVISED
+
+        assert rig.advance(3.0, send_peer), [e.code for e in rig.events]
+        assert rig.spin(lambda: any(e.code == "resolved" for e in rig.events))
+        codes = {e.code for e in rig.events}
+        assert not rig.proposals
+        assert not codes & {"proposal_sent", "fallback_policy", "decisions"}, codes

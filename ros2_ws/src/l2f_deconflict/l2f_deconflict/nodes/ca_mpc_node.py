@@ -1,8 +1,13 @@
 """CA-MPC node: one UAS' side of Algorithm 1 over DDS, and its setpoints (namespace /uas_<id>).
 
-The protocol itself is :class:`l2f_deconflict.protocol.ProtocolAgent` (no ROS); this node
-converts messages, keeps the clock (ROS time: ``use_sim_time`` makes it follow
-``/clock``) and runs one cycle at ``rate_hz`` (10 Hz):
+The protocol itself is :class:`l2f_deconflict.protocol.ProtocolAgent` (no ROS), or with
+``method: multi`` the multi-UAS method :class:`l2f_deconflict.multi.MultiAgent`
+(:mod:`l2f_deconflict.nodes.agents` builds either): that one revises against every
+neighbour in reach each cycle from the look-aheads alone, so the node then sends and takes
+no proposals or outcomes and has no client of the conflict-resolution service (steps 1
+and 3 below; step 2 never starts). This node converts messages, keeps the clock (ROS
+time: ``use_sim_time`` makes it follow ``/clock``) and runs one cycle at ``rate_hz``
+(10 Hz):
 
 1. ``tick``: peers silent past their look-ahead validity expire; an exchange whose
    ``apply_at`` has come without an outcome is resolved alone.
@@ -82,12 +87,9 @@ from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all, with_held
 from l2f_core.ros.qos import EVENTS_QOS, LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
 from l2f_core.ros.readiness import PlanHeldReporter
-from l2f_deconflict.campc import CampcConfig
 from l2f_deconflict.case import head_on_case
-from l2f_deconflict.nodes.ca_mpc_parameters import (
-    CA_MPC_PARAMETERS,
-    protocol_config,
-)
+from l2f_deconflict.nodes.agents import make_agent
+from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS
 from l2f_deconflict.nodes.conversions import (
     data_to_lookahead,
     msg_to_outcome,
@@ -105,7 +107,6 @@ from l2f_deconflict.protocol import (
     EventCode,
     Level,
     OutcomeCode,
-    ProtocolAgent,
     ProtocolEvent,
 )
 from l2f_deconflict.registry import LEARNED_POLICIES, make_policy
@@ -154,8 +155,8 @@ class CaMpcNode(HostableNode):
         super().__init__("ca_mpc", **node_options)
         self._param_binding = ParameterBinding(self, CA_MPC_PARAMETERS)
         values = self._param_binding.values
-        cfg = protocol_config(values)
-        uas_id = cfg.uas_id
+        uas_id = values["uas_id"]
+        self._exchanges = values["method"] == "pairwise"  # multi: look-aheads only
         rate = values["rate_hz"]
         self._service_timeout = values["service_timeout_s"]
         self._service_retry = values["service_retry_s"]
@@ -171,18 +172,10 @@ class CaMpcNode(HostableNode):
         proposal_topic = values["proposal_topic"]
         outcome_topic = values["outcome_topic"]
         self._lookahead_topic = lookahead_topic
-        # The paper's CA-MPC minimises slack only; its LP vertices switch the accelerations
-        # between the bounds every step, which a real vehicle cannot track. The smooth
-        # variant keeps the same slack optimum and prefers inputs close to the plan's.
-        smooth = CampcConfig.smooth(input_rate_weight=values["input_rate_weight"])
-        self._agent = ProtocolAgent(
-            cfg,
-            epoch=(time.time_ns() ^ (uas_id << 20)) & 0xFFFFFFFF,
-            campc_config=smooth if values["smooth_inputs"] else None,
-        )
+        self._agent = make_agent(values)
         self._agent.warm_up()
         self._onboard = None  # the policy run in this node instead of the service, if any
-        if values["decide_onboard"]:
+        if values["decide_onboard"] and self._exchanges:
             name = self._policy or "greedy"
             model_path = values["lstm_model_path"]
             options = {"model_path": model_path} if model_path and name in LEARNED_POLICIES else {}
@@ -227,17 +220,29 @@ class CaMpcNode(HostableNode):
         hub.add_decoded(self._on_peer_lookahead)
         hub.add_undecodable(self._on_undecodable_lookahead)
         self._hub = hub
-        # Shared by every UAS: each callback also takes what is held behind its message.
-        self._proposal_sub = self.create_subscription(
-            ResolutionProposal, proposal_topic, self._on_proposals, PROTOCOL_QOS, callback_group=g
-        )
-        self._outcome_sub = self.create_subscription(
-            ResolutionOutcome, outcome_topic, self._on_outcomes, PROTOCOL_QOS, callback_group=g
-        )
-        # The cycle waits for the answer (service_timeout_s): the client is spun by a thread
-        # of its own, so the node runs on a single-threaded executor.
-        self._client_thread = ServiceClientThread(self, ResolveConflict, values["resolve_service"])
-        self._client = self._client_thread.client
+        self._client_thread = self._client = None
+        if self._exchanges:
+            # Shared by every UAS: each callback also takes what is held behind its message.
+            self._proposal_sub = self.create_subscription(
+                ResolutionProposal,
+                proposal_topic,
+                self._on_proposals,
+                PROTOCOL_QOS,
+                callback_group=g,
+            )
+            self._outcome_sub = self.create_subscription(
+                ResolutionOutcome,
+                outcome_topic,
+                self._on_outcomes,
+                PROTOCOL_QOS,
+                callback_group=g,
+            )
+            # The cycle waits for the answer (service_timeout_s): the client is spun by a
+            # thread of its own, so the node runs on a single-threaded executor.
+            self._client_thread = ServiceClientThread(
+                self, ResolveConflict, values["resolve_service"]
+            )
+            self._client = self._client_thread.client
         # Wall clock: under use_sim_time the simulator holds /clock at 0 until the reports.
         self._ready_timer = self.create_timer(
             0.05,
@@ -249,7 +254,8 @@ class CaMpcNode(HostableNode):
 
     def destroy_node(self) -> None:
         """Also stop the service client's thread and side node."""
-        self._client_thread.destroy()
+        if self._client_thread is not None:
+            self._client_thread.destroy()
         super().destroy_node()
 
     # --- inputs -------------------------------------------------------------------------
@@ -273,10 +279,11 @@ class CaMpcNode(HostableNode):
 
         Without the service the first conflicts of a flight would be decided by the
         fallback: the simulator sees the server on the graph before each client has
-        matched it. After ``service_wait_s`` (or with ``decide_onboard``) the plan alone
-        suffices. Without the peers (``fleet_size``) a vehicle would fly blind into its
-        first conflicts: over links that lose a quarter of the frames, discovery between
-        two vehicles takes about 2 s, long enough for a head-on to collide unresolved. It
+        matched it. After ``service_wait_s`` (or with ``decide_onboard`` or ``method:
+        multi``) the plan alone suffices. Without the peers (``fleet_size``) a vehicle would
+        fly blind into its first conflicts: over links that lose a quarter of the frames,
+        discovery between two vehicles takes about 2 s, long enough for a head-on to collide
+        unresolved. It
         waits for their look-aheads themselves, not for their writers' discovery: at 40 %
         frame loss a peer's writer can be discovered long before it matches this node's
         reader, so that no look-ahead of it arrives in a whole flight. Until the clock starts
@@ -293,7 +300,8 @@ class CaMpcNode(HostableNode):
                 self._ready_timer.cancel()
             return
         waited = time.monotonic() - self._plan_since
-        if self._onboard is None and not self._client.service_is_ready():
+        asks = self._client is not None and self._onboard is None  # waits for the service
+        if asks and not self._client.service_is_ready():
             if waited < self._service_wait:
                 return
             if not self._service_warned:
@@ -367,9 +375,13 @@ class CaMpcNode(HostableNode):
         self._heard.add(msg.uas_id)
         now = self._now()
         self._emit(self._agent.on_lookahead(data, now))
-        if self._cycled and (
-            msg.priority > self._agent.config.priority
-            or (msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id)
+        if (
+            self._cycled
+            and self._exchanges
+            and (
+                msg.priority > self._agent.config.priority
+                or (msg.priority == self._agent.config.priority and msg.uas_id > self._uas_id)
+            )
         ):
             self._try_exchange(now, received, msg.uas_id)  # a peer we may yield to: react now
 
@@ -427,7 +439,8 @@ class CaMpcNode(HostableNode):
         self._take_odometry()
         now = self._now()
         self._emit(self._agent.tick(now))
-        self._try_exchange(now, started)
+        if self._exchanges:
+            self._try_exchange(now, started)
         stamp = self.get_clock().now().to_msg()
         sp = self._agent.setpoint(now)
         if sp is not None:

@@ -1,7 +1,8 @@
 """The CA-MPC node's parameters, defined once: declarations, checks, scenario keys, flags, docs.
 
 :data:`CA_MPC_PARAMETERS` is the table :class:`l2f_deconflict.nodes.ca_mpc_node.CaMpcNode`
-declares; :func:`protocol_config` turns its values into the protocol's configuration. The
+declares; :func:`protocol_config` turns its values into the protocol's configuration and
+:func:`multi_config` into the multi-UAS method's (``method: multi``). The
 rows marked ``scenario`` are a scenario file's ``deconfliction`` settings
 (:mod:`l2f_sim.scenario_deconfliction`), those marked ``flag`` are ``./l2f sim`` flags, and
 ``docs/parameters.md`` is generated from the table (:mod:`l2f_sim.parameter_docs`).
@@ -16,7 +17,11 @@ import dataclasses
 
 from l2f_core.params import Kind, ParamSpec, ParamTable, ScenarioUse
 from l2f_deconflict.campc import OTHERS_WEIGHT, LpBackend
+from l2f_deconflict.multi.config import MultiConfig
 from l2f_deconflict.protocol import HIGH_OTHERS_WEIGHT, ProtocolConfig
+
+METHODS = ("pairwise", "multi")
+"""Values of ``method``: the deconfliction method the node runs."""
 
 SERVICE_TIMEOUT_S = 0.05
 """Default ``service_timeout_s``: the wait for the decisions inside the 0.1 s cycle [s, wall]."""
@@ -29,6 +34,12 @@ CA_MPC_PARAMETERS = ParamTable(
     "One UAS' side of Algorithm 1 and its setpoints (`ca_mpc_node`, namespace `/uas_<id>`).",
     (
         ParamSpec("uas_id", INT, 1, "this vehicle's id", low=1),
+        ParamSpec(
+            "method", STR, "pairwise",
+            "pairwise: Algorithm 1's exchanges with the conflict-resolution service; multi: "
+            "one CA-MPC a cycle against every neighbour in reach, look-aheads only",
+            choices=METHODS, scenario=WHEN_SET, flag=True,
+        ),
         ParamSpec(
             "priority", INT, 1, "Algorithm 1 priority: the lower (priority, uas_id) yields",
             default_from="uas_id",
@@ -141,6 +152,45 @@ CA_MPC_PARAMETERS = ParamTable(
             "about it for this long: asymmetric links (0: never)",
             "s, sim time", low=0.0, scenario=WHEN_SET,
         ),
+        ParamSpec(
+            "multi_neighbours", INT, 8,
+            "with method multi: separation rows against at most this many neighbours (the "
+            "nearest, K); the others in reach are checked after the solve",
+            low=1, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_yield_guard_steps", INT, 2,
+            "with method multi: steps of a lower-ranked neighbour's look-ahead kept clear of "
+            "too (already decided against this UAS' previous one)",
+            low=0, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_repairs", INT, 2,
+            "with method multi: re-solves with faces re-picked when the LP keeps slack",
+            low=0, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_policy", STR, "greedy",
+            "with method multi: policy proposing each pair's separation faces, run in the "
+            "node", choices=("greedy", "lstm"), scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_exit_tube_radius", FLOAT, 1.0,
+            "with method multi: tube radius of the last solve when no solution in the "
+            "mission tube keeps separation (a counted tube exit)",
+            "m", low=0.0, low_open=True, finite=True, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_return_steps", INT, 20,
+            "with method multi: a UAS outside its tube plans back to it over this many steps",
+            "steps", low=1, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_terminal_margin", FLOAT, 0.05,
+            "with method multi: revisions end this far inside the tube, velocity within this "
+            "per s of the plan's",
+            "m", low=0.0, finite=True, scenario=WHEN_SET,
+        ),
         ParamSpec("rate_hz", FLOAT, 10.0, "cycle rate", "Hz", low=0.0, low_open=True, finite=True),
         ParamSpec(
             "service_timeout_s", FLOAT, SERVICE_TIMEOUT_S, "wait for the service's decisions",
@@ -224,3 +274,37 @@ def protocol_config(values: dict) -> ProtocolConfig:
             kwargs[field] = value
     kwargs["backend"] = LpBackend(kwargs["backend"])
     return ProtocolConfig(**kwargs)
+
+
+MULTI_FIELDS = {
+    "uas_id": "uas_id",
+    "priority": "priority",
+    "horizon_steps": "horizon",
+    "dt": "dt",
+    "delta": "delta",
+    "separation_margin": "separation_margin",
+    "tube_margin": "tube_margin",
+    "lead_steps": "lead_steps",
+    "validity_s": "validity_s",
+    "u_max": "u_max",
+    "v_max": "v_max",
+    "smooth_inputs": "smooth_inputs",
+    "backend": "backend",
+    "multi_neighbours": "max_neighbours",
+    "multi_yield_guard_steps": "yield_guard_steps",
+    "multi_repairs": "repairs",
+    "multi_policy": "policy",
+    "multi_exit_tube_radius": "exit_tube_radius",
+    "multi_return_steps": "return_steps",
+    "multi_terminal_margin": "terminal_margin",
+}
+"""Table name -> :class:`MultiConfig` field: every setting of the multi-UAS method. The
+pairwise protocol's own rows (``avoid_others``, ``candidate_search``, ``terminal_margin``,
+the service's) do not apply to it."""
+
+
+def multi_config(values: dict) -> MultiConfig:
+    """The multi-UAS method's configuration from the node's parameter values (name -> value)."""
+    kwargs = {field: values[name] for name, field in MULTI_FIELDS.items() if name in values}
+    kwargs["backend"] = LpBackend(kwargs.get("backend", LpBackend.HIGHS.value))
+    return MultiConfig(**kwargs)
