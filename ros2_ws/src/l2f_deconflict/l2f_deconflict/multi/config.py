@@ -59,7 +59,9 @@ class MultiConfig:
         takes its offset from the plan linearly to zero over this many steps [steps].
     terminal_margin : float
         The revision ends this far inside the tube with a velocity within this much per
-        second of the plan's [m] (:attr:`CampcConfig.terminal_margin`).
+        second of the plan's [m] (:attr:`CampcConfig.terminal_margin`). Default 0: the
+        screened solves of :mod:`~l2f_deconflict.multi.planner` would lose the zero-slack
+        points of a conflict at the window's end that the margin leaves slack in.
     smooth_inputs : bool
         Among the solutions of least slack, the one whose inputs stay closest to the
         plan's (:meth:`CampcConfig.smooth`); otherwise the paper's LP vertex.
@@ -84,7 +86,7 @@ class MultiConfig:
     policy: str = "greedy"
     exit_tube_radius: float = 1.0
     return_steps: int = 20
-    terminal_margin: float = 0.05
+    terminal_margin: float = 0.0
     smooth_inputs: bool = True
     backend: LpBackend = LpBackend.HIGHS
 

@@ -1,12 +1,13 @@
 """One UAS' CA-MPC of one cycle against all its obstacles at once (:class:`CyclePlanner`).
 
-One persistent LP per UAS (:class:`~l2f_deconflict.campc.CampcSolver`, prty -1, room for
-K trajectories): each solve changes bounds only, so HiGHS keeps its basis from cycle to
-cycle. The K nearest obstacles get separation rows; after a solve every obstacle is
-checked, and one the solution meets is swapped in for the farthest. The LP minimises
-the separation slack; where it keeps slack the faces are repaired and solved again, and
-where no solution in the mission tube keeps separation the tube is widened
-(:attr:`MultiConfig.exit_tube_radius`).
+A few persistent LPs per UAS (:class:`~l2f_deconflict.campc.CampcSolver`, prty -1, room
+for 1, 3 and K trajectories): each solve changes bounds only, so HiGHS keeps its basis
+from cycle to cycle. The obstacles a trajectory in the tube can meet get separation
+rows, the nearest K of them; after a solve every obstacle is checked, and those the
+solution meets are brought in (in place of the farthest). The LP minimises the
+separation slack; where it keeps slack the faces are repaired and solved again, and
+where no solution in the mission tube keeps separation the tube is widened step by step
+up to :attr:`MultiConfig.exit_tube_radius`.
 """
 
 from __future__ import annotations
@@ -21,11 +22,40 @@ from l2f_deconflict.campc import CampcConfig, CampcResult, CampcSolver
 from l2f_deconflict.multi.check import Obstacles, clearance, conflicts
 from l2f_deconflict.multi.config import MultiConfig
 from l2f_deconflict.multi.faces import FAR_M, guard_obstacle, pair_faces, repair_faces
-from l2f_deconflict.multi.screening import nearest
 from l2f_deconflict.registry import make_policy
 
-SWAP_ROUNDS = 1
-"""Most re-solves that bring obstacles beyond the K nearest into the LP."""
+SWAP_ROUNDS = 2
+"""Most re-solves that bring obstacles the solution meets into the LP."""
+
+
+LP_SIZES = (1, 3)
+"""Sizes of the persistent LPs below K (trajectories with separation rows)."""
+_FREE = -1
+"""Key of the row block that constrains nothing (a trajectory far away)."""
+
+
+def free_row(x_plan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A trajectory :data:`FAR_M` east of the tube with face X_NEG: rows that always hold."""
+    far = x_plan[:, 0:3] + np.array([FAR_M, 0.0, 0.0])
+    return far, np.full(x_plan.shape[0], 1, dtype=np.int64)
+
+
+def relevant(
+    x_plan: np.ndarray, rho: float, obstacles: Obstacles, delta: float, k: int
+) -> list[int]:
+    """The up to ``k`` obstacles (nearest first) that a trajectory in the tube can meet.
+
+    One whose inf-norm distance from the tube centres, over the steps it is checked on,
+    stays ``>= delta + rho`` is cleared by every trajectory in the tube: it needs no
+    rows (the check after the solve still covers it, and brings it in for a wider tube).
+    """
+    gaps = np.full(obstacles.count, np.inf)
+    for length in np.unique(obstacles.steps):
+        rows = np.flatnonzero(obstacles.steps == length)
+        d = np.abs(obstacles.states[rows, :length, 0:3] - x_plan[None, :length, 0:3])
+        gaps[rows] = d.max(axis=2).min(axis=1)
+    near = np.flatnonzero(gaps < delta + rho)
+    return [int(i) for i in near[np.argsort(gaps[near], kind="stable")][:k]]
 
 
 EXIT_STEPS_M = (0.05, 0.15, 0.3)
@@ -104,23 +134,41 @@ class CyclePlanner:
             terminal_margin=float(config.terminal_margin),
             others_weight=1.0,
         )
-        self.solver = CampcSolver(
-            model,
-            config.horizon,
-            -1,
-            config=self.campc_config,
-            n_others=config.max_neighbours - 1,
-        )
+        self._solvers: dict[int, CampcSolver] = {}
         self.policy = make_policy(config.policy, model, seed=0)
 
+    @property
+    def lp_sizes(self) -> tuple[int, ...]:
+        """Trajectories the persistent LPs hold rows for (:data:`LP_SIZES` and K)."""
+        k = int(self.config.max_neighbours)
+        return tuple(sorted({min(s, k) for s in LP_SIZES} | {k}))
+
+    def solver(self, n_obstacles: int) -> CampcSolver:
+        """The persistent CA-MPC of the smallest size that holds ``n_obstacles``.
+
+        A CA-MPC pays for every row block it holds, used or not, so a few sizes are
+        kept; each keeps its HiGHS basis from one cycle to the next.
+        """
+        size = next(s for s in self.lp_sizes if s >= n_obstacles)
+        if size not in self._solvers:
+            self._solvers[size] = CampcSolver(
+                self.model,
+                self.config.horizon,
+                -1,
+                config=self.campc_config,
+                n_others=size - 1,
+            )
+        return self._solvers[size]
+
     def warm_up(self) -> None:
-        """One solve on a conflict-free problem: builds the HiGHS model before the flight."""
+        """One solve of each LP on a conflict-free problem: builds them before the flight."""
         n = self.config.horizon
         hover = np.zeros((n + 1, 6))
         far = hover + np.array([10.0, 0, 0, 0, 0, 0])
-        self.solver.solve(
-            hover, far, 0.1, np.zeros(n + 1, dtype=np.int64), self.config.resolve_delta
-        )
+        for size in self.lp_sizes:
+            self.solver(size).solve(
+                hover, far, 0.1, np.zeros(n + 1, dtype=np.int64), self.config.resolve_delta
+            )
 
     def plan(
         self,
@@ -159,8 +207,8 @@ class CyclePlanner:
                 rows[i] = (obstacles.states[i, :, 0:3], d)
             else:
                 rows[i] = guard_obstacle(mine, obstacles.states[i], cfg.yield_guard_steps, delta)
-        gaps = np.max(np.abs(obstacles.states[:, :, 0:3] - mine[None, :, 0:3]), axis=2).min(1)
-        active = list(nearest(gaps, cfg.max_neighbours))
+        rows[_FREE] = free_row(x_plan)
+        active = relevant(x_plan, rho, obstacles, delta, cfg.max_neighbours) or [_FREE]
         counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
         best = self._solve_repaired(x_plan, rho, active, rows, counts)
         for _ in range(SWAP_ROUNDS):
@@ -170,15 +218,19 @@ class CyclePlanner:
             fresh = [int(i) for i in hit if int(i) not in active]
             if not fresh:
                 break
-            active = self._swap_in(active, fresh, best.states, rows)
+            active = self._swap_in([i for i in active if i != _FREE], fresh, best.states, rows)
             counts["swaps"] += len(fresh)
-            again = self._solve_repaired(x_plan, rho, active, rows, counts)
+            again = self._solve_repaired(x_plan, rho, active, rows, counts, repairs=1)
             if again is not None:
                 best = again
         status = PlanStatus.CLEAR
         if best is None or not self._clear(best, obstacles):
             status = PlanStatus.UNRESOLVED
             for wide_rho in exit_radii(rho, float(cfg.exit_tube_radius)):
+                more = relevant(x_plan, wide_rho, obstacles, delta, cfg.max_neighbours)
+                kept = [i for i in active if i != _FREE]
+                active = (kept + [i for i in more if i not in kept])[: cfg.max_neighbours]
+                active = active or [_FREE]
                 wide = self._solve_repaired(x_plan, wide_rho, active, rows, counts, repairs=0)
                 if wide is not None and self._clear(wide, obstacles):
                     best, status = wide, PlanStatus.TUBE_EXIT
@@ -198,12 +250,10 @@ class CyclePlanner:
     def plan_free(self, x_plan: np.ndarray, rho: float) -> PlanResult:
         """Plan the revision from ``x_plan[0]`` with no obstacle: the way back to the tube."""
         counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
-        n = self.config.horizon
-        far = x_plan[:, 0:3] + np.array([FAR_M, 0.0, 0.0])
-        rows = {0: (far, np.full(n + 1, 1, dtype=np.int64))}  # X_NEG: far east of us
+        rows = {_FREE: free_row(x_plan)}
         status = PlanStatus.CLEAR
         for r in [rho, *exit_radii(rho, float(self.config.exit_tube_radius))]:
-            res = self._solve(x_plan, r, [0], rows)
+            res = self._solve(x_plan, r, [_FREE], rows)
             counts["lp_solves"] += res.lp_solves
             if res.status.has_solution:
                 return PlanResult(status, res.states, 0.0, np.inf, **counts)
@@ -256,9 +306,14 @@ class CyclePlanner:
         return best
 
     def _solve(self, x_plan, rho, active, rows) -> CampcResult:
-        """One CA-MPC solve; ``screen``: a point with slack ends it (only clear ones fly)."""
+        """One CA-MPC solve of the obstacles ``active`` in a tube of radius ``rho``.
+
+        Screened: a first point with slack ends the solve (only clear points are flown,
+        and a repair or a wider tube follows). With a terminal margin the weighted LP can
+        leave slack where the paper's LP has none, hence its default 0.
+        """
         first = rows[active[0]]
         others = [rows[i] for i in active[1:]]
-        return self.solver.solve(
+        return self.solver(len(active)).solve(
             x_plan, first[0], rho, first[1], self.config.resolve_delta, others, screen=True
         )
