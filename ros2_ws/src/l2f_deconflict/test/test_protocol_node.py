@@ -608,3 +608,22 @@ def test_a_multi_node_revises_from_look_aheads_alone_and_sends_no_proposal():
         codes = {e.code for e in rig.events}
         assert not rig.proposals
         assert not codes & {"proposal_sent", "fallback_policy", "decisions"}, codes
+
+
+def test_the_multi_method_takes_its_settings_from_the_node_parameters():
+    from l2f_deconflict.multi import MultiConfig
+    from l2f_deconflict.nodes.agents import make_agent
+    from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS, multi_config
+    from l2f_deconflict.protocol import ProtocolAgent
+
+    values = {s.name: s.default for s in CA_MPC_PARAMETERS.specs}
+    values.update(uas_id=3, priority=5, horizon_steps=30, multi_neighbours=4, delta=0.2)
+    cfg = multi_config(values)
+    assert isinstance(cfg, MultiConfig)
+    assert (cfg.uas_id, cfg.priority, cfg.horizon, cfg.max_neighbours) == (3, 5, 30, 4)
+    assert cfg.delta == 0.2 and cfg.policy == "greedy" and cfg.terminal_margin == 0.05
+    assert isinstance(make_agent(values), ProtocolAgent)  # the default method
+    multi = make_agent({**values, "method": "multi"})
+    assert multi.config == cfg and multi.conflict_request(0.0) is None
+    with pytest.raises(ValueError, match="method must be 'pairwise' or 'multi', got 'orca'"):
+        make_agent({**values, "method": "orca"})

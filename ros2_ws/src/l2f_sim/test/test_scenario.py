@@ -363,6 +363,22 @@ def test_command_line_overrides_reach_the_ca_mpc_parameters():
         _ca_mpc_parameters(sc, bad)
 
 
+def test_the_method_reaches_the_ca_mpc_nodes_from_the_flag_or_the_scenario():
+    from l2f_sim.sim_cli import _ca_mpc_parameters, _parser
+
+    sc = load_scenario("circle_swap")
+    assert "method" not in _ca_mpc_parameters(sc, _parser().parse_args(["circle_swap"]))
+    flagged = _parser().parse_args(["circle_swap", "--method", "multi"])
+    assert _ca_mpc_parameters(sc, flagged)["method"] == "multi"
+    with pytest.raises(SystemExit):  # refused by the parser, before anything starts
+        _parser().parse_args(["circle_swap", "--method", "orca"])
+    doc = parse_scenario(_doc(deconfliction={"method": "multi", "multi_neighbours": 4}))
+    params = doc.deconfliction.ca_mpc_parameters()
+    assert params["method"] == "multi" and params["multi_neighbours"] == 4
+    with pytest.raises(ValueError, match=r"deconfliction.method: must be one of pairwise, multi"):
+        parse_scenario(_doc(deconfliction={"method": "orca"}))
+
+
 def test_a_vehicle_s_own_settings_are_what_it_changes_over_the_fleet():
     doc = _doc(
         deconfliction={"enabled": True, "separation_margin": 0.04, "high_acts_after_s": 0.5},
