@@ -88,11 +88,14 @@ def figure(rows: Sequence[dict], path: Path) -> Path:
         ("completion_ratio", "completion / plan duration"),
         ("cpu_p99_ms", "CPU per UAS per cycle, p99 [ms]"),
     )
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 3.8))
     families = sorted({r["family"] for r in rows})
-    styles = ["-o", "--s", ":^", "-.v", "-x", "--d"]
+    methods = sorted({r["method"] for r in rows})
+    colours = {m: f"C{i}" for i, m in enumerate(methods)}  # one colour per method
+    markers = ["o", "s", "^", "v", "x", "d", "*", "P"]  # one marker and dash per family
+    dashes = ["-", "--", ":", "-.", (0, (5, 1)), (0, (1, 3))]
     for ax, (key, label) in zip(axes, panels, strict=True):
-        for m in sorted({r["method"] for r in rows}):
+        for m in methods:
             for f_i, fam in enumerate(families):
                 cell = sorted(
                     (r for r in rows if r["method"] == m and r["family"] == fam),
@@ -101,16 +104,20 @@ def figure(rows: Sequence[dict], path: Path) -> Path:
                 xs = [r["uas"] for r in cell if r[key] is not None]
                 ys = [r[key] for r in cell if r[key] is not None]
                 if xs:
-                    tag = m if len(families) == 1 else f"{m} {fam}"
-                    ax.plot(xs, ys, styles[f_i % len(styles)], label=tag)
+                    ax.plot(
+                        xs, ys, color=colours[m], marker=markers[f_i % len(markers)],
+                        linestyle=dashes[f_i % len(dashes)], alpha=0.8,
+                        label=m if len(families) == 1 else f"{m}, {fam}",
+                    )  # fmt: skip
         if key in ("separated", "missions_kept"):
             ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("UAS (N)")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
     axes[-1].set_yscale("log")
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=7, ncol=1 + len(labels) // 16)
+    fig.tight_layout(rect=(0, 0, 0.8 if len(labels) > 16 else 0.88, 1))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
