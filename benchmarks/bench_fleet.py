@@ -32,7 +32,7 @@ for pkg in ("l2f_core", "l2f_deconflict", "l2f_planner", "l2f_sim"):
 from l2f_sim.lockstep.campaign import fleet_campaign, write_json  # noqa: E402
 from l2f_sim.lockstep.comparison import comparison_row, figure, table  # noqa: E402
 from l2f_sim.lockstep.generators import GENERATORS, parse_generator  # noqa: E402
-from l2f_sim.lockstep.methods import method_names  # noqa: E402
+from l2f_sim.lockstep.registry import method_names  # noqa: E402
 
 
 def _names(text: str, known, what: str) -> list[str]:

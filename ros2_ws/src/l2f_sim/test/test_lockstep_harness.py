@@ -5,8 +5,9 @@ import pytest
 
 from l2f_sim.lockstep.generators import parse_generator
 from l2f_sim.lockstep.harness import HarnessConfig, draws, fly
-from l2f_sim.lockstep.methods import Command, FleetMethod, Message, NoneMethod, make_method
+from l2f_sim.lockstep.methods import Command, FleetMethod, Message, NoneMethod
 from l2f_sim.lockstep.metrics import run_metrics
+from l2f_sim.lockstep.registry import make_method
 
 pytestmark = pytest.mark.fleet
 

@@ -25,9 +25,9 @@ import numpy as np
 from l2f_core.files import atomic_savez
 from l2f_sim.lockstep.generators import parse_generator
 from l2f_sim.lockstep.harness import HarnessConfig, fly
-from l2f_sim.lockstep.methods import make_method
 from l2f_sim.lockstep.metrics import run_metrics, summary
 from l2f_sim.lockstep.plans import DEFAULT_DELTA, read_plan_file
+from l2f_sim.lockstep.registry import make_method
 
 
 def is_plan_file(scenario: str) -> bool:

@@ -23,7 +23,7 @@ import numpy as np
 
 from l2f_sim.lockstep.campaign import fleet_campaign, scenario_plans, write_json
 from l2f_sim.lockstep.comparison import comparison_row, figure, table
-from l2f_sim.lockstep.methods import DEFAULT_METHOD, method_names
+from l2f_sim.lockstep.registry import DEFAULT_METHOD, method_names
 
 
 def default_out() -> Path:

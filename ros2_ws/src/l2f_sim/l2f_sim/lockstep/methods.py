@@ -1,4 +1,4 @@
-"""The interface a deconfliction method offers the lockstep harness, and the method registry.
+"""The interface a deconfliction method offers the lockstep harness, and plans flown as-is.
 
 A :class:`FleetMethod` holds the onboard state of every UAS of one run. The harness
 (:mod:`l2f_sim.lockstep.harness`) calls, once per 10 Hz cycle and UAS, :meth:`FleetMethod.
@@ -8,7 +8,8 @@ cycle` with the UAS' measured state and the peer messages delivered to it, and s
 ROS subscription callback does), the others in the next cycle's inbox. Between cycles
 the vehicle tracks :meth:`FleetMethod.setpoint`.
 
-Methods, by name (:data:`METHODS`, :func:`make_method`):
+Methods, by name (:data:`l2f_sim.lockstep.registry.METHODS`,
+:func:`~l2f_sim.lockstep.registry.make_method`):
 
 ``none``
     The plans flown as they are (:class:`NoneMethod`).
@@ -19,16 +20,16 @@ Methods, by name (:data:`METHODS`, :func:`make_method`):
 ``orca``
     ORCA-3D (RVO2-3D, :mod:`l2f_sim.lockstep.orca`).
 ``multi``
-    The multi-UAS protocol of :mod:`l2f_deconflict.multi`, when that package is installed
-    (:func:`_multi`). A further method is one more entry of :data:`METHODS`: a name and a
-    zero-argument factory returning a :class:`FleetMethod`.
+    The multi-UAS method of :mod:`l2f_deconflict.multi`, when that package is installed.
+
+A further method is one more entry of the registry's ``METHODS``: a name and a
+zero-argument factory returning a :class:`FleetMethod`.
 """
 
 from __future__ import annotations
 
-import importlib.util
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,66 +125,3 @@ class NoneMethod(PlanTracking):
     def setpoint(self, uid: int, t: float) -> Command:
         """The plan."""
         return self.plan_command(uid, t)
-
-
-def _pairwise() -> FleetMethod:
-    from l2f_sim.lockstep.protocol_methods import ProtocolMethod
-
-    return ProtocolMethod("pairwise")
-
-
-def _paper() -> FleetMethod:
-    from l2f_sim.lockstep.protocol_methods import ProtocolMethod
-
-    return ProtocolMethod("paper")
-
-
-def _orca() -> FleetMethod:
-    from l2f_sim.lockstep.orca import OrcaMethod
-
-    return OrcaMethod()
-
-
-def _multi() -> FleetMethod:
-    """The multi-UAS agents (:mod:`l2f_deconflict.multi`) behind the look-ahead interface.
-
-    ``MultiAgent`` has ProtocolAgent's interface (``set_plan``, ``on_lookahead``,
-    ``tick``, ``lookahead``, ``setpoint``, ``conflict_request`` -> None), so the protocol
-    driver flies it.
-    """
-    from l2f_sim.lockstep.protocol_methods import ProtocolMethod
-
-    return ProtocolMethod("multi")
-
-
-def multi_available() -> bool:
-    """Whether the multi-UAS package is installed."""
-    try:
-        return importlib.util.find_spec("l2f_deconflict.multi") is not None
-    except ModuleNotFoundError:
-        return False
-
-
-METHODS: dict[str, Callable[[], FleetMethod]] = {
-    "none": NoneMethod,
-    "pairwise": _pairwise,
-    "paper": _paper,
-    "orca": _orca,
-    "multi": _multi,
-}
-"""Method name -> factory. ``multi`` is offered only when :func:`multi_available`."""
-
-DEFAULT_METHOD = "pairwise"
-"""The CA-MPC node's shipped method: the pairwise protocol with config/onboard.yaml."""
-
-
-def method_names() -> tuple[str, ...]:
-    """The methods this installation offers."""
-    return tuple(m for m in METHODS if m != "multi" or multi_available())
-
-
-def make_method(name: str) -> FleetMethod:
-    """A fresh method by name (``ValueError`` naming ``--method`` when unknown)."""
-    if name not in method_names():
-        raise ValueError(f"--method: unknown method {name!r} (known: {', '.join(method_names())})")
-    return METHODS[name]()
