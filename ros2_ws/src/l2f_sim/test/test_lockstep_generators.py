@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from l2f_sim.lockstep.generators import GENERATORS, parse_generator
-from l2f_sim.lockstep.plans import plan_state, plans_duration
+from l2f_sim.lockstep.plans import plan_point, plan_state, plans_duration
 
 
 @pytest.mark.parametrize("name", sorted(GENERATORS))
@@ -72,3 +72,13 @@ def test_a_spec_names_every_parameter_it_flies():
     spec = parse_generator("corridors:n=8,gap=0.5")
     assert spec.text == "corridors:n=8,length=6.0,width=0.3,gap=0.5,rho=0.25"
     assert parse_generator(spec.text) == spec
+
+
+def test_a_plan_at_one_time_is_the_plan_at_many():
+    spec = parse_generator("sphere_swap:n=4").plans(1)[2]
+    t = np.r_[0.0, spec.t0, np.linspace(0.0, 12.0, 301), 11.0]
+    p, v, a = plan_state(spec, t)
+    for j, tj in enumerate(t):
+        one = plan_point(spec, tj)
+        for k in range(3):
+            np.testing.assert_allclose(one[k], (p, v, a)[k][j], atol=1e-9)

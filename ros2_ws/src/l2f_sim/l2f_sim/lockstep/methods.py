@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from l2f_deconflict.protocol.fleet_sim import PlanSpec
-from l2f_sim.lockstep.plans import plan_state
+from l2f_sim.lockstep.plans import plan_point
 
 
 @dataclass(frozen=True)
@@ -109,8 +109,7 @@ class PlanTracking(FleetMethod):
 
     def plan_command(self, uid: int, t: float) -> Command:
         """The plan of ``uid`` at ``t``."""
-        p, v, a = plan_state(self.plans[uid], t)
-        return Command(p[0], v[0], a[0])
+        return Command(*plan_point(self.plans[uid], t))
 
 
 class NoneMethod(PlanTracking):

@@ -64,6 +64,30 @@ def plan_state(spec: PlanSpec, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pos, np.where(outside, 0.0, vel), np.where(outside, 0.0, acc)
 
 
+def plan_point(spec: PlanSpec, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(position, velocity, acceleration), (3,) each, of the plan at one time ``t`` [s].
+
+    :func:`plan_state` at a scalar without its array overhead (asked 50 times a second).
+    """
+    x = spec.states
+    last = len(x) - 1
+    u = (float(t) - spec.t0) / spec.dt
+    if u < 0.0 or last == 0:
+        return x[0, 0:3].astype(float), np.zeros(3), np.zeros(3)
+    if u > last:
+        return x[last, 0:3].astype(float), np.zeros(3), np.zeros(3)
+    k = min(int(u), last - 1)
+    s = u - k
+    h = spec.dt
+    p0, v0, p1, v1 = x[k, 0:3], x[k, 3:6], x[k + 1, 0:3], x[k + 1, 3:6]
+    s2, s3 = s * s, s * s * s
+    pos = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * v0
+    pos = pos + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * h * v1
+    vel = (6 * s2 - 6 * s) / h * (p0 - p1) + (3 * s2 - 4 * s + 1) * v0 + (3 * s2 - 2 * s) * v1
+    acc = (12 * s - 6) / (h * h) * (p0 - p1) + (6 * s - 4) / h * v0 + (6 * s - 2) / h * v1
+    return pos, vel, acc
+
+
 def plans_duration(plans: Mapping[int, PlanSpec]) -> float:
     """Time of the last plan's end, from the run's start at t = 0 [s]."""
     return max(plan_end(s) for s in plans.values())
