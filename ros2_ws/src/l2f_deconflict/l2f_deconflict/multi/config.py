@@ -59,9 +59,10 @@ class MultiConfig:
         takes its offset from the plan linearly to zero over this many steps [steps].
     terminal_margin : float
         The revision ends this far inside the tube with a velocity within this much per
-        second of the plan's [m] (:attr:`CampcConfig.terminal_margin`). Default 0: the
-        screened solves of :mod:`~l2f_deconflict.multi.planner` would lose the zero-slack
-        points of a conflict at the window's end that the margin leaves slack in.
+        second of the plan's [m] (:attr:`CampcConfig.terminal_margin`). Default 0: with
+        a margin a screened solve that leaves slack is solved again in full
+        (:meth:`CyclePlanner._solve <l2f_deconflict.multi.planner.CyclePlanner._solve>`),
+        one to three more LPs in the cycles that need them most.
     smooth_inputs : bool
         Among the solutions of least slack, the one whose inputs stay closest to the
         plan's (:meth:`CampcConfig.smooth`); otherwise the paper's LP vertex.

@@ -309,11 +309,20 @@ class CyclePlanner:
         """One CA-MPC solve of the obstacles ``active`` in a tube of radius ``rho``.
 
         Screened: a first point with slack ends the solve (only clear points are flown,
-        and a repair or a wider tube follows). With a terminal margin the weighted LP can
-        leave slack where the paper's LP has none, hence its default 0.
+        and a repair or a wider tube follows). With a terminal margin the screened LP can
+        leave slack where the paper's LP has none (a conflict at the window's end), so a
+        point with slack is then solved again in full.
         """
         first = rows[active[0]]
         others = [rows[i] for i in active[1:]]
-        return self.solver(len(active)).solve(
-            x_plan, first[0], rho, first[1], self.config.resolve_delta, others, screen=True
-        )
+        solver = self.solver(len(active))
+        args = (x_plan, first[0], rho, first[1], self.config.resolve_delta, others)
+        res = solver.solve(*args, screen=True)
+        if (
+            self.campc_config.terminal_margin > 0.0
+            and res.status.has_solution
+            and res.slack + res.others_slack > res.slack_tol
+        ):
+            full = solver.solve(*args)
+            return replace(full, lp_solves=res.lp_solves + full.lp_solves)
+        return res
