@@ -10,15 +10,18 @@ method and n over the seeds:
 * ``separated``: runs whose every pair kept ``delta`` (0.1 m, inf-norm) between samples;
 * ``at_goal``: runs whose every UAS ends within ``GOAL_TOLERANCE_M`` of its goal;
 * ``min_separation``: the smallest pairwise distance of each run [m];
-* ``tube_excess``: largest ``|p - plan p|_inf - rho`` of each run [m];
+* ``tube_excess_max``: largest ``|p - plan p|_inf - rho`` of any run [m]; ``in_tubes``:
+  runs whose every UAS stayed in its tube;
 * ``cpu_per_uas_cycle_ms``: p50 / p99 / max of the process time of one UAS' cycle
   (multi: each ``tick``; pairwise: each UAS' cycle with its exchange, wall time);
 * the multi method's counts (LP solves, tube exits, fallbacks, cycles with nothing clear).
 
 Usage::
 
-    python benchmarks/bench_multi.py [--n 6 8 12 16] [--seeds 20] [--pairwise 6 8]
+    python benchmarks/bench_multi.py [--n 6 8 12 16] [--seeds 20] [--pairwise 6 8 12 16]
         [--out runs/bench/bench_multi.json]
+
+(``--n`` with no value: no multi cell.)
 """
 
 from __future__ import annotations
@@ -105,6 +108,7 @@ def summary(runs: list[dict]) -> dict:
         "at_goal": sum(r["at_goal"] for r in runs),
         "min_separation": [round(r["min_separation"], 4) for r in runs],
         "tube_excess_max": round(max(r["tube_excess"] for r in runs), 3),
+        "in_tubes": sum(r["tube_excess"] <= 1e-6 for r in runs),
         "cpu_per_uas_cycle_ms": {
             "p50": round(float(np.percentile(cpu, 50)), 3),
             "p99": round(float(np.percentile(cpu, 99)), 3),
@@ -117,7 +121,7 @@ def summary(runs: list[dict]) -> dict:
 def main(argv=None) -> None:
     """Run the cells asked for and write the JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, nargs="+", default=[6, 8, 12, 16])
+    ap.add_argument("--n", type=int, nargs="*", default=[6, 8, 12, 16])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--pairwise", type=int, nargs="*", default=[6, 8])
     ap.add_argument("--out", default="runs/bench/bench_multi.json")
