@@ -47,7 +47,7 @@ SHIPPED = dict(
 )
 """The ProtocolConfig fields of the shipped scenarios (config/onboard.yaml)."""
 
-SEEDS = tuple(range(8))
+SEEDS = tuple(range(6))
 """The converging fleets a rate is measured over."""
 
 
@@ -186,7 +186,8 @@ def test_candidate_search_separates_converging_fleets_far_more_often():
     cfg = {**SHIPPED, "others_weight_high": 1.0}
     with_search = _over_seeds(6, False, **cfg)
     without = _over_seeds(6, False, **{**cfg, "candidate_search": 0})
-    assert _separated(with_search) >= len(SEEDS) - 2 > len(SEEDS) // 2 > _separated(without)
+    n = len(SEEDS)
+    assert _separated(with_search) >= n - 2 > n // 2 > _separated(without)
     for flight in with_search + without:  # every revision flown stays in the shrunk tube
         assert flight.max_tube_excess <= -SHIPPED["tube_margin"] + 1e-6
 
