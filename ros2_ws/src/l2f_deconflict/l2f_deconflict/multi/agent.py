@@ -34,21 +34,20 @@ from l2f_deconflict.multi.planner import CyclePlanner, PlanStatus
 from l2f_deconflict.multi.priority import outranks
 from l2f_deconflict.multi.screening import in_reach
 from l2f_deconflict.protocol.agent import ProtocolStats
-from l2f_deconflict.protocol.grid import IntendedTrajectory, PlanGrid, Setpoint, grid_index
+from l2f_deconflict.protocol.grid import IntendedTrajectory, PlanGrid, grid_index
 from l2f_deconflict.protocol.messages import (
     Actions,
     Adoption,
     EventCode,
     Level,
-    LookAheadData,
     OutcomeCode,
     ProtocolEvent,
-    Source,
 )
+from l2f_deconflict.protocol.outputs import IntendedOutputs
 from l2f_deconflict.protocol.peers import PeerTracking, peer_window
 
 
-class MultiAgent(PeerTracking):
+class MultiAgent(PeerTracking, IntendedOutputs):
     """One UAS' side of the multi-UAS method (see the module docstring).
 
     Parameters
@@ -129,32 +128,6 @@ class MultiAgent(PeerTracking):
     def conflict_request(self, now: float, peer: int | None = None) -> None:
         """None: the method asks no conflict-resolution service and exchanges nothing."""
         return None
-
-    def lookahead(self, now: float) -> LookAheadData | None:
-        """Intended look-ahead from the grid step at or before ``now``."""
-        if self.intended is None:
-            return None
-        cfg = self.config
-        k = grid_index(now, cfg.dt)
-        ks = np.arange(k, k + cfg.horizon + 1)
-        self._sequence += 1
-        src = Source.REVISED if self.intended.revised_until >= k else Source.PLAN
-        return LookAheadData(
-            self.uas_id,
-            int(cfg.priority),
-            self._sequence,
-            src,
-            k * cfg.dt,
-            cfg.dt,
-            self.intended.plan.rho,
-            cfg.validity_s,
-            self.intended.at_steps(ks),
-            self.intended.plan.at_steps(ks)[:, 0:3],
-        )
-
-    def setpoint(self, t: float) -> Setpoint | None:
-        """Setpoint of the intended trajectory at ``t`` (None before a plan)."""
-        return None if self.intended is None else self.intended.setpoint(t)
 
     # --- cycle --------------------------------------------------------------------------
     def tick(self, now: float) -> Actions:

@@ -115,6 +115,9 @@ Where each part lives
     ``grid.py``
         The common time grid, the mission plan on it (:class:`PlanGrid`), the intended
         trajectory with its adopted revisions and return blends, setpoints.
+    ``outputs.py``
+        The look-ahead an agent broadcasts and the setpoint it flies, from its intended
+        trajectory (shared with the multi-UAS agent).
     ``peers.py``
         Peers' look-aheads on the grid, held and expired; distances to them; the further
         peers a CA-MPC keeps apart from (``avoid_others``).

@@ -25,7 +25,7 @@ from l2f_deconflict.pipelines import PlusPipeline
 from l2f_deconflict.protocol.candidates import CandidateSearch, GivenDecisions
 from l2f_deconflict.protocol.config import ProtocolConfig
 from l2f_deconflict.protocol.conflicts import ConflictDetection
-from l2f_deconflict.protocol.grid import IntendedTrajectory, PlanGrid, Setpoint, grid_index
+from l2f_deconflict.protocol.grid import IntendedTrajectory, PlanGrid
 from l2f_deconflict.protocol.high_side import HighSide
 from l2f_deconflict.protocol.low_side import LowSide, PendingExchange
 from l2f_deconflict.protocol.messages import (
@@ -33,11 +33,10 @@ from l2f_deconflict.protocol.messages import (
     Adoption,
     EventCode,
     Level,
-    LookAheadData,
     Outcome,
     ProtocolEvent,
-    Source,
 )
+from l2f_deconflict.protocol.outputs import IntendedOutputs
 from l2f_deconflict.protocol.peers import PeerTracking, PeerView
 from l2f_deconflict.protocol.solvers import OTHERS_TIERS, AgentSolvers
 from l2f_deconflict.registry import make_policy
@@ -55,7 +54,13 @@ class ProtocolStats:
 
 
 class ProtocolAgent(
-    LowSide, HighSide, CandidateSearch, ConflictDetection, PeerTracking, AgentSolvers
+    LowSide,
+    HighSide,
+    CandidateSearch,
+    ConflictDetection,
+    PeerTracking,
+    IntendedOutputs,
+    AgentSolvers,
 ):
     """One UAS' side of the protocol (Algorithm 1; :mod:`l2f_deconflict.protocol`).
 
@@ -179,32 +184,6 @@ class ProtocolAgent(
         self._odom = (float(t), s)
 
     # --- own outputs --------------------------------------------------------------------
-    def lookahead(self, now: float) -> LookAheadData | None:
-        """Intended look-ahead of this UAS from the grid step at or before ``now``."""
-        if self.intended is None:
-            return None
-        cfg = self.config
-        k = grid_index(now, cfg.dt)
-        ks = np.arange(k, k + cfg.horizon + 1)
-        self._sequence += 1
-        src = Source.REVISED if self.intended.revised_until >= k else Source.PLAN
-        return LookAheadData(
-            self.uas_id,
-            int(cfg.priority),
-            self._sequence,
-            src,
-            k * cfg.dt,
-            cfg.dt,
-            self.intended.plan.rho,
-            cfg.validity_s,
-            self.intended.at_steps(ks),
-            self.intended.plan.at_steps(ks)[:, 0:3],
-        )
-
-    def setpoint(self, t: float) -> Setpoint | None:
-        """Setpoint of the intended trajectory at ``t`` (None before a plan)."""
-        return None if self.intended is None else self.intended.setpoint(t)
-
     # --- cycle --------------------------------------------------------------------------
     def tick(self, now: float) -> Actions:
         """Expire silent peers; time out an exchange whose ``apply_at`` has come.
