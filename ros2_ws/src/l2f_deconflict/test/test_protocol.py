@@ -323,6 +323,8 @@ def test_a_stale_rejection_hands_the_low_the_current_look_ahead_for_its_retry():
     agents, _, prop, later = _stale_setup()
     out = agents[2].on_proposal(prop, later + 0.01).outcomes[0]
     assert out.outcome is OutcomeCode.REJECTED and out.revised is not None
+    # Every number in it is one the receiver accepts (msg_to_outcome refuses NaN).
+    assert not np.isnan(out.slack) and not np.isnan(out.min_separation)
     assert EventCode.EXCHANGE_REJECTED in _codes(agents[1].on_outcome(out, later + 0.02))
     # The retry, at once, is built on the attached look-ahead and is not stale.
     retry_req = agents[1].conflict_request(later + 0.02, peer=2)

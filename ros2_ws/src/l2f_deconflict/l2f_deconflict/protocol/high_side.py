@@ -44,7 +44,12 @@ class HighSide:
         code: EventCode = EventCode.STALE,
         current: LookAheadData | None = None,
     ) -> Actions:
-        """REJECTED outcome; ``current``: this UAS' newest look-ahead, for the retry."""
+        """REJECTED outcome; ``current``: this UAS' newest look-ahead, for the retry.
+
+        A rejection revises no trajectory, so its ``min_separation`` is inf (no pair of
+        outcome trajectories to measure), a value every receiver accepts; NaN is refused
+        as malformed (:func:`~l2f_deconflict.nodes.conversions.msg_to_outcome`).
+        """
         out = Outcome(
             self.uas_id,
             p.from_uas,
@@ -52,7 +57,7 @@ class HighSide:
             p.apply_at,
             OutcomeCode.REJECTED,
             0.0,
-            float("nan"),
+            float("inf"),
             current,
         )
         ev = ProtocolEvent(
