@@ -21,7 +21,17 @@ READY_TOPIC = "/l2f/ready"
 """Shared topic of the reports (one latched sample per reporting node)."""
 
 PLAN_HELD = "plan_held"
-"""``Event.code`` of a report."""
+"""``Event.code`` of a node's report that it holds its plan."""
+
+RECORDER_MATCHES_TOPIC = "/bag_recorder/matches"
+"""The bag recorder's latched reports (``Event``, code :data:`RECORDING_MATCHED`). Outside
+the recorded prefixes: a replayed bag is then recorded without the first recorder's."""
+
+RECORDING_MATCHED = "recording_matched"
+"""``Event.code`` of the bag recorder's report: ``detail`` is a JSON object, recorded topic
+-> publishers its subscription is matched with. A recorder subscription that exists on
+the graph need not be matched with every writer of a shared topic yet (a CI bag missed a
+UAS' first 0.5 s of look-aheads that way), and only the reader knows its matches."""
 
 READY_READER_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

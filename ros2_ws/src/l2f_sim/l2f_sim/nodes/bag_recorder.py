@@ -15,13 +15,22 @@ The recording subscriptions are therefore polled (:mod:`l2f_core.ros.polling`):
 :func:`record_for` wakes every ``drain_period_s``, writes what they hold
 (:meth:`BagRecorder.drain`; a depth of 100 holds seconds of any topic) and gives the
 executor, which then waits on the timers only, one turn.
+
+Until the simulator starts its clock, the recorder reports on ``/bag_recorder/matches``
+how many publishers each recording subscription is matched with
+(:data:`~l2f_core.ros.readiness.RECORDING_MATCHED`): the simulator holds t = 0 until every
+publisher it sees on a recorded topic is matched, so the bag holds each topic from its
+first message.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
+import struct
 import time
 
+from l2f_interfaces.msg import Event
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -32,6 +41,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from l2f_core.ros.node_main import run_node
 from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all
+from l2f_core.ros.qos import LATCHED_QOS
+from l2f_core.ros.readiness import RECORDER_MATCHES_TOPIC, RECORDING_MATCHED
 from l2f_sim.bag import BagWriter, l2f_typestore, qos_record
 from l2f_sim.nodes.recorder_parameters import BAG_RECORDER_PARAMETERS
 from l2f_sim.nodes.recorder_parameters import (
@@ -55,6 +66,11 @@ def adapted_qos(publisher_infos) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
 
+
+CLOCK_TOPIC = "/clock"
+
+MATCH_REPORT_PERIOD_S = 0.1
+"""How often [s, wall] the matches are checked (and reported when changed) before t > 0."""
 
 RECORDER_NODE_NAME = "bag_recorder"
 """The recorder's node name (the simulator's ``wait_for_recorder`` looks for it)."""
@@ -86,12 +102,17 @@ class BagRecorder(Node):
         self._bag = BagWriter(values["bag_path"], self._store)  # last: every parameter is valid
         self._subs = {}
         self._polled = PolledGroup()
+        self._matches_pub = self.create_publisher(Event, RECORDER_MATCHES_TOPIC, LATCHED_QOS)
+        self._reported: dict[str, int] | None = None
         self._discover()
         # Wall-clock housekeeping: on /clock (use_sim_time) these timers would not fire
         # while the simulator holds t = 0 waiting for this recorder to subscribe.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(period), self._discover, clock=steady)
         self.create_timer(float(flush), self._bag.flush, clock=steady)
+        self._match_timer = self.create_timer(
+            MATCH_REPORT_PERIOD_S, self._report_matches, clock=steady
+        )
 
     @property
     def counts(self) -> dict[str, int]:
@@ -102,6 +123,27 @@ class BagRecorder(Node):
         """Publishers the recording subscription of ``topic`` is matched with (0: none yet)."""
         sub = self._subs.get(topic)
         return 0 if sub is None else sub.get_publisher_count()
+
+    def _report_matches(self) -> None:
+        matches = {
+            topic: sub.get_publisher_count() for topic, sub in self._subs.items() if sub
+        }
+        if matches == self._reported:
+            return
+        msg = Event(level=Event.LEVEL_INFO, code=RECORDING_MATCHED)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.detail = json.dumps(matches, sort_keys=True)
+        self._matches_pub.publish(msg)
+        self._reported = matches
+
+    def _clock_seen(self, data: bytes) -> None:
+        # A /clock message past t = 0: the simulator has started, the reports are over.
+        # CDR: a 4-byte encapsulation header, then int32 sec and uint32 nanosec.
+        if len(data) >= 12:
+            order = "<" if data[1] & 1 else ">"
+            sec, nanosec = struct.unpack_from(order + "iI", data, 4)
+            if sec or nanosec:
+                self._match_timer.cancel()
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -148,10 +190,14 @@ class BagRecorder(Node):
         taken.sort(key=lambda item: item[0])
         for stamp_ns, topic, data in taken:
             self._bag.write(topic, stamp_ns, data)
+            if topic == CLOCK_TOPIC and not self._match_timer.is_canceled():
+                self._clock_seen(data)
         return len(taken)
 
     def _write(self, topic: str, data: bytes, info) -> None:
         self._bag.write(topic, self._stamp_ns(info), data)
+        if topic == CLOCK_TOPIC and not self._match_timer.is_canceled():
+            self._clock_seen(data)
 
     def _stamp_ns(self, info) -> int:
         # A middleware without reception times reports 0: then the time it is taken.

@@ -48,8 +48,14 @@ from l2f_core.ros.executors import make_executor, spin_once_or_end
 from l2f_core.ros.node_main import run_node
 from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all
-from l2f_core.ros.qos import EVENTS_QOS, STATE_QOS
-from l2f_core.ros.readiness import PLAN_HELD, READY_READER_QOS, READY_TOPIC
+from l2f_core.ros.qos import EVENTS_QOS, LATCHED_QOS, STATE_QOS
+from l2f_core.ros.readiness import (
+    PLAN_HELD,
+    READY_READER_QOS,
+    READY_TOPIC,
+    RECORDER_MATCHES_TOPIC,
+    RECORDING_MATCHED,
+)
 from l2f_deconflict.nodes.conversions import lookahead_to_data
 from l2f_sim.config import ForceModel, SetpointHold, SimConfig
 from l2f_sim.nodes.bag_recorder import RECORDED_PREFIXES, RECORDER_NODE_NAME
@@ -183,8 +189,13 @@ class SimulatorNode(Node):
             else []
         )
         self._holding: dict[int, set[str]] = {i: set() for i in ids}  # uas -> nodes with plan
+        self._recorder_matches: dict[str, int] = {}  # recorded topic -> matched publishers
         if self._plans_held:
             self.create_subscription(Event, READY_TOPIC, self._on_ready, READY_READER_QOS)
+        if self._wait_subs:
+            self.create_subscription(
+                Event, RECORDER_MATCHES_TOPIC, self._on_recorder_matches, LATCHED_QOS
+            )
         self.get_logger().info(
             f"{n} vehicles {list(ids)}, physics {physics_hz} Hz, control {control_hz} Hz, "
             f"odom {odom_hz} Hz, /clock {clock_hz} Hz, real-time factor {self._rtf or 'max'}, "
@@ -209,6 +220,14 @@ class SimulatorNode(Node):
     def _on_ready(self, msg: Event) -> None:
         if msg.code == PLAN_HELD and msg.uas_id in self._holding:
             self._holding[msg.uas_id].add(msg.detail)
+
+    def _on_recorder_matches(self, msg: Event) -> None:
+        if msg.code == RECORDING_MATCHED:
+            try:
+                matches = json.loads(msg.detail)
+                self._recorder_matches = {str(k): int(v) for k, v in matches.items()}
+            except (ValueError, TypeError, AttributeError) as exc:
+                self.get_logger().warning(f"recorder report ignored: {msg.detail!r}: {exc}")
 
     def _on_setpoint(self, k: int, msg: FullStateSetpoint) -> None:
         self._heard[k] = True
@@ -427,15 +446,13 @@ class SimulatorNode(Node):
                 return False
         # The fleet's topics too (look-aheads, setpoints, intended trajectories, exchanges):
         # their publishers exist before t = 0, and their first messages are the flight's
-        # first conflicts. Only the graph can be read for those: the recorder listed.
+        # first conflicts. Only the recorder knows its matches with their writers: its
+        # report must count every publisher this node sees.
         own = {pub.topic_name for pub in (*self._odom, self._clock_pub)}
         for topic, _ in self.get_topic_names_and_types():
             if topic in own or not topic.startswith(RECORDED_PREFIXES):
                 continue
-            if self.count_publishers(topic) and not any(
-                i.node_name == RECORDER_NODE_NAME
-                for i in self.get_subscriptions_info_by_topic(topic)
-            ):
+            if self._recorder_matches.get(topic, 0) < self.count_publishers(topic):
                 return False
         return True
 
