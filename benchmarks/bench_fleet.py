@@ -3,7 +3,8 @@
 Every cell (family, N, method) is ``--seeds`` runs of ``./l2f fleet``'s campaign code
 (:func:`l2f_sim.lockstep.campaign.fleet_campaign`): the family's generator at N UAS with
 its default parameters, the run's seed drawing the generator's jitter and the link's
-losses, vehicles with the paper's limits tracking each method's setpoints at 50 Hz.
+losses, vehicles with the paper's limits tracking each method's setpoints at 50 Hz
+(``--physics``: the PyBullet Crazyflies at 60 Hz).
 Runs are independent jobs on a local process pool (``--workers``) and resumable: the
 cells' run directories under ``--runs`` keep every flown file and result, so a campaign
 stopped half-way goes on where it stopped. Writes the comparison rows and the table to
@@ -14,7 +15,7 @@ Usage::
 
     python benchmarks/bench_fleet.py [--families circle_swap,crossings] [--sizes 8,16]
         [--methods none,pairwise,paper,orca] [--seeds 3] [--delay-ms 0] [--loss 0]
-        [--workers 2] [--out runs/bench/bench_fleet.json] [--runs runs/bench/fleet]
+        [--workers 2] [--physics] [--out runs/bench/bench_fleet.json] [--runs runs/bench/fleet]
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--delay-ms", type=float, default=0.0)
     ap.add_argument("--loss", type=float, default=0.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--physics", action="store_true", help="PyBullet Crazyflies")
     ap.add_argument("--out", type=Path, default=ROOT / "runs/bench/bench_fleet.json")
     ap.add_argument("--runs", type=Path, default=ROOT / "runs/bench/fleet")
     args = ap.parse_args(argv)
@@ -67,8 +69,17 @@ def main(argv=None) -> int:
             cell = args.runs / f"{family}_n{n}"
             if args.delay_ms or args.loss:
                 cell = cell.with_name(f"{cell.name}_d{args.delay_ms:g}_l{args.loss:g}")
+            if args.physics:
+                cell = cell.with_name(f"{cell.name}_physics")
             docs = fleet_campaign(
-                spec.text, methods, args.seeds, args.delay_ms, args.loss, cell, args.workers
+                spec.text,
+                methods,
+                args.seeds,
+                args.delay_ms,
+                args.loss,
+                cell,
+                args.workers,
+                physics=args.physics,
             )
             rows += [comparison_row(docs[m], family) for m in methods]
             print(f"{family} N={n}: done", flush=True)
@@ -85,6 +96,7 @@ def main(argv=None) -> int:
             "seeds": args.seeds,
             "delay_ms": args.delay_ms,
             "loss": args.loss,
+            "vehicles": "physics" if args.physics else "model",
             "machine": {"python": platform.python_version(), "cpu": platform.processor()},
             "campaign_wall_s": round(time.perf_counter() - wall0, 1),
             "main_process_cpu_s": round(time.process_time() - cpu0, 1),

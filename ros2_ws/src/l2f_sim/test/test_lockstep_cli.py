@@ -80,6 +80,19 @@ def test_a_plan_file_and_several_methods_side_by_side(tmp_path, capsys):
     assert none["separated"] == 0.0 and pairwise["min_separation_m"] > none["min_separation_m"]
 
 
+def test_physics_runs_are_named_and_not_taken_for_the_model_runs(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["circle_swap:n=4", "--method", "orca", "--out", str(out), "--workers", "1"]
+    assert cli.main(argv) == 0
+    assert json.loads((out / "fleet.json").read_text())["vehicles"] == "model"
+    assert cli.main([*argv, "--physics"]) == 0
+    doc = json.loads((out / "fleet.json").read_text())
+    assert doc["vehicles"] == "physics"
+    _flown_is_per_spec(out / "flown_seed0.npz", 4)
+    with np.load(out / "flown_seed0.npz") as f:
+        assert np.allclose(np.diff(f["t"]), 1 / 60)  # flown again, by PyBullet
+
+
 @pytest.mark.parametrize(
     ("argv", "field"),
     [

@@ -83,3 +83,33 @@ def test_orca_keeps_delta_in_jittered_circle_swaps():
         r = run_metrics(fly(plans, make_method("orca"), 0.1, seed), plans, 0.1)
         assert r["min_separation_m"] >= 0.1, (seed, r)
         assert r["reached"] == 8 and not r["deadlock"]
+
+
+def test_physics_flies_the_crazyflies_close_to_the_double_integrator_until_they_meet():
+    plans = parse_generator("circle_swap:n=4").plans(0)
+    model = fly(plans, NoneMethod(), 0.1, 0)
+    physics = fly(plans, NoneMethod(), 0.1, 0, HarnessConfig.with_physics())
+    assert np.allclose(np.diff(physics.t), 1 / 60)
+    # Before the vehicles meet (the plans cross at the centre halfway) both track the plans.
+    early = 3.0
+    m = model.positions[:, np.searchsorted(model.t, early)]
+    p = physics.positions[:, np.searchsorted(physics.t, early)]
+    assert 1e-4 < np.abs(m - p).max() < 0.03
+    # Flown as they are, the plans make the Crazyflies touch: PyBullet's contacts throw
+    # them off the plans, where the double integrator flies through its neighbours.
+    end_model = np.abs(model.positions[:, -1] - [plans[u].states[-1, 0:3] for u in sorted(plans)])
+    end_phys = np.abs(physics.positions[:, -1] - [plans[u].states[-1, 0:3] for u in sorted(plans)])
+    assert end_model.max() < 0.01 and end_phys.max() < 0.05
+    worst = max(
+        float(
+            np.abs(physics.positions[:, k] - model.positions[:, np.searchsorted(model.t, t)]).max()
+        )
+        for k, t in enumerate(physics.t)
+        if t <= model.t[-1]
+    )
+    assert worst > 0.05
+
+
+def test_physics_needs_a_sample_rate_that_divides_the_physics_rate():
+    with pytest.raises(ValueError, match="sample_hz 50.0 must divide the physics rate 240"):
+        HarnessConfig(physics=True)

@@ -5,9 +5,7 @@ from l2f_sim.parameter_docs import DOC, TABLES, main, render
 
 def test_the_parameter_reference_is_up_to_date():
     assert DOC.is_file(), f"{DOC} is missing: ./l2f params --out {DOC}"
-    assert DOC.read_text() == render(), (
-        f"{DOC} is out of date: ./l2f params --out {DOC}"
-    )
+    assert DOC.read_text() == render(), f"{DOC} is out of date: ./l2f params --out {DOC}"
     assert main(["--check"]) == 0
 
 

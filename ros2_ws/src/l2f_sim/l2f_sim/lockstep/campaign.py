@@ -51,7 +51,10 @@ def scenario_text(scenario: str) -> str:
 
 @dataclass(frozen=True)
 class Job:
-    """One fleet run: scenario (plan file or generator spec), method, seed, link, where."""
+    """One fleet run: scenario (plan file or generator spec), method, seed, link, where.
+
+    ``physics``: the PyBullet Crazyflies fly it (:mod:`~l2f_sim.lockstep.vehicles`).
+    """
 
     scenario: str
     method: str
@@ -59,6 +62,7 @@ class Job:
     delay_ms: float
     loss: float
     out: str
+    physics: bool = False
 
     @property
     def name(self) -> str:
@@ -103,7 +107,8 @@ def run_job(job: Job) -> dict:
     if stored is not None:
         return stored
     plans, delta = scenario_plans(job.scenario, job.seed)
-    config = HarnessConfig(delay_s=job.delay_ms / 1e3, loss=job.loss)
+    link = {"delay_s": job.delay_ms / 1e3, "loss": job.loss}
+    config = HarnessConfig.with_physics(**link) if job.physics else HarnessConfig(**link)
     flown = fly(plans, make_method(job.method), delta, job.seed, config)
     out = Path(job.out)
     flown_name = f"flown_{job.name}.npz"
@@ -170,6 +175,7 @@ def fleet_campaign(
     loss: float,
     out: Path,
     workers: int,
+    physics: bool = False,
 ) -> dict[str, dict]:
     """Fly ``seeds`` runs of every method; method -> its fleet.json (written).
 
@@ -179,13 +185,17 @@ def fleet_campaign(
     name = scenario_text(scenario)
     dirs = {m: Path(out) if len(methods) == 1 else Path(out) / m for m in methods}
     jobs = [
-        Job(name, m, s, float(delay_ms), float(loss), str(dirs[m]))
+        Job(name, m, s, float(delay_ms), float(loss), str(dirs[m]), bool(physics))
         for m in methods
         for s in range(seeds)
     ]
     entries = run_jobs(jobs, workers)
     docs = {}
-    link = {"delay_ms": float(delay_ms), "loss": float(loss)}
+    link = {
+        "delay_ms": float(delay_ms),
+        "loss": float(loss),
+        "vehicles": "physics" if physics else "model",
+    }
     for m in methods:
         runs = [e for j, e in zip(jobs, entries, strict=True) if j.method == m]
         docs[m] = fleet_document(name, m, delta, link, runs)

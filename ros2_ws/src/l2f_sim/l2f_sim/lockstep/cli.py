@@ -49,6 +49,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--loss", type=float, default=0.0, metavar="P", help="loss probability")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output directory")
     p.add_argument("--workers", type=int, default=2, metavar="W", help="processes (default 2)")
+    p.add_argument(
+        "--physics",
+        action="store_true",
+        help="fly the PyBullet Crazyflies with their controller, not the double integrator",
+    )
     return p
 
 
@@ -95,7 +100,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = args.out or default_out()
     docs = fleet_campaign(
-        args.scenario, methods, args.seeds, args.delay_ms, args.loss, out, args.workers
+        args.scenario,
+        methods,
+        args.seeds,
+        args.delay_ms,
+        args.loss,
+        out,
+        args.workers,
+        physics=args.physics,
     )
     for m, doc in docs.items():
         s = doc["summary"]

@@ -1,14 +1,16 @@
-"""The lockstep loop: a fleet's method in 10 Hz cycles, a lossy link, vehicles at 50 Hz.
+"""The lockstep loop: a fleet's method in 10 Hz cycles, a lossy link, sampled vehicles.
 
 Deterministic for a given seed: every UAS cycles at ``t_m = m * cycle_s`` in the order of
 its id; each message it sends reaches every other UAS (or its addressee) ``delay_s``
 later unless lost, with one loss draw per message and receiver from the run's seed, in
 send order. A reactive method handles each message when it arrives (after the sender's
 cycle when the delay is 0, at the vehicle step it falls in otherwise); the others find
-it in their next cycle's inbox. Between cycles every vehicle, a double integrator with
-the paper's limits (``|v_i| <= 2 m/s``, ``|u_i| <= 5.9 m/s^2``), tracks the method's
-setpoint with a PD law and acceleration feed-forward, integrated exactly at
-``sample_hz`` (zero-order hold); the flown samples are its states at those steps.
+it in their next cycle's inbox. Between cycles every vehicle tracks the method's setpoint,
+handed to it at every flown sample (``sample_hz``): by default a double integrator with
+the paper's limits (``|v_i| <= 2 m/s``, ``|u_i| <= 5.9 m/s^2``, 50 Hz), with ``physics``
+the PyBullet Crazyflie of ``./l2f sim`` and its controller (60 Hz samples, four physics
+steps each); :mod:`l2f_sim.lockstep.vehicles`. The flown samples are the vehicles'
+states at those steps.
 
 CPU: ``time.process_time`` around each call of a UAS' method (its cycle and the messages
 it handles until its next cycle), per UAS per cycle.
@@ -27,9 +29,13 @@ import numpy as np
 from l2f_deconflict.protocol.fleet_sim import PlanSpec
 from l2f_sim.lockstep.methods import FleetMethod, Message
 from l2f_sim.lockstep.plans import goal, plan_state, plans_duration
+from l2f_sim.lockstep.vehicles import Fleet, ModelFleet, PhysicsFleet
 
 REACHED_M = 0.1
 """A UAS has reached its goal within this distance [m, Euclidean]."""
+PHYSICS_SAMPLE_HZ = 60.0
+"""Flown-sample rate with physics [Hz]: the fastest >= 50 Hz that divides 240 Hz into
+whole physics steps."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +58,10 @@ class HarnessConfig:
     v_max, u_max : float
         The vehicles' per-axis velocity [m/s] and acceleration [m/s^2] limits.
     kp, kd : float
-        Tracking gains [1/s^2, 1/s].
+        Tracking gains [1/s^2, 1/s] of the double integrator.
+    physics : bool
+        Fly the PyBullet Crazyflies instead of the double integrator; ``sample_hz`` must
+        then divide the physics rate (240 Hz).
     """
 
     cycle_s: float = 0.1
@@ -64,6 +73,7 @@ class HarnessConfig:
     u_max: float = 5.9
     kp: float = 25.0
     kd: float = 10.0
+    physics: bool = False
 
     def __post_init__(self) -> None:
         for name in ("cycle_s", "sample_hz", "v_max", "u_max", "kp", "kd"):
@@ -82,6 +92,16 @@ class HarnessConfig:
                 f"sample_hz {self.sample_hz} must give a whole number of steps per cycle_s "
                 f"{self.cycle_s}"
             )
+        if self.physics and PhysicsFleet.physics_hz() % round(self.sample_hz) != 0:
+            raise ValueError(
+                f"sample_hz {self.sample_hz} must divide the physics rate "
+                f"{PhysicsFleet.physics_hz()} Hz with physics"
+            )
+
+    @classmethod
+    def with_physics(cls, **kwargs) -> HarnessConfig:
+        """Settings that fly the PyBullet Crazyflies, sampled at 60 Hz."""
+        return cls(physics=True, sample_hz=PHYSICS_SAMPLE_HZ, **kwargs)
 
 
 @dataclass
@@ -158,14 +178,21 @@ def fly(
 ) -> FlownRun:
     """Fly ``plans`` with ``method`` (see the module docstring); vehicles start at rest."""
     ids = sorted(plans)
-    index = {u: i for i, u in enumerate(ids)}
-    n = len(ids)
     method.start(plans, delta, seed)
     link = Link(ids, config.delay_s, config.loss, seed)
+    start = np.array([plan_state(plans[u], 0.0)[0][0] for u in ids], dtype=float)
+    vehicles: Fleet = PhysicsFleet(start, ids) if config.physics else ModelFleet(start, config)
+    try:
+        return _fly(plans, method, config, ids, vehicles, link)
+    finally:
+        vehicles.close()
+
+
+def _fly(plans, method, config, ids, vehicles, link) -> FlownRun:
+    index = {u: i for i, u in enumerate(ids)}
+    n = len(ids)
     inbox: dict[int, list[Message]] = {u: [] for u in ids}
-    x = np.zeros((n, 6))
-    for u in ids:
-        x[index[u], 0:3] = plan_state(plans[u], 0.0)[0][0]
+    x = vehicles.states()
     goals = np.array([goal(plans[u]) for u in ids])
     steps = round(config.cycle_s * config.sample_hz)
     h = config.cycle_s / steps
@@ -208,7 +235,8 @@ def fly(
             t = now + s * h
             if s > 0:
                 deliver(t)
-            x = _step(x, [method.setpoint(u, t) for u in ids], h, config)
+            vehicles.advance(lambda t: [method.setpoint(u, t) for u in ids], t, h)
+            x = vehicles.states()
             times.append(now + (s + 1) * h)
             flown_p.append(x[:, 0:3].copy())
             flown_v.append(x[:, 3:6].copy())
@@ -227,16 +255,3 @@ def fly(
         sent_bytes,
         link.lost,
     )
-
-
-def _step(x: np.ndarray, commands: list, h: float, config: HarnessConfig) -> np.ndarray:
-    """One exact ZOH step of every vehicle tracking its command within the limits."""
-    p, v = x[:, 0:3], x[:, 3:6]
-    p_sp = np.array([c.position for c in commands], dtype=float)
-    v_sp = np.array([c.velocity for c in commands], dtype=float)
-    a_ff = np.array([c.acceleration for c in commands], dtype=float)
-    u = a_ff + config.kp * (p_sp - p) + config.kd * (v_sp - v)
-    u = np.clip(u, -config.u_max, config.u_max)
-    # Keep the velocity at the end of the step within its limit.
-    u = np.clip(u, (-config.v_max - v) / h, (config.v_max - v) / h)
-    return np.hstack([p + v * h + 0.5 * u * h * h, v + u * h])

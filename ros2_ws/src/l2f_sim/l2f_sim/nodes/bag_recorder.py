@@ -125,9 +125,7 @@ class BagRecorder(Node):
         return 0 if sub is None else sub.get_publisher_count()
 
     def _report_matches(self) -> None:
-        matches = {
-            topic: sub.get_publisher_count() for topic, sub in self._subs.items() if sub
-        }
+        matches = {topic: sub.get_publisher_count() for topic, sub in self._subs.items() if sub}
         if matches == self._reported:
             return
         msg = Event(level=Event.LEVEL_INFO, code=RECORDING_MATCHED)
