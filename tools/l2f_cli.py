@@ -28,6 +28,7 @@ DELEGATED = {
     "demo": ("l2f_tools.demo", "the main job: run the most complete closed loop that exists"),
     "results": ("l2f_tools.results_doc", "write docs/results.md from the benchmarks' JSON"),
     "params": ("l2f_sim.parameter_docs", "docs/parameters.md from the parameter tables (--check)"),
+    "keys": ("l2f_core.trust.keys_cli", "the fleet keystore: ./l2f keys {init,revoke} DIR --uas"),
 }
 
 PYTEST_NO_TESTS = 5

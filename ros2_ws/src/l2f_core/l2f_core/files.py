@@ -68,3 +68,32 @@ def atomic_savez(path, arrays: dict[str, np.ndarray], compressed: bool = False) 
             os.unlink(tmp)
         raise
     return target
+
+
+def atomic_write_bytes(path, data: bytes, mode: int | None = None) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename.
+
+    ``mode`` (default: what ``open()`` gives under the umask) is set on the temporary file
+    before the first byte lands, so a private key is never readable by others, not even
+    half-written.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        os.fchmod(fd, new_file_mode() if mode is None else mode)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def atomic_write_text(path, text: str, mode: int | None = None) -> Path:
+    """:func:`atomic_write_bytes` of ``text`` encoded as UTF-8."""
+    return atomic_write_bytes(path, text.encode("utf-8"), mode)
