@@ -109,6 +109,7 @@ from l2f_deconflict.protocol import (
     OutcomeCode,
     ProtocolEvent,
 )
+from l2f_deconflict.protocol.grid import MAX_PLAN_STEPS
 from l2f_deconflict.registry import LEARNED_POLICIES, make_policy
 
 INTENDED_TOPIC = "intended"
@@ -139,7 +140,10 @@ def odometry_state(msg: Odometry) -> np.ndarray:
     t = msg.twist.twist.linear
     v = np.array([t.x, t.y, t.z], dtype=float)
     if msg.child_frame_id and msg.child_frame_id != msg.header.frame_id:
-        v = _quat_rotate((o.x, o.y, o.z, o.w), v)  # REP-105: twist is in the child frame
+        q = (o.x, o.y, o.z, o.w)
+        if not abs(float(np.linalg.norm(q)) - 1.0) <= 1e-3:  # NaN too
+            raise ValueError(f"odom.pose.pose.orientation is not a unit quaternion: {q}")
+        v = _quat_rotate(q, v)  # REP-105: twist is in the child frame
     return np.array([p.x, p.y, p.z, *v], dtype=float)
 
 
@@ -265,6 +269,12 @@ class CaMpcNode(HostableNode):
     def _on_plan(self, msg: MissionPlan) -> None:
         try:
             t0, dt, states = plan_arrays(msg)
+            ahead = (t0 - self._now()) / self._agent.config.dt
+            if ahead > MAX_PLAN_STEPS:  # the hover until it starts would be held step by step
+                raise ValueError(
+                    f"plan.t0 {t0:.3f} s is {ahead:.3g} steps after this node's clock, more "
+                    f"than {MAX_PLAN_STEPS} (stamped on another clock?)"
+                )
             self._emit(self._agent.set_plan(t0, dt, states, float(msg.rho)))
             if self._plan_since is None:
                 self._plan_since = time.monotonic()
@@ -346,7 +356,8 @@ class CaMpcNode(HostableNode):
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
-            self._agent.on_odometry(time_to_seconds(msg.header.stamp), odometry_state(msg))
+            t = time_to_seconds(msg.header.stamp, "odom.header.stamp")
+            self._agent.on_odometry(t, odometry_state(msg))
         except ValueError as exc:
             self._count("bad_odom")
             # An event (for the bag) at most every 5 s: a bad stream is 40 a second.

@@ -9,14 +9,23 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 from l2f_interfaces.msg import LookAhead, MissionPlan, ResolutionOutcome, ResolutionProposal
 
+from l2f_core.geometry import NUM_FACES
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.protocol import LookAheadData, Outcome, OutcomeCode, Proposal, Source
 
 NANOSECONDS = 1_000_000_000
 
 
-def time_to_seconds(stamp: Time) -> float:
-    """ROS time -> seconds (float)."""
+def time_to_seconds(stamp: Time, field: str = "stamp") -> float:
+    """ROS time -> seconds (float); a time before 0 or a nanosec of 1e9 or more raises.
+
+    Neither comes from a clock (rclpy refuses negative times); a receiver that took one
+    would place a look-ahead or an adoption decades away from every other step.
+    """
+    if stamp.sec < 0 or stamp.nanosec >= NANOSECONDS:
+        raise ValueError(
+            f"{field} must be >= 0 with nanosec < 1e9, got sec {stamp.sec} nanosec {stamp.nanosec}"
+        )
     return stamp.sec + stamp.nanosec * 1e-9
 
 
@@ -157,12 +166,17 @@ def case_from_lookaheads(low: LookAhead, high: LookAhead, delta: float) -> Confl
     x_high = lookahead_states(high, "high")
     if x_low.shape != x_high.shape:
         raise ValueError(f"low has {x_low.shape[0]} steps but high has {x_high.shape[0]}")
-    if abs(low.dt - high.dt) > 1e-9:
+    for name, value in (("low.dt", low.dt), ("delta", delta)):
+        if not np.isfinite(value) or value <= 0.0:
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    for name, value in (("low.rho", low.rho), ("high.rho", high.rho)):
+        if not np.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    if not abs(low.dt - high.dt) <= 1e-9:
         raise ValueError(f"low.dt {low.dt} differs from high.dt {high.dt}")
-    if abs(time_to_seconds(low.t0) - time_to_seconds(high.t0)) > 1e-6:
-        raise ValueError(
-            f"low.t0 {time_to_seconds(low.t0)} differs from high.t0 {time_to_seconds(high.t0)}"
-        )
+    t_low, t_high = time_to_seconds(low.t0, "low.t0"), time_to_seconds(high.t0, "high.t0")
+    if abs(t_low - t_high) > 1e-6:
+        raise ValueError(f"low.t0 {t_low} differs from high.t0 {t_high}")
     return ConflictCase(x1=x_low, x2=x_high, rho1=low.rho, rho2=high.rho, delta=delta, dt=low.dt)
 
 
@@ -174,7 +188,7 @@ def plan_arrays(msg: MissionPlan) -> tuple[float, float, np.ndarray]:
         raise ValueError(f"plan has {p.shape[0]} positions and {v.shape[0]} velocities")
     if not np.isfinite(msg.dt) or msg.dt <= 0.0:
         raise ValueError(f"plan.dt must be > 0, got {msg.dt}")
-    return time_to_seconds(msg.t0), float(msg.dt), np.hstack([p, v])
+    return time_to_seconds(msg.t0, "plan.t0"), float(msg.dt), np.hstack([p, v])
 
 
 # --- the pairwise protocol (l2f_deconflict.protocol) ------------------------------------
@@ -202,7 +216,7 @@ def lookahead_to_data(msg: LookAhead, name: str = "lookahead") -> LookAheadData:
         priority=int(msg.priority),
         sequence=int(msg.sequence),
         source=Source(int(msg.source)) if msg.source in (0, 1) else Source.REVISED,
-        t0=time_to_seconds(msg.t0),
+        t0=time_to_seconds(msg.t0, f"{name}.t0"),
         dt=float(msg.dt),
         rho=float(msg.rho),
         validity=float(msg.validity),
@@ -253,14 +267,22 @@ def msg_to_proposal(msg: ResolutionProposal) -> Proposal:
     """ResolutionProposal -> :class:`Proposal`; bad content raises ValueError."""
     if not np.isfinite(msg.slack) and not np.isinf(msg.slack):
         raise ValueError(f"proposal.slack is not a number: {msg.slack!r}")
+    decisions = np.array(list(msg.decisions), dtype=np.int64)
+    unknown = np.flatnonzero(decisions >= NUM_FACES)
+    if unknown.size:
+        k = int(unknown[0])
+        raise ValueError(
+            f"proposal.decisions[{k}] must be a SeparationFace 0..{NUM_FACES - 1}, "
+            f"got {decisions[k]}"
+        )
     return Proposal(
         from_uas=int(msg.from_uas),
         to_uas=int(msg.to_uas),
         exchange_id=int(msg.exchange_id),
         from_lookahead_sequence=int(msg.from_lookahead_sequence),
         to_lookahead_sequence=int(msg.to_lookahead_sequence),
-        apply_at=time_to_seconds(msg.apply_at),
-        decisions=np.array(list(msg.decisions), dtype=np.int64),
+        apply_at=time_to_seconds(msg.apply_at, "proposal.apply_at"),
+        decisions=decisions,
         policy=str(msg.policy),
         slack=float(msg.slack),
         needs_peer=bool(msg.needs_peer),
@@ -300,7 +322,7 @@ def msg_to_outcome(msg: ResolutionOutcome) -> Outcome:
         from_uas=int(msg.from_uas),
         to_uas=int(msg.to_uas),
         exchange_id=int(msg.exchange_id),
-        apply_at=time_to_seconds(msg.apply_at),
+        apply_at=time_to_seconds(msg.apply_at, "outcome.apply_at"),
         outcome=OutcomeCode(int(msg.outcome)),
         slack=float(msg.slack),
         min_separation=float(msg.min_separation),

@@ -15,6 +15,9 @@ _EPS_STEPS = 1e-6
 """Tolerance [steps] when mapping a time onto the grid (round-off of ns timestamps)."""
 _BLEND_STEPS = 10
 """Longest return from the end of a revision to the plan [steps]."""
+MAX_PLAN_STEPS = 1_000_000
+"""Most grid steps a plan may span (28 h at dt = 0.1 s, 48 MB of states); an intended
+trajectory keeps no more of the past than that either (:meth:`IntendedTrajectory.adopt`)."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,10 @@ class PlanGrid:
         self.t0 = float(t0)
         self.dt = float(grid_dt)
         t = t0 + dt * np.arange(states.shape[0])
+        if not (t[-1] - t[0]) / grid_dt <= MAX_PLAN_STEPS:
+            raise ValueError(
+                f"plan spans {t[-1] - t[0]:.6g} s: more than {MAX_PLAN_STEPS} steps of {grid_dt} s"
+            )
         spline = CubicHermiteSpline(t, states[:, 0:3], states[:, 3:6], axis=0)
         self.k_lo = int(np.ceil(t[0] / grid_dt - _EPS_STEPS))
         k_hi = int(np.floor(t[-1] / grid_dt + _EPS_STEPS))
@@ -123,8 +130,13 @@ class IntendedTrajectory:
         )
         after[: blend.shape[0]] = blend
         lo = min(self._k0, k_a)
+        if k_a - lo > MAX_PLAN_STEPS:
+            # What is held began long before k_a (a plan flown, or stamped on another
+            # clock, long ago): the past before the step ahead of k_a is let go. Kept, it
+            # would be every step from there on: 1.8e10 for a plan at t = 0 on the wall clock.
+            lo = k_a - 1
         hi = max(self._k0 + self._states.shape[0] - 1, ks_after[-1])
-        if lo < self._k0 or hi > self._k0 + self._states.shape[0] - 1:
+        if lo != self._k0 or hi > self._k0 + self._states.shape[0] - 1:
             self._states = self.at_steps(np.arange(lo, hi + 1))
             self._k0 = lo
         self._states[k_a - self._k0 : end + 1 - self._k0] = states

@@ -121,6 +121,15 @@ class HighSide:
             return self._reject(
                 p, f"apply_at {p.apply_at!r} is not a step boundary", EventCode.BAD_INPUT
             )
+        if p.apply_at - now > cfg.horizon * cfg.dt:
+            # A low proposes for its next steps; adopting further ahead would also extend
+            # the intended trajectory to that step (a year's steps do not fit in memory).
+            return self._reject(
+                p,
+                f"apply_at {p.apply_at:.3f} s is more than the horizon "
+                f"({cfg.horizon * cfg.dt:.3f} s) after the time of reception ({now:.3f} s)",
+                EventCode.BAD_INPUT,
+            )
         n1 = cfg.horizon + 1
         if p.revised.states.shape != (n1, 6) or np.asarray(p.decisions).shape != (n1,):
             return self._reject(

@@ -226,7 +226,7 @@ class SimulatorNode(Node):
             try:
                 matches = json.loads(msg.detail)
                 self._recorder_matches = {str(k): int(v) for k, v in matches.items()}
-            except (ValueError, TypeError, AttributeError) as exc:
+            except (ValueError, TypeError, AttributeError, OverflowError) as exc:  # 1e400: inf
                 self.get_logger().warning(f"recorder report ignored: {msg.detail!r}: {exc}")
 
     def _on_setpoint(self, k: int, msg: FullStateSetpoint) -> None:

@@ -27,6 +27,7 @@ from l2f_core.ros.node_main import run_node
 from l2f_core.ros.parameters import ParameterBinding
 from l2f_core.ros.polling import PolledGroup, take_all
 from l2f_core.ros.qos import LATCHED_QOS, PROTOCOL_QOS, STATE_QOS
+from l2f_deconflict.nodes.conversions import plan_arrays
 from l2f_sim.nodes.recorder_parameters import VIZ_PARAMETERS
 from l2f_sim.visual import (
     REGION_COLOURS,
@@ -103,6 +104,11 @@ class VizNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_plan(self, uas: int, msg: MissionPlan) -> None:
+        try:
+            plan_arrays(msg)  # a plan no node flies is not drawn either
+        except ValueError as exc:
+            self.get_logger().warning(f"plan of uas {uas} rejected: {exc}")
+            return
         self._plans[uas] = msg
         path = Path()
         path.header.frame_id = self._frame
