@@ -8,28 +8,20 @@ per ``shared/spec/fleet-runs.md``; with several ``--method`` s one sub-directory
 method, ``comparison.json``, ``comparison.png`` and a printed table. Prints DIR on its
 last line; exit 0 when the runs completed (whatever their outcome), 2 on bad input,
 with a message naming the field, before anything is written. A run whose flown file and
-result exist is not flown again.
+result exist is not flown again. The command is a thin layer over
+:func:`l2f_sim.lockstep.api.fly_fleet`.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
-from l2f_sim.lockstep.campaign import fleet_campaign, scenario_plans, write_json
+from l2f_sim.lockstep.api import fly_fleet
+from l2f_sim.lockstep.campaign import write_json
 from l2f_sim.lockstep.comparison import comparison_row, figure, table
 from l2f_sim.lockstep.registry import DEFAULT_METHOD, method_names
-
-
-def default_out() -> Path:
-    """``runs/fleet-<UTC time>`` under ``$L2F_ROOT`` (else the working directory)."""
-    root = Path(os.environ.get("L2F_ROOT", Path.cwd()))
-    return root / "runs" / time.strftime("fleet-%Y%m%d-%H%M%S", time.gmtime())
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -57,31 +49,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def check_arguments(args: argparse.Namespace) -> list[str]:
-    """The methods, after every argument is checked (``ValueError`` naming the field)."""
-    methods = [m.strip() for m in str(args.method).split(",") if m.strip()]
-    if not methods:
-        raise ValueError("--method: name at least one method")
-    known = method_names()
-    for m in methods:
-        if m not in known:
-            raise ValueError(f"--method: unknown method {m!r} (known: {', '.join(known)})")
-    if len(set(methods)) != len(methods):
-        raise ValueError(f"--method: a method is named twice in {args.method!r}")
-    if args.seeds < 1:
-        raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
-    if not (np.isfinite(args.delay_ms) and args.delay_ms >= 0):
-        raise ValueError(f"--delay-ms: must be finite and >= 0, got {args.delay_ms}")
-    if not (np.isfinite(args.loss) and 0.0 <= args.loss < 1.0):
-        raise ValueError(f"--loss: must be in [0, 1), got {args.loss}")
-    if args.workers < 1:
-        raise ValueError(f"--workers: must be >= 1, got {args.workers}")
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        raise ValueError(f"--out: {str(args.out)!r} exists and is not a directory")
-    scenario_plans(args.scenario, 0)  # the plan file or the generator, checked
-    return methods
-
-
 def compare(docs: dict[str, dict], out: Path) -> str:
     """comparison.json, comparison.png and the table of several methods' runs."""
     rows = [comparison_row(doc) for doc in docs.values()]
@@ -94,29 +61,28 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``l2f fleet``; returns the exit status (see the module docstring)."""
     args = _parser().parse_args(argv)
     try:
-        methods = check_arguments(args)
+        results = fly_fleet(
+            args.scenario,
+            methods=str(args.method).split(","),
+            seeds=args.seeds,
+            delay_ms=args.delay_ms,
+            loss=args.loss,
+            physics=args.physics,
+            out=args.out,
+            workers=args.workers,
+        )
     except ValueError as exc:
         print(f"l2f fleet: error: {exc}", file=sys.stderr)
         return 2
-    out = args.out or default_out()
-    docs = fleet_campaign(
-        args.scenario,
-        methods,
-        args.seeds,
-        args.delay_ms,
-        args.loss,
-        out,
-        args.workers,
-        physics=args.physics,
-    )
-    for m, doc in docs.items():
-        s = doc["summary"]
+    for m, r in results.items():
         print(
-            f"{m}: {s['runs']} runs, {s['separated']} separated, {s['all_reached']} with "
-            f"every goal reached, {s['deadlocks']} deadlocked"
+            f"{m}: {len(r.runs)} runs, {r.separated} separated, {r.all_reached} with "
+            f"every goal reached, {r.deadlocks} deadlocked"
         )
-    if len(methods) > 1:
-        print(compare(docs, out))
+    out = next(iter(results.values())).out
+    if len(results) > 1:
+        out = out.parent
+        print(compare({m: r.to_dict() for m, r in results.items()}, out))
     print(out)
     return 0
 
