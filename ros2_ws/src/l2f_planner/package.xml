@@ -14,10 +14,13 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>l2f_interfaces</exec_depend>
   <exec_depend>l2f_core</exec_depend>
-  <exec_depend>l2f_deconflict</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
+  <test_depend>l2f_deconflict</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
