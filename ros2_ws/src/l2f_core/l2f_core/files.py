@@ -51,31 +51,14 @@ def new_file_mode() -> int:
     return 0o666 & ~umask
 
 
-def atomic_savez(path, arrays: dict[str, np.ndarray], compressed: bool = False) -> Path:
-    """Write ``arrays`` to ``path`` through a temporary file and an atomic rename."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            (np.savez_compressed if compressed else np.savez)(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, new_file_mode())  # mkstemp makes 0600; give what open() would
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return target
+@contextlib.contextmanager
+def atomic_open(path, mode: int | None = None):
+    """A binary file that becomes ``path`` only once the block completes without error.
 
-
-def atomic_write_bytes(path, data: bytes, mode: int | None = None) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename.
-
-    ``mode`` (default: what ``open()`` gives under the umask) is set on the temporary file
-    before the first byte lands, so a private key is never readable by others, not even
-    half-written.
+    The bytes go to a temporary file beside ``path``, are flushed to disk and renamed onto
+    it; on an error the temporary file is removed and ``path`` is left as it was. ``mode``
+    (default: what ``open()`` gives under the umask) is set before the first byte lands,
+    so a private key is never readable by others, not even half-written.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -83,7 +66,7 @@ def atomic_write_bytes(path, data: bytes, mode: int | None = None) -> Path:
     try:
         os.fchmod(fd, new_file_mode() if mode is None else mode)
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)
@@ -91,7 +74,20 @@ def atomic_write_bytes(path, data: bytes, mode: int | None = None) -> Path:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
-    return target
+
+
+def atomic_savez(path, arrays: dict[str, np.ndarray], compressed: bool = False) -> Path:
+    """Write ``arrays`` to ``path`` atomically (:func:`atomic_open`)."""
+    with atomic_open(path) as f:
+        (np.savez_compressed if compressed else np.savez)(f, **arrays)
+    return Path(path)
+
+
+def atomic_write_bytes(path, data: bytes, mode: int | None = None) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_open`), with ``mode``."""
+    with atomic_open(path, mode) as f:
+        f.write(data)
+    return Path(path)
 
 
 def atomic_write_text(path, text: str, mode: int | None = None) -> Path:

@@ -10,11 +10,8 @@ both go through here.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -22,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from l2f_core.files import atomic_savez
+from l2f_core.files import atomic_savez, atomic_write_text
 from l2f_sim.lockstep.generators import parse_generator
 from l2f_sim.lockstep.harness import HarnessConfig, fly
 from l2f_sim.lockstep.metrics import run_metrics, summary
@@ -72,20 +69,7 @@ class Job:
 
 def write_json(path: Path, doc: dict) -> Path:
     """Write ``doc`` as JSON to ``path`` atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=1, allow_nan=False)
-            f.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n", 0o644)
 
 
 def _done(job: Job) -> dict | None:
