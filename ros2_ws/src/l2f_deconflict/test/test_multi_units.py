@@ -1,6 +1,9 @@
-"""The multi-UAS method's parts: screening, priority order, brake fallback, the check."""
+"""The multi-UAS method's parts: screening, priority order, brake fallback, stopped
+look-aheads, the check, the late plan and the layer."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,6 +23,7 @@ from l2f_deconflict.multi import (
     nearest,
     outranks,
     rank,
+    stop_tail,
     window_gaps,
 )
 from l2f_deconflict.protocol import LookAheadData, Source
@@ -116,10 +120,9 @@ def test_check_refuses_a_lookahead_within_delta_of_a_committed_one():
     mine = _line([0, 0, 1], [0.5, 0, 0])
     committed = _line([0.0, limit - 0.01, 1], [0.5, 0, 0])
     apart = _line([0.0, limit + 0.01, 1], [0.5, 0, 0])
-    full = np.array([N + 1])
-    assert not clear(mine, Obstacles(np.array([2]), committed[None], full), limit, DT)
-    assert clear(mine, Obstacles(np.array([2]), apart[None], full), limit, DT)
-    both = Obstacles(np.array([2, 3]), np.stack([apart, committed]), np.array([N + 1, N + 1]))
+    assert not clear(mine, Obstacles(np.array([2]), committed[None]), limit, DT)
+    assert clear(mine, Obstacles(np.array([2]), apart[None]), limit, DT)
+    both = Obstacles(np.array([2, 3]), np.stack([apart, committed]))
     assert list(conflicts(mine, both, limit, DT) >= 0) == [False, True]
 
 
@@ -131,44 +134,107 @@ def test_check_sees_a_pass_through_between_samples():
     theirs[:, 0] += 0.2  # samples: ..., -0.2, +0.2, ... relative to mine
     p = np.abs(mine[:, 0:3] - theirs[:, 0:3]).max(axis=1)
     assert p.min() >= 0.19  # every sample apart
-    obstacle = Obstacles(np.array([2]), theirs[None], np.array([N + 1]))
+    obstacle = Obstacles(np.array([2]), theirs[None])
     assert not clear(mine, obstacle, 0.14, DT)
 
 
-def test_guard_steps_of_a_lower_ranked_neighbour_are_all_that_count():
-    limit = 0.14
-    mine = _line([0, 0, 1], [0.0, 0, 0])
-    later = _line([0.0, 0.0, 1], [0.0, 0, 0])
-    later[:5, 1] = 1.0  # far at the first steps, on top of mine afterwards
-    guard = Obstacles(np.array([2]), later[None], np.array([3]))
-    assert clear(mine, guard, limit, DT)
-    assert not clear(mine, Obstacles(np.array([2]), later[None], np.array([N + 1])), limit, DT)
+@pytest.mark.parametrize("seed", range(5))
+def test_stopped_lookahead_rests_over_its_last_steps_within_the_limits(seed):
+    cfg = MultiConfig(uas_id=1, priority=1)
+    rng = np.random.default_rng(seed)
+    states = _line(rng.uniform(-3, 3, 3), rng.uniform(-MODEL.v_max, MODEL.v_max, 3))
+    start = N - cfg.stop_steps
+    out = stop_tail(MODEL, states, start)
+    assert np.array_equal(out[: start + 1], states[: start + 1])
+    # At rest for the last lead_steps: the look-ahead sent lead_steps earlier ends at rest.
+    assert np.array_equal(out[N - cfg.lead_steps :, 3:6], np.zeros((cfg.lead_steps + 1, 3)))
+    assert np.all(np.abs(np.diff(out[:, 3:6], axis=0)) / DT <= 5.9 + 1e-9)
+    with pytest.raises(ValueError, match="start"):
+        stop_tail(MODEL, states, N)
 
 
 def _lookahead(uid, priority, states, t0):
     return LookAheadData(uid, priority, 1, Source.PLAN, t0, DT, 0.19, 0.5, states, states[:, 0:3])
 
 
-def test_agent_adopts_only_a_trajectory_clear_of_the_higher_ranked_lookahead():
+def _window(agent, k_a):
+    return agent.intended.at_steps(np.arange(k_a, k_a + N + 1))
+
+
+def test_agent_commits_only_a_stopped_lookahead_clear_of_every_committed_one():
     cfg = MultiConfig(uas_id=1, priority=1)
     agent = MultiAgent(cfg)
     plan = _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 80)
     agent.set_plan(0.0, DT, plan, 0.19)
-    # A higher-ranked UAS hovering on the plan's path, 1 m ahead.
+    # A UAS of either rank hovering on the plan's path, 1 m ahead.
     other = _line([0.0, 0.0, 1.0], [0, 0, 0], 80)
-    now = 0.0
-    agent.on_lookahead(_lookahead(2, 2, other[: N + 1], 0.0), now)
-    acts = agent.tick(now)
+    agent.on_lookahead(_lookahead(2, 0, other[: N + 1], 0.0), 0.0)
+    acts = agent.tick(0.0)
     assert acts.adoptions and agent.stats["adopted"] == 1
     k_a = cfg.lead_steps
-    mine = agent.intended.at_steps(np.arange(k_a, k_a + N + 1))
-    obstacle = Obstacles(np.array([2]), other[k_a : k_a + N + 1][None], np.array([N + 1]))
+    mine = _window(agent, k_a)
+    obstacle = Obstacles(np.array([2]), other[k_a : k_a + N + 1][None])
     assert clear(mine, obstacle, cfg.resolve_delta, DT)
-    # The higher-ranked one does not move for the lower-ranked one.
+    assert np.array_equal(mine[N - cfg.lead_steps :, 3:6], np.zeros((cfg.lead_steps + 1, 3)))
+    # The hovering UAS finds the committed look-ahead clear of its own: it needs no LP.
     high = MultiAgent(MultiConfig(uas_id=2, priority=2))
     high.set_plan(0.0, DT, other, 0.19)
-    high.on_lookahead(_lookahead(1, 1, plan[: N + 1], 0.0), now)
-    assert not high.tick(now).adoptions and high.stats["kept"] == 1
+    high.on_lookahead(agent.lookahead(0.0), 0.0)
+    assert not high.tick(0.0).adoptions
+    assert high.stats["extended"] == 1 and high.stats["lp_solves"] == 0
+
+
+def test_agent_with_nothing_clear_brakes_on_its_committed_lookahead_and_flies_its_plan_late():
+    cfg = MultiConfig(uas_id=1, priority=1, layer_m=0.0)
+    agent = MultiAgent(cfg)
+    plan = _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 160)
+    agent.set_plan(0.0, DT, plan, 0.19)
+    agent.tick(0.0)
+    committed = _window(agent, cfg.lead_steps)
+    # A wall across the path just beyond where the committed look-ahead stops: the next
+    # one, stopping a step further, is not clear; nothing is. Held, braking.
+    x_wall = committed[-1, 0] + cfg.resolve_delta + 0.03
+    wall = [
+        _line([x_wall, y, z], [0, 0, 0], 160)
+        for y in np.arange(-2.0, 2.01, 0.2)
+        for z in np.arange(0.0, 2.01, 0.2)
+    ]
+    for i, w in enumerate(wall):
+        agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1), 0.1)
+    agent.tick(0.1)
+    assert agent.stats["held"] == 1 and agent.stats["uncleared"] == 0
+    held = _window(agent, cfg.lead_steps + 1)
+    assert np.array_equal(held[:-1], committed[1:])
+    # The wall stays 5.5 s, then its look-aheads expire: the UAS, stopped 1 s and more
+    # behind its plan, flies the plan that late.
+    for m in range(2, 80):
+        if m <= 55:
+            for i, w in enumerate(wall):
+                agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1 * m), 0.1 * m)
+        agent.tick(0.1 * m)
+    assert agent.stats["uncleared"] == 0 and agent.lag >= 10
+    k_a = 79 + cfg.lead_steps
+    late = plan[k_a - agent.lag : k_a - agent.lag + N - cfg.stop_steps, 0:3]
+    off = np.max(np.abs(_window(agent, k_a)[: N - cfg.stop_steps, 0:3] - late))
+    assert off <= 0.19, off
+
+
+def test_agent_tries_the_layer_when_nothing_in_the_plane_is_clear():
+    cfg = MultiConfig(uas_id=1, priority=1, exit_tube_radius=0.3)
+    plan = _line([-1.0, 0.0, 1.0], [1.0, 0, 0], 80)
+    # A wall across the path at this UAS' altitude only: over or under it is clear.
+    wall = [_line([0.4, y, 1.0], [0, 0, 0], 80) for y in np.arange(-1.0, 1.01, 0.1)]
+    flown = {}
+    for layer in (0.0, 0.3):
+        agent = MultiAgent(replace(cfg, layer_m=layer))
+        agent.set_plan(0.0, DT, plan, 0.19)
+        for i, w in enumerate(wall):
+            agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.0), 0.0)
+        agent.tick(0.0)
+        flown[layer] = (agent.stats["layered"], _window(agent, cfg.lead_steps))
+    assert flown[0.0][0] == 0 and flown[0.3][0] == 1
+    z = flown[0.3][1][:, 2]
+    assert np.max(np.abs(z - 1.0)) >= 0.14  # over or under the wall
 
 
 def test_agent_interface_and_bad_input():
@@ -185,7 +251,9 @@ def test_agent_interface_and_bad_input():
         ("delta", -0.1),
         ("policy", "milp"),
         ("exit_tube_radius", float("nan")),
-        ("yield_guard_steps", 99),
+        ("lag_search_steps", 0),
+        ("layer_m", -0.1),
+        ("horizon", 5),
     )
     for field, value in bad:
         with pytest.raises(ValueError, match=field):

@@ -601,10 +601,12 @@ def test_a_multi_node_revises_from_look_aheads_alone_and_sends_no_proposal():
         def send_peer():
             seq[0] += 1
             rig.peer_pub.publish(_peer_lookahead(seq[0], rig.t_sim))
-            return bool(las) and las[-1].source == LookAhead.SOURCE_REVISED
+            return any(e.code == "resolved" for e in rig.events)
 
         assert rig.advance(3.0, send_peer), [e.code for e in rig.events]
-        assert rig.spin(lambda: any(e.code == "resolved" for e in rig.events))
+        # Every multi look-ahead ends at rest: none is the plan's.
+        assert las[-1].source == LookAhead.SOURCE_REVISED
+        assert np.array_equal(np.asarray(las[-1].velocities[-3:]), np.zeros(3))
         codes = {e.code for e in rig.events}
         assert not rig.proposals
         assert not codes & {"proposal_sent", "fallback_policy", "decisions"}, codes

@@ -1,23 +1,23 @@
 """The multi-UAS decentralised method: one CA-MPC per UAS per cycle against all neighbours.
 
-Each UAS, every cycle, keeps clear of every neighbour that outranks it (their
-look-aheads are fixed obstacles, one separation face per neighbour per step, proposed
-pairwise by the policy and repaired where the LP misses), adopts only a revision it has
-checked against them, and always has a trajectory it can fly: its checked revision, its
-current trajectory while that is still clear, or braking along its path to hover.
-Lower-ranked neighbours yield. No proposals are exchanged, only look-aheads. See
-``docs/multi.md``. Nothing here imports ROS.
+Each UAS, every cycle, commits a look-ahead that ends at rest and that it has checked
+against every committed look-ahead it holds (fixed obstacles: one separation face per
+neighbour per step in its CA-MPC, proposed pairwise by the policy and repaired where
+the LP misses). What it committed before stays clear of them, so it always has a
+trajectory it can fly: the next one, or braking to rest on the one committed. No
+proposals are exchanged, only look-aheads. See ``docs/multi.md``. Nothing here imports
+ROS.
 
 Files: :mod:`.config` (settings), :mod:`.priority` (the order), :mod:`.screening`
 (neighbours in reach), :mod:`.faces` (faces per pair, repairs), :mod:`.check` (the
-check before adoption), :mod:`.fallback` (brake to hover), :mod:`.planner` (the LP of a
-cycle), :mod:`.agent` (the per-UAS cycle).
+check before adoption), :mod:`.fallback` (brake to hover, stopped look-aheads),
+:mod:`.planner` (the LP of a cycle), :mod:`.agent` (the per-UAS cycle).
 """
 
 from l2f_deconflict.multi.agent import MultiAgent, make_multi_agents
 from l2f_deconflict.multi.check import Obstacles, clear, clearance, conflicts
 from l2f_deconflict.multi.config import MultiConfig
-from l2f_deconflict.multi.fallback import brake_inputs, brake_to_hover
+from l2f_deconflict.multi.fallback import brake_inputs, brake_to_hover, stop_tail
 from l2f_deconflict.multi.planner import CyclePlanner, PlanResult, PlanStatus
 from l2f_deconflict.multi.priority import id_hash, outranks, rank
 from l2f_deconflict.multi.screening import in_reach, in_reach_loop, nearest, window_gaps
@@ -41,5 +41,6 @@ __all__ = [
     "nearest",
     "outranks",
     "rank",
+    "stop_tail",
     "window_gaps",
 ]

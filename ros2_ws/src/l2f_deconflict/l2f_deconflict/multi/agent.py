@@ -3,19 +3,24 @@
 It offers the look-ahead interface of :class:`~l2f_deconflict.protocol.ProtocolAgent`
 (``set_plan``, ``on_odometry``, ``on_lookahead``, ``lookahead``, ``tick``,
 ``setpoint``, ``conflict_request``), so the in-process fleet and the nodes host either.
-Each :meth:`tick`, at grid step k, it revises its intended trajectory from
-``k_a = k + lead_steps``:
+Each :meth:`tick`, at grid step k, it commits its look-ahead from
+``k_a = k + lead_steps``. Every committed look-ahead ends at rest
+(:func:`~l2f_deconflict.multi.fallback.stop_tail`) and is adopted only once it is clear
+of every committed look-ahead the UAS holds; so the one already committed stays clear
+(both sides hover where theirs end) and is always there to fall back on:
 
 1. stack the fresh look-aheads of all neighbours on the window and keep those in reach
-   (:mod:`~l2f_deconflict.multi.screening`);
-2. obstacles: every neighbour of higher rank (:mod:`~l2f_deconflict.multi.priority`)
-   over the whole window, and the guard steps of every lower-ranked one;
-3. if the intended trajectory is clear of them (:mod:`~l2f_deconflict.multi.check`) it
-   is kept; otherwise the CA-MPC against all of them (:mod:`~l2f_deconflict.multi.planner`)
-   gives a revision, adopted only if the check passes; else the current trajectory is
-   braked along its path to hover (:mod:`~l2f_deconflict.multi.fallback`) when that
-   passes the check, or, when nothing does, the attempt that keeps the most distance
-   is flown and counted in ``stats["uncleared"]``.
+   (:mod:`~l2f_deconflict.multi.screening`): the obstacles, each over the whole window;
+2. extend: the wish (the plan, overwritten by the revisions adopted) one step further,
+   braked to rest at the window's end, if it is clear (:mod:`~l2f_deconflict.multi.check`);
+3. otherwise the CA-MPC against the obstacles (:mod:`~l2f_deconflict.multi.planner`) in
+   the tube around the plan flown as late as the UAS is, then on a layer above or below
+   (:attr:`MultiConfig.layer_m`); the first revision whose stopped look-ahead is clear
+   is adopted;
+4. otherwise hold: the committed look-ahead brakes to rest. Where it is no longer clear
+   of a higher-ranked neighbour (:mod:`~l2f_deconflict.multi.priority`; a delayed or
+   lost look-ahead) the UAS brakes along its path to hover if that is clear of them,
+   and otherwise flies what keeps the most distance, counted in ``stats["uncleared"]``.
 """
 
 from __future__ import annotations
@@ -29,9 +34,9 @@ import numpy as np
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.multi.check import Obstacles, clear, clearance
 from l2f_deconflict.multi.config import MultiConfig
-from l2f_deconflict.multi.fallback import brake_to_hover
+from l2f_deconflict.multi.fallback import brake_to_hover, stop_tail
 from l2f_deconflict.multi.planner import CyclePlanner, PlanStatus
-from l2f_deconflict.multi.priority import outranks
+from l2f_deconflict.multi.priority import id_hash, outranks
 from l2f_deconflict.multi.screening import in_reach
 from l2f_deconflict.protocol.agent import ProtocolStats
 from l2f_deconflict.protocol.grid import IntendedTrajectory, PlanGrid, grid_index
@@ -46,6 +51,9 @@ from l2f_deconflict.protocol.messages import (
 from l2f_deconflict.protocol.outputs import IntendedOutputs
 from l2f_deconflict.protocol.peers import PeerTracking, peer_window
 
+LAYER_RAMP_STEPS = 10
+"""Steps over which a layered attempt's offset grows to :attr:`MultiConfig.layer_m`."""
+
 
 class MultiAgent(PeerTracking, IntendedOutputs):
     """One UAS' side of the multi-UAS method (see the module docstring).
@@ -58,9 +66,11 @@ class MultiAgent(PeerTracking, IntendedOutputs):
     Attributes
     ----------
     stats : ProtocolStats
-        Counts: ``cycles``, ``lp_solves``, ``kept`` (intended trajectory clear),
-        ``adopted``, ``repairs``, ``swaps``, ``tube_exits``, ``fallbacks`` (braked to
-        hover), ``uncleared`` (no trajectory passed the check), ``peer_expired``.
+        Counts: ``cycles``, ``extended`` (the wish went on, no LP), ``lp_solves``,
+        ``adopted`` (revisions and fallbacks), ``repairs``, ``swaps``, ``tube_exits``
+        (of them ``layered``), ``stop_refused`` (a revision clear but not once stopped),
+        ``held`` (braking on the committed look-ahead), ``fallbacks`` (braked to hover),
+        ``uncleared`` (no trajectory passed the check), ``lag_changes``, ``peer_expired``.
     adoptions : list of Adoption
         Every revision adopted (role ``"multi"``; a fallback has outcome ``FAILED``).
     cycle_cpu_s : list of float
@@ -72,6 +82,8 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.model = DoubleIntegrator(dt=config.dt, u_max=config.u_max, v_max=config.v_max)
         self.planner = CyclePlanner(config, self.model)
         self.intended: IntendedTrajectory | None = None
+        self.wish: IntendedTrajectory | None = None
+        self.lag = 0
         self._peers = {}
         self._sequence = 0
         self._odom: tuple[float, np.ndarray] | None = None
@@ -99,8 +111,18 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.planner.warm_up()
 
     def set_plan(self, t0: float, dt: float, states: np.ndarray, rho: float) -> Actions:
-        """Adopt a mission plan (it replaces the intended trajectory)."""
-        self.intended = IntendedTrajectory(PlanGrid(t0, dt, states, rho, self.config.dt))
+        """Take a mission plan: the wish from now on; the committed look-ahead stays."""
+        plan = PlanGrid(t0, dt, states, rho, self.config.dt)
+        if self.intended is None:
+            # Nothing is committed before the first cycle: hover at the plan's start.
+            self.intended = IntendedTrajectory(plan)
+            start = plan.states[:1].copy()
+            start[:, 3:6] = 0.0
+            self.intended.commit(plan.k_lo, start)
+        else:
+            self.intended.plan = plan  # what is committed stays: it was checked
+        self.wish = IntendedTrajectory(plan)
+        self.lag = 0
         self.stats.counts[EventCode.PLAN_RECEIVED.value] += 1
         return Actions(
             events=(
@@ -131,7 +153,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
 
     # --- cycle --------------------------------------------------------------------------
     def tick(self, now: float) -> Actions:
-        """Expire silent peers, then revise the intended trajectory (module docstring)."""
+        """Expire silent peers, then commit the next look-ahead (module docstring)."""
         cpu0 = time.process_time()
         n_adopted = len(self.adoptions)
         events = self._expire(now)
@@ -158,20 +180,20 @@ class MultiAgent(PeerTracking, IntendedOutputs):
                 )
         return out
 
-    def obstacles(self, now: float) -> tuple[int, np.ndarray, Obstacles, np.ndarray]:
-        """(k_a, own window, the obstacles in reach, their tube radii) at ``now``."""
+    def obstacles(self, now: float) -> tuple[int, np.ndarray, Obstacles, np.ndarray, np.ndarray]:
+        """The cycle's inputs at ``now``.
+
+        (k_a, own committed window, the obstacles in reach, their tube radii, which of
+        them outrank this UAS).
+        """
         cfg = self.config
         k_a = grid_index(now, cfg.dt) + cfg.lead_steps
         n1 = cfg.horizon + 1
         mine = self.intended.at_steps(np.arange(k_a, k_a + n1))
         views = [v for _, v in sorted(self._peers.items()) if v.expires_at >= now]
         if not views:
-            return (
-                k_a,
-                mine,
-                Obstacles(np.zeros(0, int), np.zeros((0, n1, 6)), np.zeros(0, int)),
-                np.zeros(0),
-            )
+            none = Obstacles(np.zeros(0, int), np.zeros((0, n1, 6)))
+            return k_a, mine, none, np.zeros(0), np.zeros(0, dtype=bool)
         theirs = np.stack([peer_window(v.la, k_a, n1, cfg.dt) for v in views])
         near = np.flatnonzero(in_reach(mine, theirs, cfg.reach))
         ids = np.array([views[i].la.uas_id for i in near], dtype=np.int64)
@@ -182,66 +204,133 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             ],
             dtype=bool,
         )
-        steps = np.where(high, n1, cfg.yield_guard_steps + 1).astype(np.int64)
         rhos = np.array([cfg.tube_radius(views[i].la.rho) for i in near])
-        return k_a, mine, Obstacles(ids, theirs[near], steps), rhos
+        return k_a, mine, Obstacles(ids, theirs[near]), rhos, high
+
+    def _stopped(self, states: np.ndarray) -> np.ndarray:
+        """``states`` braked to rest over the window's last :attr:`MultiConfig.stop_steps`."""
+        return stop_tail(self.model, states, self.config.horizon - self.config.stop_steps)
 
     def _cycle(self, now: float) -> list:
         cfg = self.config
-        self.stats.counts["cycles"] += 1
-        k_a, mine, obstacles, rhos = self.obstacles(now)
+        counts = self.stats.counts
+        counts["cycles"] += 1
+        k_a, mine, obstacles, rhos, high = self.obstacles(now)
         limit = cfg.resolve_delta
-        plan = self.intended.plan
-        rho = cfg.tube_radius(plan.rho)
-        x_plan = plan.at_steps(np.arange(k_a, k_a + cfg.horizon + 1))
-        offset = np.abs(mine[:, 0:3] - x_plan[:, 0:3])
-        # A trajectory that ends the window in the tube is on its way back: kept while clear.
-        returns = float(np.max(offset[-1])) <= rho + 1e-6
-        is_clear = clear(mine, obstacles, limit, cfg.dt)
-        if is_clear and returns:
-            self.stats.counts["kept"] += 1
-            return []
-        x_plan = self._way_back(x_plan, mine[0], rho)
-        x_plan[0] = mine[0]
-        if obstacles.count == 0:
-            # Out of the tube with nobody near: the way back checks against nothing.
-            res = self.planner.plan_free(x_plan, rho)
-        else:
-            res = self.planner.plan(x_plan, mine, rho, obstacles, rhos)
-        for key in ("lp_solves", "repairs", "swaps"):
-            self.stats.counts[key] += getattr(res, key)
-        if res.status is PlanStatus.CLEAR:
-            return self._adopt(k_a, res.states, obstacles, OutcomeCode.REVISED, "revised")
-        if res.status is PlanStatus.TUBE_EXIT:
-            self.stats.counts["tube_exits"] += 1
-            return self._adopt(k_a, res.states, obstacles, OutcomeCode.REVISED, "tube exit")
-        if is_clear:
-            self.stats.counts["kept"] += 1
+        wish = self.wish.at_steps(np.arange(k_a, k_a + cfg.horizon + 1))
+        # The wish goes on from the committed state unless the UAS has held or braked.
+        goes_on = float(np.max(np.abs(wish[0] - mine[0]))) <= 1e-9
+        if goes_on:
+            extended = self._stopped(wish)
+            if clear(extended, obstacles, limit, cfg.dt):
+                counts["extended"] += 1
+                self.intended.commit(k_a, extended)
+                return []
+        res = self._replan(k_a, mine, wish if goes_on else mine, obstacles, rhos)
+        if res is not None:
+            status, revision, committed = res
+            why = {PlanStatus.CLEAR: "revised", PlanStatus.TUBE_EXIT: "tube exit"}[status]
+            if status is PlanStatus.TUBE_EXIT:
+                counts["tube_exits"] += 1
+            self.wish.adopt(k_a, revision, cfg.tube_radius(self.wish.plan.rho))
+            return self._adopt(k_a, committed, obstacles, OutcomeCode.REVISED, why)
+        # Nothing new is clear: the committed look-ahead brakes to rest. It was clear of
+        # every look-ahead when adopted and they were checked against it since; one that
+        # was not (a delayed or lost message) is a lower-ranked UAS' to resolve.
+        higher = obstacles.subset(high)
+        if clear(mine, higher, limit, cfg.dt):
+            counts["held"] += 1
             return []
         brake = brake_to_hover(self.model, mine[0], cfg.horizon)
-        if clear(brake, obstacles, limit, cfg.dt):
-            self.stats.counts["fallbacks"] += 1
+        if clear(brake, higher, limit, cfg.dt):
+            counts["fallbacks"] += 1
             return self._adopt(k_a, brake, obstacles, OutcomeCode.FAILED, "braked to hover")
         # Nothing passes: fly what keeps the most distance, and say so.
-        self.stats.counts["uncleared"] += 1
-        tries = [
-            (clearance(mine, obstacles, cfg.dt), 0, mine),
-            (clearance(brake, obstacles, cfg.dt), 1, brake),
-        ]
-        if res.states is not None:
-            tries.append((res.clearance, 2, res.states))
-        gap, which, states = max(tries, key=lambda t: (t[0], -t[1]))
-        event = ProtocolEvent(
-            EventCode.CAMPC_FAILED,
-            Level.ERROR,
-            0,
-            f"no trajectory clear of {obstacles.count} neighbours",
-            gap,
+        counts["uncleared"] += 1
+        gap, which, states = max(
+            [
+                (clearance(mine, obstacles, cfg.dt), 0, mine),
+                (clearance(brake, obstacles, cfg.dt), 1, brake),
+            ],
+            key=lambda t: (t[0], -t[1]),
         )
-        self.stats.counts[EventCode.CAMPC_FAILED.value] += 1
+        counts[EventCode.CAMPC_FAILED.value] += 1
         if which != 0:
             self._adopt(k_a, states, obstacles, OutcomeCode.FAILED, "uncleared")
-        return [event]
+        return [
+            ProtocolEvent(
+                EventCode.CAMPC_FAILED,
+                Level.ERROR,
+                0,
+                f"no trajectory clear of {obstacles.count} neighbours",
+                gap,
+            )
+        ]
+
+    def _replan(self, k_a, mine, faces_from, obstacles, rhos):
+        """(status, revision, its stopped look-ahead) of the CA-MPC, or None: none clear.
+
+        The LP starts at the committed state, in the tube around the (late) plan; when it
+        finds nothing clear the layer above or below (:meth:`_layer`) is tried.
+        """
+        cfg = self.config
+        counts = self.stats.counts
+        rho = cfg.tube_radius(self.intended.plan.rho)
+        x_plan = self._late_plan(k_a, mine[0]).at_steps(np.arange(k_a, k_a + cfg.horizon + 1))
+        x_plan = self._way_back(x_plan, mine[0], rho)
+        x_plan[0] = mine[0]
+        tries = [(x_plan, faces_from)]
+        if obstacles.count and cfg.layer_m > 0.0:
+            tries.append(self._layer(x_plan, faces_from))
+        for i, (centres, faces) in enumerate(tries):
+            if obstacles.count == 0:
+                res = self.planner.plan_free(centres, rho)
+            else:
+                res = self.planner.plan(centres, faces, rho, obstacles, rhos)
+            for key in ("lp_solves", "repairs", "swaps"):
+                counts[key] += getattr(res, key)
+            if res.states is None or res.status is PlanStatus.UNRESOLVED:
+                continue
+            committed = self._stopped(res.states)
+            if clear(committed, obstacles, cfg.resolve_delta, cfg.dt):
+                if i > 0:
+                    counts["layered"] += 1
+                    return PlanStatus.TUBE_EXIT, res.states, committed
+                return res.status, res.states, committed
+            counts["stop_refused"] += 1
+        return None
+
+    def _layer(self, x_plan: np.ndarray, faces_from: np.ndarray):
+        """(tube centres, face window) raised or lowered by :attr:`MultiConfig.layer_m`.
+
+        Half the fleet goes up, half down (the id hash's lowest bit); the offset grows
+        linearly over :data:`LAYER_RAMP_STEPS` from the start state.
+        """
+        up = id_hash(self.uas_id) & 1
+        ramp = np.clip(np.arange(x_plan.shape[0]) / LAYER_RAMP_STEPS, 0.0, 1.0)
+        dz = (1.0 if up else -1.0) * self.config.layer_m * ramp
+        centres, faces = x_plan.copy(), faces_from.copy()
+        centres[1:, 2] += dz[1:]
+        faces[1:, 2] += dz[1:]
+        return centres, faces
+
+    def _late_plan(self, k_a: int, start: np.ndarray) -> PlanGrid:
+        """The plan as late as the UAS is: the delay that puts it nearest to ``start``.
+
+        The lags searched are :attr:`MultiConfig.lag_search_steps` beyond the current one
+        and half as many before it (fewest steps on ties); a new lag restarts the wish
+        on the plan that late.
+        """
+        span = int(self.config.lag_search_steps)
+        lags = np.arange(max(0, self.lag - span // 2), self.lag + span + 1)
+        plan = self.intended.plan
+        gaps = np.max(np.abs(plan.at_steps(k_a - lags)[:, 0:3] - start[None, 0:3]), axis=1)
+        best = int(lags[int(np.argmin(gaps))])
+        if best != self.lag:
+            self.lag = best
+            self.wish = IntendedTrajectory(plan.delayed(best))
+            self.stats.counts["lag_changes"] += 1
+        return self.wish.plan
 
     def _way_back(self, x_plan: np.ndarray, start: np.ndarray, rho: float) -> np.ndarray:
         """Tube centres from ``start`` back to the plan when it starts outside the tube.
@@ -265,7 +354,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
     ) -> list:
         """Fly ``states`` from ``k_a``; record the adoption (``why`` in the stats)."""
         cfg = self.config
-        self.intended.adopt(k_a, states, cfg.tube_radius(self.intended.plan.rho))
+        self.intended.commit(k_a, states)
         self.stats.counts["adopted"] += 1
         self.stats.counts[f"adopted {why}"] += 1
         gaps = np.max(np.abs(obstacles.states[:, :, 0:3] - states[None, :, 0:3]), axis=2)

@@ -32,7 +32,7 @@ class MultiConfig:
         The CA-MPC keeps ``rho - tube_margin`` of the plan [m] (:meth:`tube_radius`).
     lead_steps : int
         A cycle at grid step k revises from ``k_a = k + lead_steps`` [steps]; the steps
-        before are committed.
+        before are committed. Every revision ends at rest (:attr:`stop_steps`).
     validity_s : float
         Life of a published look-ahead [s].
     u_max, v_max : float
@@ -41,10 +41,6 @@ class MultiConfig:
         K: the LP holds separation rows against at most this many trajectories (the
         nearest); the others in reach are checked after the solve and brought in
         where the solution meets them.
-    yield_guard_steps : int
-        Steps after ``k_a`` of a lower-priority neighbour's look-ahead that this UAS
-        keeps clear of too [steps]: that neighbour has already decided them against
-        this UAS' previous look-ahead and can change them by a few centimetres only.
     repairs : int
         Re-solves with faces re-picked from the solution's relative positions when the
         LP keeps slack.
@@ -57,6 +53,14 @@ class MultiConfig:
     return_steps : int
         A UAS that starts a cycle outside its tube plans in a tube around a path that
         takes its offset from the plan linearly to zero over this many steps [steps].
+    layer_m : float
+        Where no revision in the tube and its widenings is clear, one more is tried
+        around the path raised or lowered by this much [m] (half the fleet up, half
+        down); 0: none.
+    lag_search_steps : int
+        A UAS that has waited flies its plan late: each cycle that needs an LP looks
+        this many steps further back along its plan (and half as many forward) for the
+        point nearest to where it is [steps].
     terminal_margin : float
         The revision ends this far inside the tube with a velocity within this much per
         second of the plan's [m] (:attr:`CampcConfig.terminal_margin`). Default 0: with
@@ -82,11 +86,12 @@ class MultiConfig:
     u_max: float = 5.9
     v_max: float = 2.0
     max_neighbours: int = 8
-    yield_guard_steps: int = 2
     repairs: int = 2
     policy: str = "greedy"
     exit_tube_radius: float = 1.0
     return_steps: int = 20
+    lag_search_steps: int = 20
+    layer_m: float = 0.3
     terminal_margin: float = 0.0
     smooth_inputs: bool = True
     backend: LpBackend = LpBackend.HIGHS
@@ -95,6 +100,16 @@ class MultiConfig:
     def resolve_delta(self) -> float:
         """Separation planned and checked [m]: ``delta + separation_margin``."""
         return float(self.delta) + float(self.separation_margin)
+
+    @property
+    def stop_steps(self) -> int:
+        """Last steps of a revision window that brake and rest [steps].
+
+        ``lead_steps`` at rest (so the look-ahead sent from ``k = k_a - lead_steps`` ends
+        at rest too) after the steps that braking from ``v_max`` at ``u_max`` takes.
+        """
+        brake = int(np.ceil(float(self.v_max) / (float(self.u_max) * float(self.dt)) - 1e-9))
+        return int(self.lead_steps) + brake
 
     def tube_radius(self, rho: float) -> float:
         """Tube radius the CA-MPC keeps for a plan of robustness ``rho`` [m]."""
@@ -111,11 +126,18 @@ class MultiConfig:
         return self.resolve_delta + 2.0 * float(self.v_max) * self.horizon * float(self.dt)
 
     def __post_init__(self) -> None:
-        for name in ("uas_id", "horizon", "lead_steps", "max_neighbours", "return_steps"):
+        for name in (
+            "uas_id",
+            "horizon",
+            "lead_steps",
+            "max_neighbours",
+            "return_steps",
+            "lag_search_steps",
+        ):
             v = getattr(self, name)
             if int(v) != v or v < 1:
                 raise ValueError(f"{name} must be an int >= 1, got {v!r}")
-        for name in ("yield_guard_steps", "repairs", "priority"):
+        for name in ("repairs", "priority"):
             v = getattr(self, name)
             if int(v) != v or (name != "priority" and v < 0):
                 raise ValueError(f"{name} must be an int >= 0, got {v!r}")
@@ -123,14 +145,14 @@ class MultiConfig:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
-        for name in ("separation_margin", "tube_margin", "terminal_margin"):
+        for name in ("separation_margin", "tube_margin", "terminal_margin", "layer_m"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0.0:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
-        if self.yield_guard_steps > self.horizon:
+        if self.stop_steps >= self.horizon:
             raise ValueError(
-                f"yield_guard_steps must be <= horizon {self.horizon}, "
-                f"got {self.yield_guard_steps!r}"
+                f"horizon must exceed lead_steps plus the steps to brake from v_max "
+                f"({self.stop_steps}), got {self.horizon!r}"
             )
         if self.policy not in ("greedy", "lstm"):
             raise ValueError(f"policy must be 'greedy' or 'lstm', got {self.policy!r}")

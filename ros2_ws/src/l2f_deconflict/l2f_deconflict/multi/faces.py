@@ -10,13 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from l2f_core.geometry import bridge_opposite_faces, face_margins, face_normals
+from l2f_core.geometry import bridge_opposite_faces, face_margins
 from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.policies import greedy_decisions
-
-FAR_M = 100.0
-"""Distance [m] at which a guard obstacle is put outside its guard steps: its rows then
-hold whatever the LP does, so the persistent LP keeps one shape."""
 
 
 def pair_faces(
@@ -32,25 +28,6 @@ def pair_faces(
     case = ConflictCase(mine, theirs, rho_mine, rho_theirs, delta, dt)
     d = np.asarray(policy.decide(case), dtype=np.int64)
     return bridge_opposite_faces(d, case.z, delta)
-
-
-def guard_obstacle(mine: np.ndarray, theirs: np.ndarray, guard_steps: int, delta: float):
-    """A lower-ranked neighbour's guard steps as an LP obstacle: (positions (N+1, 3), faces).
-
-    The first ``guard_steps + 1`` positions are the neighbour's; after them the obstacle
-    sits :data:`FAR_M` beyond the face of the last guard step, so only the guard steps
-    constrain the LP.
-    """
-    n_guard = guard_steps + 1
-    z = mine[:n_guard, 0:3] - theirs[:n_guard, 0:3]
-    d = np.empty(mine.shape[0], dtype=np.int64)
-    d[:n_guard] = bridge_opposite_faces(greedy_decisions(z, delta), z, delta)
-    d[n_guard:] = d[n_guard - 1]
-    pos = np.empty((mine.shape[0], 3))
-    pos[:n_guard] = theirs[:n_guard, 0:3]
-    # Face d holds for H^d (p' - p_other) <= -delta: p_other = centre + FAR H^d does.
-    pos[n_guard:] = mine[n_guard:, 0:3] + FAR_M * face_normals()[d[n_guard:]]
-    return pos, d
 
 
 def missed_steps(

@@ -3,6 +3,7 @@
 From any state within the bounds, a deceleration opposite to the velocity, scaled
 alike on every axis (so the UAS stays on the line it flies along) and limited to
 ``u_max`` per axis, stops the UAS; it then hovers. Nothing can make it infeasible.
+:func:`stop_tail` ends every look-ahead of the multi-UAS method that way.
 """
 
 from __future__ import annotations
@@ -43,3 +44,13 @@ def brake_to_hover(model: DoubleIntegrator, x0: np.ndarray, n_steps: int) -> np.
     stopped = np.max(np.abs(states[:, 3:6]), axis=1) < 1e-12
     states[stopped, 3:6] = 0.0
     return states
+
+
+def stop_tail(model: DoubleIntegrator, states: np.ndarray, start: int) -> np.ndarray:
+    """(N+1, 6) ``states`` braked to hover (:func:`brake_to_hover`) from step ``start`` on."""
+    n = states.shape[0] - 1
+    if int(start) != start or not 0 <= start < n:
+        raise ValueError(f"start must be an int in [0, {n}), got {start!r}")
+    out = np.array(states, dtype=float, copy=True)
+    out[start:] = brake_to_hover(model, out[start], n - int(start))
+    return out

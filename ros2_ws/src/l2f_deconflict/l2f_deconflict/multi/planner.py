@@ -21,11 +21,13 @@ from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig, CampcResult, CampcSolver
 from l2f_deconflict.multi.check import Obstacles, clearance, conflicts
 from l2f_deconflict.multi.config import MultiConfig
-from l2f_deconflict.multi.faces import FAR_M, guard_obstacle, pair_faces, repair_faces
+from l2f_deconflict.multi.faces import pair_faces, repair_faces
 from l2f_deconflict.registry import make_policy
 
 SWAP_ROUNDS = 2
 """Most re-solves that bring obstacles the solution meets into the LP."""
+FAR_M = 100.0
+"""Distance [m] of the trajectory whose rows hold whatever the LP does (:func:`free_row`)."""
 
 
 LP_SIZES = (1, 3)
@@ -45,15 +47,12 @@ def relevant(
 ) -> list[int]:
     """The up to ``k`` obstacles (nearest first) that a trajectory in the tube can meet.
 
-    One whose inf-norm distance from the tube centres, over the steps it is checked on,
-    stays ``>= delta + rho`` is cleared by every trajectory in the tube: it needs no
-    rows (the check after the solve still covers it, and brings it in for a wider tube).
+    One whose inf-norm distance from the tube centres stays ``>= delta + rho`` is
+    cleared by every trajectory in the tube: it needs no rows (the check after the solve
+    still covers it, and brings it in for a wider tube).
     """
-    gaps = np.full(obstacles.count, np.inf)
-    for length in np.unique(obstacles.steps):
-        rows = np.flatnonzero(obstacles.steps == length)
-        d = np.abs(obstacles.states[rows, :length, 0:3] - x_plan[None, :length, 0:3])
-        gaps[rows] = d.max(axis=2).min(axis=1)
+    d = np.abs(obstacles.states[:, :, 0:3] - x_plan[None, :, 0:3])
+    gaps = d.max(axis=2).min(axis=1)
     near = np.flatnonzero(gaps < delta + rho)
     return [int(i) for i in near[np.argsort(gaps[near], kind="stable")][:k]]
 
@@ -197,16 +196,12 @@ class CyclePlanner:
         if obstacles.count == 0:
             raise ValueError("obstacles must hold at least one trajectory, got none")
         delta = cfg.resolve_delta
-        full = obstacles.steps > cfg.yield_guard_steps + 1
         rows = {}
         for i in range(obstacles.count):
-            if full[i]:
-                d = pair_faces(
-                    self.policy, mine, obstacles.states[i], rho, float(rhos[i]), delta, cfg.dt
-                )
-                rows[i] = (obstacles.states[i, :, 0:3], d)
-            else:
-                rows[i] = guard_obstacle(mine, obstacles.states[i], cfg.yield_guard_steps, delta)
+            d = pair_faces(
+                self.policy, mine, obstacles.states[i], rho, float(rhos[i]), delta, cfg.dt
+            )
+            rows[i] = (obstacles.states[i, :, 0:3], d)
         rows[_FREE] = free_row(x_plan)
         active = relevant(x_plan, rho, obstacles, delta, cfg.max_neighbours) or [_FREE]
         counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}

@@ -159,10 +159,16 @@ CA_MPC_PARAMETERS = ParamTable(
             low=1, scenario=WHEN_SET,
         ),
         ParamSpec(
-            "multi_yield_guard_steps", INT, 2,
-            "with method multi: steps of a lower-ranked neighbour's look-ahead kept clear of "
-            "too (already decided against this UAS' previous one)",
-            low=0, scenario=WHEN_SET,
+            "multi_layer_m", FLOAT, 0.3,
+            "with method multi: where nothing in the tube and its widenings is clear, try the "
+            "path raised or lowered by this much (half the fleet each way; 0: never)",
+            "m", low=0.0, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_lag_search_steps", INT, 20,
+            "with method multi: how far back along its plan a UAS that has waited looks for "
+            "the point nearest to it (it then flies the plan that late)",
+            "steps", low=1, scenario=WHEN_SET,
         ),
         ParamSpec(
             "multi_repairs", INT, 2,
@@ -291,7 +297,8 @@ MULTI_FIELDS = {
     "smooth_inputs": "smooth_inputs",
     "backend": "backend",
     "multi_neighbours": "max_neighbours",
-    "multi_yield_guard_steps": "yield_guard_steps",
+    "multi_layer_m": "layer_m",
+    "multi_lag_search_steps": "lag_search_steps",
     "multi_repairs": "repairs",
     "multi_policy": "policy",
     "multi_exit_tube_radius": "exit_tube_radius",

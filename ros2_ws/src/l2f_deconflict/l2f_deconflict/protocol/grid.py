@@ -6,6 +6,7 @@ without interpolation and the two revisions of an exchange live on the same step
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,6 +90,14 @@ class PlanGrid:
         """(len(ks), 6) planned states at grid indices ``ks`` (hover before and after)."""
         return _held(self.states, self.k_lo, ks)
 
+    def delayed(self, steps: int) -> PlanGrid:
+        """The same plan flown ``steps`` grid steps later (>= 0): same path, same rho."""
+        if int(steps) != steps or steps < 0:
+            raise ValueError(f"steps must be an int >= 0, got {steps!r}")
+        out = copy.copy(self)
+        out.k_lo = self.k_lo + int(steps)
+        return out
+
 
 def _held(states: np.ndarray, k0: int, ks: np.ndarray) -> np.ndarray:
     idx = np.asarray(ks, dtype=np.int64) - k0
@@ -142,6 +151,21 @@ class IntendedTrajectory:
         self._states[k_a - self._k0 : end + 1 - self._k0] = states
         self._states[end + 1 - self._k0 : ks_after[-1] + 1 - self._k0] = after
         self.revised_until = max(self.revised_until, end + blend.shape[0])
+
+    def commit(self, k_a: int, states: np.ndarray) -> None:
+        """Fly ``states`` (N+1, 6) at steps ``k_a..k_a+N``, then hold the last position.
+
+        What lay after ``k_a`` is dropped: past step ``k_a + N`` the UAS hovers where the
+        states end (at rest, for the multi-UAS method's look-aheads).
+        """
+        end = k_a + states.shape[0] - 1
+        lo = min(self._k0, k_a)
+        if k_a - lo > MAX_PLAN_STEPS:
+            lo = k_a - 1  # as in adopt: the far past is let go
+        self._states = self.at_steps(np.arange(lo, end + 1))
+        self._k0 = lo
+        self._states[k_a - lo :] = states
+        self.revised_until = end
 
     def setpoint(self, t: float) -> Setpoint:
         """Exact ZOH evaluation between the grid steps around ``t``."""
