@@ -14,7 +14,8 @@ method and n over the seeds:
   runs whose every UAS stayed in its tube;
 * ``cpu_per_uas_cycle_ms``: p50 / p99 / max of the process time of one UAS' cycle
   (multi: each ``tick``; pairwise: each UAS' cycle with its exchange, wall time);
-* the multi method's counts (LP solves, tube exits, fallbacks, cycles with nothing clear).
+* the multi method's counts (LP solves, extensions, revisions, tube exits and layers,
+  holds, fallbacks, cycles with nothing clear).
 
 Usage::
 
@@ -83,7 +84,18 @@ def fly(method: str, n: int, seed: int) -> dict:
     counts = Counter()
     for a in run.agents.values():
         counts.update(a.stats.counts)
-    keep = ("lp_solves", "tube_exits", "fallbacks", "uncleared", "adopted", "swaps")
+    keep = (
+        "lp_solves",
+        "extended",
+        "adopted",
+        "tube_exits",
+        "layered",
+        "held",
+        "lag_changes",
+        "fallbacks",
+        "uncleared",
+        "swaps",
+    )
     return {
         "seed": seed,
         "min_separation": sep,
