@@ -247,6 +247,29 @@ def test_revision_end_blends_back_to_the_plan_without_straying_from_it(dv):
     assert intended.revised_until > 50  # look-aheads over the return are revisions
 
 
+def test_a_commitment_holds_its_last_position_and_a_delayed_plan_is_the_same_path_later():
+    p, v = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.0, 1.0], 6.0, DT)
+    plan = PlanGrid(0.0, DT, np.hstack([p, v]), 0.1, DT)
+    intended = IntendedTrajectory(plan)
+    ks = np.arange(10, 51)
+    stopped = plan.at_steps(ks)
+    stopped[-5:] = stopped[-5]
+    stopped[-5:, 3:6] = 0.0
+    intended.commit(10, stopped)
+    np.testing.assert_array_equal(intended.at_steps(ks), stopped)
+    after = intended.at_steps(np.arange(51, 80))  # hovers there, whatever the plan does
+    assert np.array_equal(after, np.tile(stopped[-1], (29, 1)))
+    np.testing.assert_array_equal(
+        intended.at_steps(np.arange(0, 10)), plan.at_steps(np.arange(0, 10))
+    )
+    assert intended.revised_until == 50
+    late = plan.delayed(7)
+    np.testing.assert_array_equal(late.at_steps(ks + 7), plan.at_steps(ks))
+    assert late.rho == plan.rho and plan.k_lo == 0  # the original is untouched
+    with pytest.raises(ValueError, match="steps"):
+        plan.delayed(-1)
+
+
 def test_return_blend_is_a_jump_when_every_blend_would_stray():
     base = np.zeros((11, 6))
     last = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
