@@ -11,6 +11,7 @@ import importlib
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,13 +49,20 @@ def _pytest(args: list[str], env: dict | None = None, label: str = "") -> int:
     return code
 
 
+IN_PROCESS = "not system and not nodes and not slow"
+"""Tests that run in this process alone: the first phase of the suite."""
+OUT_OF_PROCESS = "system or nodes or slow"
+"""Tests that start DDS processes or nodes, or run long: the second phase, on idle cores."""
+
+
 def _run_test(argv: list[str]) -> int:
     """Ruff, then pytest; the whole suite reruns its fleet tier on the narrowed arithmetic.
 
     ``--quick``: only the unit tier (:data:`QUICK_MARKERS`). Other arguments go to pytest;
-    with none, the in-process fleet tests (marker ``fleet``) run a second time with numpy's
-    and OpenBLAS's dispatch narrowed (:mod:`l2f_tools.arithmetic`), and a verdict that
-    changes between the two arithmetic paths fails the suite.
+    with none, the whole suite runs (:func:`_run_suite`), and the in-process fleet tests
+    (marker ``fleet``) run a second time with numpy's and OpenBLAS's dispatch narrowed
+    (:mod:`l2f_tools.arithmetic`): a verdict that changes between the two arithmetic
+    paths fails the suite.
     """
     quick = "--quick" in argv
     args = [a for a in argv if a != "--quick"]
@@ -65,23 +73,47 @@ def _run_test(argv: list[str]) -> int:
         return 1
     if quick:
         return _pytest(["-m", QUICK_MARKERS, *args])
-    code = _pytest(args)
-    if code != 0 or args:
-        return code
+    if args:
+        return _pytest(args)
+    return _run_suite()
+
+
+def _run_suite() -> int:
+    """The in-process tier beside the narrowed fleet tier (one core each), then the rest.
+
+    Nothing in the in-process tier depends on wall-clock time, so the two share the cores;
+    the DDS, node and long tests then run alone, as their real-time checks need. The
+    narrowed run's output is shown once it ends.
+    """
     from l2f_tools.arithmetic import NARROWED_ENV
 
     narrowed = " ".join(f"{k}={v}" for k, v in NARROWED_ENV.items())
-    code = _pytest(
-        ["-m", "fleet", "-p", "no:cacheprovider"],
-        env={**os.environ, **NARROWED_ENV},
-        label=f"{narrowed} ",
-    )
-    if code != 0:
+    with tempfile.TemporaryDirectory(prefix="l2f-test-") as tmp:
+        log = Path(tmp) / "narrowed.log"
+        fleet_args = ["-m", "fleet", "-p", "no:cacheprovider", f"--basetemp={tmp}/narrowed"]
+        print(f"[l2f test] {narrowed} pytest {' '.join(fleet_args)} (beside)", flush=True)
+        with log.open("w") as out:
+            fleet = subprocess.Popen(
+                [sys.executable, "-m", "pytest", *fleet_args],
+                cwd=ROOT,
+                env={**os.environ, **NARROWED_ENV},
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
+            in_args = ["-m", IN_PROCESS, "-p", "no:cacheprovider", f"--basetemp={tmp}/in"]
+            try:
+                code = _pytest(in_args)
+            finally:
+                fleet_code = fleet.wait()
+        print(f"[l2f test] the narrowed fleet tier ({narrowed}):", flush=True)
+        print(log.read_text(errors="replace"), end="", flush=True)
+    if fleet_code != 0:
         print(
-            "[l2f test] error: the fleet tier passed on this CPU's arithmetic and failed on the "
-            "narrowed path (above): a fleet verdict that depends on rounding is not a property."
+            "[l2f test] error: the fleet tier failed on the narrowed path (above): a fleet "
+            "verdict that depends on rounding is not a property."
         )
-    return code
+    later = _pytest(["-m", OUT_OF_PROCESS])
+    return code or fleet_code or later
 
 
 def _run_env(_argv: list[str]) -> int:
