@@ -75,8 +75,9 @@ def _goal_error(run, plans) -> float:
 
 
 def test_headon_pair_stays_apart_in_its_tubes_and_reaches_the_goals():
-    # The lower-ranked UAS alone makes room: its tube (rho - tube_margin) exceeds delta +
-    # margin, so it never needs to leave it.
+    # One UAS alone makes room, the first to find the other's committed look-ahead in its
+    # way (here UAS 1): its tube (rho - tube_margin) exceeds delta + margin, so it never
+    # needs to leave it, and the other flies its plan.
     p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
     p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
     plans = {
@@ -88,8 +89,8 @@ def test_headon_pair_stays_apart_in_its_tubes_and_reaches_the_goals():
     for u in plans:
         assert run.tube_excess(u) <= -MULTI.tube_margin + 1e-6
         assert run.agents[u].stats["tube_exits"] == 0
-    assert run.agents[1].stats["adopted"] >= 1  # the lower-ranked one yields
-    assert run.agents[2].stats["adopted"] == 0  # the higher-ranked one flies its plan
+    assert run.agents[1].stats["adopted"] >= 1
+    assert run.agents[2].stats["adopted"] == 0
     assert _goal_error(run, plans) <= 1e-6
 
 
@@ -110,18 +111,19 @@ def test_multi_keeps_delta_at_least_as_often_as_pairwise_and_reaches_the_goals(n
 
 @pytest.mark.parametrize("n", [8])
 def test_every_trajectory_out_of_its_tube_is_counted(n):
-    # A UAS leaves its tube only by a tube exit, a fallback or a cycle with nothing
-    # clear; each is counted in its stats.
+    # A UAS leaves its tube only by a tube exit, holding while its plan moves on, a
+    # fallback or a cycle with nothing clear; each is counted in its stats.
     for s in SEEDS:
         run, _ = _fly("multi", _converging(n, s), ("multi", n, s))
         for u, agent in run.agents.items():
-            counted = sum(agent.stats[k] for k in ("tube_exits", "fallbacks", "uncleared"))
+            kinds = ("tube_exits", "held", "fallbacks", "uncleared")
+            counted = sum(agent.stats[k] for k in kinds)
             if run.tube_excess(u) > -MULTI.tube_margin + 1e-6:
                 assert counted > 0, (n, s, u)
 
 
 def test_exactly_symmetric_circle_of_one_priority_does_not_deadlock():
-    # Eight UAS evenly on a circle, one priority, no jitter: the hashed tie-break gives
+    # Eight UAS evenly on a circle, one priority, no jitter: the first commitments give
     # every crossing a leader; all pass, keep delta and reach their goals.
     plans = {}
     for i in range(8):
