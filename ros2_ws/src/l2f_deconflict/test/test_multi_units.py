@@ -258,3 +258,33 @@ def test_agent_interface_and_bad_input():
     for field, value in bad:
         with pytest.raises(ValueError, match=field):
             MultiConfig(uas_id=1, priority=1, **{field: value})
+
+
+@pytest.mark.parametrize("first", [1, 2])
+def test_two_commitments_that_cross_are_uncrossed_by_the_first_to_cycle(first):
+    # Each UAS commits without the other's look-ahead (lost on the link): the two cross.
+    # Once both are heard, the first to cycle revises clear of the other, and the other
+    # then finds its own clear again and goes on with it.
+    plans = {
+        1: _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 80),
+        2: _line([1.0, 0.0, 1.0], [-0.5, 0, 0], 80),
+    }
+    agents = {u: MultiAgent(MultiConfig(uas_id=u, priority=1)) for u in plans}
+    for u, agent in agents.items():
+        agent.set_plan(0.0, DT, plans[u], 0.19)
+        agent.tick(0.0)
+    k_a = agents[1].config.lead_steps + 1
+    limit = agents[1].config.resolve_delta
+    crossing = Obstacles(np.array([2]), _window(agents[2], k_a)[None])
+    assert not clear(_window(agents[1], k_a), crossing, limit, DT)
+    adopted = {u: a.stats["adopted"] for u, a in agents.items()}
+    las = {u: a.lookahead(0.1) for u, a in agents.items()}
+    for u in (first, 3 - first):
+        agents[u].on_lookahead(las[3 - u], 0.1)
+        agents[u].tick(0.1)
+        las[u] = agents[u].lookahead(0.1)
+        agents[3 - u].on_lookahead(las[u], 0.1)
+    assert agents[first].stats["adopted"] == adopted[first] + 1
+    assert agents[3 - first].stats["adopted"] == adopted[3 - first]
+    other = Obstacles(np.array([2]), _window(agents[2], k_a)[None])
+    assert clear(_window(agents[1], k_a), other, limit, DT)
