@@ -58,4 +58,8 @@ def test_committed_lookaheads_of_a_converging_16_uas_fleet_stay_clear_every_cycl
             gap = _committed_gaps(committed, m)
             assert gap >= MULTI.resolve_delta - 1e-9, (seed, now, uid, gap)
     assert sum(a.stats["uncleared"] + a.stats["fallbacks"] for a in agents.values()) == 0
+    for agent in agents.values():  # and what they flew stays within the model's bounds
+        flown = agent.intended.at_steps(np.arange(20, 110 + MULTI.horizon))
+        accel = np.abs(np.diff(flown[:, 3:6], axis=0)) / DT
+        assert accel.max() <= MULTI.u_max + 1e-6, (agent.uas_id, accel.max())
     assert sum(a.stats["adopted"] for a in agents.values()) > 0  # the fleet did meet

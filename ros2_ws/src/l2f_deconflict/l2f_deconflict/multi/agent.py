@@ -12,7 +12,8 @@ of every committed look-ahead the UAS holds; so the one already committed stays 
 1. stack the fresh look-aheads of all neighbours on the window and keep those in reach
    (:mod:`~l2f_deconflict.multi.screening`): the obstacles, each over the whole window;
 2. extend: the wish (the plan, overwritten by the revisions adopted) one step further,
-   braked to rest at the window's end, if it is clear (:mod:`~l2f_deconflict.multi.check`);
+   braked to rest at the window's end, if it is clear (:mod:`~l2f_deconflict.multi.check`)
+   and within the velocity and acceleration bounds;
 3. otherwise the CA-MPC against the obstacles (:mod:`~l2f_deconflict.multi.planner`) in
    the tube around the plan flown as late as the UAS is, then on a layer above or below
    (:attr:`MultiConfig.layer_m`); the first revision whose stopped look-ahead is clear
@@ -66,7 +67,8 @@ class MultiAgent(PeerTracking, IntendedOutputs):
     Attributes
     ----------
     stats : ProtocolStats
-        Counts: ``cycles``, ``extended`` (the wish went on, no LP), ``lp_solves``,
+        Counts: ``cycles``, ``extended`` (the wish went on, no LP), ``unflyable`` (the
+        wish beyond the bounds, an LP instead), ``lp_solves``,
         ``adopted`` (revisions and fallbacks), ``repairs``, ``swaps``, ``tube_exits``
         (of them ``layered``), ``stop_refused`` (a revision clear but not once stopped),
         ``held`` (braking on the committed look-ahead), ``fallbacks`` (braked to hover),
@@ -211,6 +213,16 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         """``states`` braked to rest over the window's last :attr:`MultiConfig.stop_steps`."""
         return stop_tail(self.model, states, self.config.horizon - self.config.stop_steps)
 
+    def _flyable(self, states: np.ndarray) -> bool:
+        """Whether ``states`` keep the model's velocity and acceleration bounds per axis."""
+        cfg = self.config
+        accel = np.abs(np.diff(states[:, 3:6], axis=0)) / cfg.dt
+        tol = 1e-9
+        return bool(
+            accel.max() <= cfg.u_max * (1 + tol) + tol
+            and np.abs(states[:, 3:6]).max() <= cfg.v_max * (1 + tol) + tol
+        )
+
     def _cycle(self, now: float) -> list:
         cfg = self.config
         counts = self.stats.counts
@@ -222,7 +234,9 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         goes_on = float(np.max(np.abs(wish[0] - mine[0]))) <= 1e-9
         if goes_on:
             extended = self._stopped(wish)
-            if clear(extended, obstacles, limit, cfg.dt):
+            if not self._flyable(extended):
+                counts["unflyable"] += 1  # a return blend beyond the limits: the LP instead
+            elif clear(extended, obstacles, limit, cfg.dt):
                 counts["extended"] += 1
                 self.intended.commit(k_a, extended)
                 return []
