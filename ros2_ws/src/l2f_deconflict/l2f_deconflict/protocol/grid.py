@@ -138,12 +138,7 @@ class IntendedTrajectory:
             states[-1], self.plan.at_steps(np.r_[end, ks_after]), self.plan.dt, limit
         )
         after[: blend.shape[0]] = blend
-        lo = min(self._k0, k_a)
-        if k_a - lo > MAX_PLAN_STEPS:
-            # What is held began long before k_a (a plan flown, or stamped on another
-            # clock, long ago): the past before the step ahead of k_a is let go. Kept, it
-            # would be every step from there on: 1.8e10 for a plan at t = 0 on the wall clock.
-            lo = k_a - 1
+        lo = self._first_kept(k_a)
         hi = max(self._k0 + self._states.shape[0] - 1, ks_after[-1])
         if lo != self._k0 or hi > self._k0 + self._states.shape[0] - 1:
             self._states = self.at_steps(np.arange(lo, hi + 1))
@@ -152,6 +147,16 @@ class IntendedTrajectory:
         self._states[end + 1 - self._k0 : ks_after[-1] + 1 - self._k0] = after
         self.revised_until = max(self.revised_until, end + blend.shape[0])
 
+    def _first_kept(self, k_a: int) -> int:
+        """First grid index held once states from ``k_a`` are written."""
+        lo = min(self._k0, k_a)
+        if k_a - lo > MAX_PLAN_STEPS:
+            # What is held began long before k_a (a plan flown, or stamped on another
+            # clock, long ago): the past before the step ahead of k_a is let go. Kept, it
+            # would be every step from there on: 1.8e10 for a plan at t = 0 on the wall clock.
+            lo = k_a - 1
+        return lo
+
     def commit(self, k_a: int, states: np.ndarray) -> None:
         """Fly ``states`` (N+1, 6) at steps ``k_a..k_a+N``, then hold the last position.
 
@@ -159,9 +164,7 @@ class IntendedTrajectory:
         states end (at rest, for the multi-UAS method's look-aheads).
         """
         end = k_a + states.shape[0] - 1
-        lo = min(self._k0, k_a)
-        if k_a - lo > MAX_PLAN_STEPS:
-            lo = k_a - 1  # as in adopt: the far past is let go
+        lo = self._first_kept(k_a)
         self._states = self.at_steps(np.arange(lo, end + 1))
         self._k0 = lo
         self._states[k_a - lo :] = states
