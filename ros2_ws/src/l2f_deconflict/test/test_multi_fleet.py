@@ -47,13 +47,13 @@ PAIRWISE = ProtocolConfig(
 _RUNS: dict = {}
 
 
-def _fly(method: str, plans: dict, key=None):
+def _fly(method: str, plans: dict, key=None, multi: MultiConfig = MULTI):
     """(run, smallest pairwise separation between samples [m]) of ``plans`` (cached by key)."""
     if key is not None and key in _RUNS:
         return _RUNS[key]
     sim = FleetSimConfig(duration_s=10.0, warm_up=True)
     if method == "multi":
-        run = run_fleet(plans, MULTI, sim, agents=make_multi_agents(plans, MULTI))
+        run = run_fleet(plans, multi, sim, agents=make_multi_agents(plans, multi))
     else:
         run = run_fleet(plans, PAIRWISE, sim)
     ids = sorted(plans)
@@ -75,23 +75,25 @@ def _goal_error(run, plans) -> float:
 
 
 def test_headon_pair_stays_apart_in_its_tubes_and_reaches_the_goals():
-    # One UAS alone makes room, the first to find the other's committed look-ahead in its
-    # way (here UAS 1): its tube (rho - tube_margin) exceeds delta + margin, so it never
-    # needs to leave it, and the other flies its plan.
+    # Opposite headings fly levels 0.14 m apart inside their tubes: nothing to revise.
+    # On one level they revise inside their tubes (rho - tube_margin exceeds delta +
+    # margin), each once, after waiting while the conflict lay patience_steps ahead.
     p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
     p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
     plans = {
         1: PlanSpec(1.0, DT, np.hstack([p1, v1]), RHO, 1),
         2: PlanSpec(1.0, DT, np.hstack([p2, v2]), RHO, 2),
     }
-    run, sep = _fly("multi", plans)
-    assert sep >= DELTA + MULTI.separation_margin - 1e-6
-    for u in plans:
-        assert run.tube_excess(u) <= -MULTI.tube_margin + 1e-6
-        assert run.agents[u].stats["tube_exits"] == 0
-    assert run.agents[1].stats["adopted"] >= 1
-    assert run.agents[2].stats["adopted"] == 0
-    assert _goal_error(run, plans) <= 1e-6
+    for lanes in (True, False):
+        run, sep = _fly("multi", plans, multi=replace(MULTI, lanes=lanes))
+        assert sep >= DELTA + MULTI.separation_margin - 1e-6
+        for u in plans:
+            assert run.tube_excess(u) <= -MULTI.tube_margin + 1e-6
+            assert run.agents[u].stats["tube_exits"] == 0
+        stats = [run.agents[u].stats for u in (1, 2)]
+        assert [s["adopted"] for s in stats] == ([0, 0] if lanes else [1, 1])
+        assert all((s["waited"] >= 1) != lanes for s in stats)
+        assert _goal_error(run, plans) <= 1e-6
 
 
 @pytest.mark.parametrize("n", [8])

@@ -192,7 +192,8 @@ def test_agent_with_nothing_clear_brakes_on_its_committed_lookahead_and_flies_it
     agent.tick(0.0)
     committed = _window(agent, cfg.lead_steps)
     # A wall across the path just beyond where the committed look-ahead stops: the next
-    # one, stopping a step further, is not clear; nothing is. Held, braking.
+    # one, stopping a step further, is not clear. The conflict is at the window's end, so
+    # the UAS waits it out on its committed look-ahead (no LP) ...
     x_wall = committed[-1, 0] + cfg.resolve_delta + 0.03
     wall = [
         _line([x_wall, y, z], [0, 0, 0], 160)
@@ -201,13 +202,22 @@ def test_agent_with_nothing_clear_brakes_on_its_committed_lookahead_and_flies_it
     ]
     for i, w in enumerate(wall):
         agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1), 0.1)
+    solves = agent.stats["lp_solves"]
     agent.tick(0.1)
-    assert agent.stats["held"] == 1 and agent.stats["uncleared"] == 0
+    assert agent.stats["waited"] == 1 and agent.stats["lp_solves"] == solves
     held = _window(agent, cfg.lead_steps + 1)
     assert np.array_equal(held[:-1], committed[1:])
+    # ... while the committed look-ahead moves on patience_steps before it brakes; then
+    # the LP finds nothing clear, and it holds, braking.
+    for m in range(2, N):
+        for i, w in enumerate(wall):
+            agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1 * m), 0.1 * m)
+        agent.tick(0.1 * m)
+    assert agent.stats["waited"] >= N - cfg.stop_steps - cfg.patience_steps
+    assert agent.stats["held"] >= 1 and agent.stats["uncleared"] == 0
     # The wall stays 5.5 s, then its look-aheads expire: the UAS, stopped 1 s and more
     # behind its plan, flies the plan that late.
-    for m in range(2, 80):
+    for m in range(N, 80):
         if m <= 55:
             for i, w in enumerate(wall):
                 agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1 * m), 0.1 * m)
@@ -253,6 +263,9 @@ def test_agent_interface_and_bad_input():
         ("exit_tube_radius", float("nan")),
         ("lag_search_steps", 0),
         ("layer_m", -0.1),
+        ("patience_steps", 0),
+        ("face_restarts", 7),
+        ("restart_shift_m", float("inf")),
         ("horizon", 5),
     )
     for field, value in bad:

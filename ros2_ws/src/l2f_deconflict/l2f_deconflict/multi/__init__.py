@@ -9,20 +9,23 @@ proposals are exchanged, only look-aheads. See ``docs/multi.md``. Nothing here i
 ROS.
 
 Files: :mod:`.config` (settings), :mod:`.priority` (the order), :mod:`.screening`
-(neighbours in reach), :mod:`.faces` (faces per pair, repairs), :mod:`.check` (the
-check before adoption), :mod:`.fallback` (brake to hover, stopped look-aheads),
+(neighbours in reach), :mod:`.faces` (faces per pair, repairs, restarts), :mod:`.lanes`
+(altitude levels by heading inside the tube), :mod:`.check` (the check before adoption), :mod:`.fallback` (brake to hover, stopped look-aheads),
 :mod:`.planner` (the LP of a cycle), :mod:`.agent` (the per-UAS cycle).
 """
 
 from l2f_deconflict.multi.agent import MultiAgent, make_multi_agents
 from l2f_deconflict.multi.check import Obstacles, clear, clearance, conflicts
 from l2f_deconflict.multi.config import MultiConfig
+from l2f_deconflict.multi.faces import RESTARTS, restart_windows
 from l2f_deconflict.multi.fallback import brake_inputs, brake_to_hover, stop_tail
+from l2f_deconflict.multi.lanes import lane_levels, lane_offset, laned
 from l2f_deconflict.multi.planner import CyclePlanner, PlanResult, PlanStatus
 from l2f_deconflict.multi.priority import id_hash, outranks, rank
 from l2f_deconflict.multi.screening import in_reach, in_reach_loop, nearest, window_gaps
 
 __all__ = [
+    "RESTARTS",
     "CyclePlanner",
     "MultiAgent",
     "MultiConfig",
@@ -37,10 +40,14 @@ __all__ = [
     "id_hash",
     "in_reach",
     "in_reach_loop",
+    "lane_levels",
+    "lane_offset",
+    "laned",
     "make_multi_agents",
     "nearest",
     "outranks",
     "rank",
+    "restart_windows",
     "stop_tail",
     "window_gaps",
 ]

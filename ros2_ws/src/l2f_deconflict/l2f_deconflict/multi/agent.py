@@ -11,13 +11,18 @@ of every committed look-ahead the UAS holds; so the one already committed stays 
 
 1. stack the fresh look-aheads of all neighbours on the window and keep those in reach
    (:mod:`~l2f_deconflict.multi.screening`): the obstacles, each over the whole window;
-2. extend: the wish (the plan, overwritten by the revisions adopted) one step further,
-   braked to rest at the window's end, if it is clear (:mod:`~l2f_deconflict.multi.check`)
-   and within the velocity and acceleration bounds;
+2. extend: the wish (the plan on the altitude level of its heading,
+   :mod:`~l2f_deconflict.multi.lanes`, overwritten by the revisions adopted) one step
+   further, braked to rest at the window's end, if it is clear
+   (:mod:`~l2f_deconflict.multi.check`) and within the velocity and acceleration bounds;
+   where its first conflict lies :attr:`MultiConfig.patience_steps` ahead or more, wait
+   on the committed look-ahead instead, while that moves on as far;
 3. otherwise the CA-MPC against the obstacles (:mod:`~l2f_deconflict.multi.planner`) in
-   the tube around the plan flown as late as the UAS is, then on a layer above or below
-   (:attr:`MultiConfig.layer_m`); the first revision whose stopped look-ahead is clear
-   is adopted;
+   the tube around the plan flown as late as the UAS is, with the faces of the window it
+   means to fly and then of that window shifted ahead of or beside it
+   (:func:`~l2f_deconflict.multi.faces.restart_windows`), then in widened tubes, then on
+   a layer above or below (:attr:`MultiConfig.layer_m`); the first revision whose
+   stopped look-ahead is clear is adopted;
 4. otherwise hold: the committed look-ahead brakes to rest. Where it is no longer clear
    of a higher-ranked neighbour (:mod:`~l2f_deconflict.multi.priority`; a delayed or
    lost look-ahead) the UAS brakes along its path to hover if that is clear of them,
@@ -33,9 +38,11 @@ from dataclasses import replace
 import numpy as np
 
 from l2f_core.model import DoubleIntegrator
-from l2f_deconflict.multi.check import Obstacles, clear, clearance
+from l2f_deconflict.multi.check import Obstacles, clear, clearance, conflicts
 from l2f_deconflict.multi.config import MultiConfig
+from l2f_deconflict.multi.faces import restart_windows
 from l2f_deconflict.multi.fallback import brake_to_hover, stop_tail
+from l2f_deconflict.multi.lanes import laned
 from l2f_deconflict.multi.planner import CyclePlanner, PlanStatus
 from l2f_deconflict.multi.priority import id_hash, outranks
 from l2f_deconflict.multi.screening import in_reach
@@ -52,8 +59,9 @@ from l2f_deconflict.protocol.messages import (
 from l2f_deconflict.protocol.outputs import IntendedOutputs
 from l2f_deconflict.protocol.peers import PeerTracking, peer_window
 
-LAYER_RAMP_STEPS = 10
-"""Steps over which a layered attempt's offset grows to :attr:`MultiConfig.layer_m`."""
+RAMP_STEPS = 10
+"""Steps over which a lane's, a layered attempt's or a restart's offset grows to its full
+length."""
 
 
 class MultiAgent(PeerTracking, IntendedOutputs):
@@ -67,10 +75,11 @@ class MultiAgent(PeerTracking, IntendedOutputs):
     Attributes
     ----------
     stats : ProtocolStats
-        Counts: ``cycles``, ``extended`` (the wish went on, no LP), ``unflyable`` (the
-        wish beyond the bounds, an LP instead), ``lp_solves``,
-        ``adopted`` (revisions and fallbacks), ``repairs``, ``swaps``, ``tube_exits``
-        (of them ``layered``), ``stop_refused`` (a revision clear but not once stopped),
+        Counts: ``cycles``, ``extended`` (the wish went on, no LP), ``waited`` (a
+        conflict far ahead waited out, no LP), ``unflyable`` (the wish beyond the
+        bounds, an LP instead), ``lp_solves``, ``adopted`` (revisions and fallbacks),
+        ``restarted`` (of them found with restarted faces), ``repairs``, ``swaps``,
+        ``tube_exits`` (of them ``layered``), ``stop_refused`` (a revision clear but not once stopped),
         ``held`` (braking on the committed look-ahead), ``fallbacks`` (braked to hover),
         ``uncleared`` (no trajectory passed the check), ``lag_changes``, ``peer_expired``.
     adoptions : list of Adoption
@@ -85,6 +94,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.planner = CyclePlanner(config, self.model)
         self.intended: IntendedTrajectory | None = None
         self.wish: IntendedTrajectory | None = None
+        self.lane_plan: PlanGrid | None = None
         self.lag = 0
         self._peers = {}
         self._sequence = 0
@@ -123,7 +133,9 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             self.intended.commit(plan.k_lo, start)
         else:
             self.intended.plan = plan  # what is committed stays: it was checked
-        self.wish = IntendedTrajectory(plan)
+        offset = self.config.lane_offset(plan.states, plan.rho)
+        self.lane_plan = laned(plan, offset, RAMP_STEPS)
+        self.wish = IntendedTrajectory(self.lane_plan)
         self.lag = 0
         self.stats.counts[EventCode.PLAN_RECEIVED.value] += 1
         return Actions(
@@ -234,11 +246,16 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         goes_on = float(np.max(np.abs(wish[0] - mine[0]))) <= 1e-9
         if goes_on:
             extended = self._stopped(wish)
+            first = conflicts(extended, obstacles, limit, cfg.dt)
+            first = first[first >= 0]
             if not self._flyable(extended):
                 counts["unflyable"] += 1  # a return blend beyond the limits: the LP instead
-            elif clear(extended, obstacles, limit, cfg.dt):
+            elif first.size == 0:
                 counts["extended"] += 1
                 self.intended.commit(k_a, extended)
+                return []
+            elif self._can_wait(k_a, int(first.min())) and clear(mine, obstacles, limit, cfg.dt):
+                counts["waited"] += 1
                 return []
         res = self._replan(k_a, mine, wish if goes_on else mine, obstacles, rhos)
         if res is not None:
@@ -281,6 +298,17 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             )
         ]
 
+    def _can_wait(self, k_a: int, first_conflict: int) -> bool:
+        """Whether a conflict ``first_conflict`` steps into the extension can be waited out.
+
+        It can when it starts :attr:`MultiConfig.patience_steps` or more into the window
+        and the committed look-ahead still moves that far before it brakes: keeping it
+        costs no speed now, and a neighbour's look-ahead often moves on by the next cycle.
+        """
+        cfg = self.config
+        moving = self.intended.revised_until - cfg.stop_steps - k_a
+        return first_conflict >= cfg.patience_steps and moving >= cfg.patience_steps
+
     def _replan(self, k_a, mine, faces_from, obstacles, rhos):
         """(status, revision, its stopped look-ahead) of the CA-MPC, or None: none clear.
 
@@ -293,23 +321,32 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         x_plan = self._late_plan(k_a, mine[0]).at_steps(np.arange(k_a, k_a + cfg.horizon + 1))
         x_plan = self._way_back(x_plan, mine[0], rho)
         x_plan[0] = mine[0]
-        tries = [(x_plan, faces_from)]
-        if obstacles.count and cfg.layer_m > 0.0:
-            tries.append(self._layer(x_plan, faces_from))
-        for i, (centres, faces) in enumerate(tries):
+        # (tube centres, faces from, in the tube, widened tubes, layered)
+        tries = [(x_plan, faces_from, True, False, False)]
+        if obstacles.count:
+            restarts = restart_windows(
+                x_plan, faces_from, cfg.face_restarts, cfg.restart_shift_m, RAMP_STEPS
+            )
+            tries += [(x_plan, f, True, False, False) for f in restarts]
+            tries.append((x_plan, faces_from, False, True, False))
+            if cfg.layer_m > 0.0:
+                tries.append((*self._layer(x_plan, faces_from), True, True, True))
+        for i, (centres, faces, in_tube, widen, layered) in enumerate(tries):
             if obstacles.count == 0:
                 res = self.planner.plan_free(centres, rho)
             else:
-                res = self.planner.plan(centres, faces, rho, obstacles, rhos)
+                res = self.planner.plan(centres, faces, rho, obstacles, rhos, in_tube, widen)
             for key in ("lp_solves", "repairs", "swaps"):
                 counts[key] += getattr(res, key)
             if res.states is None or res.status is PlanStatus.UNRESOLVED:
                 continue
             committed = self._stopped(res.states)
             if clear(committed, obstacles, cfg.resolve_delta, cfg.dt):
-                if i > 0:
+                if layered:
                     counts["layered"] += 1
                     return PlanStatus.TUBE_EXIT, res.states, committed
+                if 0 < i <= len(restarts):
+                    counts["restarted"] += 1
                 return res.status, res.states, committed
             counts["stop_refused"] += 1
         return None
@@ -318,10 +355,10 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         """(tube centres, face window) raised or lowered by :attr:`MultiConfig.layer_m`.
 
         Half the fleet goes up, half down (the id hash's lowest bit); the offset grows
-        linearly over :data:`LAYER_RAMP_STEPS` from the start state.
+        linearly over :data:`RAMP_STEPS` from the start state.
         """
         up = id_hash(self.uas_id) & 1
-        ramp = np.clip(np.arange(x_plan.shape[0]) / LAYER_RAMP_STEPS, 0.0, 1.0)
+        ramp = np.clip(np.arange(x_plan.shape[0]) / RAMP_STEPS, 0.0, 1.0)
         dz = (1.0 if up else -1.0) * self.config.layer_m * ramp
         centres, faces = x_plan.copy(), faces_from.copy()
         centres[1:, 2] += dz[1:]
@@ -329,22 +366,22 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         return centres, faces
 
     def _late_plan(self, k_a: int, start: np.ndarray) -> PlanGrid:
-        """The plan as late as the UAS is: the delay that puts it nearest to ``start``.
+        """The plan as late as the UAS is: the delay that puts its level nearest to ``start``.
 
         The lags searched are :attr:`MultiConfig.lag_search_steps` beyond the current one
         and half as many before it (fewest steps on ties); a new lag restarts the wish
-        on the plan that late.
+        on the level that late. Returns the plan (the tube's centre) that late.
         """
         span = int(self.config.lag_search_steps)
         lags = np.arange(max(0, self.lag - span // 2), self.lag + span + 1)
-        plan = self.intended.plan
-        gaps = np.max(np.abs(plan.at_steps(k_a - lags)[:, 0:3] - start[None, 0:3]), axis=1)
+        level = self.lane_plan
+        gaps = np.max(np.abs(level.at_steps(k_a - lags)[:, 0:3] - start[None, 0:3]), axis=1)
         best = int(lags[int(np.argmin(gaps))])
         if best != self.lag:
             self.lag = best
-            self.wish = IntendedTrajectory(plan.delayed(best))
+            self.wish = IntendedTrajectory(level.delayed(best))
             self.stats.counts["lag_changes"] += 1
-        return self.wish.plan
+        return self.intended.plan.delayed(self.lag)
 
     def _way_back(self, x_plan: np.ndarray, start: np.ndarray, rho: float) -> np.ndarray:
         """Tube centres from ``start`` back to the plan when it starts outside the tube.

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from l2f_deconflict.campc import LpBackend
+from l2f_deconflict.multi.faces import RESTARTS
+from l2f_deconflict.multi.lanes import lane_offset
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,19 @@ class MultiConfig:
         Where no revision in the tube and its widenings is clear, one more is tried
         around the path raised or lowered by this much [m] (half the fleet up, half
         down); 0: none.
+    lanes : bool
+        Fly the altitude level of the plan's heading inside the tube
+        (:mod:`~l2f_deconflict.multi.lanes`): crossing traffic starts apart.
+    patience_steps : int
+        A conflict of the extension that starts this many steps into the window or later
+        is waited out while the committed look-ahead moves on that far: no LP
+        (``stats["waited"]``) [steps].
+    face_restarts : int
+        Where the faces of the intended window give no revision in the tube, this many
+        more tries in the tube, with the faces proposed from that window shifted ahead
+        of or beside it (:data:`~l2f_deconflict.multi.faces.RESTARTS`, at most 6).
+    restart_shift_m : float
+        Length of those shifts [m].
     lag_search_steps : int
         A UAS that has waited flies its plan late: each cycle that needs an LP looks
         this many steps further back along its plan (and half as many forward) for the
@@ -91,7 +106,11 @@ class MultiConfig:
     exit_tube_radius: float = 1.0
     return_steps: int = 20
     lag_search_steps: int = 20
+    patience_steps: int = 25
+    face_restarts: int = 5
+    restart_shift_m: float = 0.35
     layer_m: float = 0.3
+    lanes: bool = True
     terminal_margin: float = 0.0
     smooth_inputs: bool = True
     backend: LpBackend = LpBackend.HIGHS
@@ -115,6 +134,12 @@ class MultiConfig:
         """Tube radius the CA-MPC keeps for a plan of robustness ``rho`` [m]."""
         return max(float(rho) - float(self.tube_margin), 0.0)
 
+    def lane_offset(self, states: np.ndarray, rho: float) -> float:
+        """Vertical offset [m] of this UAS' level for a plan of ``states`` and ``rho``."""
+        if not self.lanes:
+            return 0.0
+        return lane_offset(states, self.uas_id, self.tube_radius(rho), self.resolve_delta)
+
     @property
     def reach(self) -> float:
         """Screening distance [m]: ``resolve_delta`` plus what two UAS close over the horizon.
@@ -133,6 +158,7 @@ class MultiConfig:
             "max_neighbours",
             "return_steps",
             "lag_search_steps",
+            "patience_steps",
         ):
             v = getattr(self, name)
             if int(v) != v or v < 1:
@@ -141,11 +167,20 @@ class MultiConfig:
             v = getattr(self, name)
             if int(v) != v or (name != "priority" and v < 0):
                 raise ValueError(f"{name} must be an int >= 0, got {v!r}")
+        v = self.face_restarts
+        if int(v) != v or not 0 <= v <= len(RESTARTS):
+            raise ValueError(f"face_restarts must be an int in [0, {len(RESTARTS)}], got {v!r}")
         for name in ("dt", "delta", "validity_s", "u_max", "v_max", "exit_tube_radius"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
-        for name in ("separation_margin", "tube_margin", "terminal_margin", "layer_m"):
+        for name in (
+            "separation_margin",
+            "tube_margin",
+            "terminal_margin",
+            "layer_m",
+            "restart_shift_m",
+        ):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0.0:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")

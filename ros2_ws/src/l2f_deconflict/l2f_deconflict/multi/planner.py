@@ -176,6 +176,8 @@ class CyclePlanner:
         rho: float,
         obstacles: Obstacles,
         rhos: np.ndarray,
+        in_tube: bool = True,
+        widen: bool = True,
     ) -> PlanResult:
         """Plan the revision from ``x_plan[0]`` clear of ``obstacles``.
 
@@ -191,6 +193,9 @@ class CyclePlanner:
             Every obstacle (at least one).
         rhos : (P,) array
             Their tube radii [m] (the policy's input).
+        in_tube, widen : bool
+            Solve in the tube ``rho``; then, where nothing clear was found, in the wider
+            tubes of :func:`exit_radii`.
         """
         cfg = self.config
         if obstacles.count == 0:
@@ -205,8 +210,8 @@ class CyclePlanner:
         rows[_FREE] = free_row(x_plan)
         active = relevant(x_plan, rho, obstacles, delta, cfg.max_neighbours) or [_FREE]
         counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
-        best = self._solve_repaired(x_plan, rho, active, rows, counts)
-        for _ in range(SWAP_ROUNDS):
+        best = self._solve_repaired(x_plan, rho, active, rows, counts) if in_tube else None
+        for _ in range(SWAP_ROUNDS if in_tube else 0):
             if best is None or len(active) == obstacles.count:
                 break
             hit = np.flatnonzero(conflicts(best.states, obstacles, delta, cfg.dt) >= 0)
@@ -221,7 +226,7 @@ class CyclePlanner:
         status = PlanStatus.CLEAR
         if best is None or not self._clear(best, obstacles):
             status = PlanStatus.UNRESOLVED
-            for wide_rho in exit_radii(rho, float(cfg.exit_tube_radius)):
+            for wide_rho in exit_radii(rho, float(cfg.exit_tube_radius)) if widen else ():
                 more = relevant(x_plan, wide_rho, obstacles, delta, cfg.max_neighbours)
                 kept = [i for i in active if i != _FREE]
                 active = (kept + [i for i in more if i not in kept])[: cfg.max_neighbours]

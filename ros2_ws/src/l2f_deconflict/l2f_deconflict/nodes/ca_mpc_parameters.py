@@ -171,6 +171,29 @@ CA_MPC_PARAMETERS = ParamTable(
             "steps", low=1, scenario=WHEN_SET,
         ),
         ParamSpec(
+            "multi_lanes", BOOL, True,
+            "with method multi: fly the altitude level of the plan's heading inside the tube "
+            "(the semicircular rule scaled to the tube)",
+            scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_patience_steps", INT, 25,
+            "with method multi: a conflict this many steps into the window or later is "
+            "waited out while the committed look-ahead moves on that far (no LP)",
+            "steps", low=1, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_face_restarts", INT, 5,
+            "with method multi: more in-tube tries, faces proposed from the window shifted "
+            "ahead of or beside it, before the tube is widened",
+            low=0, high=6, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_restart_shift_m", FLOAT, 0.35,
+            "with method multi: length of the shifts of multi_face_restarts",
+            "m", low=0.0, finite=True, scenario=WHEN_SET,
+        ),
+        ParamSpec(
             "multi_repairs", INT, 2,
             "with method multi: re-solves with faces re-picked when the LP keeps slack",
             low=0, scenario=WHEN_SET,
@@ -299,6 +322,10 @@ MULTI_FIELDS = {
     "multi_neighbours": "max_neighbours",
     "multi_layer_m": "layer_m",
     "multi_lag_search_steps": "lag_search_steps",
+    "multi_lanes": "lanes",
+    "multi_patience_steps": "patience_steps",
+    "multi_face_restarts": "face_restarts",
+    "multi_restart_shift_m": "restart_shift_m",
     "multi_repairs": "repairs",
     "multi_policy": "policy",
     "multi_exit_tube_radius": "exit_tube_radius",

@@ -106,10 +106,14 @@ class ProtocolMethod(FleetMethod):
 
     reactive = True
 
-    def __init__(self, variant: str) -> None:
+    def __init__(self, variant: str, multi: Mapping | None = None) -> None:
+        """``multi``: MultiConfig fields over its defaults (variant ``multi`` only)."""
         if variant not in SETTINGS_FILES:
             raise ValueError(f"variant must be one of {sorted(SETTINGS_FILES)}, got {variant!r}")
+        if multi and variant != "multi":
+            raise ValueError(f"multi settings apply to variant 'multi' only, got {variant!r}")
         self.name = variant
+        self.multi_settings = dict(multi or {})
 
     def start(self, plans: Mapping[int, PlanSpec], delta: float, seed: int) -> None:
         """One agent per UAS, warmed up as the nodes are at start-up."""
@@ -124,6 +128,7 @@ class ProtocolMethod(FleetMethod):
                 delta=config.delta,
                 lead_steps=config.lead_steps,
                 validity_s=config.validity_s,
+                **self.multi_settings,
             )
             self.agents = multi.make_multi_agents(plans, base)
         else:

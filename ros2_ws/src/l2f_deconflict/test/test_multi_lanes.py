@@ -1,0 +1,122 @@
+"""Altitude lanes inside the tube, the wait before an LP, and the faces' restarts."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from l2f_core.min_jerk import rest_to_rest
+from l2f_deconflict.multi import (
+    RESTARTS,
+    MultiAgent,
+    MultiConfig,
+    lane_levels,
+    lane_offset,
+    laned,
+    restart_windows,
+)
+from l2f_deconflict.protocol import PlanGrid
+
+DT = 0.1
+SPACING = 0.14
+
+
+def _plan(start, goal, duration=6.0):
+    p, v = rest_to_rest(np.asarray(start, float), np.asarray(goal, float), duration, DT)
+    return np.hstack([p, v])
+
+
+def test_levels_fill_the_tube_spacing_apart():
+    assert lane_levels(0.23, SPACING) == 4  # -0.21, -0.07, 0.07, 0.21
+    assert lane_levels(0.17, SPACING) == 3
+    assert lane_levels(0.07, SPACING) == 2  # -0.07, 0.07
+    assert lane_levels(0.06, SPACING) == 1
+    assert lane_levels(0.0, SPACING) == 1
+
+
+def test_headings_apart_fly_levels_spacing_apart_inside_the_tube():
+    room = 0.23
+    angles = np.linspace(0.0, 2 * np.pi, 32, endpoint=False) + 0.01
+    offsets = []
+    for a in angles:
+        d = 3.0 * np.array([np.cos(a), np.sin(a), 0.0])
+        offsets.append(lane_offset(_plan(-d, d), 1, room, SPACING))
+    offsets = np.array(offsets)
+    assert np.all(np.abs(offsets) <= room + 1e-12)
+    assert len(set(np.round(offsets, 9))) == 4
+    # Opposite headings never share a level.
+    half = len(angles) // 2
+    assert np.all(np.abs(offsets[:half] - offsets[half:]) >= SPACING - 1e-9)
+    # A tube too thin for two levels flies the plan.
+    assert lane_offset(_plan([0, 0, 1], [3, 0, 1]), 1, 0.06, SPACING) == 0.0
+
+
+def test_a_vertical_plan_takes_the_level_of_its_id_hash():
+    plan = _plan([0, 0, 0.5], [0.1, 0, 3.5])
+    got = {lane_offset(plan, uid, 0.23, SPACING) for uid in range(1, 40)}
+    assert len(got) == 4  # spread over the levels, by id
+
+
+def test_a_laned_plan_starts_and_ends_on_the_plan_and_is_flyable():
+    states = _plan([0, 0, 1], [4, 0, 1])
+    start = np.vstack([np.tile(states[0], (10, 1)), states])  # 1 s hover first
+    plan = PlanGrid(0.0, DT, start, 0.25, DT)
+    out = laned(plan, 0.21, 10)
+    assert np.allclose(out.states[:11], plan.states[:11])
+    assert np.allclose(out.states[-1], plan.states[-1])
+    dz = out.states[:, 2] - plan.states[:, 2]
+    assert dz.max() == pytest.approx(0.21) and dz.min() >= -1e-12
+    # Velocity is the derivative of the raised position, and the ramp stays in the limits.
+    vz = out.states[:, 5]
+    assert np.allclose(np.gradient(out.states[:, 2], DT), vz, atol=0.05)
+    assert np.max(np.abs(np.diff(vz)) / DT) <= 5.9
+    assert laned(plan, 0.0, 10).states is plan.states
+
+
+def test_restart_windows_shift_ahead_first_in_the_frame_of_the_heading():
+    x_plan = np.zeros((41, 6))
+    x_plan[:, 1] = np.linspace(0.0, 4.0, 41)  # heading +y
+    window = x_plan.copy()
+    out = restart_windows(x_plan, window, 5, 0.3, 10)
+    assert len(out) == 5 and restart_windows(x_plan, window, 0, 0.3, 10) == []
+    ahead = out[0] - window
+    assert np.allclose(ahead[0], 0.0)
+    assert np.allclose(ahead[10:, 0:3], [0.0, 0.3, 0.0])
+    # (ahead, left) = (1, -1): ahead and to the right; right of +y is +x.
+    assert RESTARTS[1] == (1.0, -1.0)
+    assert np.allclose(out[1][-1, 0:3] - window[-1, 0:3], [0.3, 0.3, 0.0])
+
+
+def _fly_pair(cfg: MultiConfig, plans: dict, seconds: float):
+    """Two agents cycling in turn, each hearing the other's look-ahead at once."""
+    agents = {}
+    for uid, states in plans.items():
+        agents[uid] = MultiAgent(replace(cfg, uas_id=uid, priority=1))
+        agents[uid].set_plan(1.0, DT, states, 0.25)
+    flown = {uid: [] for uid in agents}
+    for m in range(int(seconds / DT)):
+        now = m * DT
+        for uid, agent in agents.items():
+            agent.tick(now)
+            la = agent.lookahead(now)
+            for other in agents:
+                if other != uid:
+                    agents[other].on_lookahead(la, now)
+        for uid, agent in agents.items():
+            flown[uid].append(agent.setpoint(now).position)
+    return agents, {u: np.array(p) for u, p in flown.items()}
+
+
+def test_head_on_pair_passes_on_its_levels_without_an_lp():
+    plans = {1: _plan([-3, 0, 1.5], [3, 0, 1.5]), 2: _plan([3, 0.02, 1.5], [-3, 0.02, 1.5])}
+    cfg = MultiConfig(uas_id=1, priority=1)
+    runs = {}
+    for lanes in (True, False):
+        agents, flown = _fly_pair(replace(cfg, lanes=lanes), plans, 9.0)
+        gap = np.max(np.abs(flown[1] - flown[2]), axis=1).min()
+        assert gap >= cfg.resolve_delta - 1e-6
+        runs[lanes] = sum(a.stats["adopted"] for a in agents.values())
+    # On their levels the two look-aheads never meet; on one level one of them revises.
+    assert runs[True] == 0 and runs[False] >= 1
