@@ -17,8 +17,8 @@ from l2f_deconflict.case import ConflictCase
 from l2f_deconflict.policies import greedy_decisions
 
 RESTARTS = ((1.0, 0.0), (1.0, -1.0), (1.0, 1.0), (0.0, -1.0), (0.0, 1.0), (-1.0, 0.0))
-"""(ahead, left) directions of the restarts, in the order tried: ahead first, the one that
-most often gives an in-tube revision in converging traffic (docs/multi.md)."""
+"""(ahead, left) directions of the restarts, in the order tried: ahead, ahead and right,
+ahead and left, right, left, behind (unit steps in the heading's frame)."""
 
 
 def restart_windows(
