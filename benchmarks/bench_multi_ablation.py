@@ -95,9 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(args.workers) as pool:
         for variant, scenario, metrics in pool.map(_run, jobs):
             results.setdefault(variant, {}).setdefault(scenario, []).append(metrics)
-    rows = [
-        {"variant": v, "scenario": c, **_cell(results[v][c])} for c in cells for v in VARIANTS
-    ]
+    rows = [{"variant": v, "scenario": c, **_cell(results[v][c])} for c in cells for v in VARIANTS]
     print(f"{'scenario':22s} {'variant':12s} sep  tubes reach deadl min_sep compl p50 p99")
     for r in rows:
         compl = f"{r['completion_over_plan']:.2f}" if r["completion_over_plan"] else "-"

@@ -10,8 +10,9 @@ ROS.
 
 Files: :mod:`.config` (settings), :mod:`.priority` (the order), :mod:`.screening`
 (neighbours in reach), :mod:`.faces` (faces per pair, repairs, restarts), :mod:`.lanes`
-(altitude levels by heading inside the tube), :mod:`.check` (the check before adoption), :mod:`.fallback` (brake to hover, stopped look-aheads),
-:mod:`.planner` (the LP of a cycle), :mod:`.agent` (the per-UAS cycle).
+(altitude levels by heading inside the tube), :mod:`.check` (the check before adoption),
+:mod:`.fallback` (brake to hover, stopped look-aheads), :mod:`.planner` (the LP of a
+cycle), :mod:`.agent` (the per-UAS cycle).
 """
 
 from l2f_deconflict.multi.agent import MultiAgent, make_multi_agents

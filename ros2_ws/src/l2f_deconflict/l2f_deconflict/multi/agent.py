@@ -79,9 +79,10 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         conflict far ahead waited out, no LP), ``unflyable`` (the wish beyond the
         bounds, an LP instead), ``lp_solves``, ``adopted`` (revisions and fallbacks),
         ``restarted`` (of them found with restarted faces), ``repairs``, ``swaps``,
-        ``tube_exits`` (of them ``layered``), ``stop_refused`` (a revision clear but not once stopped),
-        ``held`` (braking on the committed look-ahead), ``fallbacks`` (braked to hover),
-        ``uncleared`` (no trajectory passed the check), ``lag_changes``, ``peer_expired``.
+        ``tube_exits`` (of them ``layered``), ``stop_refused`` (a revision clear but not
+        once stopped), ``held`` (braking on the committed look-ahead), ``fallbacks``
+        (braked to hover), ``uncleared`` (no trajectory passed the check),
+        ``lag_changes``, ``peer_expired``.
     adoptions : list of Adoption
         Every revision adopted (role ``"multi"``; a fallback has outcome ``FAILED``).
     cycle_cpu_s : list of float

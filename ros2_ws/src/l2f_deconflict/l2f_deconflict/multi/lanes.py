@@ -18,6 +18,7 @@ import copy
 
 import numpy as np
 
+from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.multi.priority import id_hash
 from l2f_deconflict.protocol.grid import PlanGrid
 
@@ -46,14 +47,6 @@ def lane_offset(states: np.ndarray, uas_id: int, room: float, spacing: float) ->
     return (sector - (levels - 1) / 2.0) * spacing
 
 
-def smooth_step(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(s, ds/dk) of the min-jerk step from 0 to 1 over ``n`` steps, at k = 0..n."""
-    tau = np.arange(n + 1) / n
-    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
-    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / n
-    return s, ds
-
-
 def laned(plan: PlanGrid, offset: float, ramp_steps: int) -> PlanGrid:
     """``plan`` raised by ``offset`` [m] while it moves, ramped in and out (module docstring).
 
@@ -69,15 +62,15 @@ def laned(plan: PlanGrid, offset: float, ramp_steps: int) -> PlanGrid:
     n = min(int(ramp_steps), (last - first) // 2)
     if n < 1:
         return out
+    p, v = rest_to_rest(np.zeros(3), np.array([0.0, 0.0, offset]), n * plan.dt, plan.dt)
     z = np.zeros(plan.states.shape[0])
     vz = np.zeros_like(z)
-    s, ds = smooth_step(n)
-    z[first : first + n + 1] = s
-    z[first + n + 1 : last - n] = 1.0
-    z[last - n : last + 1] = s[::-1]
-    vz[first : first + n + 1] = ds / plan.dt
-    vz[last - n : last + 1] = -ds[::-1] / plan.dt
+    z[first : first + n + 1] = p[:, 2]
+    z[first + n + 1 : last - n] = offset
+    z[last - n : last + 1] = p[::-1, 2]
+    vz[first : first + n + 1] = v[:, 2]
+    vz[last - n : last + 1] = -v[::-1, 2]
     out.states = plan.states.copy()
-    out.states[:, 2] += offset * z
-    out.states[:, 5] += offset * vz
+    out.states[:, 2] += z
+    out.states[:, 5] += vz
     return out
