@@ -247,17 +247,18 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         goes_on = float(np.max(np.abs(wish[0] - mine[0]))) <= 1e-9
         if goes_on:
             extended = self._stopped(wish)
-            first = conflicts(extended, obstacles, limit, cfg.dt)
-            first = first[first >= 0]
             if not self._flyable(extended):
                 counts["unflyable"] += 1  # a return blend beyond the limits: the LP instead
-            elif first.size == 0:
-                counts["extended"] += 1
-                self.intended.commit(k_a, extended)
-                return []
-            elif self._can_wait(k_a, int(first.min())) and clear(mine, obstacles, limit, cfg.dt):
-                counts["waited"] += 1
-                return []
+            else:
+                first = conflicts(extended, obstacles, limit, cfg.dt)
+                first = first[first >= 0]
+                if first.size == 0:
+                    counts["extended"] += 1
+                    self.intended.commit(k_a, extended)
+                    return []
+                if self._can_wait(k_a, int(first.min())) and clear(mine, obstacles, limit, cfg.dt):
+                    counts["waited"] += 1
+                    return []
         res = self._replan(k_a, mine, wish if goes_on else mine, obstacles, rhos)
         if res is not None:
             status, revision, committed = res
