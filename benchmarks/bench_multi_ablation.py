@@ -4,9 +4,11 @@ Every variant flies the same traffic in the lockstep harness of ``./l2f fleet`` 
 families' generators at their defaults, the run's seed drawing the jitter; double
 integrator; ``--delay-ms`` and ``--loss`` set the link as ``./l2f fleet`` does): the
 method's defaults (``all``), then each of its parts
-switched off alone (``MultiConfig`` fields), then all three off:
+switched off alone (``MultiConfig`` fields), then all three off (lanes, wait, restarts):
 
-* ``no_lanes``: ``lanes=False``, every UAS on its plan's altitude;
+* ``semicircular``: ``keep_right=0, sectors_per_level=1``, levels by the semicircular
+  rule alone, on the plan's track;
+* ``no_lanes``: ``lanes=False``, every UAS on its plan;
 * ``no_wait``: ``patience_steps`` beyond the horizon, every conflict goes to the LP;
 * ``no_restarts``: ``face_restarts=0``, only the faces of the intended window;
 * ``none``: all three.
@@ -45,6 +47,7 @@ from l2f_sim.lockstep.protocol_methods import ProtocolMethod  # noqa: E402
 
 VARIANTS = {
     "all": {},
+    "semicircular": {"keep_right": 0.0, "sectors_per_level": 1},
     "no_lanes": {"lanes": False},
     "no_wait": {"patience_steps": 1000},
     "no_restarts": {"face_restarts": 0},

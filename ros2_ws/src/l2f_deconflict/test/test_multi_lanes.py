@@ -1,4 +1,4 @@
-"""Altitude lanes inside the tube, the wait before an LP, and the faces' restarts."""
+"""Lanes inside the tube, the wait before an LP, and the faces' restarts."""
 
 from __future__ import annotations
 
@@ -36,43 +36,69 @@ def test_levels_fill_the_tube_spacing_apart():
     assert lane_levels(0.0, SPACING) == 1
 
 
-def test_headings_apart_fly_levels_spacing_apart_inside_the_tube():
+def _heading_plans(count):
+    angles = np.linspace(0.0, 2 * np.pi, count, endpoint=False) + 0.01
+    dirs = np.stack([np.cos(angles), np.sin(angles), np.zeros(count)], axis=1)
+    return angles, dirs, [_plan(-3.0 * d, 3.0 * d) for d in dirs]
+
+
+def test_semicircular_levels_keep_opposite_headings_apart():
     room = 0.23
-    angles = np.linspace(0.0, 2 * np.pi, 32, endpoint=False) + 0.01
-    offsets = []
-    for a in angles:
-        d = 3.0 * np.array([np.cos(a), np.sin(a), 0.0])
-        offsets.append(lane_offset(_plan(-d, d), 1, room, SPACING))
-    offsets = np.array(offsets)
-    assert np.all(np.abs(offsets) <= room + 1e-12)
-    assert len(set(np.round(offsets, 9))) == 4
-    # Opposite headings never share a level.
-    half = len(angles) // 2
-    assert np.all(np.abs(offsets[:half] - offsets[half:]) >= SPACING - 1e-9)
+    _, _, plans = _heading_plans(32)
+    offsets = np.array([lane_offset(p, 1, room, SPACING) for p in plans])
+    assert np.allclose(offsets[:, 0:2], 0.0) and np.all(np.abs(offsets) <= room + 1e-12)
+    assert len(set(np.round(offsets[:, 2], 9))) == 4
+    half = len(plans) // 2
+    assert np.all(np.abs(offsets[:half, 2] - offsets[half:, 2]) >= SPACING - 1e-9)
     # A tube too thin for two levels flies the plan.
-    assert lane_offset(_plan([0, 0, 1], [3, 0, 1]), 1, 0.06, SPACING) == 0.0
+    assert not np.any(lane_offset(_plan([0, 0, 1], [3, 0, 1]), 1, 0.06, SPACING))
 
 
-def test_a_vertical_plan_takes_the_level_of_its_id_hash():
+def test_lanes_of_headings_a_sector_apart_pass_spacing_apart():
+    # Two UAS meeting at one point at once pass at least SPACING apart (inf-norm) on their
+    # lanes unless their headings share a sector: adjacent sectors differ in level, and one
+    # level's headings, 90 degrees apart, pass on their keep-right offsets.
+    room, per_level = 0.23, 4
+    angles, dirs, plans = _heading_plans(64)
+    offsets = np.array([lane_offset(p, 1, room, SPACING, 1.0, per_level) for p in plans])
+    assert np.all(np.abs(offsets) <= room + 1e-12)
+    sector = np.floor((angles + np.pi) / (2 * np.pi) * 4 * per_level).astype(int) % 16
+    t = np.linspace(-3.0, 3.0, 6001)[:, None]
+    for i in range(len(plans)):
+        for j in range(i + 1, len(plans)):
+            gap = np.max(np.abs(t * (dirs[i] - dirs[j]) + offsets[i] - offsets[j]), axis=1).min()
+            if sector[i] != sector[j]:
+                assert gap >= SPACING - 1e-3, (i, j, gap)
+    # Without keep-right those 90 degrees apart on one level meet.
+    flat = np.array([lane_offset(p, 1, room, SPACING, 0.0, per_level) for p in plans])
+    assert np.max(np.abs(flat[0] - flat[16])) < 1e-12
+
+
+def test_a_vertical_plan_takes_the_level_of_its_id_hash_across_its_motion():
     plan = _plan([0, 0, 0.5], [0.1, 0, 3.5])
-    got = {lane_offset(plan, uid, 0.23, SPACING) for uid in range(1, 40)}
-    assert len(got) == 4  # spread over the levels, by id
+    forward = (plan[-1, 0:3] - plan[0, 0:3]) / np.linalg.norm(plan[-1, 0:3] - plan[0, 0:3])
+    got = [lane_offset(plan, uid, 0.23, SPACING) for uid in range(1, 40)]
+    assert len({tuple(np.round(o, 9)) for o in got}) == 4  # spread over the levels, by id
+    assert all(abs(float(o @ forward)) < 0.01 for o in got)  # across the motion, not along it
 
 
 def test_a_laned_plan_starts_and_ends_on_the_plan_and_is_flyable():
     states = _plan([0, 0, 1], [4, 0, 1])
     start = np.vstack([np.tile(states[0], (10, 1)), states])  # 1 s hover first
     plan = PlanGrid(0.0, DT, start, 0.25, DT)
-    out = laned(plan, 0.21, 10)
+    offset = np.array([0.0, -0.23, 0.21])
+    out = laned(plan, offset, 10)
     assert np.allclose(out.states[:11], plan.states[:11])
     assert np.allclose(out.states[-1], plan.states[-1])
-    dz = out.states[:, 2] - plan.states[:, 2]
-    assert dz.max() == pytest.approx(0.21) and dz.min() >= -1e-12
-    # Velocity is the derivative of the raised position, and the ramp stays in the limits.
-    vz = out.states[:, 5]
-    assert np.allclose(np.gradient(out.states[:, 2], DT), vz, atol=0.05)
-    assert np.max(np.abs(np.diff(vz)) / DT) <= 5.9
-    assert laned(plan, 0.0, 10).states is plan.states
+    shift = out.states[:, 0:3] - plan.states[:, 0:3]
+    assert np.allclose(shift[len(shift) // 2], offset)
+    assert np.all(shift[:, 2] >= -1e-12) and np.all(shift[:, 1] <= 1e-12)
+    # Velocity is the derivative of the moved position, and the ramp stays in the limits.
+    for axis in (1, 2):
+        v = out.states[:, 3 + axis] - plan.states[:, 3 + axis]
+        assert np.allclose(np.gradient(shift[:, axis], DT), v, atol=0.05)
+        assert np.max(np.abs(np.diff(v)) / DT) <= 5.9
+    assert laned(plan, np.zeros(3), 10).states is plan.states
 
 
 def test_restart_windows_shift_ahead_first_in_the_frame_of_the_heading():
@@ -109,7 +135,7 @@ def _fly_pair(cfg: MultiConfig, plans: dict, seconds: float):
     return agents, {u: np.array(p) for u, p in flown.items()}
 
 
-def test_head_on_pair_passes_on_its_levels_without_an_lp():
+def test_head_on_pair_passes_on_its_lanes_without_an_lp():
     plans = {1: _plan([-3, 0, 1.5], [3, 0, 1.5]), 2: _plan([3, 0.02, 1.5], [-3, 0.02, 1.5])}
     cfg = MultiConfig(uas_id=1, priority=1)
     runs = {}
@@ -118,5 +144,5 @@ def test_head_on_pair_passes_on_its_levels_without_an_lp():
         gap = np.max(np.abs(flown[1] - flown[2]), axis=1).min()
         assert gap >= cfg.resolve_delta - 1e-6
         runs[lanes] = sum(a.stats["adopted"] for a in agents.values())
-    # On their levels the two look-aheads never meet; on one level one of them revises.
+    # On their lanes the two look-aheads never meet; on the plans one of them revises.
     assert runs[True] == 0 and runs[False] >= 1

@@ -60,8 +60,13 @@ class MultiConfig:
         around the path raised or lowered by this much [m] (half the fleet up, half
         down); 0: none.
     lanes : bool
-        Fly the altitude level of the plan's heading inside the tube
+        Fly the lane of the plan's heading inside the tube
         (:mod:`~l2f_deconflict.multi.lanes`): crossing traffic starts apart.
+    keep_right : float
+        The lane lies this share of the tube's room to the right of the plan [-], in [0, 1].
+    sectors_per_level : int
+        Heading sectors per level: the levels repeat every ``360 / sectors_per_level``
+        degrees of heading; 1: one sector per level (the semicircular rule).
     patience_steps : int
         A conflict of the extension that starts this many steps into the window or later
         is waited out while the committed look-ahead moves on that far: no LP
@@ -111,6 +116,8 @@ class MultiConfig:
     restart_shift_m: float = 0.35
     layer_m: float = 0.3
     lanes: bool = True
+    keep_right: float = 1.0
+    sectors_per_level: int = 4
     terminal_margin: float = 0.0
     smooth_inputs: bool = True
     backend: LpBackend = LpBackend.HIGHS
@@ -134,11 +141,18 @@ class MultiConfig:
         """Tube radius the CA-MPC keeps for a plan of robustness ``rho`` [m]."""
         return max(float(rho) - float(self.tube_margin), 0.0)
 
-    def lane_offset(self, states: np.ndarray, rho: float) -> float:
-        """Vertical offset [m] of this UAS' level for a plan of ``states`` and ``rho``."""
+    def lane_offset(self, states: np.ndarray, rho: float) -> np.ndarray:
+        """Offset (3,) [m] of this UAS' lane for a plan of ``states`` and ``rho``."""
         if not self.lanes:
-            return 0.0
-        return lane_offset(states, self.uas_id, self.tube_radius(rho), self.resolve_delta)
+            return np.zeros(3)
+        return lane_offset(
+            states,
+            self.uas_id,
+            self.tube_radius(rho),
+            self.resolve_delta,
+            self.keep_right,
+            self.sectors_per_level,
+        )
 
     @property
     def reach(self) -> float:
@@ -159,6 +173,7 @@ class MultiConfig:
             "return_steps",
             "lag_search_steps",
             "patience_steps",
+            "sectors_per_level",
         ):
             v = getattr(self, name)
             if int(v) != v or v < 1:
@@ -170,6 +185,9 @@ class MultiConfig:
         v = self.face_restarts
         if int(v) != v or not 0 <= v <= len(RESTARTS):
             raise ValueError(f"face_restarts must be an int in [0, {len(RESTARTS)}], got {v!r}")
+        v = float(self.keep_right)
+        if not 0.0 <= v <= 1.0:  # also refuses NaN
+            raise ValueError(f"keep_right must be in [0, 1], got {self.keep_right!r}")
         for name in ("dt", "delta", "validity_s", "u_max", "v_max", "exit_tube_radius"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0.0:

@@ -1,15 +1,25 @@
-"""Altitude lanes inside the tube, by heading: the semicircular rule scaled to a tube.
+"""Lanes inside the tube, by heading: a level and a keep-right offset.
 
-Crewed aviation keeps crossing traffic apart by cruising altitude chosen from the
-magnetic track (the semicircular rule). Here the vertical room a tube leaves,
-``2 (rho - tube_margin)``, holds ``L = floor(2 r / spacing) + 1`` levels ``spacing``
-apart (``spacing = delta + separation_margin``), and a UAS whose plan heads into sector
-``s`` of ``L`` equal horizontal sectors flies level ``s``: two UAS in different sectors
-are ``spacing`` apart vertically wherever both are on their levels, so they do not
-conflict there, and opposite headings always differ in sector. A plan that is mostly
-vertical takes the sector of its id hash. The offset ramps in over the first
-``ramp_steps`` of the plan's motion and out over its last, by a min-jerk step, so the
-wish starts and ends on the plan.
+Crewed aviation keeps crossing traffic apart by cruising altitude chosen from the track
+(the semicircular rule) and passes head-on traffic on the right. Here both are scaled
+to the tube. A plan's lane is a constant offset from it, in the plan's own frame:
+``forward`` along its displacement, ``right`` horizontal and perpendicular to it, ``up``
+completing the frame (the vertical for a level flight).
+
+* **Level** (along ``up``): the room a tube leaves, ``2 (rho - tube_margin)``, holds
+  ``L = floor(2 r / spacing) + 1`` levels ``spacing`` apart
+  (``spacing = delta + separation_margin``). The horizontal heading falls into one of
+  ``L * sectors_per_level`` equal sectors and the UAS flies level
+  ``sector mod L``: headings one sector apart, which converge slowly, differ in level,
+  and one level's headings are ``360 / sectors_per_level`` degrees apart. A mostly
+  vertical plan takes the level of its id hash.
+* **Keep right** (along ``right``): ``keep_right`` times the room. Two UAS on one level
+  passing head-on are then ``2 keep_right r`` apart sideways, and any two on one level
+  pass ``2 keep_right r sin(a / 2)`` apart for headings ``a`` apart.
+
+The offset is clipped to the room per axis (the tube is an inf-norm ball), and it ramps
+in over the first ``ramp_steps`` of the plan's motion and out over its last, by a
+min-jerk step, so the wish starts and ends on the plan.
 """
 
 from __future__ import annotations
@@ -24,6 +34,9 @@ from l2f_deconflict.protocol.grid import PlanGrid
 
 MOVING_M_S = 1e-3
 """A plan state faster than this (inf-norm) is in motion [m/s]."""
+VERTICAL_COS = 0.9
+"""A plan whose displacement is this close to vertical (|cos| to z) takes x as its frame's
+reference instead of z."""
 
 
 def lane_levels(room: float, spacing: float) -> int:
@@ -33,27 +46,52 @@ def lane_levels(room: float, spacing: float) -> int:
     return int(np.floor(2.0 * room / spacing + 1e-9)) + 1
 
 
-def lane_offset(states: np.ndarray, uas_id: int, room: float, spacing: float) -> float:
-    """Vertical offset [m] of the level of a plan ``states`` (K, 6) [m, m/s]; 0: one level."""
-    levels = lane_levels(room, spacing)
-    if levels < 2:
-        return 0.0
+def plan_frame(displacement: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``right`` and ``up`` unit vectors of a plan moving by ``displacement`` (3,) [m]."""
+    forward = displacement / np.linalg.norm(displacement)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(forward[2]) < VERTICAL_COS else np.array([1.0, 0, 0])
+    right = np.cross(forward, ref)
+    right /= np.linalg.norm(right)
+    return right, np.cross(right, forward)
+
+
+def lane_offset(
+    states: np.ndarray,
+    uas_id: int,
+    room: float,
+    spacing: float,
+    keep_right: float = 0.0,
+    sectors_per_level: int = 1,
+) -> np.ndarray:
+    """Offset (3,) [m] of the lane of a plan ``states`` (K, 6) [m, m/s] (module docstring).
+
+    ``room`` [m] is the tube's radius, ``spacing`` [m] the levels' spacing, ``keep_right``
+    the share of the room to the right. Zero for a plan that does not move.
+    """
     d = states[-1, 0:3] - states[0, 0:3]
-    if np.hypot(d[0], d[1]) < abs(d[2]) or not np.any(d[0:2]):
-        sector = id_hash(uas_id) % levels
-    else:
-        heading = np.arctan2(d[1], d[0]) + np.pi  # [0, 2 pi]
-        sector = int(np.floor(heading / (2.0 * np.pi) * levels)) % levels
-    return (sector - (levels - 1) / 2.0) * spacing
+    if not np.any(d):
+        return np.zeros(3)
+    right, up = plan_frame(d)
+    levels = lane_levels(room, spacing)
+    level = 0.0
+    if levels > 1:
+        if np.hypot(d[0], d[1]) < abs(d[2]):
+            index = id_hash(uas_id) % levels
+        else:
+            heading = (np.arctan2(d[1], d[0]) + np.pi) / (2.0 * np.pi)  # [0, 1]
+            index = int(np.floor(heading * levels * sectors_per_level)) % levels
+        level = (index - (levels - 1) / 2.0) * spacing
+    return np.clip(level * up + float(keep_right) * room * right, -room, room)
 
 
-def laned(plan: PlanGrid, offset: float, ramp_steps: int) -> PlanGrid:
-    """``plan`` raised by ``offset`` [m] while it moves, ramped in and out (module docstring).
+def laned(plan: PlanGrid, offset: np.ndarray, ramp_steps: int) -> PlanGrid:
+    """``plan`` moved by ``offset`` (3,) [m] while it moves, ramped in and out.
 
-    A plan whose motion is shorter than two ramps is raised over a shorter ramp each way.
+    A plan whose motion is shorter than two ramps is moved over a shorter ramp each way.
     """
     out = copy.copy(plan)
-    if offset == 0.0:
+    offset = np.asarray(offset, dtype=float)
+    if not np.any(offset):
         return out
     moving = np.flatnonzero(np.max(np.abs(plan.states[:, 3:6]), axis=1) > MOVING_M_S)
     if moving.size < 2:
@@ -62,15 +100,10 @@ def laned(plan: PlanGrid, offset: float, ramp_steps: int) -> PlanGrid:
     n = min(int(ramp_steps), (last - first) // 2)
     if n < 1:
         return out
-    p, v = rest_to_rest(np.zeros(3), np.array([0.0, 0.0, offset]), n * plan.dt, plan.dt)
-    z = np.zeros(plan.states.shape[0])
-    vz = np.zeros_like(z)
-    z[first : first + n + 1] = p[:, 2]
-    z[first + n + 1 : last - n] = offset
-    z[last - n : last + 1] = p[::-1, 2]
-    vz[first : first + n + 1] = v[:, 2]
-    vz[last - n : last + 1] = -v[::-1, 2]
-    out.states = plan.states.copy()
-    out.states[:, 2] += z
-    out.states[:, 5] += vz
+    p, v = rest_to_rest(np.zeros(3), offset, n * plan.dt, plan.dt)
+    shift = np.zeros((plan.states.shape[0], 6))
+    shift[first : first + n + 1] = np.hstack([p, v])
+    shift[first + n + 1 : last - n, 0:3] = offset
+    shift[last - n : last + 1] = np.hstack([p[::-1], -v[::-1]])
+    out.states = plan.states + shift
     return out

@@ -172,9 +172,21 @@ CA_MPC_PARAMETERS = ParamTable(
         ),
         ParamSpec(
             "multi_lanes", BOOL, True,
-            "with method multi: fly the altitude level of the plan's heading inside the tube "
-            "(the semicircular rule scaled to the tube)",
+            "with method multi: fly the lane of the plan's heading inside the tube (a level "
+            "by heading sector and a keep-right offset)",
             scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_keep_right", FLOAT, 1.0,
+            "with method multi: share of the tube's room by which the lane lies to the right "
+            "of the plan",
+            low=0.0, high=1.0, scenario=WHEN_SET,
+        ),
+        ParamSpec(
+            "multi_sectors_per_level", INT, 4,
+            "with method multi: heading sectors per level (the levels repeat every "
+            "360 / this degrees; 1: the semicircular rule)",
+            low=1, scenario=WHEN_SET,
         ),
         ParamSpec(
             "multi_patience_steps", INT, 25,
@@ -323,6 +335,8 @@ MULTI_FIELDS = {
     "multi_layer_m": "layer_m",
     "multi_lag_search_steps": "lag_search_steps",
     "multi_lanes": "lanes",
+    "multi_keep_right": "keep_right",
+    "multi_sectors_per_level": "sectors_per_level",
     "multi_patience_steps": "patience_steps",
     "multi_face_restarts": "face_restarts",
     "multi_restart_shift_m": "restart_shift_m",
