@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.multi import (
