@@ -10,7 +10,7 @@ ROS.
 
 Files: :mod:`.config` (settings), :mod:`.priority` (the order), :mod:`.screening`
 (neighbours in reach), :mod:`.faces` (faces per pair, repairs, restarts), :mod:`.lanes`
-(altitude levels by heading inside the tube), :mod:`.check` (the check before adoption),
+(lanes by heading inside the tube), :mod:`.check` (the check before adoption),
 :mod:`.fallback` (brake to hover, stopped look-aheads), :mod:`.planner` (the LP of a
 cycle), :mod:`.agent` (the per-UAS cycle).
 """

@@ -11,7 +11,7 @@ of every committed look-ahead the UAS holds; so the one already committed stays 
 
 1. stack the fresh look-aheads of all neighbours on the window and keep those in reach
    (:mod:`~l2f_deconflict.multi.screening`): the obstacles, each over the whole window;
-2. extend: the wish (the plan on the altitude level of its heading,
+2. extend: the wish (the plan on the lane of its heading,
    :mod:`~l2f_deconflict.multi.lanes`, overwritten by the revisions adopted) one step
    further, braked to rest at the window's end, if it is clear
    (:mod:`~l2f_deconflict.multi.check`) and within the velocity and acceleration bounds;
@@ -368,20 +368,20 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         return centres, faces
 
     def _late_plan(self, k_a: int, start: np.ndarray) -> PlanGrid:
-        """The plan as late as the UAS is: the delay that puts its level nearest to ``start``.
+        """The plan as late as the UAS is: the delay that puts its lane nearest to ``start``.
 
         The lags searched are :attr:`MultiConfig.lag_search_steps` beyond the current one
         and half as many before it (fewest steps on ties); a new lag restarts the wish
-        on the level that late. Returns the plan (the tube's centre) that late.
+        on the lane that late. Returns the plan (the tube's centre) that late.
         """
         span = int(self.config.lag_search_steps)
         lags = np.arange(max(0, self.lag - span // 2), self.lag + span + 1)
-        level = self.lane_plan
-        gaps = np.max(np.abs(level.at_steps(k_a - lags)[:, 0:3] - start[None, 0:3]), axis=1)
+        lane = self.lane_plan
+        gaps = np.max(np.abs(lane.at_steps(k_a - lags)[:, 0:3] - start[None, 0:3]), axis=1)
         best = int(lags[int(np.argmin(gaps))])
         if best != self.lag:
             self.lag = best
-            self.wish = IntendedTrajectory(level.delayed(best))
+            self.wish = IntendedTrajectory(lane.delayed(best))
             self.stats.counts["lag_changes"] += 1
         return self.intended.plan.delayed(self.lag)
 
