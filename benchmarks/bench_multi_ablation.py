@@ -4,14 +4,15 @@ Every variant flies the same traffic in the lockstep harness of ``./l2f fleet`` 
 families' generators at their defaults, the run's seed drawing the jitter; double
 integrator; ``--delay-ms`` and ``--loss`` set the link as ``./l2f fleet`` does): the
 method's defaults (``all``), then each of its parts
-switched off alone (``MultiConfig`` fields), then all three off (lanes, wait, restarts):
+switched off alone (``MultiConfig`` fields), then all of them:
 
 * ``semicircular``: ``keep_right=0, sectors_per_level=1``, levels by the semicircular
   rule alone, on the plan's track;
 * ``no_lanes``: ``lanes=False``, every UAS on its plan;
 * ``no_wait``: ``patience_steps`` beyond the horizon, every conflict goes to the LP;
 * ``no_restarts``: ``face_restarts=0``, only the faces of the intended window;
-* ``none``: all three.
+* ``no_backoff``: ``hold_backoff=1``, a UAS that holds searches again every cycle;
+* ``none``: no lanes, no wait, no restarts, no back-off.
 
 Per variant and cell (family, N) over the seeds: the share of runs keeping delta, the
 share of UAS inside their tube at every sample, runs with every goal reached, deadlocks,
@@ -51,7 +52,8 @@ VARIANTS = {
     "no_lanes": {"lanes": False},
     "no_wait": {"patience_steps": 1000},
     "no_restarts": {"face_restarts": 0},
-    "none": {"lanes": False, "patience_steps": 1000, "face_restarts": 0},
+    "no_backoff": {"hold_backoff": 1},
+    "none": {"lanes": False, "patience_steps": 1000, "face_restarts": 0, "hold_backoff": 1},
 }
 
 

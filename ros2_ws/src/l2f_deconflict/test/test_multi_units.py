@@ -229,6 +229,38 @@ def test_agent_with_nothing_clear_brakes_on_its_committed_lookahead_and_flies_it
     assert off <= 0.19, off
 
 
+def _searches_before_a_wall(cfg: MultiConfig) -> list[int]:
+    """Cycles that solved an LP while a wall stands just beyond the committed look-ahead."""
+    agent = MultiAgent(cfg)
+    agent.set_plan(0.0, DT, _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 160), 0.19)
+    agent.tick(0.0)
+    x_wall = _window(agent, cfg.lead_steps)[-1, 0] + cfg.resolve_delta + 0.03
+    wall = [
+        _line([x_wall, y, z], [0, 0, 0], 160)
+        for y in np.arange(-1.0, 1.01, 0.2)
+        for z in np.arange(0.4, 1.61, 0.2)
+    ]
+    searched, adopted = [], agent.stats["adopted"]
+    for m in range(1, 60):
+        for i, w in enumerate(wall):
+            agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1 * m), 0.1 * m)
+        solves = agent.stats["lp_solves"]
+        agent.tick(0.1 * m)
+        if agent.stats["lp_solves"] > solves:
+            searched.append(m)
+    assert agent.stats["held"] == 59 and agent.stats["adopted"] == adopted
+    return searched
+
+
+def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
+    # The wall spans more than the widest tube: nothing is ever clear, the UAS holds.
+    cfg = MultiConfig(uas_id=1, priority=1, layer_m=0.0, patience_steps=1000, exit_tube_radius=0.3)
+    every = _searches_before_a_wall(replace(cfg, hold_backoff=1))
+    assert every == list(range(1, 60))
+    backed_off = _searches_before_a_wall(cfg)
+    assert backed_off == [1, 2, 4, 8, 16, 24, 32, 40, 48, 56]
+
+
 def test_agent_tries_the_layer_when_nothing_in_the_plane_is_clear():
     cfg = MultiConfig(uas_id=1, priority=1, exit_tube_radius=0.3)
     plan = _line([-1.0, 0.0, 1.0], [1.0, 0, 0], 80)

@@ -97,6 +97,8 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.wish: IntendedTrajectory | None = None
         self.lane_plan: PlanGrid | None = None
         self.lag = 0
+        self.backoff = 0
+        self.backoff_left = 0
         self._peers = {}
         self._sequence = 0
         self._odom: tuple[float, np.ndarray] | None = None
@@ -255,11 +257,20 @@ class MultiAgent(PeerTracking, IntendedOutputs):
                 if first.size == 0:
                     counts["extended"] += 1
                     self.intended.commit(k_a, extended)
+                    self.backoff = self.backoff_left = 0
                     return []
                 if self._can_wait(k_a, int(first.min())) and clear(mine, obstacles, limit, cfg.dt):
                     counts["waited"] += 1
                     return []
+        if self.backoff_left > 0 and clear(mine, obstacles.subset(high), limit, cfg.dt):
+            # The last search found nothing: hold a few cycles before the next one.
+            self.backoff_left -= 1
+            counts["held"] += 1
+            counts["backed_off"] += 1
+            return []
         res = self._replan(k_a, mine, wish if goes_on else mine, obstacles, rhos)
+        self.backoff = 0 if res is not None else min(max(1, 2 * self.backoff), cfg.hold_backoff)
+        self.backoff_left = max(self.backoff - 1, 0)
         if res is not None:
             status, revision, committed = res
             why = {PlanStatus.CLEAR: "revised", PlanStatus.TUBE_EXIT: "tube exit"}[status]

@@ -77,6 +77,12 @@ class MultiConfig:
         of or beside it (:data:`~l2f_deconflict.multi.faces.RESTARTS`, at most 6).
     restart_shift_m : float
         Length of those shifts [m].
+    hold_backoff : int
+        After a cycle whose search found nothing clear (it holds), the UAS holds 0, 1, 3,
+        ... cycles without searching before the next search: one less than 1, 2, 4, ...
+        doubling with every search that finds nothing, up to this many cycles; a search
+        that finds a revision starts over. It holds only while its committed look-ahead
+        stays clear of every higher-ranked one [cycles]; 1: search every cycle.
     lag_search_steps : int
         A UAS that has waited flies its plan late: each cycle that needs an LP looks
         this many steps further back along its plan (and half as many forward) for the
@@ -114,6 +120,7 @@ class MultiConfig:
     patience_steps: int = 25
     face_restarts: int = 5
     restart_shift_m: float = 0.35
+    hold_backoff: int = 8
     layer_m: float = 0.3
     lanes: bool = True
     keep_right: float = 1.0
@@ -174,6 +181,7 @@ class MultiConfig:
             "lag_search_steps",
             "patience_steps",
             "sectors_per_level",
+            "hold_backoff",
         ):
             v = getattr(self, name)
             if int(v) != v or v < 1:

@@ -206,6 +206,12 @@ CA_MPC_PARAMETERS = ParamTable(
             "m", low=0.0, finite=True, scenario=WHEN_SET,
         ),
         ParamSpec(
+            "multi_hold_backoff", INT, 8,
+            "with method multi: after a search that found nothing clear, hold up to this many "
+            "cycles (1, 2, 4, ... doubling) before the next search; 1: search every cycle",
+            "cycles", low=1, scenario=WHEN_SET,
+        ),
+        ParamSpec(
             "multi_repairs", INT, 2,
             "with method multi: re-solves with faces re-picked when the LP keeps slack",
             low=0, scenario=WHEN_SET,
@@ -340,6 +346,7 @@ MULTI_FIELDS = {
     "multi_patience_steps": "patience_steps",
     "multi_face_restarts": "face_restarts",
     "multi_restart_shift_m": "restart_shift_m",
+    "multi_hold_backoff": "hold_backoff",
     "multi_repairs": "repairs",
     "multi_policy": "policy",
     "multi_exit_tube_radius": "exit_tube_radius",
