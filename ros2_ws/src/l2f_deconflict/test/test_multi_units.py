@@ -257,7 +257,7 @@ def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
     cfg = MultiConfig(uas_id=1, priority=1, layer_m=0.0, patience_steps=1000, exit_tube_radius=0.3)
     every = _searches_before_a_wall(replace(cfg, hold_backoff=1))
     assert every == list(range(1, 60))
-    backed_off = _searches_before_a_wall(cfg)
+    backed_off = _searches_before_a_wall(replace(cfg, hold_backoff=8))
     assert backed_off == [1, 2, 4, 8, 16, 24, 32, 40, 48, 56]
 
 
@@ -298,6 +298,10 @@ def test_agent_interface_and_bad_input():
         ("patience_steps", 0),
         ("face_restarts", 7),
         ("restart_shift_m", float("inf")),
+        ("hold_backoff", 0),
+        ("keep_right", 1.5),
+        ("keep_right", float("nan")),
+        ("sectors_per_level", 0),
         ("horizon", 5),
     )
     for field, value in bad:

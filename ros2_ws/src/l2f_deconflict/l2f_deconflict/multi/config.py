@@ -120,7 +120,7 @@ class MultiConfig:
     patience_steps: int = 25
     face_restarts: int = 5
     restart_shift_m: float = 0.35
-    hold_backoff: int = 8
+    hold_backoff: int = 4
     layer_m: float = 0.3
     lanes: bool = True
     keep_right: float = 1.0

@@ -206,7 +206,7 @@ CA_MPC_PARAMETERS = ParamTable(
             "m", low=0.0, finite=True, scenario=WHEN_SET,
         ),
         ParamSpec(
-            "multi_hold_backoff", INT, 8,
+            "multi_hold_backoff", INT, 4,
             "with method multi: after a search that found nothing clear, hold up to this many "
             "cycles (1, 2, 4, ... doubling) before the next search; 1: search every cycle",
             "cycles", low=1, scenario=WHEN_SET,
