@@ -21,7 +21,8 @@ UAS per cycle (median of the runs' p50, largest p99) [ms].
 
 Usage::
 
-    python benchmarks/bench_multi_ablation.py [--families circle_swap,sphere_swap,corridors]
+    python benchmarks/bench_multi_ablation.py [--variants all,semicircular,...]
+        [--families circle_swap,sphere_swap,corridors]
         [--sizes 8,16] [--seeds 3] [--delay-ms 0] [--loss 0] [--workers 2]
         [--out runs/bench/bench_multi_ablation.json]
 """
@@ -82,6 +83,7 @@ def _cell(runs: list[dict]) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--families", default="circle_swap,sphere_swap,corridors")
     ap.add_argument("--sizes", default="8,16")
     ap.add_argument("--seeds", type=int, default=3)
@@ -92,15 +94,19 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.seeds < 1 or args.workers < 1:
         ap.error(f"--seeds and --workers must be >= 1, got {args.seeds} and {args.workers}")
+    variants = args.variants.split(",")
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        ap.error(f"--variants: unknown {', '.join(unknown)} (known: {', '.join(VARIANTS)})")
     harness = HarnessConfig(delay_s=args.delay_ms / 1e3, loss=args.loss)
     cells = [f"{f}:n={int(n)}" for f in args.families.split(",") for n in args.sizes.split(",")]
-    jobs = [(v, c, s, harness) for v in VARIANTS for c in cells for s in range(args.seeds)]
+    jobs = [(v, c, s, harness) for v in variants for c in cells for s in range(args.seeds)]
     t0 = time.perf_counter()
     results: dict = {}
     with ProcessPoolExecutor(args.workers) as pool:
         for variant, scenario, metrics in pool.map(_run, jobs):
             results.setdefault(variant, {}).setdefault(scenario, []).append(metrics)
-    rows = [{"variant": v, "scenario": c, **_cell(results[v][c])} for c in cells for v in VARIANTS]
+    rows = [{"variant": v, "scenario": c, **_cell(results[v][c])} for c in cells for v in variants]
     print(f"{'scenario':22s} {'variant':12s} sep  tubes reach deadl min_sep compl p50 p99")
     for r in rows:
         compl = f"{r['completion_over_plan']:.2f}" if r["completion_over_plan"] else "-"
@@ -111,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     doc = {
         "benchmark": "multi_ablation",
-        "variants": VARIANTS,
+        "variants": {v: VARIANTS[v] for v in variants},
         "seeds": args.seeds,
         "link": {"delay_ms": args.delay_ms, "loss": args.loss},
         "rows": rows,

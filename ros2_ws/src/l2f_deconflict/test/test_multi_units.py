@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from l2f_core.min_jerk import rest_to_rest
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.multi import (
     MultiAgent,
@@ -227,6 +228,23 @@ def test_agent_with_nothing_clear_brakes_on_its_committed_lookahead_and_flies_it
     late = plan[k_a - agent.lag : k_a - agent.lag + N - cfg.stop_steps, 0:3]
     off = np.max(np.abs(_window(agent, k_a)[: N - cfg.stop_steps, 0:3] - late))
     assert off <= 0.19, off
+
+
+def test_a_plan_moving_from_its_first_step_is_flown_on_time():
+    # Before its first cycle a UAS' committed look-ahead hovers at the plan's start, so
+    # the plan (moving from t0 = 0, as plan files from elsewhere may) is lead_steps ahead.
+    # Where it has barely moved, no lag is hardly farther than that one: the UAS takes no
+    # lag, and flies the plan on time, inside its tube.
+    cfg = MultiConfig(uas_id=1, priority=1)
+    p, v = rest_to_rest(np.array([0.0, 0.0, 1.0]), np.array([3.0, 0.0, 1.0]), 4.0, DT)
+    agent = MultiAgent(cfg)
+    agent.set_plan(0.0, DT, np.hstack([p, v]), 0.19)
+    flown = []
+    for m in range(len(p)):
+        agent.tick(0.1 * m)
+        flown.append(agent.setpoint(0.1 * m).position)
+    assert agent.lag == 0 and agent.stats["lag_changes"] == 0
+    assert np.max(np.abs(np.array(flown) - p)) <= 0.19 - cfg.tube_margin
 
 
 def _searches_before_a_wall(cfg: MultiConfig) -> list[int]:

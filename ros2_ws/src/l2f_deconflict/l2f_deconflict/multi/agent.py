@@ -59,6 +59,8 @@ from l2f_deconflict.protocol.messages import (
 from l2f_deconflict.protocol.outputs import IntendedOutputs
 from l2f_deconflict.protocol.peers import PeerTracking, peer_window
 
+LAG_TOLERANCE_M = 0.01
+"""A longer lag must put the plan this much nearer to the UAS to be taken [m]."""
 RAMP_STEPS = 10
 """Steps over which a lane's, a layered attempt's or a restart's offset grows to its full
 length."""
@@ -382,14 +384,16 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         """The plan as late as the UAS is: the delay that puts its lane nearest to ``start``.
 
         The lags searched are :attr:`MultiConfig.lag_search_steps` beyond the current one
-        and half as many before it (fewest steps on ties); a new lag restarts the wish
-        on the lane that late. Returns the plan (the tube's centre) that late.
+        and half as many before it; the fewest steps within :data:`LAG_TOLERANCE_M` of the
+        nearest win, since where the plan barely moves (its start) a longer lag is hardly
+        nearer but costs its whole delay once the plan speeds up. A new lag restarts the
+        wish on the lane that late. Returns the plan (the tube's centre) that late.
         """
         span = int(self.config.lag_search_steps)
         lags = np.arange(max(0, self.lag - span // 2), self.lag + span + 1)
         lane = self.lane_plan
         gaps = np.max(np.abs(lane.at_steps(k_a - lags)[:, 0:3] - start[None, 0:3]), axis=1)
-        best = int(lags[int(np.argmin(gaps))])
+        best = int(lags[int(np.argmax(gaps <= gaps.min() + LAG_TOLERANCE_M))])
         if best != self.lag:
             self.lag = best
             self.wish = IntendedTrajectory(lane.delayed(best))
