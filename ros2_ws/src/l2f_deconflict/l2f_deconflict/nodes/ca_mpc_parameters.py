@@ -180,7 +180,7 @@ CA_MPC_PARAMETERS = ParamTable(
             "multi_keep_right", FLOAT, 1.0,
             "with method multi: share of the tube's room by which the lane lies to the right "
             "of the plan",
-            low=0.0, high=1.0, scenario=WHEN_SET,
+            low=0.0, high=1.0, finite=True, scenario=WHEN_SET,
         ),
         ParamSpec(
             "multi_sectors_per_level", INT, 4,
