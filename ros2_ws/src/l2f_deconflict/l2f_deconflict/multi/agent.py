@@ -82,9 +82,10 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         bounds, an LP instead), ``lp_solves``, ``adopted`` (revisions and fallbacks),
         ``restarted`` (of them found with restarted faces), ``repairs``, ``swaps``,
         ``tube_exits`` (of them ``layered``), ``stop_refused`` (a revision clear but not
-        once stopped), ``held`` (braking on the committed look-ahead), ``fallbacks``
-        (braked to hover), ``uncleared`` (no trajectory passed the check),
-        ``lag_changes``, ``peer_expired``.
+        once stopped), ``held`` (braking on the committed look-ahead; of them
+        ``backed_off``: held without a search after one that found nothing,
+        :attr:`MultiConfig.hold_backoff`), ``fallbacks`` (braked to hover), ``uncleared``
+        (no trajectory passed the check), ``lag_changes``, ``peer_expired``.
     adoptions : list of Adoption
         Every revision adopted (role ``"multi"``; a fallback has outcome ``FAILED``).
     cycle_cpu_s : list of float
