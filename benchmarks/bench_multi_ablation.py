@@ -9,10 +9,11 @@ switched off alone (``MultiConfig`` fields), then all of them:
 * ``semicircular``: ``keep_right=0, sectors_per_level=1``, levels by the semicircular
   rule alone, on the plan's track;
 * ``no_lanes``: ``lanes=False``, every UAS on its plan;
+* ``no_lane_changes``: ``lane_changes=False``, no other lane of the tube before an LP;
 * ``no_wait``: ``patience_steps`` beyond the horizon, every conflict goes to the LP;
 * ``no_restarts``: ``face_restarts=0``, only the faces of the intended window;
 * ``no_backoff``: ``hold_backoff=1``, a UAS that holds searches again every cycle;
-* ``none``: no lanes, no wait, no restarts, no back-off.
+* ``none``: no lanes, no lane changes, no wait, no restarts, no back-off.
 
 Per variant and cell (family, N) over the seeds: the share of runs keeping delta, the
 share of UAS inside their tube at every sample, runs with every goal reached, deadlocks,
@@ -51,10 +52,17 @@ VARIANTS = {
     "all": {},
     "semicircular": {"keep_right": 0.0, "sectors_per_level": 1},
     "no_lanes": {"lanes": False},
+    "no_lane_changes": {"lane_changes": False},
     "no_wait": {"patience_steps": 1000},
     "no_restarts": {"face_restarts": 0},
     "no_backoff": {"hold_backoff": 1},
-    "none": {"lanes": False, "patience_steps": 1000, "face_restarts": 0, "hold_backoff": 1},
+    "none": {
+        "lanes": False,
+        "lane_changes": False,
+        "patience_steps": 1000,
+        "face_restarts": 0,
+        "hold_backoff": 1,
+    },
 }
 
 

@@ -76,22 +76,31 @@ def _goal_error(run, plans) -> float:
 
 def test_headon_pair_stays_apart_in_its_tubes_and_reaches_the_goals():
     # Opposite headings fly levels 0.14 m apart inside their tubes: nothing to revise.
-    # On one level they revise inside their tubes (rho - tube_margin exceeds delta +
-    # margin), each once, after waiting while the conflict lay patience_steps ahead.
+    # On one level, after waiting while the conflict lay patience_steps ahead, one of
+    # them moves to another lane of its tube (no LP) and the other flies on; without
+    # lane changes each revises once with the CA-MPC, inside its tube (rho -
+    # tube_margin exceeds delta + margin).
     p1, v1 = rest_to_rest([0.0, 0.0, 1.0], [2.0, 0.02, 1.0], 6.0, DT)
     p2, v2 = rest_to_rest([2.0, 0.0, 1.0], [0.0, -0.02, 1.0], 6.0, DT)
     plans = {
         1: PlanSpec(1.0, DT, np.hstack([p1, v1]), RHO, 1),
         2: PlanSpec(1.0, DT, np.hstack([p2, v2]), RHO, 2),
     }
-    for lanes in (True, False):
-        run, sep = _fly("multi", plans, multi=replace(MULTI, lanes=lanes))
+    for lanes, changes in ((True, True), (False, True), (False, False)):
+        run, sep = _fly("multi", plans, multi=replace(MULTI, lanes=lanes, lane_changes=changes))
         assert sep >= DELTA + MULTI.separation_margin - 1e-6
         for u in plans:
             assert run.tube_excess(u) <= -MULTI.tube_margin + 1e-6
             assert run.agents[u].stats["tube_exits"] == 0
         stats = [run.agents[u].stats for u in (1, 2)]
-        assert [s["adopted"] for s in stats] == ([0, 0] if lanes else [1, 1])
+        adopted = [s["adopted"] for s in stats]
+        if lanes:
+            assert adopted == [0, 0]
+        elif changes:
+            assert sum(adopted) == 1 and sum(s["lane_changes"] for s in stats) == 1
+            assert sum(s["lp_solves"] for s in stats) == 0
+        else:
+            assert adopted == [1, 1] and all(s["lp_solves"] >= 1 for s in stats)
         assert all((s["waited"] >= 1) != lanes for s in stats)
         assert _goal_error(run, plans) <= 1e-6
 

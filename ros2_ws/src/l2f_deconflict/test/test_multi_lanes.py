@@ -1,22 +1,28 @@
-"""Lanes inside the tube, the wait before an LP, and the faces' restarts."""
+"""Lanes inside the tube, lane changes, the wait before an LP, and the faces' restarts."""
 
 from __future__ import annotations
 
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from l2f_core.min_jerk import rest_to_rest
 from l2f_deconflict.multi import (
     RESTARTS,
     MultiAgent,
     MultiConfig,
+    Obstacles,
+    clear,
+    lane_lattice,
     lane_levels,
     lane_offset,
+    lane_windows,
     laned,
+    nearest_first,
     restart_windows,
 )
-from l2f_deconflict.protocol import PlanGrid
+from l2f_deconflict.protocol import LookAheadData, PlanGrid, Source
 
 DT = 0.1
 SPACING = 0.14
@@ -145,3 +151,64 @@ def test_head_on_pair_passes_on_its_lanes_without_an_lp():
         runs[lanes] = sum(a.stats["adopted"] for a in agents.values())
     # On their lanes the two look-aheads never meet; on the plans one of them revises.
     assert runs[True] == 0 and runs[False] >= 1
+
+
+def test_lane_windows_leave_the_committed_state_onto_each_lane_nearest_first():
+    offsets = lane_lattice(0.23, SPACING)
+    assert offsets.shape == (64, 3)
+    assert np.allclose(np.unique(offsets), [-0.21, -0.07, 0.07, 0.21])
+    order = nearest_first(offsets, np.array([0.07, 0.07, 0.07]))
+    assert len(order) == 63  # the lane the UAS is on is left out
+    dist = np.linalg.norm(offsets[order] - 0.07, axis=1)
+    assert np.all(np.diff(dist) >= 0) and dist[0] == pytest.approx(SPACING)
+    centres = _plan([0, 0, 1], [4, 0, 1], 4.0)[:41]
+    ramp = np.column_stack([np.ones(41), np.zeros(41)])  # on the lanes all along
+    start = centres[0] + np.array([0.0, 0.07, 0.07, 0.0, 0.1, 0.0])
+    windows = lane_windows(start, centres, ramp, offsets[order], DT, 10)
+    assert np.array_equal(windows[:, 0], np.tile(start, (63, 1)))
+    assert np.allclose(windows[:, 10:, 0:3] - centres[None, 10:, 0:3], offsets[order][:, None])
+    accel = np.abs(np.diff(windows[:, :, 3:6], axis=1)).max() / DT
+    assert accel <= 5.9
+
+
+def _fly_to_a_wall(cfg: MultiConfig, age_s: float):
+    """A UAS flying at a wall across its path at its altitude only, the wall's hovering
+    look-aheads ``age_s`` old when heard: (stats, largest offset from the plan [m])."""
+    plan = _plan([-1.0, 0, 1], [3.0, 0, 1], 4.0)
+    grid = PlanGrid(0.0, DT, plan, 0.25, DT)
+    wall = np.stack([np.tile([1.0, y, 1.0, 0, 0, 0], (41, 1)) for y in np.arange(-1, 1.01, 0.1)])
+    agent = MultiAgent(cfg)
+    agent.set_plan(0.0, DT, plan, 0.25)
+    off = []
+    for m in range(60):
+        now = 0.1 * m
+        for i, w in enumerate(wall):
+            la = LookAheadData(100 + i, 9, 1, Source.PLAN, now - age_s, DT, 0.25, 5.0, w, w[:, :3])
+            agent.on_lookahead(la, now)
+        agent.tick(now)
+        window = agent.intended.at_steps(np.arange(m, m + 41))
+        assert clear(window, Obstacles(np.arange(len(wall)), wall), cfg.resolve_delta, DT)
+        off.append(np.abs(agent.setpoint(now).position - grid.at_steps([m])[0, 0:3]))
+    return agent.stats, float(np.max(off))
+
+
+def test_a_uas_changes_to_a_lane_of_its_tube_before_any_lp_and_stays_on_it():
+    # A level up or down passes the wall inside the tube: one revision, no LP, and the
+    # UAS stays on that lane (no further revision). Without lane changes the CA-MPC
+    # finds its way.
+    cfg = MultiConfig(uas_id=1, priority=1, lanes=False)
+    stats, off = _fly_to_a_wall(cfg, 0.0)
+    assert stats["lane_changes"] == 1 and stats["adopted"] == 1 and stats["lp_solves"] == 0
+    assert off <= cfg.tube_radius(0.25) + 1e-9
+    stats, _ = _fly_to_a_wall(replace(cfg, lane_changes=False), 0.0)
+    assert stats["lp_solves"] >= 1 and stats["lane_changes"] == 0
+
+
+def test_no_lane_change_while_the_neighbours_look_aheads_arrive_late():
+    # Heard 0.3 s after they were sent (lead_steps is 0.2 s): the neighbours may hold a
+    # look-ahead of this UAS as old, so only the CA-MPC revises; 0.2 s old is fresh.
+    cfg = MultiConfig(uas_id=1, priority=1, lanes=False)
+    late, _ = _fly_to_a_wall(cfg, 0.3)
+    assert late["lane_changes"] == 0 and late["lp_solves"] >= 1
+    fresh, _ = _fly_to_a_wall(cfg, cfg.lead_steps * DT)
+    assert fresh["lane_changes"] == 1 and fresh["lp_solves"] == 0

@@ -271,8 +271,16 @@ def _searches_before_a_wall(cfg: MultiConfig) -> list[int]:
 
 
 def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
-    # The wall spans more than the widest tube: nothing is ever clear, the UAS holds.
-    cfg = MultiConfig(uas_id=1, priority=1, layer_m=0.0, patience_steps=1000, exit_tube_radius=0.3)
+    # The wall spans more than the widest tube: no revision is ever clear (without lane
+    # changes, whose lanes behind the plan stop short of the wall), the UAS holds.
+    cfg = MultiConfig(
+        uas_id=1,
+        priority=1,
+        layer_m=0.0,
+        patience_steps=1000,
+        exit_tube_radius=0.3,
+        lane_changes=False,
+    )
     every = _searches_before_a_wall(replace(cfg, hold_backoff=1))
     assert every == list(range(1, 60))
     backed_off = _searches_before_a_wall(replace(cfg, hold_backoff=8))
@@ -280,7 +288,9 @@ def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
 
 
 def test_agent_tries_the_layer_when_nothing_in_the_plane_is_clear():
-    cfg = MultiConfig(uas_id=1, priority=1, exit_tube_radius=0.3)
+    # Without lane changes: a lane one level up or down passes the wall inside the tube
+    # (test_multi_lanes.py).
+    cfg = MultiConfig(uas_id=1, priority=1, exit_tube_radius=0.3, lane_changes=False)
     plan = _line([-1.0, 0.0, 1.0], [1.0, 0, 0], 80)
     # A wall across the path at this UAS' altitude only: over or under it is clear.
     wall = [_line([0.4, y, 1.0], [0, 0, 0], 80) for y in np.arange(-1.0, 1.01, 0.1)]

@@ -263,6 +263,36 @@ class Always(_Temporal):
     """``G_[a,b] arg``; robustness ``min_{t' in [t+a, t+b]} rho(arg, t')``."""
 
 
+def to_rtamt(formula: Formula) -> str:
+    """``formula`` in rtamt's discrete-time STL syntax, variables ``p{agent}_{axis}``.
+
+    rtamt (a test and benchmark dependency) is the reference its robustness is checked
+    and timed against; :class:`BoxSlot` has no rtamt form.
+    """
+    f = formula
+    if isinstance(f, InBox):
+        v = [f"p{f.agent}_{i}" for i in range(3)]
+        terms = [f"({v[i]} >= {f.box.lo[i]!r})" for i in range(3)]
+        terms += [f"({v[i]} <= {f.box.hi[i]!r})" for i in range(3)]
+        return "(" + " and ".join(terms) + ")"
+    if isinstance(f, Separated):
+        terms = []
+        for i in range(3):
+            d = f"(p{f.agent_a}_{i} - p{f.agent_b}_{i})"
+            terms.append(f"(0.5*{d} >= {0.5 * f.delta!r})")
+            terms.append(f"(-0.5*{d} >= {0.5 * f.delta!r})")
+        return "(" + " or ".join(terms) + ")"
+    if isinstance(f, Not):
+        return f"(not {to_rtamt(f.arg)})"
+    if isinstance(f, And | Or):
+        joiner = " and " if isinstance(f, And) else " or "
+        return "(" + joiner.join(to_rtamt(a) for a in f.args) + ")"
+    if isinstance(f, Eventually | Always):
+        op = "eventually" if isinstance(f, Eventually) else "always"
+        return f"({op}[{f.a}:{f.b}] {to_rtamt(f.arg)})"
+    raise ValueError(f"formula node {type(f).__name__} has no rtamt form")
+
+
 def walk(formula: Formula) -> Iterator[Formula]:
     """Pre-order traversal of every node (sub-formula) of ``formula``."""
     stack = [formula]

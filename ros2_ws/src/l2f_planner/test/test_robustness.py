@@ -20,6 +20,7 @@ from l2f_planner.stl import (
     Or,
     Separated,
     lift_boxes,
+    to_rtamt,
 )
 
 GOAL = Box((1.0, -0.5, 0.5), (2.0, 0.5, 1.5))
@@ -139,29 +140,6 @@ def random_formula(rng, depth, n_agents=1, horizon_left=10):
     b = int(rng.integers(a, horizon_left + 1))
     arg = random_formula(rng, depth - 1, n_agents, horizon_left - b)
     return Eventually(arg, a, b) if op == 3 else Always(arg, a, b)
-
-
-def to_rtamt(f) -> str:
-    """The same formula in rtamt's STL syntax; variable p{agent}_{axis}."""
-    if isinstance(f, InBox):
-        v = [f"p{f.agent}_{i}" for i in range(3)]
-        terms = [f"({v[i]} >= {f.box.lo[i]!r})" for i in range(3)]
-        terms += [f"({v[i]} <= {f.box.hi[i]!r})" for i in range(3)]
-        return "(" + " and ".join(terms) + ")"
-    if isinstance(f, Separated):
-        terms = []
-        for i in range(3):
-            d = f"(p{f.agent_a}_{i} - p{f.agent_b}_{i})"
-            terms.append(f"(0.5*{d} >= {0.5 * f.delta!r})")
-            terms.append(f"(-0.5*{d} >= {0.5 * f.delta!r})")
-        return "(" + " or ".join(terms) + ")"
-    if isinstance(f, Not):
-        return f"(not {to_rtamt(f.arg)})"
-    if isinstance(f, And | Or):
-        joiner = " and " if isinstance(f, And) else " or "
-        return "(" + joiner.join(to_rtamt(a) for a in f.args) + ")"
-    op = "eventually" if isinstance(f, Eventually) else "always"
-    return f"({op}[{f.a}:{f.b}] {to_rtamt(f.arg)})"
 
 
 def test_exact_robustness_agrees_with_rtamt():

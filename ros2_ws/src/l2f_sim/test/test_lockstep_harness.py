@@ -1,12 +1,17 @@
-"""The lockstep loop: vehicles, the link's delay and seeded loss, plans flown as they are."""
+"""The lockstep loop: vehicles, the link's delay and seeded loss, plans flown as they are,
+the multi method's settings."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from l2f_deconflict.nodes.ca_mpc_parameters import multi_config
 from l2f_sim.lockstep.generators import parse_generator
 from l2f_sim.lockstep.harness import HarnessConfig, draws, fly
 from l2f_sim.lockstep.methods import Command, FleetMethod, Message, NoneMethod
 from l2f_sim.lockstep.metrics import run_metrics
+from l2f_sim.lockstep.protocol_methods import ProtocolMethod, node_parameters
 from l2f_sim.lockstep.registry import make_method
 
 pytestmark = pytest.mark.fleet
@@ -113,3 +118,15 @@ def test_physics_flies_the_crazyflies_close_to_the_double_integrator_until_they_
 def test_physics_needs_a_sample_rate_that_divides_the_physics_rate():
     with pytest.raises(ValueError, match="sample_hz 50.0 must divide the physics rate 240"):
         HarnessConfig(physics=True)
+
+
+def test_the_multi_method_flies_the_settings_the_ca_mpc_node_flies():
+    # The node converts config/onboard.yaml over its parameter table with multi_config;
+    # the lockstep agents take the same conversion, with each plan's id and priority.
+    plans = parse_generator("circle_swap:n=3").plans(0)
+    method = ProtocolMethod("multi", {"hold_backoff": 2})
+    method.start(plans, 0.1, 0)
+    node = multi_config(node_parameters("multi"))
+    for uid, agent in method.agents.items():
+        expected = replace(node, uas_id=uid, priority=plans[uid].priority, hold_backoff=2)
+        assert agent.config == expected

@@ -10,7 +10,8 @@ ROS.
 
 Files: :mod:`.config` (settings), :mod:`.priority` (the order), :mod:`.screening`
 (neighbours in reach), :mod:`.faces` (faces per pair, repairs, restarts), :mod:`.lanes`
-(lanes by heading inside the tube), :mod:`.check` (the check before adoption),
+(lanes by heading inside the tube), :mod:`.lane_change` (the other lanes of the tube,
+tried before an LP), :mod:`.check` (the check before adoption),
 :mod:`.fallback` (brake to hover, stopped look-aheads), :mod:`.planner` (the LP of a
 cycle), :mod:`.agent` (the per-UAS cycle).
 """
@@ -20,7 +21,8 @@ from l2f_deconflict.multi.check import Obstacles, clear, clearance, conflicts
 from l2f_deconflict.multi.config import MultiConfig
 from l2f_deconflict.multi.faces import RESTARTS, restart_windows
 from l2f_deconflict.multi.fallback import brake_inputs, brake_to_hover, stop_tail
-from l2f_deconflict.multi.lanes import lane_levels, lane_offset, laned
+from l2f_deconflict.multi.lane_change import change_lane, lane_lattice, lane_windows, nearest_first
+from l2f_deconflict.multi.lanes import lane_levels, lane_offset, lane_ramp, laned
 from l2f_deconflict.multi.planner import CyclePlanner, PlanResult, PlanStatus
 from l2f_deconflict.multi.priority import id_hash, outranks, rank
 from l2f_deconflict.multi.screening import in_reach, in_reach_loop, nearest, window_gaps
@@ -35,17 +37,22 @@ __all__ = [
     "PlanStatus",
     "brake_inputs",
     "brake_to_hover",
+    "change_lane",
     "clear",
     "clearance",
     "conflicts",
     "id_hash",
     "in_reach",
     "in_reach_loop",
+    "lane_lattice",
     "lane_levels",
     "lane_offset",
+    "lane_ramp",
+    "lane_windows",
     "laned",
     "make_multi_agents",
     "nearest",
+    "nearest_first",
     "outranks",
     "rank",
     "restart_windows",

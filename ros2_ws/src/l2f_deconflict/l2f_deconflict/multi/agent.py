@@ -17,9 +17,11 @@ of every committed look-ahead the UAS holds; so the one already committed stays 
    (:mod:`~l2f_deconflict.multi.check`) and within the velocity and acceleration bounds;
    where its first conflict lies :attr:`MultiConfig.patience_steps` ahead or more, wait
    on the committed look-ahead instead, while that moves on as far;
-3. otherwise the CA-MPC against the obstacles (:mod:`~l2f_deconflict.multi.planner`) in
-   the tube around the plan flown as late as the UAS is, with the faces of the window it
-   means to fly and then of that window shifted ahead of or beside it
+3. otherwise, from inside the tube, the other lanes of the tube, nearest first
+   (:mod:`~l2f_deconflict.multi.lane_change`, no LP); then the CA-MPC against the
+   obstacles (:mod:`~l2f_deconflict.multi.planner`) in the tube around the plan flown
+   as late as the UAS is, with the faces of the window it means to fly and then of
+   that window shifted ahead of or beside it
    (:func:`~l2f_deconflict.multi.faces.restart_windows`), then in widened tubes, then on
    a layer above or below (:attr:`MultiConfig.layer_m`); the first revision whose
    stopped look-ahead is clear is adopted;
@@ -38,11 +40,12 @@ from dataclasses import replace
 import numpy as np
 
 from l2f_core.model import DoubleIntegrator
-from l2f_deconflict.multi.check import Obstacles, clear, clearance, conflicts
+from l2f_deconflict.multi.check import Obstacles, clear, clearance, conflicts, within_bounds
 from l2f_deconflict.multi.config import MultiConfig
 from l2f_deconflict.multi.faces import restart_windows
-from l2f_deconflict.multi.fallback import brake_to_hover, stop_tail
-from l2f_deconflict.multi.lanes import laned
+from l2f_deconflict.multi.fallback import brake_to_hover, stopped
+from l2f_deconflict.multi.lane_change import change_lane
+from l2f_deconflict.multi.lanes import lane_ramp, laned
 from l2f_deconflict.multi.planner import CyclePlanner, PlanStatus
 from l2f_deconflict.multi.priority import id_hash, outranks
 from l2f_deconflict.multi.screening import in_reach
@@ -78,7 +81,8 @@ class MultiAgent(PeerTracking, IntendedOutputs):
     ----------
     stats : ProtocolStats
         Counts: ``cycles``, ``extended`` (the wish went on, no LP), ``waited`` (a
-        conflict far ahead waited out, no LP), ``unflyable`` (the wish beyond the
+        conflict far ahead waited out, no LP), ``lane_changes`` (revisions onto another
+        lane of the tube, no LP), ``unflyable`` (the wish beyond the
         bounds, an LP instead), ``lp_solves``, ``adopted`` (revisions and fallbacks),
         ``restarted`` (of them found with restarted faces), ``repairs``, ``swaps``,
         ``tube_exits`` (of them ``layered``), ``stop_refused`` (a revision clear but not
@@ -99,6 +103,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.intended: IntendedTrajectory | None = None
         self.wish: IntendedTrajectory | None = None
         self.lane_plan: PlanGrid | None = None
+        self.ramp = np.zeros((0, 2))
         self.lag = 0
         self.backoff = 0
         self.backoff_left = 0
@@ -140,6 +145,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         else:
             self.intended.plan = plan  # what is committed stays: it was checked
         offset = self.config.lane_offset(plan.states, plan.rho)
+        self.ramp = lane_ramp(plan, RAMP_STEPS)
         self.lane_plan = laned(plan, offset, RAMP_STEPS)
         self.wish = IntendedTrajectory(self.lane_plan)
         self.lag = 0
@@ -229,17 +235,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
 
     def _stopped(self, states: np.ndarray) -> np.ndarray:
         """``states`` braked to rest over the window's last :attr:`MultiConfig.stop_steps`."""
-        return stop_tail(self.model, states, self.config.horizon - self.config.stop_steps)
-
-    def _flyable(self, states: np.ndarray) -> bool:
-        """Whether ``states`` keep the model's velocity and acceleration bounds per axis."""
-        cfg = self.config
-        accel = np.abs(np.diff(states[:, 3:6], axis=0)) / cfg.dt
-        tol = 1e-9
-        return bool(
-            accel.max() <= cfg.u_max * (1 + tol) + tol
-            and np.abs(states[:, 3:6]).max() <= cfg.v_max * (1 + tol) + tol
-        )
+        return stopped(self.model, states, self.config)
 
     def _cycle(self, now: float) -> list:
         cfg = self.config
@@ -252,7 +248,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         goes_on = float(np.max(np.abs(wish[0] - mine[0]))) <= 1e-9
         if goes_on:
             extended = self._stopped(wish)
-            if not self._flyable(extended):
+            if not within_bounds(extended, cfg.u_max, cfg.v_max, cfg.dt):
                 counts["unflyable"] += 1  # a return blend beyond the limits: the LP instead
             else:
                 first = conflicts(extended, obstacles, limit, cfg.dt)
@@ -335,6 +331,17 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         counts = self.stats.counts
         rho = cfg.tube_radius(self.intended.plan.rho)
         x_plan = self._late_plan(k_a, mine[0]).at_steps(np.arange(k_a, k_a + cfg.horizon + 1))
+        inside = float(np.max(np.abs(mine[0, 0:3] - x_plan[0, 0:3]))) <= rho
+        if cfg.lane_changes and obstacles.count and inside and self._fresh(k_a, obstacles):
+            changed = change_lane(
+                cfg, self.model, mine[0], x_plan, self._ramp_at(k_a), rho, obstacles
+            )
+            if changed is not None:
+                offset, revision, committed = changed
+                counts["lane_changes"] += 1
+                self.lane_plan = laned(self.intended.plan, offset, RAMP_STEPS)
+                self.wish = IntendedTrajectory(self.lane_plan.delayed(self.lag))
+                return PlanStatus.CLEAR, revision, committed
         x_plan = self._way_back(x_plan, mine[0], rho)
         x_plan[0] = mine[0]
         # (tube centres, faces from, in the tube, widened tubes, layered)
@@ -366,6 +373,28 @@ class MultiAgent(PeerTracking, IntendedOutputs):
                 return res.status, res.states, committed
             counts["stop_refused"] += 1
         return None
+
+    def _fresh(self, k_a: int, obstacles: Obstacles) -> bool:
+        """Whether every obstacle's look-ahead is at most ``lead_steps`` old at this cycle.
+
+        A revision leaves the committed look-ahead ``lead_steps`` after the cycle. Where the
+        neighbours' look-aheads arrive within that, this UAS' own new one reaches them
+        before it flies anything they have not seen; on a slower link a lane change, the
+        largest revision, could meet one of theirs committed in the meantime, so only
+        the CA-MPC's revisions are tried.
+        """
+        cfg = self.config
+        now = (k_a - cfg.lead_steps) * cfg.dt
+        ages = [now - self._peers[int(u)].la.t0 for u in obstacles.ids if int(u) in self._peers]
+        return max(ages, default=0.0) <= cfg.lead_steps * cfg.dt + 1e-9
+
+    def _ramp_at(self, k_a: int) -> np.ndarray:
+        """(N+1, 2) :func:`~l2f_deconflict.multi.lanes.lane_ramp` on the window from ``k_a``."""
+        ks = np.arange(k_a, k_a + self.config.horizon + 1) - self.lag - self.intended.plan.k_lo
+        outside = (ks < 0) | (ks >= len(self.ramp))
+        ramp = self.ramp[np.clip(ks, 0, len(self.ramp) - 1)]
+        ramp[outside, 1] = 0.0
+        return ramp
 
     def _layer(self, x_plan: np.ndarray, faces_from: np.ndarray):
         """(tube centres, face window) raised or lowered by :attr:`MultiConfig.layer_m`.

@@ -63,3 +63,16 @@ def clearance(candidate: np.ndarray, obstacles: Obstacles, dt: float) -> float:
     # A limit beyond any distance makes every pair report its minimum gap.
     _, gap = first_continuous_conflicts(candidate, obstacles.states, dt, 1e9, _SUBSTEPS)
     return float(gap.min())
+
+
+def within_bounds(states: np.ndarray, u_max: float, v_max: float, dt: float) -> bool:
+    """Whether ``states`` (N+1, 6) keep the bounds per axis, to round-off.
+
+    ``|v| <= v_max`` [m/s] and the ZOH inputs ``|dv / dt| <= u_max`` [m/s^2].
+    """
+    accel = np.abs(np.diff(states[:, 3:6], axis=0)) / dt
+    tol = 1e-9
+    return bool(
+        accel.max() <= u_max * (1 + tol) + tol
+        and np.abs(states[:, 3:6]).max() <= v_max * (1 + tol) + tol
+    )

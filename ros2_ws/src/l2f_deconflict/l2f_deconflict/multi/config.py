@@ -62,6 +62,10 @@ class MultiConfig:
     lanes : bool
         Fly the lane of the plan's heading inside the tube
         (:mod:`~l2f_deconflict.multi.lanes`): crossing traffic starts apart.
+    lane_changes : bool
+        Where the wish meets a committed look-ahead, try the other lanes of the tube
+        before any LP (:mod:`~l2f_deconflict.multi.lane_change`): the first clear one is
+        the revision, and the UAS stays on it.
     keep_right : float
         The lane lies this share of the tube's room to the right of the plan [-], in [0, 1].
     sectors_per_level : int
@@ -123,6 +127,7 @@ class MultiConfig:
     hold_backoff: int = 4
     layer_m: float = 0.3
     lanes: bool = True
+    lane_changes: bool = True
     keep_right: float = 1.0
     sectors_per_level: int = 4
     terminal_margin: float = 0.0

@@ -54,3 +54,12 @@ def stop_tail(model: DoubleIntegrator, states: np.ndarray, start: int) -> np.nda
     out = np.array(states, dtype=float, copy=True)
     out[start:] = brake_to_hover(model, out[start], n - int(start))
     return out
+
+
+def stopped(model: DoubleIntegrator, states: np.ndarray, config) -> np.ndarray:
+    """``states`` braked to rest over the window's last ``config.stop_steps``.
+
+    ``config`` is a :class:`~l2f_deconflict.multi.config.MultiConfig`; every look-ahead of
+    the method ends so.
+    """
+    return stop_tail(model, states, config.horizon - config.stop_steps)

@@ -84,15 +84,15 @@ def lane_offset(
     return np.clip(level * up + float(keep_right) * room * right, -room, room)
 
 
-def laned(plan: PlanGrid, offset: np.ndarray, ramp_steps: int) -> PlanGrid:
-    """``plan`` moved by ``offset`` (3,) [m] while it moves, ramped in and out.
+def lane_ramp(plan: PlanGrid, ramp_steps: int) -> np.ndarray:
+    """(K, 2) share of a lane's offset along ``plan`` (K states) and its rate [1/s].
 
-    A plan whose motion is shorter than two ramps is moved over a shorter ramp each way.
+    0 before the plan moves, rising to 1 over ``ramp_steps`` by a min-jerk step, 1 while
+    it moves, falling back to 0 over its last steps; a plan whose motion is shorter than
+    two ramps takes a shorter ramp each way, and one that hardly moves none (all 0). A
+    lane with offset ``e`` (3,) [m] is ``plan + [e * ramp[:, 0], e * ramp[:, 1]]``.
     """
-    out = copy.copy(plan)
-    offset = np.asarray(offset, dtype=float)
-    if not np.any(offset):
-        return out
+    out = np.zeros((plan.states.shape[0], 2))
     moving = np.flatnonzero(np.max(np.abs(plan.states[:, 3:6]), axis=1) > MOVING_M_S)
     if moving.size < 2:
         return out
@@ -100,10 +100,22 @@ def laned(plan: PlanGrid, offset: np.ndarray, ramp_steps: int) -> PlanGrid:
     n = min(int(ramp_steps), (last - first) // 2)
     if n < 1:
         return out
-    p, v = rest_to_rest(np.zeros(3), offset, n * plan.dt, plan.dt)
-    shift = np.zeros((plan.states.shape[0], 6))
-    shift[first : first + n + 1] = np.hstack([p, v])
-    shift[first + n + 1 : last - n, 0:3] = offset
-    shift[last - n : last + 1] = np.hstack([p[::-1], -v[::-1]])
-    out.states = plan.states + shift
+    p, v = rest_to_rest(np.zeros(3), np.ones(3), n * plan.dt, plan.dt)
+    up = np.column_stack([p[:, 0], v[:, 0]])
+    out[first : first + n + 1] = up
+    out[first + n + 1 : last - n, 0] = 1.0
+    out[last - n : last + 1] = up[::-1] * np.array([1.0, -1.0])
+    return out
+
+
+def laned(plan: PlanGrid, offset: np.ndarray, ramp_steps: int) -> PlanGrid:
+    """``plan`` moved by ``offset`` (3,) [m] while it moves, ramped (:func:`lane_ramp`)."""
+    out = copy.copy(plan)
+    offset = np.asarray(offset, dtype=float)
+    if not np.any(offset):
+        return out
+    ramp = lane_ramp(plan, ramp_steps)
+    out.states = plan.states + np.hstack(
+        [np.outer(ramp[:, 0], offset), np.outer(ramp[:, 1], offset)]
+    )
     return out

@@ -177,6 +177,12 @@ CA_MPC_PARAMETERS = ParamTable(
             scenario=WHEN_SET,
         ),
         ParamSpec(
+            "multi_lane_changes", BOOL, True,
+            "with method multi: where the wish meets a committed look-ahead, try the other "
+            "lanes of the tube (offsets delta + separation_margin apart) before any LP",
+            scenario=WHEN_SET,
+        ),
+        ParamSpec(
             "multi_keep_right", FLOAT, 1.0,
             "with method multi: share of the tube's room by which the lane lies to the right "
             "of the plan",
@@ -233,7 +239,7 @@ CA_MPC_PARAMETERS = ParamTable(
             "steps", low=1, scenario=WHEN_SET,
         ),
         ParamSpec(
-            "multi_terminal_margin", FLOAT, 0.05,
+            "multi_terminal_margin", FLOAT, 0.0,
             "with method multi: revisions end this far inside the tube, velocity within this "
             "per s of the plan's",
             "m", low=0.0, finite=True, scenario=WHEN_SET,
@@ -341,6 +347,7 @@ MULTI_FIELDS = {
     "multi_layer_m": "layer_m",
     "multi_lag_search_steps": "lag_search_steps",
     "multi_lanes": "lanes",
+    "multi_lane_changes": "lane_changes",
     "multi_keep_right": "keep_right",
     "multi_sectors_per_level": "sectors_per_level",
     "multi_patience_steps": "patience_steps",

@@ -13,14 +13,14 @@ Per cycle a UAS gets its odometry, runs ``tick``, starts at most one exchange
 (:func:`~l2f_deconflict.protocol.fleet_sim.start_exchange`) and broadcasts its
 look-ahead; look-aheads, proposals and outcomes are handled as they arrive
 (:func:`~l2f_deconflict.protocol.fleet_sim.deliver`), through the harness' delayed and
-lossy link. ``multi`` drives the agents of :mod:`l2f_deconflict.multi` the same way
-(:class:`~l2f_deconflict.multi.MultiConfig` defaults, the grid, delta and look-ahead
-settings of config/onboard.yaml); they start no exchange and send look-aheads only.
+lossy link. ``multi`` drives the agents of :mod:`l2f_deconflict.multi` the same way, with
+the settings the node converts from the same file
+(:func:`~l2f_deconflict.nodes.ca_mpc_parameters.multi_config`); they start no exchange
+and send look-aheads only.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
@@ -30,15 +30,19 @@ import numpy as np
 import l2f_deconflict
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig
-from l2f_deconflict.nodes.ca_mpc_parameters import CA_MPC_PARAMETERS, protocol_config
+from l2f_deconflict.multi import make_multi_agents
+from l2f_deconflict.nodes.ca_mpc_parameters import (
+    CA_MPC_PARAMETERS,
+    multi_config,
+    protocol_config,
+)
 from l2f_deconflict.protocol import LookAheadData, Outcome, Proposal, ProtocolConfig
 from l2f_deconflict.protocol.fleet_sim import PlanSpec, deliver, make_agents, start_exchange
 from l2f_deconflict.registry import make_policy
 from l2f_sim.lockstep.methods import Command, FleetMethod, Message
 
 SETTINGS_FILES = {"pairwise": "onboard.yaml", "paper": "paper.yaml", "multi": "onboard.yaml"}
-"""Method -> the CA-MPC parameter file (l2f_deconflict/config) of its settings (``multi``:
-the grid, delta and look-ahead settings)."""
+"""Method -> the CA-MPC parameter file (l2f_deconflict/config) of its settings."""
 POLICY = "greedy"
 """Conflict-resolution policy of the emulated service (the scenarios' default)."""
 
@@ -119,18 +123,9 @@ class ProtocolMethod(FleetMethod):
         """One agent per UAS, warmed up as the nodes are at start-up."""
         config, campc = method_config(self.name, delta)
         if self.name == "multi":
-            multi = importlib.import_module("l2f_deconflict.multi")
-            base = multi.MultiConfig(
-                uas_id=1,
-                priority=1,
-                horizon=config.horizon,
-                dt=config.dt,
-                delta=config.delta,
-                lead_steps=config.lead_steps,
-                validity_s=config.validity_s,
-                **self.multi_settings,
-            )
-            self.agents = multi.make_multi_agents(plans, base)
+            values = node_parameters(self.name)
+            base = replace(multi_config(values), delta=float(delta), **self.multi_settings)
+            self.agents = make_multi_agents(plans, base)
         else:
             self.agents = make_agents(plans, config, campc)
         for agent in self.agents.values():
