@@ -212,3 +212,13 @@ def test_no_lane_change_while_the_neighbours_look_aheads_arrive_late():
     assert late["lane_changes"] == 0 and late["lp_solves"] >= 1
     fresh, _ = _fly_to_a_wall(cfg, cfg.lead_steps * DT)
     assert fresh["lane_changes"] == 1 and fresh["lp_solves"] == 0
+
+
+def test_no_lane_change_until_every_uas_of_the_fleet_is_heard():
+    # The wall is 21 UAS; a fleet of 23 has one this UAS has not heard, which may fly the
+    # lane it would take.
+    cfg = MultiConfig(uas_id=1, priority=1, lanes=False)
+    unheard, _ = _fly_to_a_wall(replace(cfg, fleet_size=23), 0.0)
+    assert unheard["lane_changes"] == 0 and unheard["lp_solves"] >= 1
+    heard, _ = _fly_to_a_wall(replace(cfg, fleet_size=22), 0.0)
+    assert heard["lane_changes"] == 1 and heard["lp_solves"] == 0

@@ -122,11 +122,14 @@ def test_physics_needs_a_sample_rate_that_divides_the_physics_rate():
 
 def test_the_multi_method_flies_the_settings_the_ca_mpc_node_flies():
     # The node converts config/onboard.yaml over its parameter table with multi_config;
-    # the lockstep agents take the same conversion, with each plan's id and priority.
+    # the lockstep agents take the same conversion, with each plan's id and priority and
+    # the fleet's size (the node's fleet_size, which ./l2f sim sets).
     plans = parse_generator("circle_swap:n=3").plans(0)
     method = ProtocolMethod("multi", {"hold_backoff": 2})
     method.start(plans, 0.1, 0)
     node = multi_config(node_parameters("multi"))
     for uid, agent in method.agents.items():
-        expected = replace(node, uas_id=uid, priority=plans[uid].priority, hold_backoff=2)
+        expected = replace(
+            node, uas_id=uid, priority=plans[uid].priority, hold_backoff=2, fleet_size=3
+        )
         assert agent.config == expected

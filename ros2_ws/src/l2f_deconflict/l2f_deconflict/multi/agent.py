@@ -322,10 +322,12 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         return first_conflict >= cfg.patience_steps and moving >= cfg.patience_steps
 
     def _replan(self, k_a, mine, faces_from, obstacles, rhos):
-        """(status, revision, its stopped look-ahead) of the CA-MPC, or None: none clear.
+        """(status, revision, its stopped look-ahead), or None: none clear.
 
-        The LP starts at the committed state, in the tube around the (late) plan; when it
-        finds nothing clear the layer above or below (:meth:`_layer`) is tried.
+        From inside the tube, on fresh look-aheads (:meth:`_fresh`), another lane first
+        (:func:`~l2f_deconflict.multi.lane_change.change_lane`). Then the CA-MPC from the
+        committed state, in the tube around the (late) plan; when it finds nothing clear
+        the layer above or below (:meth:`_layer`) is tried.
         """
         cfg = self.config
         counts = self.stats.counts
@@ -375,15 +377,19 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         return None
 
     def _fresh(self, k_a: int, obstacles: Obstacles) -> bool:
-        """Whether every obstacle's look-ahead is at most ``lead_steps`` old at this cycle.
+        """Whether a lane change may be tried: the whole fleet heard, its look-aheads fresh.
 
-        A revision leaves the committed look-ahead ``lead_steps`` after the cycle. Where the
-        neighbours' look-aheads arrive within that, this UAS' own new one reaches them
-        before it flies anything they have not seen; on a slower link a lane change, the
-        largest revision, could meet one of theirs committed in the meantime, so only
-        the CA-MPC's revisions are tried.
+        A look-ahead of every UAS of the fleet must be held (:attr:`MultiConfig.fleet_size`):
+        one not heard from may fly the lane. Every obstacle's must be at most
+        ``lead_steps`` old at this cycle: a revision leaves the committed look-ahead
+        ``lead_steps`` after the cycle, so where the neighbours' look-aheads arrive within
+        that, this UAS' own new one reaches them before it flies anything they have not
+        seen; on a slower link a lane change, the largest revision, could meet one of
+        theirs committed in the meantime, so only the CA-MPC's revisions are tried.
         """
         cfg = self.config
+        if len(self._peers) + 1 < cfg.fleet_size:
+            return False
         now = (k_a - cfg.lead_steps) * cfg.dt
         ages = [now - self._peers[int(u)].la.t0 for u in obstacles.ids if int(u) in self._peers]
         return max(ages, default=0.0) <= cfg.lead_steps * cfg.dt + 1e-9

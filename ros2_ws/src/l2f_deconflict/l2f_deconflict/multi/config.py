@@ -66,6 +66,9 @@ class MultiConfig:
         Where the wish meets a committed look-ahead, try the other lanes of the tube
         before any LP (:mod:`~l2f_deconflict.multi.lane_change`): the first clear one is
         the revision, and the UAS stays on it.
+    fleet_size : int
+        UAS in the fleet, this one included (0: not known). A lane change is tried only
+        while a look-ahead of every one of them is held: an unheard UAS may fly the lane.
     keep_right : float
         The lane lies this share of the tube's room to the right of the plan [-], in [0, 1].
     sectors_per_level : int
@@ -128,6 +131,7 @@ class MultiConfig:
     layer_m: float = 0.3
     lanes: bool = True
     lane_changes: bool = True
+    fleet_size: int = 0
     keep_right: float = 1.0
     sectors_per_level: int = 4
     terminal_margin: float = 0.0

@@ -348,6 +348,7 @@ MULTI_FIELDS = {
     "multi_lag_search_steps": "lag_search_steps",
     "multi_lanes": "lanes",
     "multi_lane_changes": "lane_changes",
+    "fleet_size": "fleet_size",
     "multi_keep_right": "keep_right",
     "multi_sectors_per_level": "sectors_per_level",
     "multi_patience_steps": "patience_steps",

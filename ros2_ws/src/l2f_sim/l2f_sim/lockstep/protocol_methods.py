@@ -124,7 +124,12 @@ class ProtocolMethod(FleetMethod):
         config, campc = method_config(self.name, delta)
         if self.name == "multi":
             values = node_parameters(self.name)
-            base = replace(multi_config(values), delta=float(delta), **self.multi_settings)
+            base = replace(
+                multi_config(values),
+                delta=float(delta),
+                fleet_size=len(plans),
+                **self.multi_settings,
+            )
             self.agents = make_multi_agents(plans, base)
         else:
             self.agents = make_agents(plans, config, campc)
