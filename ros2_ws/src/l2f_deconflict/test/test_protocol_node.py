@@ -620,10 +620,12 @@ def test_the_multi_method_takes_its_settings_from_the_node_parameters():
 
     values = {s.name: s.default for s in CA_MPC_PARAMETERS.specs}
     values.update(uas_id=3, priority=5, horizon_steps=30, multi_neighbours=4, delta=0.2)
+    values.update(multi_terminal_margin=0.03, fleet_size=7, multi_lane_changes=False)
     cfg = multi_config(values)
     assert isinstance(cfg, MultiConfig)
     assert (cfg.uas_id, cfg.priority, cfg.horizon, cfg.max_neighbours) == (3, 5, 30, 4)
-    assert cfg.delta == 0.2 and cfg.policy == "greedy" and cfg.terminal_margin == 0.05
+    assert cfg.delta == 0.2 and cfg.policy == "greedy" and cfg.terminal_margin == 0.03
+    assert cfg.fleet_size == 7 and not cfg.lane_changes
     assert isinstance(make_agent(values), ProtocolAgent)  # the default method
     multi = make_agent({**values, "method": "multi"})
     assert multi.config == cfg and multi.conflict_request(0.0) is None

@@ -6,9 +6,8 @@ levels of :mod:`~l2f_deconflict.multi.lanes`, on all three axes: the lattice fil
 inf-norm ball), nearest to where the UAS is first. Each lane is reached from the
 committed state by a cubic blend and ends braked to rest, like every look-ahead. The
 first that stays in the tube, keeps the bounds and is clear of every obstacle is the
-revision, and the UAS stays on that lane. Two UAS on lanes ``spacing`` apart are
-separated whatever their timing along the plan, and a lane is tried with a few array
-operations where a CA-MPC solve costs milliseconds.
+revision, and the UAS stays on that lane. A lane is tried with a few array operations,
+where a CA-MPC solve costs milliseconds.
 """
 
 from __future__ import annotations
@@ -118,11 +117,11 @@ def change_lane(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(lane offset (3,) [m], revision, its stopped look-ahead) on another lane, or None.
 
-    ``model`` is the UAS' dynamics (the braking). The lanes of :func:`lane_lattice` in
-    the tube ``rho`` [m] around ``centres``, nearest
-    to ``start`` first (:func:`lane_windows`): the sampled screen for all, then the exact
-    check of up to :data:`EXACT_CHECKS`; a lane is taken when its window stays in the
-    tube, its stopped look-ahead keeps the bounds and is clear of every obstacle.
+    ``model`` is the UAS' dynamics (the braking). The lanes of :func:`lane_lattice` in the
+    tube ``rho`` [m] around ``centres``, nearest to ``start`` first (:func:`lane_windows`):
+    the sampled screen for all, then the exact check of up to :data:`EXACT_CHECKS`; a lane
+    is taken when its window stays in the tube, its stopped look-ahead keeps the bounds
+    and is clear of every obstacle.
     """
     cfg = config
     offsets = lane_lattice(rho, cfg.resolve_delta)
