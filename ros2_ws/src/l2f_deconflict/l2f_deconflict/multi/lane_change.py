@@ -21,6 +21,7 @@ from l2f_deconflict.multi.check import Obstacles, clear, within_bounds
 from l2f_deconflict.multi.config import MultiConfig
 from l2f_deconflict.multi.fallback import stopped
 from l2f_deconflict.multi.lanes import lane_levels
+from l2f_deconflict.protocol.grid import hermite_decay
 
 EXACT_CHECKS = 8
 """Most lanes per cycle that pass the sampled screen and get the exact check."""
@@ -81,14 +82,11 @@ def lane_windows(
     t = min(int(blend_steps), centres.shape[0] - 1)
     if t < 2:
         return out
-    span = t * dt
-    s = np.arange(1, t) / t
-    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
-    d00, d10 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1
-    dp = (start[0:3] - lanes[:, 0, 0:3])[:, None]  # (M, 1, 3)
-    dv = (start[3:6] - lanes[:, 0, 3:6])[:, None]
-    out[:, 1:t, 0:3] += h00[:, None] * dp + (h10 * span)[:, None] * dv
-    out[:, 1:t, 3:6] += (d00 / span)[:, None] * dp + d10[:, None] * dv
+    off_p, off_v = hermite_decay(
+        t, dt, start[0:3] - lanes[:, 0, 0:3], start[3:6] - lanes[:, 0, 3:6]
+    )
+    out[:, 1:t, 0:3] += off_p
+    out[:, 1:t, 3:6] += off_v
     return out
 
 

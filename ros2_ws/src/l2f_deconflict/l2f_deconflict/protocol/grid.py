@@ -208,13 +208,26 @@ def return_blend(last: np.ndarray, base: np.ndarray, dt: float, limit: float = 0
     dv = last[3:6] - base[0, 3:6]
     bound = max(float(np.max(np.abs(dp))), float(limit)) + 1e-9
     for t_steps in range(base.shape[0] - 1, 1, -1):
-        span = t_steps * dt
-        s = np.arange(1, t_steps) / t_steps
-        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
-        d00, d10 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1
-        off_p = np.outer(h00, dp) + np.outer(h10 * span, dv)
+        off_p, off_v = hermite_decay(t_steps, dt, dp, dv)
         if np.max(np.abs(off_p)) > bound:
             continue
-        off_v = np.outer(d00 / span, dp) + np.outer(d10, dv)
         return base[1:t_steps] + np.hstack([off_p, off_v])
     return np.empty((0, 6))
+
+
+def hermite_decay(t_steps: int, dt: float, dp, dv) -> tuple[np.ndarray, np.ndarray]:
+    """An offset taken to zero at rest along a cubic Hermite curve over ``t_steps`` steps.
+
+    ``dp`` [m] and ``dv`` [m/s] are the offset and its rate at step 0, ``(..., 3)``.
+    Returns the position and velocity offsets at steps ``1 .. t_steps - 1``, each
+    ``(..., t_steps - 1, 3)``.
+    """
+    span = t_steps * dt
+    s = np.arange(1, t_steps) / t_steps
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    d00, d10 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1
+    dp = np.asarray(dp, dtype=float)[..., None, :]
+    dv = np.asarray(dv, dtype=float)[..., None, :]
+    off_p = h00[:, None] * dp + (h10 * span)[:, None] * dv
+    off_v = (d00 / span)[:, None] * dp + d10[:, None] * dv
+    return off_p, off_v
