@@ -121,22 +121,23 @@ class ProtocolMethod(FleetMethod):
 
     def start(self, plans: Mapping[int, PlanSpec], delta: float, seed: int) -> None:
         """One agent per UAS, warmed up as the nodes are at start-up."""
-        config, campc = method_config(self.name, delta)
         if self.name == "multi":
-            values = node_parameters(self.name)
             base = replace(
-                multi_config(values),
+                multi_config(node_parameters(self.name)),
                 delta=float(delta),
                 fleet_size=len(plans),
                 **self.multi_settings,
             )
             self.agents = make_multi_agents(plans, base)
+            dt = base.dt
         else:
+            config, campc = method_config(self.name, delta)
             self.agents = make_agents(plans, config, campc)
+            dt = config.dt
         for agent in self.agents.values():
             if hasattr(agent, "warm_up"):
                 agent.warm_up()
-        self.policy = make_policy(POLICY, DoubleIntegrator(dt=config.dt), seed=int(seed))
+        self.policy = make_policy(POLICY, DoubleIntegrator(dt=dt), seed=int(seed))
 
     def _messages(self, uid: int, actions) -> list[Message]:
         sent = [("proposal", p) for p in actions.proposals]
