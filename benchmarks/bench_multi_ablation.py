@@ -13,7 +13,11 @@ switched off alone (``MultiConfig`` fields), then all of them:
 * ``no_wait``: ``patience_steps`` beyond the horizon, every conflict goes to the LP;
 * ``no_restarts``: ``face_restarts=0``, only the faces of the intended window;
 * ``no_backoff``: ``hold_backoff=1``, a UAS that holds searches again every cycle;
-* ``none``: no lanes, no lane changes, no wait, no restarts, no back-off.
+* ``none``: no lanes, no lane changes, no wait, no restarts, no back-off;
+
+and, when named in ``--variants``, ``budget_2``, ``budget_4``, ``budget_8``:
+``cycle_lp_budget`` 2, 4, 8, a search cut into cycles of that many LP solves (the
+default runs it to its end in one cycle).
 
 Per variant and cell (family, N) over the seeds: the share of runs keeping delta, the
 share of UAS inside their tube at every sample, runs with every goal reached, deadlocks,
@@ -48,7 +52,7 @@ from l2f_sim.lockstep.harness import HarnessConfig, fly  # noqa: E402
 from l2f_sim.lockstep.metrics import run_metrics  # noqa: E402
 from l2f_sim.lockstep.protocol_methods import ProtocolMethod  # noqa: E402
 
-VARIANTS = {
+PARTS = {
     "all": {},
     "semicircular": {"keep_right": 0.0, "sectors_per_level": 1},
     "no_lanes": {"lanes": False},
@@ -64,6 +68,10 @@ VARIANTS = {
         "hold_backoff": 1,
     },
 }
+
+SETTINGS = {f"budget_{b}": {"cycle_lp_budget": b} for b in (2, 4, 8)}
+"""Variants of a setting, not a part: run only when named."""
+VARIANTS = {**PARTS, **SETTINGS}
 
 
 def _run(job: tuple[str, str, int, HarnessConfig]) -> tuple[str, str, dict]:
@@ -91,7 +99,7 @@ def _cell(runs: list[dict]) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--variants", default=",".join(PARTS))
     ap.add_argument("--families", default="circle_swap,sphere_swap,corridors")
     ap.add_argument("--sizes", default="8,16")
     ap.add_argument("--seeds", type=int, default=3)

@@ -40,12 +40,14 @@ def _committed_gaps(agents: dict, k: int) -> float:
     return gap
 
 
-def test_committed_lookaheads_of_a_converging_16_uas_fleet_stay_clear_every_cycle():
+@pytest.mark.parametrize("budget", [0, 2])
+def test_committed_lookaheads_of_a_converging_16_uas_fleet_stay_clear_every_cycle(budget):
     # After every UAS' cycle every pair of committed trajectories keeps delta +
-    # separation_margin, and no UAS ever finds nothing clear to fly.
+    # separation_margin, and no UAS ever finds nothing clear to fly; also where the
+    # searches are cut into cycles of 2 LP solves (cycle_lp_budget).
     seed = 1
     plans = {u: replace(s, rho=RHO) for u, s in converging_fleet(16, seed).items()}
-    agents = make_multi_agents(plans, MULTI)
+    agents = make_multi_agents(plans, replace(MULTI, cycle_lp_budget=budget))
     committed = {}  # the UAS that have committed a look-ahead (the others fly plans)
     for m in range(20, 110):
         now = DT * m
@@ -63,3 +65,5 @@ def test_committed_lookaheads_of_a_converging_16_uas_fleet_stay_clear_every_cycl
         accel = np.abs(np.diff(flown[:, 3:6], axis=0)) / DT
         assert accel.max() <= MULTI.u_max + 1e-6, (agent.uas_id, accel.max())
     assert sum(a.stats["adopted"] for a in agents.values()) > 0  # the fleet did meet
+    continued = sum(a.stats["searches_continued"] for a in agents.values())
+    assert (continued > 0) == (budget > 0)

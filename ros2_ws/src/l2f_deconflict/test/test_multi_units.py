@@ -247,8 +247,11 @@ def test_a_plan_moving_from_its_first_step_is_flown_on_time():
     assert np.max(np.abs(np.array(flown) - p)) <= 0.19 - cfg.tube_margin
 
 
-def _searches_before_a_wall(cfg: MultiConfig) -> list[int]:
-    """Cycles that solved an LP while a wall stands just beyond the committed look-ahead."""
+def _searches_before_a_wall(cfg: MultiConfig, solves: list | None = None) -> list[int]:
+    """Cycles that solved an LP while a wall stands just beyond the committed look-ahead.
+
+    ``solves``, when given, gets each cycle's LP solves.
+    """
     agent = MultiAgent(cfg)
     agent.set_plan(0.0, DT, _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 160), 0.19)
     agent.tick(0.0)
@@ -262,10 +265,12 @@ def _searches_before_a_wall(cfg: MultiConfig) -> list[int]:
     for m in range(1, 60):
         for i, w in enumerate(wall):
             agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1 * m), 0.1 * m)
-        solves = agent.stats["lp_solves"]
+        before = agent.stats["lp_solves"]
         agent.tick(0.1 * m)
-        if agent.stats["lp_solves"] > solves:
+        if agent.stats["lp_solves"] > before:
             searched.append(m)
+        if solves is not None:
+            solves.append(agent.stats["lp_solves"] - before)
     assert agent.stats["held"] == 59 and agent.stats["adopted"] == adopted
     return searched
 
@@ -280,11 +285,39 @@ def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
         patience_steps=1000,
         exit_tube_radius=0.3,
         lane_changes=False,
+        cycle_lp_budget=0,
     )
     every = _searches_before_a_wall(replace(cfg, hold_backoff=1))
     assert every == list(range(1, 60))
     backed_off = _searches_before_a_wall(replace(cfg, hold_backoff=8))
     assert backed_off == [1, 2, 4, 8, 16, 24, 32, 40, 48, 56]
+
+
+def test_a_search_beyond_the_lp_budget_goes_on_over_the_next_cycles():
+    cfg = MultiConfig(
+        uas_id=1,
+        priority=1,
+        layer_m=0.0,
+        patience_steps=1000,
+        exit_tube_radius=0.3,
+        lane_changes=False,
+        hold_backoff=8,
+        cycle_lp_budget=0,
+    )
+    whole = []
+    _searches_before_a_wall(cfg, whole)
+    budget = 2
+    spread = []
+    searched = _searches_before_a_wall(replace(cfg, cycle_lp_budget=budget), spread)
+    # One search of the unlimited UAS takes many LPs in one cycle; with the budget no
+    # cycle starts an LP after the second (one solve is up to two LPs: the least slack,
+    # then the smoothest of those), and the search runs on over consecutive cycles
+    # before the first back-off.
+    assert max(whole) > 3 * budget
+    assert max(spread) <= budget + 1
+    first_search = next(i for i, m in enumerate(searched) if searched[i + 1] > m + 1) + 1
+    assert first_search >= max(whole) // (budget + 1)
+    assert searched[first_search] > searched[first_search - 1] + 1  # then it backs off
 
 
 def test_agent_tries_the_layer_when_nothing_in_the_plane_is_clear():
@@ -298,10 +331,14 @@ def test_agent_tries_the_layer_when_nothing_in_the_plane_is_clear():
     for layer in (0.0, 0.3):
         agent = MultiAgent(replace(cfg, layer_m=layer))
         agent.set_plan(0.0, DT, plan, 0.19)
-        for i, w in enumerate(wall):
-            agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.0), 0.0)
-        agent.tick(0.0)
-        flown[layer] = (agent.stats["layered"], _window(agent, cfg.lead_steps))
+        # The search spans cycles where it needs more LPs than the cycle's budget.
+        for m in range(12):
+            for i, w in enumerate(wall):
+                agent.on_lookahead(_lookahead(100 + i, 9, w[: N + 1], 0.1 * m), 0.1 * m)
+            agent.tick(0.1 * m)
+            if agent.stats["layered"]:
+                break
+        flown[layer] = (agent.stats["layered"], _window(agent, m + cfg.lead_steps))
     assert flown[0.0][0] == 0 and flown[0.3][0] == 1
     z = flown[0.3][1][:, 2]
     assert np.max(np.abs(z - 1.0)) >= 0.14  # over or under the wall
@@ -327,6 +364,7 @@ def test_agent_interface_and_bad_input():
         ("face_restarts", 7),
         ("restart_shift_m", float("inf")),
         ("hold_backoff", 0),
+        ("cycle_lp_budget", -1),
         ("keep_right", 1.5),
         ("keep_right", float("nan")),
         ("sectors_per_level", 0),

@@ -25,6 +25,8 @@ of every committed look-ahead the UAS holds; so the one already committed stays 
    (:func:`~l2f_deconflict.multi.faces.restart_windows`), then in widened tubes, then on
    a layer above or below (:attr:`MultiConfig.layer_m`); the first revision whose
    stopped look-ahead is clear is adopted;
+   at most :attr:`MultiConfig.cycle_lp_budget` LPs a cycle: a search cut short goes on
+   with its next try on the next cycle (:attr:`search_from`);
 4. otherwise hold: the committed look-ahead brakes to rest. Where it is no longer clear
    of a higher-ranked neighbour (:mod:`~l2f_deconflict.multi.priority`; a delayed or
    lost look-ahead) the UAS brakes along its path to hover if that is clear of them,
@@ -88,12 +90,16 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         ``tube_exits`` (of them ``layered``), ``stop_refused`` (a revision clear but not
         once stopped), ``held`` (braking on the committed look-ahead; of them
         ``backed_off``: held without a search after one that found nothing,
-        :attr:`MultiConfig.hold_backoff`), ``fallbacks`` (braked to hover), ``uncleared``
+        :attr:`MultiConfig.hold_backoff`), ``searches_continued`` (cycles that held
+        because the LP budget ran out, the search going on next cycle), ``fallbacks``
+        (braked to hover), ``uncleared``
         (no trajectory passed the check), ``lag_changes``, ``peer_expired``.
     adoptions : list of Adoption
         Every revision adopted (role ``"multi"``; a fallback has outcome ``FAILED``).
     cycle_cpu_s : list of float
         Process time of each :meth:`tick` [s].
+    search_from : int
+        The try the next cycle's search starts at (0: a new search).
     """
 
     def __init__(self, config: MultiConfig) -> None:
@@ -107,6 +113,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.lag = 0
         self.backoff = 0
         self.backoff_left = 0
+        self.search_from = 0
         self._peers = {}
         self._sequence = 0
         self._odom: tuple[float, np.ndarray] | None = None
@@ -148,7 +155,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.ramp = lane_ramp(plan, RAMP_STEPS)
         self.lane_plan = laned(plan, offset, RAMP_STEPS)
         self.wish = IntendedTrajectory(self.lane_plan)
-        self.lag = 0
+        self.lag = self.search_from = 0
         self.stats.counts[EventCode.PLAN_RECEIVED.value] += 1
         return Actions(
             events=(
@@ -256,10 +263,11 @@ class MultiAgent(PeerTracking, IntendedOutputs):
                 if first.size == 0:
                     counts["extended"] += 1
                     self.intended.commit(k_a, extended)
-                    self.backoff = self.backoff_left = 0
+                    self.backoff = self.backoff_left = self.search_from = 0
                     return []
                 if self._can_wait(k_a, int(first.min())) and clear(mine, obstacles, limit, cfg.dt):
                     counts["waited"] += 1
+                    self.search_from = 0
                     return []
         if self.backoff_left > 0 and clear(mine, obstacles.subset(high), limit, cfg.dt):
             # The last search found nothing: hold a few cycles before the next one.
@@ -268,8 +276,12 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             counts["backed_off"] += 1
             return []
         res = self._replan(k_a, mine, wish if goes_on else mine, obstacles, rhos)
-        self.backoff = 0 if res is not None else min(max(1, 2 * self.backoff), cfg.hold_backoff)
-        self.backoff_left = max(self.backoff - 1, 0)
+        if self.search_from:
+            counts["searches_continued"] += 1  # the LP budget ran out: on next cycle
+        else:
+            found = res is not None
+            self.backoff = 0 if found else min(max(1, 2 * self.backoff), cfg.hold_backoff)
+            self.backoff_left = max(self.backoff - 1, 0)
         if res is not None:
             status, revision, committed = res
             why = {PlanStatus.CLEAR: "revised", PlanStatus.TUBE_EXIT: "tube exit"}[status]
@@ -341,6 +353,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             if changed is not None:
                 offset, revision, committed = changed
                 counts["lane_changes"] += 1
+                self.search_from = 0
                 self.lane_plan = laned(self.intended.plan, offset, RAMP_STEPS)
                 self.wish = IntendedTrajectory(self.lane_plan.delayed(self.lag))
                 return PlanStatus.CLEAR, revision, committed
@@ -356,11 +369,21 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             tries.append((x_plan, faces_from, False, True, False))
             if cfg.layer_m > 0.0:
                 tries.append((*self._layer(x_plan, faces_from), True, True, True))
+        budget, spent = cfg.cycle_lp_budget, 0
+        start, self.search_from = min(self.search_from, len(tries) - 1), 0
         for i, (centres, faces, in_tube, widen, layered) in enumerate(tries):
+            if i < start:
+                continue
+            if budget and spent >= budget:
+                self.search_from = i
+                return None
             if obstacles.count == 0:
                 res = self.planner.plan_free(centres, rho)
             else:
-                res = self.planner.plan(centres, faces, rho, obstacles, rhos, in_tube, widen)
+                res = self.planner.plan(
+                    centres, faces, rho, obstacles, rhos, in_tube, widen, max(budget - spent, 0)
+                )
+            spent += res.lp_solves
             for key in ("lp_solves", "repairs", "swaps"):
                 counts[key] += getattr(res, key)
             if res.states is None or res.status is PlanStatus.UNRESOLVED:

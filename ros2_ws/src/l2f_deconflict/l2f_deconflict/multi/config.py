@@ -90,6 +90,10 @@ class MultiConfig:
         doubling with every search that finds nothing, up to this many cycles; a search
         that finds a revision starts over. It holds only while its committed look-ahead
         stays clear of every higher-ranked one [cycles]; 1: search every cycle.
+    cycle_lp_budget : int
+        LP solves after which a cycle starts no more (0: no limit). A search that has
+        used them up holds the committed look-ahead and goes on with its next try on the
+        next cycle, so a cycle's CPU stays bounded where a search takes tens of LPs.
     lag_search_steps : int
         A UAS that has waited flies its plan late: each cycle that needs an LP looks
         this many steps further back along its plan (and half as many forward) for the
@@ -128,6 +132,7 @@ class MultiConfig:
     face_restarts: int = 5
     restart_shift_m: float = 0.35
     hold_backoff: int = 4
+    cycle_lp_budget: int = 0
     layer_m: float = 0.3
     lanes: bool = True
     lane_changes: bool = True
@@ -195,7 +200,7 @@ class MultiConfig:
             v = getattr(self, name)
             if int(v) != v or v < 1:
                 raise ValueError(f"{name} must be an int >= 1, got {v!r}")
-        for name in ("repairs", "priority"):
+        for name in ("repairs", "priority", "cycle_lp_budget"):
             v = getattr(self, name)
             if int(v) != v or (name != "priority" and v < 0):
                 raise ValueError(f"{name} must be an int >= 0, got {v!r}")

@@ -100,7 +100,11 @@ def sampled_clear(
     """
     if obstacles.shape[0] == 0:
         return np.ones(windows.shape[0], dtype=bool)
-    d = np.abs(windows[:, None, :steps, 0:3] - obstacles[None, :, :steps, 0:3]).max(axis=3)
+    # The inf-norm axis by axis: a reduction over a trailing axis of 3 is the slow part.
+    w, o = windows[:, None, :steps], obstacles[None, :, :steps]
+    d = np.abs(w[..., 0] - o[..., 0])
+    for axis in (1, 2):
+        np.maximum(d, np.abs(w[..., axis] - o[..., axis]), out=d)
     return d.min(axis=(1, 2)) >= limit
 
 
@@ -126,7 +130,11 @@ def change_lane(
     order = nearest_first(offsets, start[0:3] - centres[0, 0:3])
     windows = lane_windows(start, centres, ramp, offsets[order], cfg.dt, BLEND_STEPS)
     moving = cfg.horizon - cfg.stop_steps + 1
-    screened = np.flatnonzero(sampled_clear(windows, obstacles.states, cfg.resolve_delta, moving))
+    # A lane in the tube keeps the limit from an obstacle that keeps it plus rho from
+    # the centres: only the others are screened (the exact check covers every one).
+    gaps = np.abs(obstacles.states[:, :moving, 0:3] - centres[None, :moving, 0:3]).max(axis=2)
+    near = obstacles.states[gaps.min(axis=1) < cfg.resolve_delta + rho]
+    screened = np.flatnonzero(sampled_clear(windows, near, cfg.resolve_delta, moving))
     for i in screened[:EXACT_CHECKS]:
         revision = windows[i]
         if float(np.max(np.abs(revision[:, 0:3] - centres[:, 0:3]))) > rho + 1e-9:

@@ -19,7 +19,7 @@ import numpy as np
 
 from l2f_core.model import DoubleIntegrator
 from l2f_deconflict.campc import CampcConfig, CampcResult, CampcSolver
-from l2f_deconflict.multi.check import Obstacles, clearance, conflicts
+from l2f_deconflict.multi.check import Obstacles, conflicts
 from l2f_deconflict.multi.config import MultiConfig
 from l2f_deconflict.multi.faces import pair_faces, repair_faces
 from l2f_deconflict.registry import make_policy
@@ -73,6 +73,26 @@ def exit_radii(rho: float, limit: float) -> list[float]:
     return [r for r in out if r > rho]
 
 
+class _Rows(dict):
+    """Obstacle index -> (positions, faces), the faces proposed when first asked for.
+
+    Most obstacles in reach never enter the LP: their faces are not proposed.
+    """
+
+    def __init__(self, make) -> None:
+        super().__init__()
+        self._make = make
+
+    def __missing__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        self[i] = row = self._make(i)
+        return row
+
+
+def _spent(counts: dict, max_lps: int) -> bool:
+    """Whether ``max_lps`` LP solves (0: no limit) are used up."""
+    return 0 < max_lps <= counts["lp_solves"]
+
+
 class PlanStatus(Enum):
     """What a cycle's plan is."""
 
@@ -96,8 +116,6 @@ class PlanResult:
         The revision from ``k_a`` [m, m/s] (None: the LP returned no solution at all).
     slack : float
         Exact separation slack of the LP set [m].
-    clearance : float
-        Smallest distance to the obstacles, between samples too [m] (inf: none).
     lp_solves, repairs, swaps : int
         LP solves, face repairs and obstacles swapped into the LP.
     """
@@ -105,7 +123,6 @@ class PlanResult:
     status: PlanStatus
     states: np.ndarray | None
     slack: float
-    clearance: float
     lp_solves: int
     repairs: int
     swaps: int
@@ -178,6 +195,7 @@ class CyclePlanner:
         rhos: np.ndarray,
         in_tube: bool = True,
         widen: bool = True,
+        max_lps: int = 0,
     ) -> PlanResult:
         """Plan the revision from ``x_plan[0]`` clear of ``obstacles``.
 
@@ -196,23 +214,30 @@ class CyclePlanner:
         in_tube, widen : bool
             Solve in the tube ``rho``; then, where nothing clear was found, in the wider
             tubes of :func:`exit_radii`.
+        max_lps : int
+            No LP is started once this many were solved (0: no limit); the first always is.
         """
         cfg = self.config
         if obstacles.count == 0:
             raise ValueError("obstacles must hold at least one trajectory, got none")
         delta = cfg.resolve_delta
-        rows = {}
-        for i in range(obstacles.count):
+
+        def face_row(i: int) -> tuple[np.ndarray, np.ndarray]:
             d = pair_faces(
                 self.policy, mine, obstacles.states[i], rho, float(rhos[i]), delta, cfg.dt
             )
-            rows[i] = (obstacles.states[i, :, 0:3], d)
+            return obstacles.states[i, :, 0:3], d
+
+        rows = _Rows(face_row)
         rows[_FREE] = free_row(x_plan)
         active = relevant(x_plan, rho, obstacles, delta, cfg.max_neighbours) or [_FREE]
         counts = {"lp_solves": 0, "repairs": 0, "swaps": 0}
-        best = self._solve_repaired(x_plan, rho, active, rows, counts) if in_tube else None
+        cap = int(max_lps)
+        best = None
+        if in_tube:
+            best = self._solve_repaired(x_plan, rho, active, rows, counts, cap=cap)
         for _ in range(SWAP_ROUNDS if in_tube else 0):
-            if best is None or len(active) == obstacles.count:
+            if best is None or len(active) == obstacles.count or _spent(counts, cap):
                 break
             hit = np.flatnonzero(conflicts(best.states, obstacles, delta, cfg.dt) >= 0)
             fresh = [int(i) for i in hit if int(i) not in active]
@@ -220,18 +245,20 @@ class CyclePlanner:
                 break
             active = self._swap_in([i for i in active if i != _FREE], fresh, best.states, rows)
             counts["swaps"] += len(fresh)
-            again = self._solve_repaired(x_plan, rho, active, rows, counts, repairs=1)
+            again = self._solve_repaired(x_plan, rho, active, rows, counts, 1, cap)
             if again is not None:
                 best = again
         status = PlanStatus.CLEAR
         if best is None or not self._clear(best, obstacles):
             status = PlanStatus.UNRESOLVED
             for wide_rho in exit_radii(rho, float(cfg.exit_tube_radius)) if widen else ():
+                if _spent(counts, cap):
+                    break
                 more = relevant(x_plan, wide_rho, obstacles, delta, cfg.max_neighbours)
                 kept = [i for i in active if i != _FREE]
                 active = (kept + [i for i in more if i not in kept])[: cfg.max_neighbours]
                 active = active or [_FREE]
-                wide = self._solve_repaired(x_plan, wide_rho, active, rows, counts, repairs=0)
+                wide = self._solve_repaired(x_plan, wide_rho, active, rows, counts, 0, cap)
                 if wide is not None and self._clear(wide, obstacles):
                     best, status = wide, PlanStatus.TUBE_EXIT
                     break
@@ -241,11 +268,8 @@ class CyclePlanner:
                 ):
                     best = wide
         if best is None:
-            return PlanResult(status, None, np.inf, np.inf, **counts)
-        slack = float(best.slack + best.others_slack)
-        return PlanResult(
-            status, best.states, slack, clearance(best.states, obstacles, cfg.dt), **counts
-        )
+            return PlanResult(status, None, np.inf, **counts)
+        return PlanResult(status, best.states, float(best.slack + best.others_slack), **counts)
 
     def plan_free(self, x_plan: np.ndarray, rho: float) -> PlanResult:
         """Plan the revision from ``x_plan[0]`` with no obstacle: the way back to the tube."""
@@ -256,9 +280,9 @@ class CyclePlanner:
             res = self._solve(x_plan, r, [_FREE], rows)
             counts["lp_solves"] += res.lp_solves
             if res.status.has_solution:
-                return PlanResult(status, res.states, 0.0, np.inf, **counts)
+                return PlanResult(status, res.states, 0.0, **counts)
             status = PlanStatus.TUBE_EXIT
-        return PlanResult(PlanStatus.UNRESOLVED, None, np.inf, np.inf, **counts)
+        return PlanResult(PlanStatus.UNRESOLVED, None, np.inf, **counts)
 
     def _clear(self, res: CampcResult, obstacles: Obstacles) -> bool:
         return bool(
@@ -277,14 +301,17 @@ class CyclePlanner:
             active = [i for i in active if i not in drop]
         return (active + fresh)[:room]
 
-    def _solve_repaired(self, x_plan, rho, active, rows, counts, repairs=None):
+    def _solve_repaired(self, x_plan, rho, active, rows, counts, repairs=None, cap=0):
         """Solve with the faces of ``active``; repair and re-solve while slack remains.
 
-        Repaired faces are kept in ``rows`` for the next solves of the cycle.
+        Repaired faces are kept in ``rows`` for the next solves of the cycle. No re-solve
+        starts once ``counts["lp_solves"]`` reaches ``cap`` (0: no limit).
         """
         n_repairs = self.config.repairs if repairs is None else repairs
         best = None
         for attempt in range(n_repairs + 1):
+            if attempt > 0 and _spent(counts, cap):
+                break
             res = self._solve(x_plan, rho, active, rows)
             counts["lp_solves"] += res.lp_solves
             if not res.status.has_solution:

@@ -218,6 +218,12 @@ CA_MPC_PARAMETERS = ParamTable(
             "cycles", low=1, scenario=WHEN_SET,
         ),
         ParamSpec(
+            "multi_cycle_lp_budget", INT, 0,
+            "with method multi: LP solves after which a cycle starts no more; the search "
+            "goes on with its next try on the next cycle; 0: no limit",
+            low=0, scenario=WHEN_SET,
+        ),
+        ParamSpec(
             "multi_repairs", INT, 2,
             "with method multi: re-solves with faces re-picked when the LP keeps slack",
             low=0, scenario=WHEN_SET,
@@ -355,6 +361,7 @@ MULTI_FIELDS = {
     "multi_face_restarts": "face_restarts",
     "multi_restart_shift_m": "restart_shift_m",
     "multi_hold_backoff": "hold_backoff",
+    "multi_cycle_lp_budget": "cycle_lp_budget",
     "multi_repairs": "repairs",
     "multi_policy": "policy",
     "multi_exit_tube_radius": "exit_tube_radius",
