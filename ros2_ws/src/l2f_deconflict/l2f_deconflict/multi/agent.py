@@ -51,6 +51,7 @@ from l2f_deconflict.multi.lanes import lane_ramp, laned
 from l2f_deconflict.multi.planner import CyclePlanner, PlanStatus
 from l2f_deconflict.multi.priority import id_hash, outranks
 from l2f_deconflict.multi.screening import in_reach
+from l2f_deconflict.multi.silent import silent_obstacles
 from l2f_deconflict.protocol.agent import ProtocolStats
 from l2f_deconflict.protocol.grid import IntendedTrajectory, PlanGrid, grid_index
 from l2f_deconflict.protocol.messages import (
@@ -58,6 +59,7 @@ from l2f_deconflict.protocol.messages import (
     Adoption,
     EventCode,
     Level,
+    LookAheadData,
     OutcomeCode,
     ProtocolEvent,
 )
@@ -115,6 +117,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.backoff_left = 0
         self.search_from = 0
         self._peers = {}
+        self._silent: dict[int, LookAheadData] = {}
         self._sequence = 0
         self._odom: tuple[float, np.ndarray] | None = None
         self.stats = ProtocolStats()
@@ -196,18 +199,28 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         return Actions(adoptions=tuple(self.adoptions[n_adopted:]), events=tuple(events))
 
     def _expire(self, now: float) -> list:
+        """Forget peers whose look-ahead expired, or keep them as silent obstacles.
+
+        :attr:`MultiConfig.silent_peers`; a silent peer heard again is a peer again.
+        """
+        for uid in [u for u in self._silent if u in self._peers]:
+            del self._silent[uid]
         out = []
         for uid in sorted(self._peers):
             view = self._peers[uid]
             if view.expires_at < now:
                 del self._peers[uid]
+                kept = ""
+                if self.config.silent_peers:
+                    self._silent[uid] = view.la
+                    kept = ": its path is avoided until it is heard again"
                 self.stats.counts[EventCode.PEER_EXPIRED.value] += 1
                 out.append(
                     ProtocolEvent(
                         EventCode.PEER_EXPIRED,
                         Level.WARN,
                         uid,
-                        f"look-ahead seq {view.la.sequence} expired",
+                        f"look-ahead seq {view.la.sequence} expired{kept}",
                         now - view.expires_at,
                     )
                 )
@@ -217,28 +230,52 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         """The cycle's inputs at ``now``.
 
         (k_a, own committed window, the obstacles in reach, their tube radii, which of
-        them outrank this UAS).
+        them outrank this UAS). The paths of silent peers (:mod:`~l2f_deconflict.multi.silent`,
+        :attr:`MultiConfig.silent_peers`) are obstacles too, and outrank it: they are
+        never expected to move away.
         """
         cfg = self.config
         k_a = grid_index(now, cfg.dt) + cfg.lead_steps
         n1 = cfg.horizon + 1
         mine = self.intended.at_steps(np.arange(k_a, k_a + n1))
         views = [v for _, v in sorted(self._peers.items()) if v.expires_at >= now]
-        if not views:
+        ids, states, rhos, high = [], [], [], []
+        if views:
+            theirs = np.stack([peer_window(v.la, k_a, n1, cfg.dt) for v in views])
+            near = np.flatnonzero(in_reach(mine, theirs, cfg.reach))
+            ids.append(np.array([views[i].la.uas_id for i in near], dtype=np.int64))
+            states.append(theirs[near])
+            rhos.append(np.array([cfg.tube_radius(views[i].la.rho) for i in near]))
+            high.append(
+                np.array(
+                    [
+                        outranks(
+                            views[i].la.priority, views[i].la.uas_id, cfg.priority, self.uas_id
+                        )
+                        for i in near
+                    ],
+                    dtype=bool,
+                )
+            )
+        if self._silent:
+            silent = self._silent_in_reach(mine)
+            ids.append(silent.ids)
+            states.append(silent.states)
+            rhos.append(np.array([cfg.tube_radius(self._silent[int(u)].rho) for u in silent.ids]))
+            high.append(np.ones(silent.count, dtype=bool))
+        if not ids:
             none = Obstacles(np.zeros(0, int), np.zeros((0, n1, 6)))
             return k_a, mine, none, np.zeros(0), np.zeros(0, dtype=bool)
-        theirs = np.stack([peer_window(v.la, k_a, n1, cfg.dt) for v in views])
-        near = np.flatnonzero(in_reach(mine, theirs, cfg.reach))
-        ids = np.array([views[i].la.uas_id for i in near], dtype=np.int64)
-        high = np.array(
-            [
-                outranks(views[i].la.priority, views[i].la.uas_id, cfg.priority, self.uas_id)
-                for i in near
-            ],
-            dtype=bool,
-        )
-        rhos = np.array([cfg.tube_radius(views[i].la.rho) for i in near])
-        return k_a, mine, Obstacles(ids, theirs[near]), rhos, high
+        obstacles = Obstacles(np.concatenate(ids), np.concatenate(states))
+        return k_a, mine, obstacles, np.concatenate(rhos), np.concatenate(high)
+
+    def _silent_in_reach(self, mine: np.ndarray) -> Obstacles:
+        """The points of the silent peers' paths in reach of the window ``mine``."""
+        cfg = self.config
+        # Samples this far apart keep resolve_delta - spacing / 2 >= delta from the path.
+        spacing = cfg.separation_margin if cfg.separation_margin > 0 else 0.1 * cfg.delta
+        silent = silent_obstacles(self._silent, mine.shape[0], spacing)
+        return silent.subset(in_reach(mine, silent.states, cfg.reach))
 
     def _stopped(self, states: np.ndarray) -> np.ndarray:
         """``states`` braked to rest over the window's last :attr:`MultiConfig.stop_steps`."""

@@ -94,6 +94,11 @@ class MultiConfig:
         LP solves after which a cycle starts no more (0: no limit). A search that has
         used them up holds the committed look-ahead and goes on with its next try on the
         next cycle, so a cycle's CPU stays bounded where a search takes tens of LPs.
+    silent_peers : bool
+        A peer whose look-ahead expires stays an obstacle, its last look-ahead's whole
+        path at rest, ranked above this UAS, until it is heard again
+        (:mod:`~l2f_deconflict.multi.silent`); otherwise it is forgotten. Off by default:
+        on a link that loses look-aheads, expiry is not silence.
     lag_search_steps : int
         A UAS that has waited flies its plan late: each cycle that needs an LP looks
         this many steps further back along its plan (and half as many forward) for the
@@ -133,6 +138,7 @@ class MultiConfig:
     restart_shift_m: float = 0.35
     hold_backoff: int = 4
     cycle_lp_budget: int = 0
+    silent_peers: bool = False
     layer_m: float = 0.3
     lanes: bool = True
     lane_changes: bool = True

@@ -224,6 +224,12 @@ CA_MPC_PARAMETERS = ParamTable(
             low=0, scenario=WHEN_SET,
         ),
         ParamSpec(
+            "multi_silent_peers", BOOL, False,
+            "with method multi: a peer whose look-ahead expires stays an obstacle (its last "
+            "look-ahead's path, at rest) until heard again; off: it is forgotten",
+            scenario=WHEN_SET,
+        ),
+        ParamSpec(
             "multi_repairs", INT, 2,
             "with method multi: re-solves with faces re-picked when the LP keeps slack",
             low=0, scenario=WHEN_SET,
@@ -362,6 +368,7 @@ MULTI_FIELDS = {
     "multi_restart_shift_m": "restart_shift_m",
     "multi_hold_backoff": "hold_backoff",
     "multi_cycle_lp_budget": "cycle_lp_budget",
+    "multi_silent_peers": "silent_peers",
     "multi_repairs": "repairs",
     "multi_policy": "policy",
     "multi_exit_tube_radius": "exit_tube_radius",
