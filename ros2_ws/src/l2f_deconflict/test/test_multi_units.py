@@ -275,18 +275,23 @@ def _searches_before_a_wall(cfg: MultiConfig, solves: list | None = None) -> lis
     return searched
 
 
+WALLED = MultiConfig(
+    uas_id=1,
+    priority=1,
+    layer_m=0.0,
+    patience_steps=1000,
+    exit_tube_radius=0.3,
+    lane_changes=False,
+    cycle_lp_budget=0,
+)
+"""Before the wall of :func:`_searches_before_a_wall`: no layer, no wait, no lane change,
+no LP budget."""
+
+
 def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
     # The wall spans more than the widest tube: no revision is ever clear (without lane
     # changes, whose lanes behind the plan stop short of the wall), the UAS holds.
-    cfg = MultiConfig(
-        uas_id=1,
-        priority=1,
-        layer_m=0.0,
-        patience_steps=1000,
-        exit_tube_radius=0.3,
-        lane_changes=False,
-        cycle_lp_budget=0,
-    )
+    cfg = WALLED
     every = _searches_before_a_wall(replace(cfg, hold_backoff=1))
     assert every == list(range(1, 60))
     backed_off = _searches_before_a_wall(replace(cfg, hold_backoff=8))
@@ -294,16 +299,7 @@ def test_a_search_that_finds_nothing_is_retried_after_doubling_holds():
 
 
 def test_a_search_beyond_the_lp_budget_goes_on_over_the_next_cycles():
-    cfg = MultiConfig(
-        uas_id=1,
-        priority=1,
-        layer_m=0.0,
-        patience_steps=1000,
-        exit_tube_radius=0.3,
-        lane_changes=False,
-        hold_backoff=8,
-        cycle_lp_budget=0,
-    )
+    cfg = replace(WALLED, hold_backoff=8)
     whole = []
     _searches_before_a_wall(cfg, whole)
     budget = 2
