@@ -17,8 +17,9 @@ switched off alone (``MultiConfig`` fields), then all of them:
 
 and, when named in ``--variants``, ``budget_2``, ``budget_4``, ``budget_8``:
 ``cycle_lp_budget`` 2, 4, 8, a search cut into cycles of that many LP solves (the
-default runs it to its end in one cycle); ``silent_peers``: a peer whose look-ahead
-expires is avoided along its last path until heard again.
+default runs it to its end in one cycle); ``silent_0.5s``, ``silent_2s``:
+``silent_after_s`` 0.5, 2, a peer unheard that long is avoided along its last path
+until heard again.
 
 Per variant and cell (family, N) over the seeds: the share of runs keeping delta, the
 share of UAS inside their tube at every sample, runs with every goal reached, deadlocks,
@@ -71,7 +72,7 @@ PARTS = {
 }
 
 SETTINGS = {f"budget_{b}": {"cycle_lp_budget": b} for b in (2, 4, 8)}
-SETTINGS["silent_peers"] = {"silent_peers": True}
+SETTINGS.update({f"silent_{s}s": {"silent_after_s": float(s)} for s in (0.5, 2)})
 """Variants of a setting, not a part: run only when named."""
 VARIANTS = {**PARTS, **SETTINGS}
 

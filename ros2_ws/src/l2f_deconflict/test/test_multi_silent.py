@@ -42,13 +42,13 @@ POINT = [2.0, 0.0, 1.0]
 """Where peer 2 hovers: on UAS 1's plan, which gets there at 6 s."""
 
 
-def _fly(silent_from: int, heard_again: int | None = None, silent_peers: bool = True):
+def _fly(silent_from: int, heard_again: int | None = None, silent_after_s: float = 1.0):
     """UAS 1 plans through where peer 2 (ranked lower) hovers; it sends until ``silent_from``.
 
     On its plan, not a lane beside it (``lanes=False``), so the UAS would pass through
     the point if nothing kept it away.
     """
-    cfg = MultiConfig(uas_id=1, priority=1, lanes=False, silent_peers=silent_peers)
+    cfg = MultiConfig(uas_id=1, priority=1, lanes=False, silent_after_s=silent_after_s)
     agent = MultiAgent(cfg)
     agent.set_plan(0.0, DT, _line([-1.0, 0.0, 1.0], [0.5, 0, 0], 80), 0.19)
     flown = []
@@ -64,10 +64,11 @@ def _fly(silent_from: int, heard_again: int | None = None, silent_peers: bool = 
 
 
 def test_a_silent_peer_is_avoided_where_it_may_be_until_it_is_heard_elsewhere():
-    # The peer falls silent at 0.5 s, before the point is in the UAS' window (4 s), and
-    # its look-ahead expires at 1 s: what keeps the UAS away at 6 s is the silent path.
+    # The peer falls silent at 0.5 s, before the point is in the UAS' window (4 s); its
+    # look-ahead expires at 1 s and it counts as silent at 1.5 s: what keeps the UAS away
+    # at 6 s is the silent path.
     point = np.array(POINT)
-    forgot, flown = _fly(silent_from=5, silent_peers=False)
+    forgot, flown = _fly(silent_from=5, silent_after_s=0.0)
     assert np.abs(flown - point).max(axis=1).min() < forgot.config.delta  # flown into
     agent, flown = _fly(silent_from=5)
     assert agent.stats[EventCode.PEER_EXPIRED.value] == 1

@@ -361,6 +361,7 @@ def test_agent_interface_and_bad_input():
         ("restart_shift_m", float("inf")),
         ("hold_backoff", 0),
         ("cycle_lp_budget", -1),
+        ("silent_after_s", float("nan")),
         ("keep_right", 1.5),
         ("keep_right", float("nan")),
         ("sectors_per_level", 0),

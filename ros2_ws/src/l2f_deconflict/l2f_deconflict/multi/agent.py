@@ -59,12 +59,11 @@ from l2f_deconflict.protocol.messages import (
     Adoption,
     EventCode,
     Level,
-    LookAheadData,
     OutcomeCode,
     ProtocolEvent,
 )
 from l2f_deconflict.protocol.outputs import IntendedOutputs
-from l2f_deconflict.protocol.peers import PeerTracking, peer_window
+from l2f_deconflict.protocol.peers import PeerTracking, PeerView, peer_window
 
 LAG_TOLERANCE_M = 0.01
 """A longer lag must put the plan this much nearer to the UAS to be taken [m]."""
@@ -117,7 +116,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         self.backoff_left = 0
         self.search_from = 0
         self._peers = {}
-        self._silent: dict[int, LookAheadData] = {}
+        self._silent: dict[int, PeerView] = {}
         self._sequence = 0
         self._odom: tuple[float, np.ndarray] | None = None
         self.stats = ProtocolStats()
@@ -199,9 +198,9 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         return Actions(adoptions=tuple(self.adoptions[n_adopted:]), events=tuple(events))
 
     def _expire(self, now: float) -> list:
-        """Forget peers whose look-ahead expired, or keep them as silent obstacles.
+        """Forget peers whose look-ahead expired, or hold them until they count as silent.
 
-        :attr:`MultiConfig.silent_peers`; a silent peer heard again is a peer again.
+        :attr:`MultiConfig.silent_after_s`; a silent peer heard again is a peer again.
         """
         for uid in [u for u in self._silent if u in self._peers]:
             del self._silent[uid]
@@ -211,9 +210,9 @@ class MultiAgent(PeerTracking, IntendedOutputs):
             if view.expires_at < now:
                 del self._peers[uid]
                 kept = ""
-                if self.config.silent_peers:
-                    self._silent[uid] = view.la
-                    kept = ": its path is avoided until it is heard again"
+                if self.config.silent_after_s > 0.0:
+                    self._silent[uid] = view
+                    kept = f": its path is avoided once unheard {self.config.silent_after_s} s"
                 self.stats.counts[EventCode.PEER_EXPIRED.value] += 1
                 out.append(
                     ProtocolEvent(
@@ -231,7 +230,7 @@ class MultiAgent(PeerTracking, IntendedOutputs):
 
         (k_a, own committed window, the obstacles in reach, their tube radii, which of
         them outrank this UAS). The paths of silent peers (:mod:`~l2f_deconflict.multi.silent`,
-        :attr:`MultiConfig.silent_peers`) are obstacles too, and outrank it: they are
+        :attr:`MultiConfig.silent_after_s`) are obstacles too, and outrank it: they are
         never expected to move away.
         """
         cfg = self.config
@@ -258,10 +257,12 @@ class MultiAgent(PeerTracking, IntendedOutputs):
                 )
             )
         if self._silent:
-            silent = self._silent_in_reach(mine)
+            silent = self._silent_in_reach(mine, now)
             ids.append(silent.ids)
             states.append(silent.states)
-            rhos.append(np.array([cfg.tube_radius(self._silent[int(u)].rho) for u in silent.ids]))
+            rhos.append(
+                np.array([cfg.tube_radius(self._silent[int(u)].la.rho) for u in silent.ids])
+            )
             high.append(np.ones(silent.count, dtype=bool))
         if not ids:
             none = Obstacles(np.zeros(0, int), np.zeros((0, n1, 6)))
@@ -269,12 +270,17 @@ class MultiAgent(PeerTracking, IntendedOutputs):
         obstacles = Obstacles(np.concatenate(ids), np.concatenate(states))
         return k_a, mine, obstacles, np.concatenate(rhos), np.concatenate(high)
 
-    def _silent_in_reach(self, mine: np.ndarray) -> Obstacles:
-        """The points of the silent peers' paths in reach of the window ``mine``."""
+    def _silent_in_reach(self, mine: np.ndarray, now: float) -> Obstacles:
+        """The points of the paths of peers silent at ``now`` in reach of the window ``mine``."""
         cfg = self.config
         # Samples this far apart keep resolve_delta - spacing / 2 >= delta from the path.
         spacing = cfg.separation_margin if cfg.separation_margin > 0 else 0.1 * cfg.delta
-        silent = silent_obstacles(self._silent, mine.shape[0], spacing)
+        silent = {
+            uid: view.la
+            for uid, view in self._silent.items()
+            if now - view.received_at >= cfg.silent_after_s
+        }
+        silent = silent_obstacles(silent, mine.shape[0], spacing)
         return silent.subset(in_reach(mine, silent.states, cfg.reach))
 
     def _stopped(self, states: np.ndarray) -> np.ndarray:

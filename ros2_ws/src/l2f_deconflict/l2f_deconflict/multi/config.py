@@ -94,11 +94,12 @@ class MultiConfig:
         LP solves after which a cycle starts no more (0: no limit). A search that has
         used them up holds the committed look-ahead and goes on with its next try on the
         next cycle, so a cycle's CPU stays bounded where a search takes tens of LPs.
-    silent_peers : bool
-        A peer whose look-ahead expires stays an obstacle, its last look-ahead's whole
-        path at rest, ranked above this UAS, until it is heard again
-        (:mod:`~l2f_deconflict.multi.silent`); otherwise it is forgotten. Off by default:
-        on a link that loses look-aheads, expiry is not silence.
+    silent_after_s : float
+        A peer unheard this long since its last look-ahead arrived is an obstacle, the
+        whole path of that look-ahead at rest, ranked above this UAS, until it is heard
+        again (:mod:`~l2f_deconflict.multi.silent`); 0: never, a peer whose look-ahead
+        expires is forgotten. On a link that loses look-aheads expiry is not silence:
+        set it well above the longest gap the link leaves [s].
     lag_search_steps : int
         A UAS that has waited flies its plan late: each cycle that needs an LP looks
         this many steps further back along its plan (and half as many forward) for the
@@ -138,7 +139,7 @@ class MultiConfig:
     restart_shift_m: float = 0.35
     hold_backoff: int = 4
     cycle_lp_budget: int = 0
-    silent_peers: bool = False
+    silent_after_s: float = 0.0
     layer_m: float = 0.3
     lanes: bool = True
     lane_changes: bool = True
@@ -226,6 +227,7 @@ class MultiConfig:
             "terminal_margin",
             "layer_m",
             "restart_shift_m",
+            "silent_after_s",
         ):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v < 0.0:

@@ -224,10 +224,10 @@ CA_MPC_PARAMETERS = ParamTable(
             low=0, scenario=WHEN_SET,
         ),
         ParamSpec(
-            "multi_silent_peers", BOOL, False,
-            "with method multi: a peer whose look-ahead expires stays an obstacle (its last "
-            "look-ahead's path, at rest) until heard again; off: it is forgotten",
-            scenario=WHEN_SET,
+            "multi_silent_after_s", FLOAT, 0.0,
+            "with method multi: a peer unheard this long is an obstacle (its last "
+            "look-ahead's path, at rest) until heard again; 0: an expired peer is forgotten",
+            "s", low=0.0, finite=True, scenario=WHEN_SET,
         ),
         ParamSpec(
             "multi_repairs", INT, 2,
@@ -368,7 +368,7 @@ MULTI_FIELDS = {
     "multi_restart_shift_m": "restart_shift_m",
     "multi_hold_backoff": "hold_backoff",
     "multi_cycle_lp_budget": "cycle_lp_budget",
-    "multi_silent_peers": "silent_peers",
+    "multi_silent_after_s": "silent_after_s",
     "multi_repairs": "repairs",
     "multi_policy": "policy",
     "multi_exit_tube_radius": "exit_tube_radius",
