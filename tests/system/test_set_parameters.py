@@ -34,19 +34,25 @@ def _double(name: str, value: float) -> Parameter:
     )
 
 
-def _call(executor, client, request, timeout_s: float = 10.0):
-    future = client.call_async(request)
-    executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-    assert future.done(), f"{client.srv_name}: no answer within {timeout_s} s"
-    return future.result()
+def _call(executor, client, request, timeout_s: float = 10.0, attempts: int = 1):
+    # A request sent while the reply path is still being matched (discovery) can go
+    # unanswered: the first call of the test is sent again.
+    for _ in range(attempts):
+        future = client.call_async(request)
+        executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if future.done():
+            return future.result()
+        client.remove_pending_request(future)
+    raise AssertionError(f"{client.srv_name}: no answer within {timeout_s} s, {attempts} tries")
 
 
 def _set(executor, client, parameter: Parameter):
     return _call(executor, client, SetParameters.Request(parameters=[parameter])).results[0]
 
 
-def _get(executor, client, name: str) -> float:
-    return _call(executor, client, GetParameters.Request(names=[name])).values[0].double_value
+def _get(executor, client, name: str, attempts: int = 1) -> float:
+    request = GetParameters.Request(names=[name])
+    return _call(executor, client, request, attempts=attempts).values[0].double_value
 
 
 def test_a_running_node_applies_or_refuses_each_parameter_set(tmp_path, ros_env, rclpy_context):
@@ -67,7 +73,7 @@ def test_a_running_node_applies_or_refuses_each_parameter_set(tmp_path, ros_env,
                 assert not group.check(), group.check()
             assert set_client.wait_for_service(timeout_sec=5.0), "no set_parameters service"
             assert get_client.wait_for_service(timeout_sec=5.0)
-            assert _get(executor, get_client, "service_timeout_s") == pytest.approx(0.05)
+            assert _get(executor, get_client, "service_timeout_s", 3) == pytest.approx(0.05)
 
             # Dynamic: accepted, read back, applied at the next cycle.
             result = _set(executor, set_client, _double("service_timeout_s", 0.2))
