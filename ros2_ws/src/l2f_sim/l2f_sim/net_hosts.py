@@ -170,7 +170,9 @@ def fly_on_hosts(
     """Fly scenario ``sc`` (deconfliction on) with its nodes on ``hosts``; the bag's path.
 
     Hosts ``gnd`` and ``u<id>`` for every UAS must exist. ``during(started)``: called
-    once the clock has started (``time.monotonic()`` then), while the fleet flies.
+    once the clock has started (``time.monotonic()`` then), while the fleet flies. A bag
+    the recorder did not close is recovered into ``out / "bag_recovered"``, and that path
+    returned.
     ``ca_mpc_overrides``: CA-MPC node parameters over the scenario's.
 
     Raises
@@ -222,6 +224,13 @@ def fly_on_hosts(
         raise RuntimeError(f"run stopped: {failed}, simulator log: {text[-2000:]}")
     if "starting without" in text:
         raise RuntimeError(f"the simulator started without every stream: {text[-2000:]}")
+    if not (bag / "metadata.yaml").is_file():
+        # A recorder stopped before it closed the bag (its shutdown outlasting the grace
+        # period on loaded cores) leaves the MCAP's complete chunks: recover them.
+        from l2f_sim.bag import recover_bag
+
+        recover_bag(bag, out / "bag_recovered")
+        return out / "bag_recovered"
     return bag
 
 
